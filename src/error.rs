@@ -1,0 +1,73 @@
+//! Errors are values with the context a user needs to act on them.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in the library.
+#[derive(Debug, Error)]
+pub enum Error {
+    /// A lattice, box or particle set that cannot be built as asked.
+    #[error("particles: {0}")]
+    Particles(String),
+    /// The periodic box is too small for minimum-image neighbour search.
+    #[error(
+        "box axis {axis} has length {length} but the neighbour search needs at least {needed} \
+         (twice the largest support R·h = {support}); use a larger box, more particles or a smaller hfact"
+    )]
+    BoxTooNarrow {
+        /// Axis index (0 = x).
+        axis: usize,
+        /// Box length on that axis.
+        length: f64,
+        /// Twice the search radius.
+        needed: f64,
+        /// The search radius.
+        support: f64,
+    },
+    /// A particle with no neighbour but itself: its density cannot be solved.
+    #[error(
+        "particle {index} at {position:?} has no neighbour within the largest support the box \
+         allows (R·h ≤ {max_support}); its density and smoothing length are undefined"
+    )]
+    IsolatedParticle {
+        /// Particle index.
+        index: usize,
+        /// Its position.
+        position: [f64; 3],
+        /// Largest search radius tried.
+        max_support: f64,
+    },
+    /// The smoothing length a particle needs has a support wider than half the box.
+    #[error(
+        "particle {index} at {position:?} needs a kernel support R·h larger than half the \
+         shortest box side ({max_support}); use a larger box, more particles or a smaller hfact"
+    )]
+    SupportExceedsBox {
+        /// Particle index.
+        index: usize,
+        /// Its position.
+        position: [f64; 3],
+        /// Half the shortest box side.
+        max_support: f64,
+    },
+    /// The h–ρ iteration did not converge.
+    #[error("density iteration did not converge for particle {index} after {iterations} iterations (h = {h}, relative change {change:e})")]
+    DensityNotConverged {
+        /// Particle index.
+        index: usize,
+        /// Iterations done.
+        iterations: usize,
+        /// Last h.
+        h: f64,
+        /// Last relative change in h.
+        change: f64,
+    },
+    /// A conductivity that is not a symmetric positive semi-definite tensor, or not finite.
+    #[error("conductivity: {0}")]
+    Conductivity(String),
+    /// Invalid input to an operator or stepper.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,52 @@
+//! # sph-diffusion
+//!
+//! Isotropic and anisotropic diffusion, ρ du/dt = ∇·(K∇T), with smoothed particle
+//! hydrodynamics, after Biriukov & Price (2019, MNRAS, "Stable anisotropic heat conduction in
+//! smoothed particle hydrodynamics").
+//!
+//! Data flows one way: particles ([`particles`]) → neighbours ([`neighbours`]) → density and
+//! smoothing length ([`density`]) → conductivity → operator → stepper → output. Every kernel
+//! and operator has a plain serial **reference** path, which is the definition, and a **fast**
+//! path (rayon over particles, SIMD lanes over neighbours) tested against it.
+
+// Index loops over the three axes read like the formulae they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod density;
+pub mod error;
+pub mod kernel;
+pub mod lanes;
+pub mod neighbours;
+pub mod particles;
+
+pub use error::{Error, Result};
+
+/// Which implementation to run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Path {
+    /// Serial, one pair at a time, reference kernel forms: the definition.
+    Reference,
+    /// Rayon over particles, SIMD lanes over neighbours: what users run.
+    Fast,
+}
+
+impl Path {
+    /// The scene-file spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Path::Reference => "reference",
+            Path::Fast => "fast",
+        }
+    }
+}
+
+impl std::str::FromStr for Path {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "reference" => Ok(Path::Reference),
+            "fast" => Ok(Path::Fast),
+            _ => Err(format!("unknown path `{s}`; expected fast or reference")),
+        }
+    }
+}

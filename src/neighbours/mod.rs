@@ -1,0 +1,132 @@
+//! Neighbour search in a periodic box.
+//!
+//! [`cell_list`] is the fast path (rayon over particles); [`brute_force`] is the O(N²) oracle.
+//! Both decide membership with [`Criterion::accepts`] on the separation from
+//! [`PeriodicBox::separation`](crate::particles::PeriodicBox::separation), so they agree
+//! bit for bit, and both return each particle's neighbours sorted by index (self excluded):
+//! every sum over a list has a fixed order, whatever the thread count.
+
+mod brute;
+mod cells;
+
+pub use brute::brute_force;
+pub use cells::cell_list;
+
+use crate::error::{Error, Result};
+use crate::particles::ParticleSet;
+
+/// Which pairs are neighbours.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Criterion {
+    /// r < radius, the same for every particle (candidate lists for the h iteration).
+    Fixed(f64),
+    /// r < R·max(h_a, h_b): the symmetric rule the conservative operators need.
+    Symmetric {
+        /// Kernel support radius R.
+        kernel_radius: f64,
+    },
+}
+
+impl Criterion {
+    /// Largest distance at which any pair can be accepted.
+    pub fn max_radius(&self, set: &ParticleSet) -> f64 {
+        match *self {
+            Criterion::Fixed(r) => r,
+            Criterion::Symmetric { kernel_radius } => {
+                kernel_radius * set.h.iter().copied().fold(0.0, f64::max)
+            }
+        }
+    }
+
+    /// Whether a pair at squared distance `r2` is accepted.
+    #[inline(always)]
+    pub fn accepts(&self, r2: f64, h_a: f64, h_b: f64) -> bool {
+        let s = match *self {
+            Criterion::Fixed(r) => r,
+            Criterion::Symmetric { kernel_radius } => kernel_radius * h_a.max(h_b),
+        };
+        r2 < s * s
+    }
+
+    /// Refuses boxes in which a pair could interact through two periodic images.
+    pub fn check_box(&self, set: &ParticleSet) -> Result<f64> {
+        let radius = self.max_radius(set);
+        if !(radius > 0.0 && radius.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "neighbour search radius must be positive and finite, got {radius}"
+            )));
+        }
+        let d = set.domain;
+        for axis in 0..d.dim {
+            // With L ≥ 2s at most one image of b lies within s of a (strict r < s).
+            if d.len[axis] < 2.0 * radius {
+                return Err(Error::BoxTooNarrow {
+                    axis,
+                    length: d.len[axis],
+                    needed: 2.0 * radius,
+                    support: radius,
+                });
+            }
+        }
+        Ok(radius)
+    }
+}
+
+/// Squared minimum-image distance between particles `a` and `b`.
+#[inline(always)]
+pub fn distance2(set: &ParticleSet, a: usize, b: usize) -> f64 {
+    let d = set.domain.separation(set.position(a), set.position(b));
+    d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+}
+
+/// Neighbour lists in compressed-row form, sorted by index, self excluded.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct NeighbourList {
+    /// `offsets[a]..offsets[a + 1]` indexes `indices` for particle a.
+    pub offsets: Vec<usize>,
+    /// Neighbour indices.
+    pub indices: Vec<u32>,
+}
+
+impl NeighbourList {
+    /// The neighbours of particle `a`.
+    #[inline(always)]
+    pub fn of(&self, a: usize) -> &[u32] {
+        &self.indices[self.offsets[a]..self.offsets[a + 1]]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+
+    /// True when the list covers no particles.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total number of (directed) pairs.
+    pub fn pairs(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// Mean neighbour count, excluding self.
+    pub fn mean_count(&self) -> f64 {
+        if self.is_empty() {
+            0.0
+        } else {
+            self.pairs() as f64 / self.len() as f64
+        }
+    }
+
+    /// Builds the list from per-particle vectors (each already sorted).
+    pub(crate) fn from_rows(rows: impl IntoIterator<Item = Vec<u32>>) -> Self {
+        let mut offsets = vec![0];
+        let mut indices = Vec::new();
+        for row in rows {
+            indices.extend_from_slice(&row);
+            offsets.push(indices.len());
+        }
+        NeighbourList { offsets, indices }
+    }
+}

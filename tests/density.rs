@@ -1,0 +1,302 @@
+//! Summation density, smoothing length and Ω (SPEC §1, §8).
+
+use sph_diffusion::density::{solve_density, sums_fast, sums_reference, DensityOptions};
+use sph_diffusion::kernel::{with_kernel, Kernel, KernelName, Normalised};
+use sph_diffusion::neighbours::{cell_list, Criterion};
+use sph_diffusion::particles::{Lattice, LatticeSpec, ParticleSet, PeriodicBox};
+use sph_diffusion::{Error, Path};
+
+fn lattice(lattice: Lattice, n: usize, jitter: f64) -> ParticleSet {
+    let dim = lattice.dim();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for k in 0..dim {
+        lo[k] = -1.0;
+        hi[k] = 1.0;
+    }
+    LatticeSpec {
+        lattice,
+        n,
+        lo,
+        hi,
+        jitter,
+        seed: 7,
+        rho0: 1.0,
+    }
+    .build()
+    .unwrap()
+    .0
+}
+
+/// Lattice vectors of a perfect lattice within `radius` of the origin (self excluded),
+/// enumerated directly from the primitive cell, independent of the neighbour search.
+fn lattice_vectors(l: Lattice, dx: f64, radius: f64) -> Vec<[f64; 3]> {
+    let basis: Vec<[f64; 3]> = match l {
+        Lattice::Line => vec![[dx, 0.0, 0.0]],
+        Lattice::Square => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0]],
+        Lattice::Hexagonal => vec![[dx, 0.0, 0.0], [0.5 * dx, 0.5 * 3f64.sqrt() * dx, 0.0]],
+        Lattice::Cubic => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0], [0.0, 0.0, dx]],
+        // fcc primitive vectors for a conventional cube of side a = 2 dx.
+        Lattice::ClosePacked => vec![[dx, dx, 0.0], [dx, 0.0, dx], [0.0, dx, dx]],
+    };
+    let m = (radius / dx).ceil() as i64 + 2;
+    let mut out = Vec::new();
+    let range = |k: usize| if k < basis.len() { -m..=m } else { 0..=0 };
+    for i in range(0) {
+        for j in range(1) {
+            for k in range(2) {
+                let c = [i, j, k];
+                let mut v = [0.0; 3];
+                for (b, &ci) in basis.iter().zip(c.iter()) {
+                    for ax in 0..3 {
+                        v[ax] += ci as f64 * b[ax];
+                    }
+                }
+                let r2: f64 = v.iter().map(|x| x * x).sum();
+                if r2 > 0.0 && r2 < radius * radius {
+                    out.push(v);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Solves h = h_fact (m/ρ)^(1/ν), ρ = m Σ W on the infinite lattice by bisection.
+fn lattice_density<K: Kernel>(l: Lattice, dx: f64, vol: f64, hfact: f64) -> (f64, usize) {
+    let dim = l.dim();
+    let kern = Normalised::<K>::new(dim);
+    let rho_of = |h: f64| {
+        let vs = lattice_vectors(l, dx, K::RADIUS * h);
+        let s: f64 = vs
+            .iter()
+            .map(|v| kern.w((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt(), h))
+            .sum();
+        (vol * (kern.w(0.0, h) + s), vs.len())
+    };
+    let g = |h: f64| rho_of(h).0 - vol * (hfact / h).powi(dim as i32);
+    let h0 = hfact * vol.powf(1.0 / dim as f64);
+    let (mut lo, mut hi) = (0.5 * h0, 2.0 * h0);
+    assert!(g(lo) < 0.0 && g(hi) > 0.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) < 0.0 {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    rho_of(0.5 * (lo + hi))
+}
+
+#[test]
+fn perfect_lattices_match_independent_lattice_sums_and_spec() {
+    // SPEC §8, M4 at h_fact 1.2: ρ/ρ₀ − 1 and neighbours excluding self (two significant digits).
+    let cases = [
+        (Lattice::Line, 32, 1.8e-3, 4),
+        (Lattice::Square, 32, -2.4e-4, 20),
+        (Lattice::Hexagonal, 32, -8.8e-4, 18),
+        (Lattice::Cubic, 16, 8.3e-4, 56),
+        (Lattice::ClosePacked, 16, -2.0e-3, 54),
+    ];
+    for (l, n, spec_dev, spec_ngb) in cases {
+        let mut set = lattice(l, n, 0.0);
+        let vol = set.domain.volume() / set.len() as f64;
+        let dx = 2.0 / n as f64;
+        let report = solve_density(
+            &mut set,
+            KernelName::M4,
+            &DensityOptions::new(1.2),
+            Path::Fast,
+        )
+        .unwrap();
+        let (rho_lat, ngb_lat) = lattice_density::<sph_diffusion::kernel::M4>(l, dx, vol, 1.2);
+        let dev = set.rho[0] - 1.0;
+        println!(
+            "{l}: rho/rho0 - 1 = {dev:+.3e}, neighbours {}",
+            report.neighbours.mean_count()
+        );
+        for a in 0..set.len() {
+            // Two solutions of the same equation to 1e-12 in h: ρ agrees to ~ν·1e-12.
+            assert!(
+                (set.rho[a] - rho_lat).abs() < 1e-11,
+                "{l} particle {a}: {} vs {rho_lat}",
+                set.rho[a]
+            );
+            assert_eq!(report.neighbours.of(a).len(), ngb_lat, "{l} particle {a}");
+        }
+        assert_eq!(ngb_lat, spec_ngb, "{l}");
+        assert!(
+            (dev - spec_dev).abs() < 0.06 * spec_dev.abs(),
+            "{l}: {dev:e} vs SPEC {spec_dev:e}"
+        );
+    }
+}
+
+#[test]
+fn jittered_sets_converge_everywhere_on_every_kernel() {
+    for k in KernelName::ALL {
+        for (l, n) in [
+            (Lattice::Line, 40),
+            (Lattice::Hexagonal, 20),
+            (Lattice::Cubic, 10),
+        ] {
+            let mut set = lattice(l, n, 0.4);
+            let opts = DensityOptions::new(1.2);
+            let rep = solve_density(&mut set, k, &opts, Path::Fast)
+                .unwrap_or_else(|e| panic!("{k} {l}: {e}"));
+            let dim = set.dim() as i32;
+            let c_nu = k.normalisation(set.dim());
+            for a in 0..set.len() {
+                let rho_h = set.mass[a] * (1.2 / set.h[a]).powi(dim);
+                // Converged to 1e-12 in h: ρ_h(h) then holds to ν·1e-12 relative. The truncated
+                // Gaussian's ρ_sum(h) jumps by m C_ν e⁻⁹ / h^ν when a neighbour crosses q = 3,
+                // so its equation may have no root: the iteration stops on the jump.
+                let jump = if k == KernelName::Gaussian {
+                    2.0 * set.mass[a] * c_nu * (-9.0f64).exp() / set.h[a].powi(dim)
+                } else {
+                    0.0
+                };
+                let resid = (set.rho[a] - rho_h).abs();
+                assert!(
+                    resid < 1e-10 * rho_h + jump,
+                    "{k} {l} {a}: {} vs {rho_h}",
+                    set.rho[a]
+                );
+                assert!(set.omega[a].is_finite() && set.omega[a] > 0.0);
+            }
+            assert!(
+                rep.max_iterations <= 50,
+                "{k} {l}: {} iterations",
+                rep.max_iterations
+            );
+        }
+    }
+}
+
+#[test]
+fn dw_dh_and_omega_match_finite_differences() {
+    for k in KernelName::ALL {
+        with_kernel!(k, K => {
+            for dim in 1..=3 {
+                let kern = Normalised::<K>::new(dim);
+                for i in 0..50 {
+                    let r = K::RADIUS * 1.1 * i as f64 / 50.0;
+                    let h = 0.7;
+                    let d = 1e-6;
+                    let fd = (kern.w(r, h + d) - kern.w(r, h - d)) / (2.0 * d);
+                    // Central difference: truncation ~d²·|∂³W/∂h³| ≲ 1e-11, round-off ε/d ≈ 2e-10.
+                    assert!((fd - kern.dw_dh(r, h)).abs() < 1e-8, "{k} {dim}D r={r}: {fd} vs {}", kern.dw_dh(r, h));
+                }
+            }
+        });
+    }
+    // Ω = 1 + h/(νρ) ∂ρ_sum/∂h against a finite difference of ρ_sum in h.
+    let mut set = lattice(Lattice::Square, 16, 0.3);
+    solve_density(
+        &mut set,
+        KernelName::M4,
+        &DensityOptions::new(1.2),
+        Path::Reference,
+    )
+    .unwrap();
+    let cand = cell_list(&set, Criterion::Fixed(0.9)).unwrap();
+    let kern = Normalised::<sph_diffusion::kernel::M4>::new(2);
+    for a in [0, 17, 100] {
+        let h = set.h[a];
+        let d = 1e-6 * h;
+        let (rp, _) = sums_reference(&kern, &set, a, cand.of(a), h + d);
+        let (rm, _) = sums_reference(&kern, &set, a, cand.of(a), h - d);
+        let omega_fd = 1.0 + h / (2.0 * set.rho[a]) * (rp - rm) / (2.0 * d);
+        assert!(
+            (omega_fd - set.omega[a]).abs() < 1e-7,
+            "Ω {a}: {omega_fd} vs {}",
+            set.omega[a]
+        );
+    }
+}
+
+#[test]
+fn reference_and_fast_agree() {
+    for k in KernelName::ALL {
+        for (l, n) in [
+            (Lattice::Line, 30),
+            (Lattice::Square, 14),
+            (Lattice::ClosePacked, 12),
+        ] {
+            let base = lattice(l, n, 0.35);
+            let mut r = base.clone();
+            let mut f = base.clone();
+            let opts = DensityOptions::new(1.3);
+            solve_density(&mut r, k, &opts, Path::Reference).unwrap();
+            let rep = solve_density(&mut f, k, &opts, Path::Fast).unwrap();
+            let dim = f.dim() as f64;
+            for a in 0..f.len() {
+                // Both stop within 1e-12 of the same root in h; ρ ∝ h^−ν then differs by
+                // ≤ ν·2e-12 relative (plus round-off).
+                assert!(
+                    (r.rho[a] - f.rho[a]).abs() <= 4.0 * dim * 1e-12 * r.rho[a],
+                    "{k} {l} ρ {a}"
+                );
+                assert!((r.h[a] - f.h[a]).abs() <= 4e-12 * r.h[a], "{k} {l} h {a}");
+            }
+            // One evaluation at the same h: round-off only. ρ's terms are all positive, so
+            // 32 ε relative; ∂ρ/∂h has mixed signs, bounded by 32 ε Σ|terms|.
+            with_kernel!(k, K => {
+                let kern = Normalised::<K>::new(f.dim());
+                for a in 0..f.len() {
+                    let cand = rep.neighbours.of(a);
+                    let (r1, d1) = sums_reference(&kern, &f, a, cand, f.h[a]);
+                    let (r2, d2) = sums_fast(&kern, &f, a, cand, f.h[a]);
+                    let abs_d: f64 = f.mass[a] * kern.dw_dh(0.0, f.h[a]).abs()
+                        + cand.iter().map(|&b| {
+                            let r = sph_diffusion::neighbours::distance2(&f, a, b as usize).sqrt();
+                            f.mass[b as usize] * kern.dw_dh(r, f.h[a]).abs()
+                        }).sum::<f64>();
+                    assert!((r1 - r2).abs() <= 32.0 * f64::EPSILON * r1, "{k} ρ {a}");
+                    assert!((d1 - d2).abs() <= 32.0 * f64::EPSILON * abs_d, "{k} ∂ρ/∂h {a}");
+                }
+            });
+        }
+    }
+}
+
+#[test]
+fn support_wider_than_the_box_is_a_clear_error() {
+    // M6 at h_fact 1.3 on an 8³ fcc lattice in [−1, 1]³ needs R·h ≈ 1.23 > L/2 = 1.
+    let mut set = lattice(Lattice::ClosePacked, 8, 0.0);
+    let err = solve_density(
+        &mut set,
+        KernelName::M6,
+        &DensityOptions::new(1.3),
+        Path::Fast,
+    )
+    .unwrap_err();
+    assert!(matches!(err, Error::SupportExceedsBox { .. }), "{err}");
+}
+
+#[test]
+fn isolated_particle_is_a_clear_error() {
+    let domain = PeriodicBox::new(1, [0.0; 3], [10.0, 0.0, 0.0]);
+    let mut set =
+        ParticleSet::from_positions(domain, &[[2.5, 0.0, 0.0], [7.5, 0.0, 0.0]], vec![1.0; 2]);
+    let err = solve_density(
+        &mut set,
+        KernelName::M4,
+        &DensityOptions::new(1.2),
+        Path::Fast,
+    )
+    .unwrap_err();
+    assert!(matches!(err, Error::IsolatedParticle { .. }), "{err}");
+    assert!(err.to_string().contains("no neighbour"));
+    let mut one = ParticleSet::from_positions(domain, &[[2.5, 0.0, 0.0]], vec![1.0]);
+    assert!(matches!(
+        solve_density(
+            &mut one,
+            KernelName::M4,
+            &DensityOptions::new(1.2),
+            Path::Reference
+        ),
+        Err(Error::IsolatedParticle { index: 0, .. })
+    ));
+}
