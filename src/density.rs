@@ -148,6 +148,8 @@ fn iterate(
     let (mut lo, mut hi) = (0.0_f64, f64::INFINITY);
     let mut h = h0;
     let mut change = f64::INFINITY;
+    let mut step_before_last = f64::INFINITY;
+    let mut last_step = f64::INFINITY;
     for it in 1..=opts.max_iter {
         let (rho, drho) = eval(h);
         let rho_h = m * (opts.hfact / h).powi(dim as i32);
@@ -159,7 +161,15 @@ fn iterate(
         }
         let dg = drho + nu * rho_h / h;
         let newton = h - g / dg;
-        let mut h_new = if dg > 0.0 && newton > lo && newton < hi {
+        // Safeguarded Newton (Press et al., rtsafe): take the Newton step when it stays in
+        // the closed bracket (g = 0 exactly keeps h) and at least halves the step before
+        // last; otherwise bisect. The bracket then shrinks even where ρ_sum(h) jumps (the
+        // truncated Gaussian), where plain Newton cycles.
+        let newton_ok = dg > 0.0
+            && newton >= lo
+            && newton <= hi
+            && (newton - h).abs() <= 0.5 * step_before_last;
+        let mut h_new = if newton_ok {
             newton
         } else if hi.is_finite() {
             0.5 * (lo + hi)
@@ -177,6 +187,8 @@ fn iterate(
             h_new = h_max;
         }
         change = (h_new - h).abs() / h;
+        step_before_last = last_step;
+        last_step = (h_new - h).abs();
         h = h_new;
         if change < opts.tol {
             let (rho, drho) = eval(h);

@@ -12,12 +12,15 @@
 // Index loops over the three axes read like the formulae they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod conductivity;
 pub mod density;
 pub mod error;
 pub mod kernel;
 pub mod lanes;
 pub mod neighbours;
+pub mod operator;
 pub mod particles;
+pub mod setup;
 
 pub use error::{Error, Result};
 

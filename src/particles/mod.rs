@@ -3,7 +3,7 @@
 mod lattice;
 mod rng;
 
-pub use lattice::{Lattice, LatticeSpec};
+pub use lattice::{Lattice, LatticeInfo, LatticeSpec};
 pub use rng::SplitMix64;
 
 /// An axis-aligned periodic box; axes beyond `dim` are unused (length 0).

@@ -1,0 +1,72 @@
+//! Artificial conductivity (Price 2008), isotropic, added on top of any operator:
+//! du_a/dt += Σ_b m_b α v_sig (u_a − u_b) F̄_ab / ρ̄_ab, u = c_v T, ρ̄ = (ρ_a + ρ_b)/2.
+//! It damps the 2FD checkerboard null mode, and adds a κ_⊥ of its own.
+
+use super::{parallel, serial, Context, Form, Pair, Rates};
+use crate::lanes::sum_lanes;
+use multiversion::multiversion;
+
+/// The term's parameters; v_sig is a constant signal speed (pure diffusion).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ArtificialConductivity {
+    /// α.
+    pub alpha: f64,
+    /// Signal speed.
+    pub v_sig: f64,
+}
+
+impl ArtificialConductivity {
+    #[inline(always)]
+    fn term<F: Form>(&self, form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> f64 {
+        let set = ctx.set;
+        let pair = Pair::new(set, a, b);
+        let fbar = 0.5 * (form.dw(pair.r, set.h[a]) + form.dw(pair.r, set.h[b]));
+        let rhobar = 0.5 * (set.rho[a] + set.rho[b]);
+        set.mass[b] * self.alpha * self.v_sig * ctx.c_v * (t[a] - t[b]) * fbar / rhobar
+    }
+
+    pub(crate) fn add_reference<F: Form>(
+        &self,
+        form: F,
+        ctx: &Context,
+        t: &[f64],
+        out: &mut Rates,
+    ) {
+        let mut extra = vec![0.0; t.len()];
+        serial(&mut extra, |a| {
+            let mut s = 0.0;
+            for &b in ctx.neighbours.of(a) {
+                let term = self.term(form, ctx, t, a, b as usize);
+                s += term;
+                out.magnitude[a] += term.abs();
+            }
+            s
+        });
+        for (d, e) in out.du_dt.iter_mut().zip(extra) {
+            *d += e;
+        }
+    }
+
+    pub(crate) fn add_fast<F: Form>(&self, form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
+        parallel(&mut out.du_dt, |start, o| {
+            ac_chunk(*self, form, ctx, t, start, o)
+        });
+    }
+}
+
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
+fn ac_chunk<F: Form>(
+    ac: ArtificialConductivity,
+    form: F,
+    ctx: &Context,
+    t: &[f64],
+    start: usize,
+    out: &mut [f64],
+) {
+    for (i, o) in out.iter_mut().enumerate() {
+        let a = start + i;
+        let nb = ctx.neighbours.of(a);
+        let [s] = sum_lanes(nb.len(), |j| [ac.term(form, ctx, t, a, nb[j] as usize)]);
+        *o += s;
+    }
+}

@@ -1,0 +1,307 @@
+//! The diffusion operators for ρ du/dt = ∇·(K∇T) (SPEC §3), each returning du/dt.
+//!
+//! Every operator file holds its pair interaction once, generic over a [`Form`] (the reference
+//! or the fast kernel forms), a serial reference loop and a parallel lane loop over it. The
+//! [`OperatorName::properties`] table is what the property tests read: they never assume a
+//! property an operator does not declare.
+
+mod artificial;
+mod brookshaw;
+mod direct;
+mod espanol_revenga;
+mod two_first_derivatives;
+
+pub use artificial::ArtificialConductivity;
+
+use crate::conductivity::Conductivity;
+use crate::error::{Error, Result};
+use crate::kernel::{with_kernel, Kernel, KernelName, Normalised};
+use crate::neighbours::NeighbourList;
+use crate::particles::ParticleSet;
+use crate::Path;
+use std::fmt;
+use std::str::FromStr;
+
+/// The operators a scene can name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum OperatorName {
+    /// Brookshaw / Cleary–Monaghan, isotropic K only (SPEC §3.1).
+    Brookshaw,
+    /// Español–Revenga anisotropic second derivative (SPEC §3.2).
+    EspanolRevenga,
+    /// Direct second derivative with the kernel Hessian (SPEC §3.3).
+    DirectSecondDerivative,
+    /// Two first derivatives, the paper's method (SPEC §3.4).
+    TwoFirstDerivatives,
+}
+
+/// What an operator guarantees; tests read this table.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Properties {
+    /// Σ_a m_a du_a/dt = 0 to round-off.
+    pub conservative: bool,
+    /// m_a × (coefficient of T_b in du_a/dt) is symmetric in a, b.
+    pub symmetric: bool,
+    /// Σ_a m_a T_a du_a/dt ≤ 0 for every T and every PSD K.
+    pub negative_semidefinite: bool,
+    /// Every off-diagonal coefficient has the diffusive sign (M-matrix): with forward Euler
+    /// and dt ≤ 1/max|A_aa| no new extremum appears.
+    pub monotone: bool,
+    /// Has growing modes for some PSD K (or even for isotropic K).
+    pub growing_modes: bool,
+}
+
+impl OperatorName {
+    /// Every operator.
+    pub const ALL: [OperatorName; 4] = [
+        OperatorName::Brookshaw,
+        OperatorName::EspanolRevenga,
+        OperatorName::DirectSecondDerivative,
+        OperatorName::TwoFirstDerivatives,
+    ];
+
+    /// The scene-file spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            OperatorName::Brookshaw => "brookshaw",
+            OperatorName::EspanolRevenga => "espanol_revenga",
+            OperatorName::DirectSecondDerivative => "direct_second_derivative",
+            OperatorName::TwoFirstDerivatives => "two_first_derivatives",
+        }
+    }
+
+    /// The property table (SPEC §3).
+    pub fn properties(self) -> Properties {
+        use OperatorName::*;
+        Properties {
+            conservative: self != DirectSecondDerivative,
+            symmetric: self != DirectSecondDerivative,
+            negative_semidefinite: matches!(self, Brookshaw | TwoFirstDerivatives),
+            monotone: self == Brookshaw,
+            growing_modes: matches!(self, EspanolRevenga | DirectSecondDerivative),
+        }
+    }
+
+    /// Whether the operator accepts anisotropic K.
+    pub fn anisotropic(self) -> bool {
+        self != OperatorName::Brookshaw
+    }
+}
+
+impl fmt::Display for OperatorName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for OperatorName {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        OperatorName::ALL
+            .iter()
+            .copied()
+            .find(|o| o.as_str() == s)
+            .ok_or_else(|| {
+                format!("unknown operator `{s}`; expected one of brookshaw, espanol_revenga, direct_second_derivative, two_first_derivatives")
+            })
+    }
+}
+
+/// How a pair interaction evaluates the kernel: the reference or the fast forms.
+pub trait Form: Copy + Send + Sync {
+    /// W(r, h).
+    fn w(&self, r: f64, h: f64) -> f64;
+    /// F = ∂W/∂r.
+    fn dw(&self, r: f64, h: f64) -> f64;
+    /// ∂²W/∂r².
+    fn d2w(&self, r: f64, h: f64) -> f64;
+    /// Number of dimensions.
+    fn dim(&self) -> usize;
+}
+
+/// The reference kernel forms (branches, one q at a time).
+#[derive(Clone, Copy, Debug)]
+pub struct ReferenceForm<K: Kernel>(pub Normalised<K>);
+
+/// The fast kernel forms (branch-free, vectorisable).
+#[derive(Clone, Copy, Debug)]
+pub struct FastForm<K: Kernel>(pub Normalised<K>);
+
+impl<K: Kernel> Form for ReferenceForm<K> {
+    fn w(&self, r: f64, h: f64) -> f64 {
+        self.0.w(r, h)
+    }
+    fn dw(&self, r: f64, h: f64) -> f64 {
+        self.0.dw(r, h)
+    }
+    fn d2w(&self, r: f64, h: f64) -> f64 {
+        self.0.d2w(r, h)
+    }
+    fn dim(&self) -> usize {
+        self.0.dim
+    }
+}
+
+impl<K: Kernel> Form for FastForm<K> {
+    #[inline(always)]
+    fn w(&self, r: f64, h: f64) -> f64 {
+        self.0.w_fast(r, h)
+    }
+    #[inline(always)]
+    fn dw(&self, r: f64, h: f64) -> f64 {
+        self.0.dw_fast(r, h)
+    }
+    #[inline(always)]
+    fn d2w(&self, r: f64, h: f64) -> f64 {
+        self.0.d2w_fast(r, h)
+    }
+    #[inline(always)]
+    fn dim(&self) -> usize {
+        self.0.dim
+    }
+}
+
+/// Everything an operator reads besides the field.
+#[derive(Clone, Copy, Debug)]
+pub struct Context<'a> {
+    /// Particles with ρ, h, Ω solved.
+    pub set: &'a ParticleSet,
+    /// Symmetric neighbour list (r < R·max(h_a, h_b)).
+    pub neighbours: &'a NeighbourList,
+    /// The kernel.
+    pub kernel: KernelName,
+    /// K of every particle.
+    pub conductivity: &'a Conductivity,
+    /// u = c_v T (the artificial-conductivity term diffuses u).
+    pub c_v: f64,
+    /// Price (2008) artificial conductivity, off unless a scene asks for it.
+    pub artificial: Option<ArtificialConductivity>,
+}
+
+/// One pair's geometry: r_ab = r_a − r_b (minimum image), its length, and the unit vector.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Pair {
+    pub r: f64,
+    pub rhat: [f64; 3],
+}
+
+impl Pair {
+    #[inline(always)]
+    pub(crate) fn new(set: &ParticleSet, a: usize, b: usize) -> Pair {
+        let d = set.domain.separation(set.position(a), set.position(b));
+        let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        // Distinct particles only (r > 0); a coincident pair would be a broken particle set.
+        let inv = 1.0 / r;
+        Pair {
+            r,
+            rhat: [d[0] * inv, d[1] * inv, d[2] * inv],
+        }
+    }
+}
+
+/// The output of a rate evaluation.
+#[derive(Clone, Debug, Default)]
+pub struct Rates {
+    /// du/dt per particle.
+    pub du_dt: Vec<f64>,
+    /// The differenced gradient G (two first derivatives only; empty otherwise).
+    pub gradient: Vec<[f64; 3]>,
+    /// The flux Q = K G (two first derivatives only; empty otherwise).
+    pub flux: Vec<[f64; 3]>,
+    /// Reference path only: Σ_b |term_ab| per particle, the scale of its round-off.
+    pub magnitude: Vec<f64>,
+}
+
+impl Rates {
+    /// Storage for `n` particles.
+    pub fn new(n: usize) -> Self {
+        Rates {
+            du_dt: vec![0.0; n],
+            gradient: Vec::new(),
+            flux: Vec::new(),
+            magnitude: Vec::new(),
+        }
+    }
+}
+
+/// Refuses combinations that have no meaning, before any work is done.
+pub fn check(op: OperatorName, ctx: &Context) -> Result<()> {
+    let n = ctx.set.len();
+    if ctx.neighbours.len() != n || ctx.conductivity.tensor.len() != n {
+        return Err(Error::Invalid(format!(
+            "operator input sizes differ: {n} particles, {} neighbour rows, {} conductivities",
+            ctx.neighbours.len(),
+            ctx.conductivity.tensor.len()
+        )));
+    }
+    if op == OperatorName::Brookshaw && ctx.conductivity.scalar.is_none() {
+        return Err(Error::Invalid(
+            "brookshaw is isotropic only: give a scalar conductivity, or use two_first_derivatives for anisotropic K".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// du/dt of `t` with operator `op` on path `path`, plus the artificial-conductivity term
+/// when the context asks for it.
+pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Rates) -> Result<()> {
+    check(op, ctx)?;
+    let n = ctx.set.len();
+    if t.len() != n {
+        return Err(Error::Invalid(format!(
+            "field has {} values for {n} particles",
+            t.len()
+        )));
+    }
+    out.du_dt.resize(n, 0.0);
+    let reference = path == Path::Reference;
+    if reference {
+        out.magnitude.clear();
+        out.magnitude.resize(n, 0.0);
+    } else {
+        out.magnitude.clear();
+    }
+    with_kernel!(ctx.kernel, K => {
+        let kern = Normalised::<K>::new(ctx.set.dim());
+        match (op, path) {
+            (OperatorName::Brookshaw, Path::Reference) =>
+                brookshaw::reference(ReferenceForm(kern), ctx, t, out),
+            (OperatorName::Brookshaw, Path::Fast) => brookshaw::fast(FastForm(kern), ctx, t, out),
+            (OperatorName::EspanolRevenga, Path::Reference) =>
+                espanol_revenga::reference(ReferenceForm(kern), ctx, t, out),
+            (OperatorName::EspanolRevenga, Path::Fast) =>
+                espanol_revenga::fast(FastForm(kern), ctx, t, out),
+            (OperatorName::DirectSecondDerivative, Path::Reference) =>
+                direct::reference(ReferenceForm(kern), ctx, t, out),
+            (OperatorName::DirectSecondDerivative, Path::Fast) =>
+                direct::fast(FastForm(kern), ctx, t, out),
+            (OperatorName::TwoFirstDerivatives, Path::Reference) =>
+                two_first_derivatives::reference(ReferenceForm(kern), ctx, t, out),
+            (OperatorName::TwoFirstDerivatives, Path::Fast) =>
+                two_first_derivatives::fast(FastForm(kern), ctx, t, out),
+        }
+        if let Some(ac) = ctx.artificial {
+            match path {
+                Path::Reference => ac.add_reference(ReferenceForm(kern), ctx, t, out),
+                Path::Fast => ac.add_fast(FastForm(kern), ctx, t, out),
+            }
+        }
+    });
+    Ok(())
+}
+
+/// Runs `body(a)` for every particle into `out[a]`: serially on the reference path.
+pub(crate) fn serial<T>(out: &mut [T], mut body: impl FnMut(usize) -> T) {
+    for (a, o) in out.iter_mut().enumerate() {
+        *o = body(a);
+    }
+}
+
+/// Rayon over chunks of particles; each chunk runs `chunk(start, out_chunk)`.
+pub(crate) fn parallel<T: Send>(out: &mut [T], chunk: impl Fn(usize, &mut [T]) + Sync) {
+    use rayon::prelude::*;
+    const CHUNK: usize = 256;
+    out.par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, o)| chunk(c * CHUNK, o));
+}

@@ -1,0 +1,37 @@
+//! From a lattice description to particles ready for an operator: generate, order by cell,
+//! solve ρ, h, Ω, and build the symmetric neighbour list.
+
+use crate::density::{solve_density, DensityOptions, DensityReport};
+use crate::error::Result;
+use crate::kernel::KernelName;
+use crate::neighbours::NeighbourList;
+use crate::particles::{LatticeInfo, LatticeSpec, ParticleSet};
+use crate::Path;
+
+/// Particles with density solved and their neighbour list.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// The particles.
+    pub set: ParticleSet,
+    /// Symmetric neighbour list.
+    pub neighbours: NeighbourList,
+    /// What the lattice generator did.
+    pub lattice: LatticeInfo,
+    /// What the density solve did.
+    pub density: DensityReport,
+}
+
+/// Builds the lattice, reorders it by cells of the kernel support (neighbours close in
+/// memory), and solves the density on `path`.
+pub fn prepare(spec: &LatticeSpec, kernel: KernelName, hfact: f64, path: Path) -> Result<Prepared> {
+    let (mut set, lattice) = spec.build()?;
+    let h0 = hfact * lattice.volume_per_particle.powf(1.0 / set.dim() as f64);
+    set.sort_by_cell(kernel.radius() * h0);
+    let density = solve_density(&mut set, kernel, &DensityOptions::new(hfact), path)?;
+    Ok(Prepared {
+        neighbours: density.neighbours.clone(),
+        set,
+        lattice,
+        density,
+    })
+}

@@ -1,0 +1,89 @@
+//! Helpers shared by the integration tests: lattices and their vectors.
+#![allow(dead_code)]
+
+use sph_diffusion::kernel::KernelName;
+use sph_diffusion::particles::{Lattice, LatticeSpec};
+use sph_diffusion::setup::{prepare, Prepared};
+use sph_diffusion::Path;
+
+/// A lattice in [−1, 1]^ν (other sides rounded to whole periods), density solved.
+pub fn prepared(
+    l: Lattice,
+    n: usize,
+    jitter: f64,
+    seed: u64,
+    kernel: KernelName,
+    hfact: f64,
+) -> Prepared {
+    let dim = l.dim();
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for k in 0..dim {
+        lo[k] = -1.0;
+        hi[k] = 1.0;
+    }
+    let spec = LatticeSpec {
+        lattice: l,
+        n,
+        lo,
+        hi,
+        jitter,
+        seed,
+        rho0: 1.0,
+    };
+    prepare(&spec, kernel, hfact, Path::Fast)
+        .unwrap_or_else(|e| panic!("{l} n={n} {kernel} {hfact}: {e}"))
+}
+
+/// (ν-th root of the volume per particle) / dx for each lattice.
+pub fn volume_factor(l: Lattice) -> f64 {
+    match l {
+        Lattice::Hexagonal => (3f64.sqrt() / 2.0).sqrt(),
+        Lattice::ClosePacked => 2f64.powf(1.0 / 3.0),
+        _ => 1.0,
+    }
+}
+
+/// The smallest n along x whose box holds twice the support with a margin for jitter.
+pub fn n_for(l: Lattice, kernel: KernelName, hfact: f64, jitter: f64) -> usize {
+    let support = kernel.radius() * hfact * volume_factor(l) * (1.0 + 2.0 * jitter) * 1.15;
+    let n = (2.0 * support).ceil() as usize + 2;
+    if l == Lattice::ClosePacked {
+        n + n % 2
+    } else {
+        n
+    }
+}
+
+/// Lattice vectors of the perfect lattice with x-spacing dx within `radius`, self excluded,
+/// enumerated from the primitive vectors (independent of the neighbour search).
+pub fn lattice_vectors(l: Lattice, dx: f64, radius: f64) -> Vec<[f64; 3]> {
+    let basis: Vec<[f64; 3]> = match l {
+        Lattice::Line => vec![[dx, 0.0, 0.0]],
+        Lattice::Square => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0]],
+        Lattice::Hexagonal => vec![[dx, 0.0, 0.0], [0.5 * dx, 0.5 * 3f64.sqrt() * dx, 0.0]],
+        Lattice::Cubic => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0], [0.0, 0.0, dx]],
+        Lattice::ClosePacked => vec![[dx, dx, 0.0], [dx, 0.0, dx], [0.0, dx, dx]],
+    };
+    let m = (radius / dx).ceil() as i64 + 2;
+    let mut out = Vec::new();
+    let range = |k: usize| if k < basis.len() { -m..=m } else { 0..=0 };
+    for i in range(0) {
+        for j in range(1) {
+            for k in range(2) {
+                let c = [i, j, k];
+                let mut v = [0.0; 3];
+                for (b, &ci) in basis.iter().zip(c.iter()) {
+                    for ax in 0..3 {
+                        v[ax] += ci as f64 * b[ax];
+                    }
+                }
+                let r2: f64 = v.iter().map(|x| x * x).sum();
+                if r2 > 0.0 && r2 < radius * radius {
+                    out.push(v);
+                }
+            }
+        }
+    }
+    out
+}
