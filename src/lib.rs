@@ -17,6 +17,7 @@ pub mod density;
 pub mod error;
 pub mod kernel;
 pub mod lanes;
+pub mod lattice_sum;
 pub mod neighbours;
 pub mod operator;
 pub mod particles;

@@ -28,67 +28,6 @@ fn lattice(lattice: Lattice, n: usize, jitter: f64) -> ParticleSet {
     .0
 }
 
-/// Lattice vectors of a perfect lattice within `radius` of the origin (self excluded),
-/// enumerated directly from the primitive cell, independent of the neighbour search.
-fn lattice_vectors(l: Lattice, dx: f64, radius: f64) -> Vec<[f64; 3]> {
-    let basis: Vec<[f64; 3]> = match l {
-        Lattice::Line => vec![[dx, 0.0, 0.0]],
-        Lattice::Square => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0]],
-        Lattice::Hexagonal => vec![[dx, 0.0, 0.0], [0.5 * dx, 0.5 * 3f64.sqrt() * dx, 0.0]],
-        Lattice::Cubic => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0], [0.0, 0.0, dx]],
-        // fcc primitive vectors for a conventional cube of side a = 2 dx.
-        Lattice::ClosePacked => vec![[dx, dx, 0.0], [dx, 0.0, dx], [0.0, dx, dx]],
-    };
-    let m = (radius / dx).ceil() as i64 + 2;
-    let mut out = Vec::new();
-    let range = |k: usize| if k < basis.len() { -m..=m } else { 0..=0 };
-    for i in range(0) {
-        for j in range(1) {
-            for k in range(2) {
-                let c = [i, j, k];
-                let mut v = [0.0; 3];
-                for (b, &ci) in basis.iter().zip(c.iter()) {
-                    for ax in 0..3 {
-                        v[ax] += ci as f64 * b[ax];
-                    }
-                }
-                let r2: f64 = v.iter().map(|x| x * x).sum();
-                if r2 > 0.0 && r2 < radius * radius {
-                    out.push(v);
-                }
-            }
-        }
-    }
-    out
-}
-
-/// Solves h = h_fact (m/ρ)^(1/ν), ρ = m Σ W on the infinite lattice by bisection.
-fn lattice_density<K: Kernel>(l: Lattice, dx: f64, vol: f64, hfact: f64) -> (f64, usize) {
-    let dim = l.dim();
-    let kern = Normalised::<K>::new(dim);
-    let rho_of = |h: f64| {
-        let vs = lattice_vectors(l, dx, K::RADIUS * h);
-        let s: f64 = vs
-            .iter()
-            .map(|v| kern.w((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt(), h))
-            .sum();
-        (vol * (kern.w(0.0, h) + s), vs.len())
-    };
-    let g = |h: f64| rho_of(h).0 - vol * (hfact / h).powi(dim as i32);
-    let h0 = hfact * vol.powf(1.0 / dim as f64);
-    let (mut lo, mut hi) = (0.5 * h0, 2.0 * h0);
-    assert!(g(lo) < 0.0 && g(hi) > 0.0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if g(mid) < 0.0 {
-            lo = mid
-        } else {
-            hi = mid
-        }
-    }
-    rho_of(0.5 * (lo + hi))
-}
-
 #[test]
 fn perfect_lattices_match_independent_lattice_sums_and_spec() {
     // SPEC §8, M4 at h_fact 1.2: ρ/ρ₀ − 1 and neighbours excluding self (two significant digits).
@@ -110,7 +49,9 @@ fn perfect_lattices_match_independent_lattice_sums_and_spec() {
             Path::Fast,
         )
         .unwrap();
-        let (rho_lat, ngb_lat) = lattice_density::<sph_diffusion::kernel::M4>(l, dx, vol, 1.2);
+        let st = sph_diffusion::lattice_sum::lattice_state(KernelName::M4, l, dx, 1.2);
+        assert!((st.m - vol).abs() < 1e-15);
+        let (rho_lat, ngb_lat) = (st.rho, st.neighbours);
         let dev = set.rho[0] - 1.0;
         println!(
             "{l}: rho/rho0 - 1 = {dev:+.3e}, neighbours {}",

@@ -5,11 +5,12 @@
 
 mod common;
 
-use common::{lattice_vectors, n_for, prepared};
+use common::{n_for, prepared};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence};
-use sph_diffusion::conductivity::{apply, field_aligned, quad, trace, Conductivity, Mean, Sym3};
-use sph_diffusion::kernel::{with_kernel, Kernel, KernelName, Normalised};
+use sph_diffusion::conductivity::{apply, field_aligned, Conductivity, Mean, Sym3};
+use sph_diffusion::kernel::KernelName;
+use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
 use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
@@ -297,62 +298,6 @@ fn linear_field_gives_zero_away_from_the_seam() {
     }
 }
 
-/// λ(k) of each operator from a lattice sum over the perfect lattice's vectors s = r_a − r_b,
-/// with uniform ρ, h, Ω (SPEC §8). Independent of the neighbour list and of the operator code.
-fn lattice_rate<K: Kernel>(
-    op: OperatorName,
-    l: Lattice,
-    p: &Prepared,
-    dx: f64,
-    kt: &Sym3,
-    kv: [f64; 3],
-) -> f64 {
-    let dim = p.set.dim();
-    let kern = Normalised::<K>::new(dim);
-    let (m, rho, h, omega) = (p.set.mass[0], p.set.rho[0], p.set.h[0], p.set.omega[0]);
-    let nu = dim as f64;
-    let vs = lattice_vectors(l, dx, K::RADIUS * h);
-    let ks = |s: &[f64; 3]| kv[0] * s[0] + kv[1] * s[1] + kv[2] * s[2];
-    let unit = |s: &[f64; 3]| {
-        let r = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
-        (r, [s[0] / r, s[1] / r, s[2] / r])
-    };
-    match op {
-        OperatorName::Brookshaw | OperatorName::EspanolRevenga => vs
-            .iter()
-            .map(|s| {
-                let (r, sh) = unit(s);
-                let bracket = if op == OperatorName::Brookshaw {
-                    2.0 * kt[0]
-                } else {
-                    (nu + 2.0) * quad(kt, sh) - trace(kt)
-                };
-                m / (rho * rho) * bracket * kern.dw(r, h) / r * (1.0 - ks(s).cos())
-            })
-            .sum(),
-        OperatorName::DirectSecondDerivative => vs
-            .iter()
-            .map(|s| {
-                let (r, sh) = unit(s);
-                let rkr = quad(kt, sh);
-                let hess = kern.d2w(r, h) * rkr + kern.dw(r, h) / r * (trace(kt) - rkr);
-                m / rho * (ks(s).cos() - 1.0) * hess / rho
-            })
-            .sum(),
-        OperatorName::TwoFirstDerivatives => {
-            let mut g = [0.0; 3];
-            for s in &vs {
-                let (r, sh) = unit(s);
-                let c = m / (omega * rho) * ks(s).sin() * kern.dw(r, h);
-                for d in 0..3 {
-                    g[d] += c * sh[d];
-                }
-            }
-            -quad(kt, g) / rho
-        }
-    }
-}
-
 #[test]
 fn sine_modes_are_eigenvectors_with_the_lattice_sum_rate() {
     for &l in &[
@@ -399,8 +344,16 @@ fn sine_modes_are_eigenvectors_with_the_lattice_sum_rate() {
                     })
                     .collect();
                 for op in operators_for(k) {
-                    let lambda =
-                        with_kernel!(kernel, K => lattice_rate::<K>(op, l, &p, dx, kt, kv));
+                    let lambda = {
+                        let st = LatticeState {
+                            m: p.set.mass[0],
+                            rho: p.set.rho[0],
+                            h: p.set.h[0],
+                            omega: p.set.omega[0],
+                            neighbours: 0,
+                        };
+                        sine_rate(op, kernel, l, dx, &st, kt, kv)
+                    };
                     let (r, f) = both_paths(op, &ctx, &t);
                     for a in 0..t.len() {
                         // Round-off of the sums, plus the h iteration's 1e-12 spread in ρ, h, Ω

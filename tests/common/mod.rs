@@ -54,36 +54,3 @@ pub fn n_for(l: Lattice, kernel: KernelName, hfact: f64, jitter: f64) -> usize {
         n
     }
 }
-
-/// Lattice vectors of the perfect lattice with x-spacing dx within `radius`, self excluded,
-/// enumerated from the primitive vectors (independent of the neighbour search).
-pub fn lattice_vectors(l: Lattice, dx: f64, radius: f64) -> Vec<[f64; 3]> {
-    let basis: Vec<[f64; 3]> = match l {
-        Lattice::Line => vec![[dx, 0.0, 0.0]],
-        Lattice::Square => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0]],
-        Lattice::Hexagonal => vec![[dx, 0.0, 0.0], [0.5 * dx, 0.5 * 3f64.sqrt() * dx, 0.0]],
-        Lattice::Cubic => vec![[dx, 0.0, 0.0], [0.0, dx, 0.0], [0.0, 0.0, dx]],
-        Lattice::ClosePacked => vec![[dx, dx, 0.0], [dx, 0.0, dx], [0.0, dx, dx]],
-    };
-    let m = (radius / dx).ceil() as i64 + 2;
-    let mut out = Vec::new();
-    let range = |k: usize| if k < basis.len() { -m..=m } else { 0..=0 };
-    for i in range(0) {
-        for j in range(1) {
-            for k in range(2) {
-                let c = [i, j, k];
-                let mut v = [0.0; 3];
-                for (b, &ci) in basis.iter().zip(c.iter()) {
-                    for ax in 0..3 {
-                        v[ax] += ci as f64 * b[ax];
-                    }
-                }
-                let r2: f64 = v.iter().map(|x| x * x).sum();
-                if r2 > 0.0 && r2 < radius * radius {
-                    out.push(v);
-                }
-            }
-        }
-    }
-    out
-}
