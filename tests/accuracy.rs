@@ -8,6 +8,8 @@
 //! - Español–Revenga with K = kI is Brookshaw's operator, so the same floor;
 //! - ER at an angle and the direct operator: floors measured and reported.
 
+#![allow(clippy::needless_range_loop)]
+
 use sph_diffusion::conductivity::{field_aligned, isotropic_tensor, quad, Sym3};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::lattice_sum::{lattice_state, sine_rate};
