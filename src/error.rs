@@ -64,6 +64,23 @@ pub enum Error {
     /// A conductivity that is not a symmetric positive semi-definite tensor, or not finite.
     #[error("conductivity: {0}")]
     Conductivity(String),
+    /// A field became NaN or infinite during a run.
+    #[error("{field} became {value} at particle {particle} (position {position:?}) at t = {time}")]
+    NonFinite {
+        /// Field name.
+        field: String,
+        /// Particle index.
+        particle: usize,
+        /// Its position.
+        position: [f64; 3],
+        /// Simulated time.
+        time: f64,
+        /// The value.
+        value: f64,
+    },
+    /// A file could not be written or read.
+    #[error("{0}")]
+    Io(String),
     /// Invalid input to an operator or stepper.
     #[error("{0}")]
     Invalid(String),

@@ -20,8 +20,13 @@ pub mod lanes;
 pub mod lattice_sum;
 pub mod neighbours;
 pub mod operator;
+pub mod output;
 pub mod particles;
+pub mod problem;
+pub mod run;
+pub mod scene;
 pub mod setup;
+pub mod step;
 
 pub use error::{Error, Result};
 

@@ -1,1 +1,365 @@
-fn main() {}
+//! `sphdiff`: run, check and create SPH diffusion scenes. Parsing and printing only; the work
+//! is in the library.
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sph_diffusion::run::{run, Progress, RunOptions};
+use sph_diffusion::scene::{self, presets};
+use sph_diffusion::setup::prepare;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(
+    name = "sphdiff",
+    version,
+    about = "Isotropic and anisotropic diffusion ρ du/dt = ∇·(K∇T) with SPH",
+    long_about = "Isotropic and anisotropic diffusion ρ du/dt = ∇·(K∇T) with smoothed particle \
+                  hydrodynamics (Biriukov & Price 2019).\n\n\
+                  A scene (TOML) names a problem preset, particles, kernel, operator, conductivity, \
+                  stepper and output; `sphdiff new PROBLEM` prints one with every default written out.\n\n\
+                  Exit status: 0 success, 1 the run failed (NaN, solver, I/O), 2 bad input (scene, flags)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene: writes VTK snapshots (.vtu + .pvd) and summary.json to the output directory.
+    Run {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// Output directory (default: the scene's [output] dir).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Overwrite an existing, non-empty output directory.
+        #[arg(long)]
+        force: bool,
+        /// Stop with an error after this many steps.
+        #[arg(long)]
+        max_steps: Option<usize>,
+        /// Stop with an error after this many wall-clock seconds.
+        #[arg(long)]
+        max_wall: Option<f64>,
+    },
+    /// Validate a scene and print what would be computed (particles, neighbours, fields,
+    /// stable step, steps, memory) without running it.
+    Check {
+        /// The scene file (TOML).
+        scene: PathBuf,
+    },
+    /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt.
+    New {
+        /// The preset.
+        problem: String,
+        /// Dimension (default: 2).
+        #[arg(long, default_value_t = 2)]
+        dim: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::New { problem, dim } => match presets::template(&problem, dim) {
+            Ok(t) => {
+                print!("{t}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Check { scene } => check(&scene),
+        Command::Run {
+            scene,
+            out,
+            threads,
+            force,
+            max_steps,
+            max_wall,
+        } => {
+            if let Some(n) = threads {
+                if n == 0 {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(2);
+                }
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .expect("thread pool");
+            }
+            run_scene(&scene, out, force, max_steps, max_wall)
+        }
+    }
+}
+
+fn load(path: &std::path::Path) -> Result<scene::Scene, ExitCode> {
+    scene::load(path).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
+}
+
+fn check(path: &std::path::Path) -> ExitCode {
+    let sc = match load(path) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let start = Instant::now();
+    let p = match prepare(&sc.lattice, sc.kernel, sc.hfact, sc.path) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: {}: {e}", path.display());
+            return ExitCode::from(2);
+        }
+    };
+    let n = p.set.len();
+    println!(
+        "scene        {} ({}, {}D)",
+        sc.name,
+        sc.problem.name(),
+        sc.dim
+    );
+    println!(
+        "particles    {n} on a {} lattice, n = {} along x, spacing {:.4e}, jitter {}",
+        sc.lattice.lattice, sc.lattice.n, p.lattice.spacing, sc.lattice.jitter
+    );
+    let d = p.set.domain;
+    let sides: Vec<String> = (0..sc.dim)
+        .map(|k| format!("[{:.6}, {:.6}]", d.lo[k], d.lo[k] + d.len[k]))
+        .collect();
+    println!(
+        "box          {}{}",
+        sides.join(" × "),
+        if p.lattice.box_adjusted {
+            "  (adjusted to whole lattice periods)"
+        } else {
+            ""
+        }
+    );
+    println!(
+        "kernel       {} at hfact {}: {:.1} neighbours on average (self excluded)",
+        sc.kernel,
+        sc.hfact,
+        p.neighbours.mean_count()
+    );
+    println!("operator     {} ({} path)", sc.operator, sc.path.as_str());
+    println!(
+        "conductivity {:?}{}",
+        sc.conductivity,
+        if sc.artificial.is_some() {
+            " + artificial conductivity"
+        } else {
+            ""
+        }
+    );
+    let source = match sph_diffusion::run::conductivity(&sc, &p) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let rho_cv = sc.rho0 * sc.c_v;
+    let t: Vec<f64> = (0..n)
+        .map(|a| {
+            sc.problem
+                .initial(p.set.position(a), &d, &sc.conductivity, rho_cv)
+        })
+        .collect();
+    let mut sys = sph_diffusion::step::Diffusion::new(
+        sc.operator,
+        sc.path,
+        &p.set,
+        &p.neighbours,
+        sc.kernel,
+        source,
+        sc.c_v,
+        sc.artificial,
+    );
+    match sph_diffusion::step::timestep::estimate(
+        &mut sys,
+        &t,
+        sph_diffusion::run::SPECTRUM_ITERATIONS,
+    ) {
+        Ok(s) => {
+            let dt_fe = 2.0 / s.radius;
+            println!(
+                "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = 2/ρ = {dt_fe:.4e}",
+                s.lambda_min, s.lambda_max
+            );
+            if s.lambda_max > 1e-8 * s.radius {
+                println!(
+                    "warning      growing modes: largest eigenvalue {:+.3e}",
+                    s.lambda_max
+                );
+            }
+            let dt = sc.dt.unwrap_or(sc.safety * dt_fe);
+            let steps = match sc.stepper {
+                scene::Stepper::Rkl2 => {
+                    let tau = sc.dt.unwrap_or(sc.every);
+                    let s = sph_diffusion::step::rkl2::stages_for(tau, sc.safety * dt_fe);
+                    format!("{} super-steps of {s} stages", (sc.t_end / tau).ceil())
+                }
+                _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
+            };
+            println!(
+                "stepper      {} to t = {}: about {steps}",
+                sc.stepper.as_str(),
+                sc.t_end
+            );
+        }
+        Err(e) => println!("spectrum     could not be estimated: {e}"),
+    }
+    let mut fields = vec!["T", "rho", "h", "m", "omega", "id", "du_dt", "K"];
+    if sc.operator == sph_diffusion::operator::OperatorName::TwoFirstDerivatives {
+        fields.push("grad_T");
+    }
+    if sc
+        .problem
+        .exact(p.set.position(0), 0.0, &d, &sc.conductivity, rho_cv)
+        .is_some()
+    {
+        fields.extend(["T_exact", "error"]);
+    }
+    println!(
+        "output       {} every {} (fields {})",
+        sc.output_dir,
+        sc.every,
+        fields.join(", ")
+    );
+    // SoA state (pos 3, m, ρ, h, Ω, id) + neighbour list + T, K (6), rates and stepper work.
+    let per_particle = 8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0) + 4.0 * p.neighbours.mean_count() + 8.0;
+    println!(
+        "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
+        per_particle * n as f64 / 1048576.0,
+        start.elapsed().as_secs_f64()
+    );
+    ExitCode::SUCCESS
+}
+
+fn run_scene(
+    path: &std::path::Path,
+    out: Option<PathBuf>,
+    force: bool,
+    max_steps: Option<usize>,
+    max_wall: Option<f64>,
+) -> ExitCode {
+    let sc = match load(path) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let out_dir = out.unwrap_or_else(|| PathBuf::from(&sc.output_dir));
+    if out_dir.exists()
+        && std::fs::read_dir(&out_dir)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(true)
+        && !force
+    {
+        eprintln!(
+            "error: output directory {} exists and is not empty; pass --force to overwrite it",
+            out_dir.display()
+        );
+        return ExitCode::from(2);
+    }
+    let terminal = std::io::stderr().is_terminal();
+    let bar = terminal.then(|| {
+        let b = ProgressBar::new(1000);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]",
+            )
+            .expect("template"),
+        );
+        b
+    });
+    let mut last_log = Instant::now();
+    let mut last_fraction = 0.0;
+    let mut progress = |p: &Progress| {
+        let fraction = p.time / p.t_end;
+        if let Some(b) = &bar {
+            b.set_position((fraction * 1000.0) as u64);
+            b.set_message(format!("{:.4e} step {} dt {:.3e}", p.time, p.steps, p.dt));
+        } else if fraction - last_fraction >= 0.1
+            || last_log.elapsed().as_secs_f64() > 10.0
+            || fraction >= 1.0
+        {
+            let eta = if fraction > 0.0 {
+                p.wall * (1.0 - fraction) / fraction
+            } else {
+                0.0
+            };
+            eprintln!(
+                "t = {:.4e} / {:.4e} ({:.0}%), step {}, dt {:.3e}, wall {:.1} s, eta {:.1} s",
+                p.time,
+                p.t_end,
+                100.0 * fraction,
+                p.steps,
+                p.dt,
+                p.wall,
+                eta
+            );
+            last_log = Instant::now();
+            last_fraction = fraction;
+        }
+    };
+    let mut warn = |w: &str| eprintln!("warning: {w}");
+    let mut opts = RunOptions {
+        out_dir: out_dir.clone(),
+        max_steps,
+        max_wall,
+        progress: &mut progress,
+        warn: &mut warn,
+    };
+    let result = run(&sc, &mut opts);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    match result {
+        Ok(s) => {
+            println!(
+                "{}: {} particles, {} steps, t = {:.6e}, wall {:.2} s",
+                s.name, s.n_particles, s.steps, s.t_end, s.wall_seconds
+            );
+            let show = |x: Option<f64>| x.map_or("null".to_string(), |v| format!("{v:.4e}"));
+            println!(
+                "l1 {} l2 {} linf {} field_min {} field_max {} energy drift {}",
+                show(s.l1),
+                show(s.l2),
+                show(s.linf),
+                show(s.field_min),
+                show(s.field_max),
+                show(s.energy_rel_drift)
+            );
+            if let Some(e) = s.e_leak {
+                println!("e_leak {e:.4e}");
+            }
+            if let Some(k) = s.kappa_ratio {
+                println!("kappa_ratio {k:.4e}");
+            }
+            println!(
+                "wrote {} snapshots and summary.json to {}",
+                s.snapshots,
+                out_dir.display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            eprintln!(
+                "snapshots written before the failure are kept in {}",
+                out_dir.display()
+            );
+            ExitCode::from(1)
+        }
+    }
+}

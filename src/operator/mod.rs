@@ -305,3 +305,30 @@ pub(crate) fn parallel<T: Send>(out: &mut [T], chunk: impl Fn(usize, &mut [T]) +
         .enumerate()
         .for_each(|(c, o)| chunk(c * CHUNK, o));
 }
+
+/// The diagonal A_aa = Σ_b c_ab of the pairwise operators (du_a/dt = Σ_b c_ab (T_a − T_b)),
+/// reference kernel forms: the monotone forward-Euler step is dt ≤ 1/max_a |A_aa| (SPEC §3.1).
+/// `None` for the operators that are not a sum of pair coefficients (direct, 2FD).
+pub fn pair_diagonal(op: OperatorName, ctx: &Context) -> Result<Option<Vec<f64>>> {
+    check(op, ctx)?;
+    let n = ctx.set.len();
+    Ok(with_kernel!(ctx.kernel, K => {
+        let form = ReferenceForm(Normalised::<K>::new(ctx.set.dim()));
+        let coefficient = match op {
+            OperatorName::Brookshaw => brookshaw::coefficient::<ReferenceForm<K>>,
+            OperatorName::EspanolRevenga => espanol_revenga::coefficient::<ReferenceForm<K>>,
+            _ => return Ok(None),
+        };
+        Some(
+            (0..n)
+                .map(|a| {
+                    ctx.neighbours
+                        .of(a)
+                        .iter()
+                        .map(|&b| coefficient(form, ctx, a, b as usize, &Pair::new(ctx.set, a, b as usize)))
+                        .sum()
+                })
+                .collect(),
+        )
+    }))
+}

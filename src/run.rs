@@ -1,0 +1,560 @@
+//! Runs a scene: particles → density → conductivity → stepper → snapshots and summary.
+//! Nothing here prints; progress goes to a callback and the CLI decides how to show it.
+
+use crate::conductivity::{Conductivity, NonlinearK};
+use crate::error::{Error, Result};
+use crate::output::pvd::Collection;
+use crate::output::vtk::{write_vtu, Compression, Field, FieldData};
+use crate::scene::{ConductivitySpec, Scene, Stepper};
+use crate::setup::{prepare, Prepared};
+use crate::step::explicit::{self, Integrator};
+use crate::step::timestep::{estimate, paper_coefficient, Spectrum};
+use crate::step::{check_finite, rkl2, ConductivitySource, Diffusion};
+use serde::Serialize;
+use std::path::{Path as FsPath, PathBuf};
+use std::time::Instant;
+
+/// Lanczos iterations for the spectral radius (each one rate evaluation).
+pub const SPECTRUM_ITERATIONS: usize = 40;
+/// Steps between re-estimates of the spectrum when K depends on T.
+pub const RESTIMATE_EVERY: usize = 20;
+
+/// What the run reports as it goes.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// Simulated time.
+    pub time: f64,
+    /// End time.
+    pub t_end: f64,
+    /// Steps (super-steps for RKL2).
+    pub steps: usize,
+    /// Last step.
+    pub dt: f64,
+    /// Wall time so far.
+    pub wall: f64,
+}
+
+/// How to run.
+pub struct RunOptions<'a> {
+    /// Output directory (created).
+    pub out_dir: PathBuf,
+    /// Stop after this many steps (an error, so the run is not mistaken for complete).
+    pub max_steps: Option<usize>,
+    /// Stop after this many wall seconds.
+    pub max_wall: Option<f64>,
+    /// Called after every step.
+    pub progress: &'a mut dyn FnMut(&Progress),
+    /// Warnings for the user (an explicit dt above the stable limit, box adjusted, …).
+    pub warn: &'a mut dyn FnMut(&str),
+}
+
+/// The `summary.json` contract (issue 4). Non-finite numbers are written as null.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Bumped when a field changes meaning.
+    pub schema_version: u32,
+    /// Scene name.
+    pub name: String,
+    /// Problem preset.
+    pub problem: String,
+    /// Dimension.
+    pub dim: usize,
+    /// Particle count.
+    pub n_particles: usize,
+    /// Mean neighbours, self excluded.
+    pub neighbours_mean: f64,
+    /// Operator.
+    pub operator: String,
+    /// Kernel.
+    pub kernel: String,
+    /// h_fact.
+    pub hfact: f64,
+    /// Path (fast | reference).
+    pub path: String,
+    /// Stepper.
+    pub stepper: String,
+    /// Steps taken (super-steps for RKL2).
+    pub steps: usize,
+    /// Rate evaluations, the spectrum estimates included.
+    pub rate_evaluations: usize,
+    /// Smallest step, not counting steps shortened to hit an output time.
+    pub dt_min: Option<f64>,
+    /// Largest step, likewise.
+    pub dt_max: Option<f64>,
+    /// Time reached.
+    pub t_end: f64,
+    /// Wall-clock seconds of the whole run.
+    pub wall_seconds: f64,
+    /// Σ m c_v T at the start.
+    pub energy_initial: Option<f64>,
+    /// Σ m c_v T at the end.
+    pub energy_final: Option<f64>,
+    /// (final − initial) / Σ m c_v |T₀|.
+    pub energy_rel_drift: Option<f64>,
+    /// Smallest value of T over all particles and steps.
+    pub field_min: Option<f64>,
+    /// Largest value of T over all particles and steps.
+    pub field_max: Option<f64>,
+    /// Σ V|e| / Σ V at t_end, e = T − T_ref.
+    pub l1: Option<f64>,
+    /// (Σ V e² / Σ V)^½.
+    pub l2: Option<f64>,
+    /// max |e|.
+    pub linf: Option<f64>,
+    /// Ring: Σ_{r ∉ (0.5, 0.7)} V (T − 10).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e_leak: Option<f64>,
+    /// Loops: κ_∥ / κ_⊥,eff.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kappa_ratio: Option<f64>,
+    /// Spectral radius estimate of dT/dt = A T at the start.
+    pub spectral_radius: Option<f64>,
+    /// Largest eigenvalue estimate (> 0: growing modes).
+    pub lambda_max: Option<f64>,
+    /// The stable explicit step 2/ρ(A) (forward Euler and RK2).
+    pub dt_stable: Option<f64>,
+    /// The paper's C h²/κ_max for comparison (SPEC §5).
+    pub dt_paper: Option<f64>,
+    /// RKL2 stages per super-step (last one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rkl2_stages: Option<usize>,
+    /// Snapshots written.
+    pub snapshots: usize,
+    /// Warnings raised.
+    pub warnings: Vec<String>,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// Builds the conductivity of a scene on its particles.
+pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
+    let set = &p.set;
+    let n = set.len();
+    let dim = scene.dim;
+    Ok(match scene.conductivity {
+        ConductivitySpec::PorousMedium { eta } => {
+            ConductivitySource::Nonlinear(NonlinearK::PorousMedium { eta })
+        }
+        ConductivitySpec::Azimuthal {
+            kappa_parallel,
+            kappa_perp,
+        } => ConductivitySource::Fixed(Conductivity::azimuthal(
+            set,
+            kappa_parallel,
+            kappa_perp,
+            [0.0, 0.0],
+        )?),
+        ConductivitySpec::Isotropic(k) => {
+            ConductivitySource::Fixed(Conductivity::isotropic(n, dim, k)?)
+        }
+        ref spec => {
+            let t = spec.tensor(dim);
+            let iso = t[3] == 0.0 && t[4] == 0.0 && t[5] == 0.0 && (0..dim).all(|i| t[i] == t[0]);
+            if iso {
+                ConductivitySource::Fixed(Conductivity::isotropic(n, dim, t[0])?)
+            } else {
+                ConductivitySource::Fixed(Conductivity::constant_tensor(n, t)?)
+            }
+        }
+    })
+}
+
+/// Error norms of `t` against the scene's reference at `time`.
+pub fn errors(
+    scene: &Scene,
+    set: &crate::particles::ParticleSet,
+    t: &[f64],
+    time: f64,
+) -> Option<(f64, f64, f64)> {
+    let rho_cv = scene.rho0 * scene.c_v;
+    let (mut s1, mut s2, mut vol, mut linf) = (0.0, 0.0, 0.0, 0.0f64);
+    for a in 0..set.len() {
+        let x = set.position(a);
+        let r = scene
+            .problem
+            .error_reference(x, time, &set.domain, &scene.conductivity, rho_cv)?;
+        let e = t[a] - r;
+        let v = set.volume(a);
+        s1 += v * e.abs();
+        s2 += v * e * e;
+        vol += v;
+        linf = linf.max(e.abs());
+    }
+    Some((s1 / vol, (s2 / vol).sqrt(), linf))
+}
+
+/// The output paths of snapshot `index`.
+pub fn snapshot_name(scene: &Scene, index: usize) -> String {
+    format!("{}_{index:05}.vtu", scene.name)
+}
+
+struct Writer<'a> {
+    scene: &'a Scene,
+    dir: &'a FsPath,
+    pvd: Collection,
+    count: usize,
+}
+
+impl Writer<'_> {
+    fn write(&mut self, p: &Prepared, sys: &Diffusion, t: &[f64], time: f64) -> Result<()> {
+        let set = &p.set;
+        let n = set.len();
+        let points: Vec<[f64; 3]> = (0..n).map(|a| set.position(a)).collect();
+        let mut fields = vec![
+            Field {
+                name: "T".into(),
+                data: FieldData::Scalar(t.to_vec()),
+            },
+            Field {
+                name: "rho".into(),
+                data: FieldData::Scalar(set.rho.clone()),
+            },
+            Field {
+                name: "h".into(),
+                data: FieldData::Scalar(set.h.clone()),
+            },
+            Field {
+                name: "m".into(),
+                data: FieldData::Scalar(set.mass.clone()),
+            },
+            Field {
+                name: "omega".into(),
+                data: FieldData::Scalar(set.omega.clone()),
+            },
+            Field {
+                name: "id".into(),
+                data: FieldData::Scalar(set.id.iter().map(|&i| i as f64).collect()),
+            },
+        ];
+        let rho_cv = self.scene.rho0 * self.scene.c_v;
+        let exact: Option<Vec<f64>> = (0..n)
+            .map(|a| {
+                self.scene.problem.exact(
+                    set.position(a),
+                    time,
+                    &set.domain,
+                    &self.scene.conductivity,
+                    rho_cv,
+                )
+            })
+            .collect();
+        if let Some(ex) = exact {
+            let err = t.iter().zip(&ex).map(|(a, b)| a - b).collect();
+            fields.push(Field {
+                name: "T_exact".into(),
+                data: FieldData::Scalar(ex),
+            });
+            fields.push(Field {
+                name: "error".into(),
+                data: FieldData::Scalar(err),
+            });
+        }
+        if sys.rates.du_dt.len() == n {
+            fields.push(Field {
+                name: "du_dt".into(),
+                data: FieldData::Scalar(sys.rates.du_dt.clone()),
+            });
+        }
+        if sys.rates.gradient.len() == n {
+            fields.push(Field {
+                name: "grad_T".into(),
+                data: FieldData::Vector(sys.rates.gradient.clone()),
+            });
+        }
+        if let Ok(k) = sys.conductivity_at(t) {
+            let full = k
+                .tensor
+                .iter()
+                .map(|s| [s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2]])
+                .collect();
+            fields.push(Field {
+                name: "K".into(),
+                data: FieldData::Tensor(full),
+            });
+        }
+        let name = snapshot_name(self.scene, self.count);
+        let compression = if self.scene.compress {
+            Compression::Zlib
+        } else {
+            Compression::None
+        };
+        write_vtu(&self.dir.join(&name), &points, &fields, compression)
+            .map_err(|e| Error::Io(format!("writing {}: {e}", self.dir.join(&name).display())))?;
+        self.pvd.push(time, name);
+        let pvd_path = self.dir.join(format!("{}.pvd", self.scene.name));
+        self.pvd
+            .write(&pvd_path)
+            .map_err(|e| Error::Io(format!("writing {}: {e}", pvd_path.display())))?;
+        self.count += 1;
+        Ok(())
+    }
+}
+
+/// Runs `scene` to its end time and returns the summary (also written as `summary.json`).
+pub fn run(scene: &Scene, opts: &mut RunOptions) -> Result<Summary> {
+    let start = Instant::now();
+    let mut warnings = Vec::new();
+    let mut warn = |w: String, opts: &mut RunOptions| {
+        (opts.warn)(&w);
+        warnings.push(w);
+    };
+    std::fs::create_dir_all(&opts.out_dir)
+        .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
+    let p = prepare(&scene.lattice, scene.kernel, scene.hfact, scene.path)?;
+    if p.lattice.box_adjusted {
+        warn(
+            format!(
+                "box adjusted to whole lattice periods: lengths {:?}",
+                &p.set.domain.len[..scene.dim]
+            ),
+            opts,
+        );
+    }
+    let source = conductivity(scene, &p)?;
+    let set = &p.set;
+    let n = set.len();
+    let rho_cv = scene.rho0 * scene.c_v;
+    let mut t: Vec<f64> = (0..n)
+        .map(|a| {
+            scene
+                .problem
+                .initial(set.position(a), &set.domain, &scene.conductivity, rho_cv)
+        })
+        .collect();
+    let mut sys = Diffusion::new(
+        scene.operator,
+        scene.path,
+        set,
+        &p.neighbours,
+        scene.kernel,
+        source,
+        scene.c_v,
+        scene.artificial,
+    );
+    let energy_initial = sys.energy(&t);
+    let energy_abs: f64 = set
+        .mass
+        .iter()
+        .zip(&t)
+        .map(|(m, x)| m * scene.c_v * x.abs())
+        .sum();
+    let (mut field_min, mut field_max) = minmax(&t);
+
+    let mut spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+    let first_spectrum = spectrum;
+    if spectrum.lambda_max > 1e-8 * spectrum.radius {
+        warn(format!(
+            "{} has growing modes on these particles: largest eigenvalue {:+.3e} (e-folding time {:.3e}) against a decay rate scale {:.3e}",
+            scene.operator, spectrum.lambda_max, 1.0 / spectrum.lambda_max, spectrum.radius
+        ), opts);
+    }
+    let dt_paper = paper_dt(scene, &p, &sys, &t);
+    let out_dir = opts.out_dir.clone();
+    let mut writer = Writer {
+        scene,
+        dir: &out_dir,
+        pvd: Collection::new(),
+        count: 0,
+    };
+    sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
+    writer.write(&p, &sys, &t, 0.0)?;
+
+    let mut time = 0.0;
+    let mut steps = 0usize;
+    let (mut dt_min, mut dt_max) = (f64::INFINITY, 0.0f64);
+    let mut next_output = scene.every.min(scene.t_end);
+    let mut ws = explicit::Workspace::new(n);
+    let mut ws_rkl = rkl2::Workspace::new(n);
+    let mut stages = None;
+    let nonlinear = matches!(sys.conductivity, ConductivitySource::Nonlinear(_));
+    let dt_fe = |s: &Spectrum| {
+        if s.radius > 0.0 {
+            2.0 / s.radius
+        } else {
+            f64::INFINITY
+        }
+    };
+    if let (Some(dt), Stepper::Explicit(_)) = (scene.dt, scene.stepper) {
+        if dt > dt_fe(&spectrum) {
+            warn(
+                format!(
+                    "dt = {dt:e} is above the stable explicit step {:.3e}: expect growth",
+                    dt_fe(&spectrum)
+                ),
+                opts,
+            );
+        }
+    }
+    while time < scene.t_end * (1.0 - 1e-14) {
+        if nonlinear && steps > 0 && steps % RESTIMATE_EVERY == 0 {
+            spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+        }
+        let stable = scene.safety * dt_fe(&spectrum);
+        let wanted = match scene.stepper {
+            Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
+            Stepper::Rkl2 => scene.dt.unwrap_or(next_output - time),
+            Stepper::Implicit { .. } => {
+                return Err(Error::Invalid("the implicit stepper is not available in this version (issue 5); use explicit or rkl2".into()))
+            }
+        };
+        let dt = wanted.min(next_output - time);
+        let clamped = dt < wanted;
+        match scene.stepper {
+            Stepper::Explicit(integ) => explicit::step(&mut sys, integ, &mut t, dt, &mut ws)?,
+            Stepper::Rkl2 => {
+                let s = rkl2::stages_for(dt, stable);
+                stages = Some(s);
+                rkl2::super_step(&mut sys, &mut t, dt, s, &mut ws_rkl)?;
+            }
+            Stepper::Implicit { .. } => unreachable!(),
+        }
+        time = if clamped { next_output } else { time + dt };
+        steps += 1;
+        if !clamped {
+            dt_min = dt_min.min(dt);
+            dt_max = dt_max.max(dt);
+        }
+        check_finite(&t, time, set, "T")?;
+        let (lo, hi) = minmax(&t);
+        field_min = field_min.min(lo);
+        field_max = field_max.max(hi);
+        (opts.progress)(&Progress {
+            time,
+            t_end: scene.t_end,
+            steps,
+            dt,
+            wall: start.elapsed().as_secs_f64(),
+        });
+        if time >= next_output * (1.0 - 1e-14) {
+            writer.write(&p, &sys, &t, time)?;
+            next_output = (next_output + scene.every).min(scene.t_end);
+        }
+        if let Some(max) = opts.max_steps {
+            if steps >= max && time < scene.t_end * (1.0 - 1e-14) {
+                return Err(Error::Invalid(format!(
+                    "stopped after --max-steps {max} at t = {time:e} of {}",
+                    scene.t_end
+                )));
+            }
+        }
+        if let Some(max) = opts.max_wall {
+            if start.elapsed().as_secs_f64() > max {
+                return Err(Error::Invalid(format!(
+                    "stopped after --max-wall {max} s at t = {time:e} of {}",
+                    scene.t_end
+                )));
+            }
+        }
+    }
+    let energy_final = sys.energy(&t);
+    let errs = errors(scene, set, &t, time);
+    let summary = Summary {
+        schema_version: 1,
+        name: scene.name.clone(),
+        problem: scene.problem.name().into(),
+        dim: scene.dim,
+        n_particles: n,
+        neighbours_mean: p.neighbours.mean_count(),
+        operator: scene.operator.to_string(),
+        kernel: scene.kernel.to_string(),
+        hfact: scene.hfact,
+        path: scene.path.as_str().into(),
+        stepper: match scene.stepper {
+            Stepper::Explicit(Integrator::Euler) => "explicit(euler)".to_string(),
+            Stepper::Explicit(Integrator::Rk2) => "explicit(rk2)".to_string(),
+            s => s.as_str().to_string(),
+        },
+        steps,
+        rate_evaluations: sys.evaluations,
+        dt_min: finite(dt_min),
+        dt_max: finite(dt_max).filter(|&d| d > 0.0),
+        t_end: time,
+        wall_seconds: start.elapsed().as_secs_f64(),
+        energy_initial: finite(energy_initial),
+        energy_final: finite(energy_final),
+        energy_rel_drift: finite((energy_final - energy_initial) / energy_abs),
+        field_min: finite(field_min),
+        field_max: finite(field_max),
+        l1: errs.and_then(|e| finite(e.0)),
+        l2: errs.and_then(|e| finite(e.1)),
+        linf: errs.and_then(|e| finite(e.2)),
+        e_leak: matches!(scene.problem, crate::scene::Problem::Ring)
+            .then(|| ring_leak(set, &t))
+            .and_then(finite),
+        kappa_ratio: loops_ratio(scene, set, &t, time).and_then(finite),
+        spectral_radius: finite(first_spectrum.radius),
+        lambda_max: finite(first_spectrum.lambda_max),
+        dt_stable: finite(dt_fe(&first_spectrum)),
+        dt_paper: dt_paper.and_then(finite),
+        rkl2_stages: stages,
+        snapshots: writer.count,
+        warnings,
+    };
+    let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+    crate::output::write_atomically(&opts.out_dir.join("summary.json"), |w| {
+        w.write_all(json.as_bytes())
+    })
+    .map_err(|e| Error::Io(format!("writing summary.json: {e}")))?;
+    Ok(summary)
+}
+
+fn minmax(t: &[f64]) -> (f64, f64) {
+    t.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        })
+}
+
+/// The paper's explicit step C h²/κ_max with κ_max the largest eigenvalue of K/(ρ c_v).
+fn paper_dt(scene: &Scene, p: &Prepared, sys: &Diffusion, t: &[f64]) -> Option<f64> {
+    let k = sys.conductivity_at(t).ok()?;
+    let set = &p.set;
+    let mut worst = f64::INFINITY;
+    for a in 0..set.len() {
+        let kmax = crate::conductivity::eigenvalues(&k.tensor[a])[2] / (set.rho[a] * scene.c_v);
+        if kmax > 0.0 {
+            worst = worst.min(set.h[a] * set.h[a] / kmax);
+        }
+    }
+    Some(paper_coefficient(scene.operator, scene.dim) * worst)
+}
+
+/// Heat outside the annulus 0.5 < r < 0.7: Σ V (T − 10).
+pub fn ring_leak(set: &crate::particles::ParticleSet, t: &[f64]) -> f64 {
+    (0..set.len())
+        .filter(|&a| {
+            let r = (set.pos[0][a].powi(2) + set.pos[1][a].powi(2)).sqrt();
+            !(0.5 < r && r < 0.7)
+        })
+        .map(|a| set.volume(a) * (t[a] - 10.0))
+        .sum()
+}
+
+fn loops_ratio(
+    scene: &Scene,
+    set: &crate::particles::ParticleSet,
+    t: &[f64],
+    time: f64,
+) -> Option<f64> {
+    let (r0, sigma) = match scene.problem {
+        crate::scene::Problem::Loops { r0, sigma } => (r0, sigma),
+        _ => return None,
+    };
+    let kappa_par = match scene.conductivity {
+        ConductivitySpec::Azimuthal { kappa_parallel, .. } => kappa_parallel,
+        _ => return None,
+    };
+    let r: Vec<f64> = (0..set.len())
+        .map(|a| (set.pos[0][a].powi(2) + set.pos[1][a].powi(2)).sqrt())
+        .collect();
+    let v: Vec<f64> = (0..set.len()).map(|a| set.volume(a)).collect();
+    let t0: Vec<f64> = (0..set.len())
+        .map(|a| crate::problem::loops::initial(set.position(a), r0, sigma))
+        .collect();
+    let s2 = crate::problem::loops::second_moment(&r, &v, t, r0);
+    let s2_0 = crate::problem::loops::second_moment(&r, &v, &t0, r0);
+    let k_eff = crate::problem::loops::kappa_perp_eff(s2, s2_0, time);
+    Some(crate::problem::loops::kappa_ratio(kappa_par, k_eff))
+}

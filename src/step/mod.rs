@@ -1,0 +1,138 @@
+//! Time integration of C dT/dt = L T (C = diag(m c_v)): the rate evaluation shared by every
+//! stepper, the stable-step estimate, explicit forward Euler and SSP-RK2, and RKL2
+//! super-time-stepping.
+
+pub mod explicit;
+pub mod rkl2;
+pub mod timestep;
+
+use crate::conductivity::{Conductivity, NonlinearK};
+use crate::error::{Error, Result};
+use crate::kernel::KernelName;
+use crate::neighbours::NeighbourList;
+use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
+use crate::particles::ParticleSet;
+use crate::Path;
+
+/// Where K comes from.
+#[derive(Clone, Debug)]
+pub enum ConductivitySource {
+    /// K fixed in time.
+    Fixed(Conductivity),
+    /// K = k(T) I, re-evaluated from the field at every rate evaluation.
+    Nonlinear(NonlinearK),
+}
+
+/// The semi-discrete system dT/dt = f(T) of one scene.
+#[derive(Debug)]
+pub struct Diffusion<'a> {
+    /// The operator.
+    pub op: OperatorName,
+    /// Reference or fast path.
+    pub path: Path,
+    /// Particles with density solved.
+    pub set: &'a ParticleSet,
+    /// Their neighbour list.
+    pub neighbours: &'a NeighbourList,
+    /// The kernel.
+    pub kernel: KernelName,
+    /// K.
+    pub conductivity: ConductivitySource,
+    /// Specific heat (u = c_v T).
+    pub c_v: f64,
+    /// Optional artificial conductivity.
+    pub artificial: Option<ArtificialConductivity>,
+    /// Rate evaluations so far.
+    pub evaluations: usize,
+    /// The last evaluation's output (du/dt, and G for 2FD).
+    pub rates: Rates,
+    current_k: Option<Conductivity>,
+}
+
+impl<'a> Diffusion<'a> {
+    /// A system; nothing is evaluated yet.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        op: OperatorName,
+        path: Path,
+        set: &'a ParticleSet,
+        neighbours: &'a NeighbourList,
+        kernel: KernelName,
+        conductivity: ConductivitySource,
+        c_v: f64,
+        artificial: Option<ArtificialConductivity>,
+    ) -> Self {
+        Diffusion {
+            op,
+            path,
+            set,
+            neighbours,
+            kernel,
+            conductivity,
+            c_v,
+            artificial,
+            evaluations: 0,
+            rates: Rates::new(set.len()),
+            current_k: None,
+        }
+    }
+
+    /// The conductivity in force for field `t` (for K(T), evaluated from `t`).
+    pub fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
+        match &self.conductivity {
+            ConductivitySource::Fixed(k) => Ok(k.clone()),
+            ConductivitySource::Nonlinear(nl) => nl.conductivity(t, self.set.dim()),
+        }
+    }
+
+    /// dT/dt = (du/dt)/c_v into `out`.
+    pub fn dtdt(&mut self, t: &[f64], out: &mut [f64]) -> Result<()> {
+        self.evaluations += 1;
+        if let ConductivitySource::Nonlinear(nl) = &self.conductivity {
+            self.current_k = Some(nl.conductivity(t, self.set.dim())?);
+        }
+        let k = match (&self.conductivity, &self.current_k) {
+            (ConductivitySource::Fixed(k), _) => k,
+            (ConductivitySource::Nonlinear(_), Some(k)) => k,
+            _ => unreachable!("set above"),
+        };
+        let ctx = Context {
+            set: self.set,
+            neighbours: self.neighbours,
+            kernel: self.kernel,
+            conductivity: k,
+            c_v: self.c_v,
+            artificial: self.artificial,
+        };
+        rate(self.op, self.path, &ctx, t, &mut self.rates)?;
+        let inv = 1.0 / self.c_v;
+        for (o, d) in out.iter_mut().zip(&self.rates.du_dt) {
+            *o = d * inv;
+        }
+        Ok(())
+    }
+
+    /// Σ_a m_a c_v T_a, the conserved energy.
+    pub fn energy(&self, t: &[f64]) -> f64 {
+        self.set
+            .mass
+            .iter()
+            .zip(t)
+            .map(|(m, x)| m * self.c_v * x)
+            .sum()
+    }
+}
+
+/// Stops a run on the first non-finite value, naming the particle.
+pub fn check_finite(t: &[f64], time: f64, set: &ParticleSet, field: &str) -> Result<()> {
+    if let Some(a) = t.iter().position(|x| !x.is_finite()) {
+        return Err(Error::NonFinite {
+            field: field.to_string(),
+            particle: a,
+            position: set.position(a),
+            time,
+            value: t[a],
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,92 @@
+//! RKL2 super-time-stepping (Meyer, Balsara & Aslam 2012, MNRAS 422, 2102; 2014, JCP 257, 594):
+//! s stages of a Runge–Kutta–Legendre recursion, second order, stable for a super-step
+//! τ ≤ dt_FE (s² + s − 2)/4 where dt_FE = 2/ρ(A) is the forward-Euler limit. It needs a real,
+//! non-positive spectrum (Brookshaw, 2FD; ER only with isotropic K).
+
+use super::Diffusion;
+use crate::error::Result;
+
+/// Stages needed for a super-step `tau` given the forward-Euler limit `dt_fe`:
+/// the smallest s ≥ 2 with (s² + s − 2)/4 ≥ τ/dt_FE.
+pub fn stages_for(tau: f64, dt_fe: f64) -> usize {
+    let ratio = tau / dt_fe;
+    let s = ((-1.0 + (9.0 + 16.0 * ratio).sqrt()) / 2.0).ceil() as usize;
+    let mut s = s.max(2);
+    while ((s * s + s - 2) as f64) / 4.0 < ratio {
+        s += 1;
+    }
+    s
+}
+
+/// Work arrays.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    y0: Vec<f64>,
+    l0: Vec<f64>,
+    y_prev: Vec<f64>,
+    y_prev2: Vec<f64>,
+    l: Vec<f64>,
+}
+
+impl Workspace {
+    /// For `n` particles.
+    pub fn new(n: usize) -> Self {
+        Workspace {
+            y0: vec![0.0; n],
+            l0: vec![0.0; n],
+            y_prev: vec![0.0; n],
+            y_prev2: vec![0.0; n],
+            l: vec![0.0; n],
+        }
+    }
+}
+
+fn b(j: usize) -> f64 {
+    if j < 2 {
+        1.0 / 3.0
+    } else {
+        let j = j as f64;
+        (j * j + j - 2.0) / (2.0 * j * (j + 1.0))
+    }
+}
+
+/// One super-step of length `tau` with `s` stages (s ≥ 2); `s` rate evaluations.
+pub fn super_step(
+    sys: &mut Diffusion,
+    t: &mut [f64],
+    tau: f64,
+    s: usize,
+    ws: &mut Workspace,
+) -> Result<()> {
+    assert!(s >= 2, "RKL2 needs at least two stages");
+    let n = t.len();
+    let sf = s as f64;
+    let w1 = 4.0 / (sf * sf + sf - 2.0);
+    ws.y0.copy_from_slice(t);
+    sys.dtdt(&ws.y0, &mut ws.l0)?;
+    // Y1 = Y0 + μ̃₁ τ L(Y0), μ̃₁ = b₁ w₁.
+    let mu1 = b(1) * w1;
+    ws.y_prev2.copy_from_slice(&ws.y0);
+    for a in 0..n {
+        ws.y_prev[a] = ws.y0[a] + mu1 * tau * ws.l0[a];
+    }
+    for j in 2..=s {
+        let jf = j as f64;
+        let mu = (2.0 * jf - 1.0) / jf * b(j) / b(j - 1);
+        let nu = -(jf - 1.0) / jf * b(j) / b(j - 2);
+        let mu_t = mu * w1;
+        let gamma_t = -(1.0 - b(j - 1)) * mu_t;
+        sys.dtdt(&ws.y_prev, &mut ws.l)?;
+        for a in 0..n {
+            let y = mu * ws.y_prev[a]
+                + nu * ws.y_prev2[a]
+                + (1.0 - mu - nu) * ws.y0[a]
+                + mu_t * tau * ws.l[a]
+                + gamma_t * tau * ws.l0[a];
+            ws.y_prev2[a] = ws.y_prev[a];
+            ws.y_prev[a] = y;
+        }
+    }
+    t.copy_from_slice(&ws.y_prev);
+    Ok(())
+}
