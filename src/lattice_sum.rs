@@ -108,6 +108,35 @@ fn state<K: Kernel>(l: Lattice, dx: f64, hfact: f64) -> LatticeState {
     }
 }
 
+/// The 2FD gradient symbol g(k) = Σ_s (m/(Ωρ)) sin(k·s) ŝ F(s): the differenced gradient of
+/// sin(k·x) is −g cos(k·x) on the perfect lattice, so g → k as kh → 0 and |g − k| is the
+/// gradient's own error.
+pub fn gradient_symbol(
+    kernel: KernelName,
+    l: Lattice,
+    dx: f64,
+    st: &LatticeState,
+    k: [f64; 3],
+) -> [f64; 3] {
+    with_kernel!(kernel, K => symbol::<K>(l, dx, st, k))
+}
+
+fn symbol<K: Kernel>(l: Lattice, dx: f64, st: &LatticeState, k: [f64; 3]) -> [f64; 3] {
+    let kern = Normalised::<K>::new(l.dim());
+    let mut g = [0.0; 3];
+    for s in &lattice_vectors(l, dx, K::RADIUS * st.h) {
+        let r = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+        let c = st.m / (st.omega * st.rho)
+            * (k[0] * s[0] + k[1] * s[1] + k[2] * s[2]).sin()
+            * kern.dw(r, st.h)
+            / r;
+        for d in 0..3 {
+            g[d] += c * s[d];
+        }
+    }
+    g
+}
+
 /// λ(k) with du/dt = λ T for T = sin(k·x), operator `op`, constant K, c_v = 1.
 pub fn sine_rate(
     op: OperatorName,
@@ -131,7 +160,7 @@ fn rate<K: Kernel>(
 ) -> f64 {
     let dim = l.dim();
     let kern = Normalised::<K>::new(dim);
-    let (m, rho, h, omega) = (st.m, st.rho, st.h, st.omega);
+    let (m, rho, h) = (st.m, st.rho, st.h);
     let nu = dim as f64;
     let vs = lattice_vectors(l, dx, K::RADIUS * h);
     let ks = |s: &[f64; 3]| k[0] * s[0] + k[1] * s[1] + k[2] * s[2];
@@ -163,17 +192,7 @@ fn rate<K: Kernel>(
                 m / rho * (ks(s).cos() - 1.0) * hess / rho
             })
             .sum(),
-        // G = −cos θ g, g = Σ (m/(Ωρ)) sin(k·s) ŝ F(s); the divergence returns −sin θ g·K·g/ρ.
-        OperatorName::TwoFirstDerivatives => {
-            let mut g = [0.0; 3];
-            for s in &vs {
-                let (r, sh) = unit(s);
-                let c = m / (omega * rho) * ks(s).sin() * kern.dw(r, h);
-                for d in 0..3 {
-                    g[d] += c * sh[d];
-                }
-            }
-            -quad(kt, g) / rho
-        }
+        // G = −cos θ g; the divergence returns −sin θ g·K·g/ρ.
+        OperatorName::TwoFirstDerivatives => -quad(kt, symbol::<K>(l, dx, st, k)) / rho,
     }
 }

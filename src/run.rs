@@ -294,6 +294,14 @@ impl Writer<'_> {
 
 /// Runs `scene` to its end time and returns the summary (also written as `summary.json`).
 pub fn run(scene: &Scene, opts: &mut RunOptions) -> Result<Summary> {
+    run_with_field(scene, opts).map(|(s, _, _)| s)
+}
+
+/// As [`run`], also returning the particles and the final field.
+pub fn run_with_field(
+    scene: &Scene,
+    opts: &mut RunOptions,
+) -> Result<(Summary, Prepared, Vec<f64>)> {
     let start = Instant::now();
     let mut warnings = Vec::new();
     let mut warn = |w: String, opts: &mut RunOptions| {
@@ -497,7 +505,8 @@ pub fn run(scene: &Scene, opts: &mut RunOptions) -> Result<Summary> {
         w.write_all(json.as_bytes())
     })
     .map_err(|e| Error::Io(format!("writing summary.json: {e}")))?;
-    Ok(summary)
+    drop(sys);
+    Ok((summary, p, t))
 }
 
 fn minmax(t: &[f64]) -> (f64, f64) {

@@ -1,0 +1,231 @@
+//! Time integration (issue 4): orders of the explicit integrators and RKL2 against the
+//! semi-discrete exact solution of a lattice eigenmode (which separates time error from space
+//! error), and the spectral-radius estimate against the exact spectrum of a perfect lattice.
+
+mod common;
+
+use common::prepared;
+use sph_diffusion::conductivity::{isotropic_tensor, Conductivity};
+use sph_diffusion::kernel::KernelName;
+use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
+use sph_diffusion::operator::OperatorName;
+use sph_diffusion::particles::Lattice;
+use sph_diffusion::setup::Prepared;
+use sph_diffusion::step::explicit::{self, Integrator};
+use sph_diffusion::step::timestep::estimate;
+use sph_diffusion::step::{rkl2, ConductivitySource, Diffusion};
+use sph_diffusion::Path;
+use std::f64::consts::PI;
+
+fn system(p: &Prepared, op: OperatorName) -> Diffusion<'_> {
+    let k = Conductivity::isotropic(p.set.len(), p.set.dim(), 1.0).unwrap();
+    Diffusion::new(
+        op,
+        Path::Fast,
+        &p.set,
+        &p.neighbours,
+        KernelName::M4,
+        ConductivitySource::Fixed(k),
+        1.0,
+        None,
+    )
+}
+
+fn state(p: &Prepared) -> LatticeState {
+    LatticeState {
+        m: p.set.mass[0],
+        rho: p.set.rho[0],
+        h: p.set.h[0],
+        omega: p.set.omega[0],
+        neighbours: 0,
+    }
+}
+
+/// Max error at t_end of each stepper with `steps` steps, against T₀ e^{λ t}.
+fn error(op: OperatorName, stepper: &str, steps: usize) -> f64 {
+    let p = prepared(Lattice::Line, 32, 0.0, 0, KernelName::M4, 1.2);
+    let mut sys = system(&p, op);
+    let kx = 2.0 * PI / p.set.domain.len[0];
+    let lambda = sine_rate(
+        op,
+        KernelName::M4,
+        Lattice::Line,
+        p.lattice.spacing,
+        &state(&p),
+        &isotropic_tensor(1.0, 1),
+        [kx, 0.0, 0.0],
+    );
+    let t0: Vec<f64> = (0..p.set.len())
+        .map(|a| (kx * p.set.pos[0][a]).sin())
+        .collect();
+    let mut t = t0.clone();
+    let t_end = 1.0 / lambda.abs(); // one e-folding
+    let dt = t_end / steps as f64;
+    let mut ws = explicit::Workspace::new(t.len());
+    let mut wr = rkl2::Workspace::new(t.len());
+    for _ in 0..steps {
+        match stepper {
+            "euler" => explicit::step(&mut sys, Integrator::Euler, &mut t, dt, &mut ws).unwrap(),
+            "rk2" => explicit::step(&mut sys, Integrator::Rk2, &mut t, dt, &mut ws).unwrap(),
+            // Eight stages for every step size: the same scheme at every resolution.
+            _ => rkl2::super_step(&mut sys, &mut t, dt, 8, &mut wr).unwrap(),
+        }
+    }
+    let decay = (lambda * t_end).exp();
+    t.iter()
+        .zip(&t0)
+        .map(|(x, x0)| (x - decay * x0).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn integrators_converge_at_their_order() {
+    for op in [OperatorName::TwoFirstDerivatives, OperatorName::Brookshaw] {
+        for (stepper, order) in [("euler", 1.0), ("rk2", 2.0), ("rkl2", 2.0)] {
+            // Step counts keep every run stable: the mode's λ is far below the spectral
+            // radius (for RKL2 with 8 stages τ may be 17.5 forward-Euler limits).
+            let errs: Vec<f64> = [200, 400, 800]
+                .iter()
+                .map(|&n| error(op, stepper, n))
+                .collect();
+            let orders: Vec<f64> = errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+            println!("{op} {stepper}: errors {errs:?} observed orders {orders:.3?}");
+            for o in orders {
+                // Asymptotic order ± 0.1: the next term of the error expansion is (λ dt)
+                // smaller, λ dt ≤ 5e-3 here.
+                assert!(
+                    (o - order).abs() < 0.1,
+                    "{op} {stepper}: order {o}, expected {order}"
+                );
+            }
+        }
+    }
+}
+
+/// Every eigenvalue of a perfect periodic lattice is λ(k) on the reciprocal grid.
+fn exact_radius(op: OperatorName, p: &Prepared, l: Lattice, n: usize) -> f64 {
+    let dim = l.dim();
+    let st = state(p);
+    let kt = isotropic_tensor(1.0, dim);
+    let mut worst = 0.0f64;
+    let len = p.set.domain.len;
+    let ny = if dim > 1 {
+        (len[1] / p.lattice.spacing).round() as i64
+    } else {
+        1
+    };
+    for i in 0..n as i64 {
+        for j in 0..ny {
+            let k = [
+                2.0 * PI * i as f64 / len[0],
+                if dim > 1 {
+                    2.0 * PI * j as f64 / len[1]
+                } else {
+                    0.0
+                },
+                0.0,
+            ];
+            worst =
+                worst.max(sine_rate(op, KernelName::M4, l, p.lattice.spacing, &st, &kt, k).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn spectral_radius_estimate_is_close_below_the_exact_one() {
+    for (l, n) in [(Lattice::Line, 64), (Lattice::Square, 24)] {
+        let p = prepared(l, n, 0.0, 0, KernelName::M4, 1.2);
+        for op in [
+            OperatorName::TwoFirstDerivatives,
+            OperatorName::Brookshaw,
+            OperatorName::EspanolRevenga,
+        ] {
+            let mut sys = system(&p, op);
+            let t0 = vec![0.0; p.set.len()];
+            let est = estimate(&mut sys, &t0, sph_diffusion::run::SPECTRUM_ITERATIONS).unwrap();
+            let exact = exact_radius(op, &p, l, n);
+            let ratio = est.radius / exact;
+            println!("{l} {op}: Lanczos radius {:.6e}, exact {exact:.6e}, ratio {ratio:.5}, {} evaluations", est.radius, est.evaluations);
+            // Ritz values lie inside the spectrum (ratio ≤ 1 up to round-off); 40 Lanczos steps
+            // resolve the extreme one to within the 10% that the default safety 0.9 leaves.
+            assert!(
+                ratio <= 1.0 + 1e-10,
+                "{l} {op}: estimate above the spectrum ({ratio})"
+            );
+            assert!(ratio > 0.97, "{l} {op}: estimate too low ({ratio})");
+            // 2FD and Brookshaw have no positive eigenvalue (SPEC §8).
+            if op != OperatorName::EspanolRevenga {
+                assert!(
+                    est.lambda_max <= 1e-10 * exact,
+                    "{l} {op}: λ_max = {:e}",
+                    est.lambda_max
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn explicit_step_is_stable_below_and_grows_above_the_limit() {
+    let p = prepared(Lattice::Square, 24, 0.2, 3, KernelName::M4, 1.2);
+    for op in [OperatorName::TwoFirstDerivatives, OperatorName::Brookshaw] {
+        let mut sys = system(&p, op);
+        let mut rng = sph_diffusion::particles::SplitMix64::new(9);
+        let t0: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
+        let est = estimate(&mut sys, &t0, 80).unwrap();
+        let limit = 2.0 / est.radius;
+        let mut peak = |factor: f64| {
+            let mut t = t0.clone();
+            let mut ws = explicit::Workspace::new(t.len());
+            for _ in 0..400 {
+                explicit::step(&mut sys, Integrator::Euler, &mut t, factor * limit, &mut ws)
+                    .unwrap();
+            }
+            t.iter().map(|x| x.abs()).fold(0.0, f64::max)
+        };
+        let (below, above) = (peak(0.95), peak(1.05));
+        println!("{op}: max |T| after 400 Euler steps at 0.95 / 1.05 of the estimated limit: {below:.3e} / {above:.3e}");
+        // Below the limit every mode's amplification is ≤ 1: the field cannot exceed its start.
+        assert!(below <= 1.0, "{op}: grew at 0.95 of the limit");
+        // Above it the top mode grows by |1 − 1.05·2|ⁿ = 1.1⁴⁰⁰ ≈ 4e16 (less the estimate's
+        // shortfall); anything above 1e3 is unmistakable growth.
+        assert!(above > 1e3, "{op}: no growth at 1.05 of the limit");
+    }
+}
+
+#[test]
+fn rkl2_is_stable_far_beyond_the_explicit_limit() {
+    let p = prepared(Lattice::Square, 24, 0.2, 3, KernelName::M4, 1.2);
+    let mut sys = system(&p, OperatorName::TwoFirstDerivatives);
+    let mut rng = sph_diffusion::particles::SplitMix64::new(4);
+    let mut t: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
+    let est = estimate(&mut sys, &t, 80).unwrap();
+    let dt_fe = 2.0 / est.radius;
+    let tau = 200.0 * dt_fe;
+    let s = rkl2::stages_for(tau, 0.9 * dt_fe);
+    let e0 = sys.energy(&t);
+    let l2 = |t: &[f64]| {
+        t.iter()
+            .zip(&p.set.mass)
+            .map(|(x, m)| m * x * x)
+            .sum::<f64>()
+    };
+    let mut prev = l2(&t);
+    let mut ws = rkl2::Workspace::new(t.len());
+    for _ in 0..10 {
+        rkl2::super_step(&mut sys, &mut t, tau, s, &mut ws).unwrap();
+        let now = l2(&t);
+        assert!(
+            now <= prev * (1.0 + 1e-12),
+            "Σ m T² grew: {prev:e} → {now:e}"
+        );
+        prev = now;
+    }
+    // Each stage conserves Σ m T to round-off; s stages of N terms.
+    assert!(
+        (sys.energy(&t) - e0).abs() < 1e-12 * t.len() as f64,
+        "energy drift"
+    );
+    println!("RKL2: τ = 200 dt_FE with {s} stages, 10 super-steps, Σ m T² fell to {prev:.3e}");
+}
