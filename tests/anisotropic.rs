@@ -124,13 +124,47 @@ proptest! {
     }
 }
 
-/// Fourier basis on the particles' x coordinates: (function, wavenumber) with m = 0 … n/2.
-fn basis(n_modes: usize) -> Vec<(Box<dyn Fn(f64) -> f64>, f64)> {
-    let mut b: Vec<(Box<dyn Fn(f64) -> f64>, f64)> = vec![(Box::new(|_| 1.0), 0.0)];
+/// A Fourier mode on the period [−1, 1): the mean, cos(mπx) or sin(mπx).
+#[derive(Clone, Copy, Debug)]
+enum Mode {
+    Mean,
+    Cos(usize),
+    Sin(usize),
+}
+
+impl Mode {
+    fn m(self) -> usize {
+        match self {
+            Mode::Mean => 0,
+            Mode::Cos(m) | Mode::Sin(m) => m,
+        }
+    }
+    fn k(self) -> f64 {
+        PI * self.m() as f64
+    }
+    fn at(self, x: f64) -> f64 {
+        match self {
+            Mode::Mean => 1.0,
+            Mode::Cos(_) => (self.k() * x).cos(),
+            Mode::Sin(_) => (self.k() * x).sin(),
+        }
+    }
+    /// The exact initial step's coefficient: 11 for the mean, 4/(mπ) for odd sines.
+    fn exact_coefficient(self) -> f64 {
+        match self {
+            Mode::Mean => 11.0,
+            Mode::Sin(m) if m % 2 == 1 => 4.0 / (m as f64 * PI),
+            _ => 0.0,
+        }
+    }
+}
+
+/// Modes m = 0 … n/2, which are orthogonal on the n cell-centred points.
+fn basis(n_modes: usize) -> Vec<Mode> {
+    let mut b = vec![Mode::Mean];
     for m in 1..=n_modes {
-        let k = PI * m as f64;
-        b.push((Box::new(move |x| (k * x).cos()), k));
-        b.push((Box::new(move |x| (k * x).sin()), k));
+        b.push(Mode::Cos(m));
+        b.push(Mode::Sin(m));
     }
     b
 }
@@ -174,19 +208,24 @@ proptest! {
         let d_eff = kappa * theta.cos().powi(2);
         let mut predicted = vec![0.0; t.len()];
         let mut bound = 0.0;
-        for (phi, k) in basis(n / 2) {
-            let norm: f64 = x.iter().map(|&xi| phi(xi) * phi(xi)).sum();
-            if norm < 0.5 { continue; } // the Nyquist cosine vanishes on a cell-centred grid
-            let c: f64 = x.iter().zip(&t0).map(|(&xi, &ti)| phi(xi) * ti).sum::<f64>() / norm;
-            let lambda = if k == 0.0 { 0.0 } else { sine_rate(OperatorName::TwoFirstDerivatives, kernel, Lattice::Square, p.lattice.spacing, &st, &kt, [k, 0.0, 0.0]) };
+        for mode in basis(n / 2) {
+            let k = mode.k();
+            let norm: f64 = x.iter().map(|&xi| mode.at(xi).powi(2)).sum();
+            if norm < 0.5 {
+                continue; // the Nyquist cosine vanishes on a cell-centred grid
+            }
+            let c: f64 = x.iter().zip(&t0).map(|(&xi, &ti)| mode.at(xi) * ti).sum::<f64>() / norm;
+            let lambda = if k == 0.0 {
+                0.0
+            } else {
+                sine_rate(OperatorName::TwoFirstDerivatives, kernel, Lattice::Square, p.lattice.spacing, &st, &kt, [k, 0.0, 0.0])
+            };
             let gain = rk2_gain(lambda * dt).powi(steps as i32);
-            for a in 0..t.len() { predicted[a] += c * gain * phi(x[a]); }
-            // Exact coefficients: 11 for the mean, 4/(mπ) for odd sines, zero otherwise.
-            let m = (k / PI).round() as i64;
-            let is_sine = phi(0.5 / (m.max(1) as f64)) > 0.5 && m > 0;
-            let exact_c = if m == 0 { 11.0 } else if is_sine && m % 2 == 1 { 4.0 / (m as f64 * PI) } else { 0.0 };
+            for a in 0..t.len() {
+                predicted[a] += c * gain * mode.at(x[a]);
+            }
             let exact_decay = (-d_eff * k * k * t_end).exp();
-            bound += c.abs() * (gain - exact_decay).abs() + (c - exact_c).abs() * exact_decay;
+            bound += c.abs() * (gain - exact_decay).abs() + (c - mode.exact_coefficient()).abs() * exact_decay;
         }
         for m in (n / 2 + 1..100_000).filter(|m| m % 2 == 1) {
             let term = 4.0 / (m as f64 * PI) * (-d_eff * (PI * m as f64).powi(2) * t_end).exp();
