@@ -402,7 +402,10 @@ pub fn run_with_field(
         let stable = scene.safety * dt_fe(&spectrum);
         let wanted = match scene.stepper {
             Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
-            Stepper::Rkl2 => scene.dt.unwrap_or(next_output - time),
+            Stepper::Rkl2 => scene
+                .dt
+                .unwrap_or(next_output - time)
+                .min(rkl2::max_super_step(stable)),
             Stepper::Implicit { .. } => {
                 return Err(Error::Invalid("the implicit stepper is not available in this version (issue 5); use explicit or rkl2".into()))
             }

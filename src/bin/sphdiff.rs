@@ -206,8 +206,13 @@ fn check(path: &std::path::Path) -> ExitCode {
             let dt = sc.dt.unwrap_or(sc.safety * dt_fe);
             let steps = match sc.stepper {
                 scene::Stepper::Rkl2 => {
-                    let tau = sc.dt.unwrap_or(sc.every);
-                    let s = sph_diffusion::step::rkl2::stages_for(tau, sc.safety * dt_fe);
+                    let stable = sc.safety * dt_fe;
+                    let tau = sc
+                        .dt
+                        .unwrap_or(sc.every)
+                        .min(sc.every)
+                        .min(sph_diffusion::step::rkl2::max_super_step(stable));
+                    let s = sph_diffusion::step::rkl2::stages_for(tau, stable);
                     format!("{} super-steps of {s} stages", (sc.t_end / tau).ceil())
                 }
                 _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
@@ -270,6 +275,27 @@ fn run_scene(
             out_dir.display()
         );
         return ExitCode::from(2);
+    }
+    if force {
+        // Remove this scene's earlier outputs (and nothing else), so the new .pvd never sits
+        // beside stale snapshots of a longer run.
+        if let Ok(entries) = std::fs::read_dir(&out_dir) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().to_string();
+                let ours = name == "summary.json"
+                    || name == format!("{}.pvd", sc.name)
+                    || (name.starts_with(&format!("{}_", sc.name)) && name.ends_with(".vtu"));
+                if ours {
+                    if let Err(err) = std::fs::remove_file(e.path()) {
+                        eprintln!(
+                            "error: cannot remove the earlier {}: {err}",
+                            e.path().display()
+                        );
+                        return ExitCode::from(1);
+                    }
+                }
+            }
+        }
     }
     let terminal = std::io::stderr().is_terminal();
     let bar = terminal.then(|| {

@@ -145,7 +145,8 @@ pub fn line_of(source: &str, section: &str, key: &str) -> Option<usize> {
     for (i, line) in source.lines().enumerate() {
         let t = line.trim();
         if let Some(rest) = t.strip_prefix('[') {
-            current = rest.trim_end_matches(']').trim().to_string();
+            // `[section]   # comment` is valid TOML: the name ends at the first `]`.
+            current = rest.split(']').next().unwrap_or("").trim().to_string();
             if key.is_empty() && current == section {
                 return Some(i + 1);
             }
@@ -160,6 +161,17 @@ pub fn line_of(source: &str, section: &str, key: &str) -> Option<usize> {
         }
     }
     None
+}
+
+/// The `[section]` in force at 1-based line `line` (empty at the top level).
+fn section_at(source: &str, line: usize) -> String {
+    let mut current = String::new();
+    for t in source.lines().take(line).map(str::trim) {
+        if let Some(rest) = t.strip_prefix('[') {
+            current = rest.split(']').next().unwrap_or("").trim().to_string();
+        }
+    }
+    current
 }
 
 /// Builds errors that point into one file.
@@ -187,21 +199,38 @@ impl Reporter<'_> {
 /// Parses and validates a scene from its text; `file` names it in errors.
 pub fn parse(file: &str, source: &str) -> Result<Scene, SceneError> {
     let raw: SceneFile = toml::from_str(source).map_err(|e| {
-        let line = e
-            .span()
-            .map(|s| source[..s.start.min(source.len())].matches('\n').count() + 1);
-        let msg = e.message().to_string();
-        let key = msg
+        let offset = e.span().map(|s| s.start.min(source.len()));
+        let line = offset.map(|o| source[..o].matches('\n').count() + 1);
+        let msg = e.message().replace('\n', " ");
+        // Name the key as `section.key`: an unknown field is quoted in the message; for a
+        // wrong type the span points into the value, whose line starts with the key.
+        let quoted = msg
             .split('`')
             .nth(1)
-            .filter(|_| msg.contains("unknown field") || msg.contains("missing field"))
-            .unwrap_or("(syntax)")
-            .to_string();
+            .filter(|_| msg.contains("unknown field") || msg.contains("missing field"));
+        let key_on_line = line.and_then(|l| {
+            let text = source.lines().nth(l - 1)?;
+            let (k, _) = text.split_once('=')?;
+            let k = k.trim();
+            (!k.is_empty() && !k.starts_with('[')).then(|| k.to_string())
+        });
+        let key = match (quoted, key_on_line) {
+            (Some(q), _) => Some(q.to_string()),
+            (None, k) => k,
+        };
+        let section = line.map(|l| section_at(source, l)).unwrap_or_default();
+        let key = match key {
+            Some(k) if !section.is_empty() && !msg.contains("missing field") => {
+                format!("{section}.{k}")
+            }
+            Some(k) => k,
+            None => "(syntax)".to_string(),
+        };
         SceneError {
             file: file.to_string(),
             line,
             key,
-            message: msg.replace('\n', " "),
+            message: msg,
         }
     })?;
     resolve(&raw, &Reporter { file, source })
@@ -356,8 +385,13 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
         ));
     }
     let conductivity = if let Some(m) = &c.tensor {
-        let t = validated(m, dim, "conductivity.tensor")
-            .map_err(|e| r.err("conductivity", "tensor", e.to_string()))?;
+        let t = validated(m, dim, "K").map_err(|e| {
+            let msg = match e {
+                crate::Error::Conductivity(m) => m,
+                other => other.to_string(),
+            };
+            r.err("conductivity", "tensor", msg)
+        })?;
         ConductivitySpec::Tensor(t)
     } else if let Some(k) = c.k {
         ConductivitySpec::Isotropic(non_negative(r, "conductivity", "k", k)?)

@@ -39,6 +39,9 @@ pub const NAMES: &str = "sine, slab, gaussian_pulse, ring, loops, barenblatt";
 impl Preset {
     /// The preset for `name` in `dim` dimensions, or why not.
     pub fn for_problem(name: &str, dim: usize) -> Result<Preset, String> {
+        if !(1..=3).contains(&dim) {
+            return Err(format!("dim must be 1, 2 or 3, got {dim}"));
+        }
         let p = match name {
             "sine" => Preset::Sine,
             "slab" => Preset::Slab,

@@ -6,16 +6,29 @@
 use super::Diffusion;
 use crate::error::Result;
 
-/// Stages needed for a super-step `tau` given the forward-Euler limit `dt_fe`:
-/// the smallest s ≥ 2 with (s² + s − 2)/4 ≥ τ/dt_FE.
+/// Most stages per super-step. Beyond a few hundred stages the recursion's round-off grows
+/// (Meyer et al. 2014 use s ≲ 100); a longer super-step is split into several.
+pub const MAX_STAGES: usize = 500;
+
+/// The longest super-step [`MAX_STAGES`] stages allow: dt_FE (s² + s − 2)/4.
+pub fn max_super_step(dt_fe: f64) -> f64 {
+    let s = MAX_STAGES as f64;
+    dt_fe * (s * s + s - 2.0) / 4.0
+}
+
+/// Stages needed for a super-step `tau` given the forward-Euler limit `dt_fe`: the smallest
+/// s ≥ 2 with (s² + s − 2)/4 ≥ τ/dt_FE, at most [`MAX_STAGES`] (so τ must not exceed
+/// [`max_super_step`]). Computed in floating point, so a huge ratio cannot overflow.
 pub fn stages_for(tau: f64, dt_fe: f64) -> usize {
     let ratio = tau / dt_fe;
-    let s = ((-1.0 + (9.0 + 16.0 * ratio).sqrt()) / 2.0).ceil() as usize;
-    let mut s = s.max(2);
-    while ((s * s + s - 2) as f64) / 4.0 < ratio {
-        s += 1;
+    let enough = |s: f64| (s * s + s - 2.0) / 4.0 >= ratio;
+    let mut s = ((-1.0 + (9.0 + 16.0 * ratio).sqrt()) / 2.0)
+        .ceil()
+        .clamp(2.0, MAX_STAGES as f64);
+    while !enough(s) && s < MAX_STAGES as f64 {
+        s += 1.0;
     }
-    s
+    s as usize
 }
 
 /// Work arrays.
