@@ -15,6 +15,7 @@
 pub mod conductivity;
 pub mod density;
 pub mod error;
+pub mod expr;
 pub mod kernel;
 pub mod lanes;
 pub mod lattice_sum;

@@ -128,6 +128,48 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
+/// The particles of a scene: its lattice, or its particle file (with the file's T column,
+/// if any, as the field `T0`).
+pub fn particles(scene: &Scene) -> Result<Prepared> {
+    let Some(file) = &scene.particle_file else {
+        return prepare(&scene.lattice, scene.kernel, scene.hfact, scene.path);
+    };
+    let spec = &scene.lattice;
+    let domain = crate::particles::PeriodicBox::new(scene.dim, spec.lo, spec.hi);
+    let mut set =
+        crate::particles::ParticleSet::from_positions(domain, &file.positions, file.mass.clone());
+    if let Some(t) = &file.temperature {
+        set.set_field("T0", t.clone());
+    }
+    let volume_per_particle = domain.volume() / set.len() as f64;
+    let info = crate::particles::LatticeInfo {
+        spacing: volume_per_particle.powf(1.0 / scene.dim as f64),
+        periods: [0; 3],
+        domain,
+        box_adjusted: false,
+        volume_per_particle,
+    };
+    crate::setup::prepare_set(set, info, scene.kernel, scene.hfact, scene.path)
+}
+
+/// T at t = 0 on the prepared particles.
+pub fn initial_field(scene: &Scene, p: &Prepared) -> Vec<f64> {
+    if let Some(t0) = p.set.field("T0") {
+        return t0.to_vec();
+    }
+    let rho_cv = scene.rho0 * scene.c_v;
+    (0..p.set.len())
+        .map(|a| {
+            scene.problem.initial(
+                p.set.position(a),
+                &p.set.domain,
+                &scene.conductivity,
+                rho_cv,
+            )
+        })
+        .collect()
+}
+
 /// Builds the conductivity of a scene on its particles.
 pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
     let set = &p.set;
@@ -148,6 +190,30 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
         )?),
         ConductivitySpec::Isotropic(k) => {
             ConductivitySource::Fixed(Conductivity::isotropic(n, dim, k)?)
+        }
+        ConductivitySpec::Expression(ref e) => {
+            ConductivitySource::Fixed(Conductivity::isotropic_field(
+                (0..n).map(|a| e.eval(set.position(a), 0.0)).collect(),
+                dim,
+                scene.mean,
+            )?)
+        }
+        ConductivitySpec::TensorExpression(ref m) => {
+            let tensors = (0..n)
+                .map(|a| {
+                    let x = set.position(a);
+                    let rows: Vec<Vec<f64>> = m
+                        .iter()
+                        .map(|row| row.iter().map(|e| e.eval(x, 0.0)).collect())
+                        .collect();
+                    crate::conductivity::validated(
+                        &rows,
+                        dim,
+                        &format!("K at particle {a} (position {:?})", &x[..dim]),
+                    )
+                })
+                .collect::<Result<Vec<_>>>()?;
+            ConductivitySource::Fixed(Conductivity::tensor_field(tensors)?)
         }
         ref spec => {
             let t = spec.tensor(dim);
@@ -310,7 +376,7 @@ pub fn run_with_field(
     };
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
-    let p = prepare(&scene.lattice, scene.kernel, scene.hfact, scene.path)?;
+    let p = particles(scene)?;
     if p.lattice.box_adjusted {
         warn(
             format!(
@@ -323,14 +389,8 @@ pub fn run_with_field(
     let source = conductivity(scene, &p)?;
     let set = &p.set;
     let n = set.len();
-    let rho_cv = scene.rho0 * scene.c_v;
-    let mut t: Vec<f64> = (0..n)
-        .map(|a| {
-            scene
-                .problem
-                .initial(set.position(a), &set.domain, &scene.conductivity, rho_cv)
-        })
-        .collect();
+    let mut t = initial_field(scene, &p);
+    check_finite(&t, 0.0, set, "initial T")?;
     let mut sys = Diffusion::new(
         scene.operator,
         scene.path,

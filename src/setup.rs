@@ -24,7 +24,19 @@ pub struct Prepared {
 /// Builds the lattice, reorders it by cells of the kernel support (neighbours close in
 /// memory), and solves the density on `path`.
 pub fn prepare(spec: &LatticeSpec, kernel: KernelName, hfact: f64, path: Path) -> Result<Prepared> {
-    let (mut set, lattice) = spec.build()?;
+    let (set, lattice) = spec.build()?;
+    prepare_set(set, lattice, kernel, hfact, path)
+}
+
+/// As [`prepare`] for particles that already exist (a particle file); named fields travel
+/// with the reordering.
+pub fn prepare_set(
+    mut set: ParticleSet,
+    lattice: LatticeInfo,
+    kernel: KernelName,
+    hfact: f64,
+    path: Path,
+) -> Result<Prepared> {
     let h0 = hfact * lattice.volume_per_particle.powf(1.0 / set.dim() as f64);
     set.sort_by_cell(kernel.radius() * h0);
     let density = solve_density(&mut set, kernel, &DensityOptions::new(hfact), path)?;

@@ -5,11 +5,26 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use sph_diffusion::run::{run, Progress, RunOptions};
 use sph_diffusion::scene::{self, presets};
-use sph_diffusion::setup::prepare;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
+
+/// Prints to stdout, ignoring a closed pipe (`sphdiff check … | head` must not panic).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// As [`out!`] without the newline.
+macro_rules! out_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
 
 #[derive(Parser)]
 #[command(
@@ -70,7 +85,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::New { problem, dim } => match presets::template(&problem, dim) {
             Ok(t) => {
-                print!("{t}");
+                out_raw!("{t}");
                 ExitCode::SUCCESS
             }
             Err(e) => {
@@ -115,7 +130,7 @@ fn check(path: &std::path::Path) -> ExitCode {
         Err(c) => return c,
     };
     let start = Instant::now();
-    let p = match prepare(&sc.lattice, sc.kernel, sc.hfact, sc.path) {
+    let p = match sph_diffusion::run::particles(&sc) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("error: {}: {e}", path.display());
@@ -123,21 +138,27 @@ fn check(path: &std::path::Path) -> ExitCode {
         }
     };
     let n = p.set.len();
-    println!(
+    out!(
         "scene        {} ({}, {}D)",
         sc.name,
         sc.problem.name(),
         sc.dim
     );
-    println!(
-        "particles    {n} on a {} lattice, n = {} along x, spacing {:.4e}, jitter {}",
-        sc.lattice.lattice, sc.lattice.n, p.lattice.spacing, sc.lattice.jitter
-    );
+    match &sc.particle_file {
+        Some(f) => out!("particles    {n} from {}", f.path),
+        None => out!(
+            "particles    {n} on a {} lattice, n = {} along x, spacing {:.4e}, jitter {}",
+            sc.lattice.lattice,
+            sc.lattice.n,
+            p.lattice.spacing,
+            sc.lattice.jitter
+        ),
+    }
     let d = p.set.domain;
     let sides: Vec<String> = (0..sc.dim)
         .map(|k| format!("[{:.6}, {:.6}]", d.lo[k], d.lo[k] + d.len[k]))
         .collect();
-    println!(
+    out!(
         "box          {}{}",
         sides.join(" × "),
         if p.lattice.box_adjusted {
@@ -146,14 +167,14 @@ fn check(path: &std::path::Path) -> ExitCode {
             ""
         }
     );
-    println!(
+    out!(
         "kernel       {} at hfact {}: {:.1} neighbours on average (self excluded)",
         sc.kernel,
         sc.hfact,
         p.neighbours.mean_count()
     );
-    println!("operator     {} ({} path)", sc.operator, sc.path.as_str());
-    println!(
+    out!("operator     {} ({} path)", sc.operator, sc.path.as_str());
+    out!(
         "conductivity {:?}{}",
         sc.conductivity,
         if sc.artificial.is_some() {
@@ -193,12 +214,13 @@ fn check(path: &std::path::Path) -> ExitCode {
     ) {
         Ok(s) => {
             let dt_fe = 2.0 / s.radius;
-            println!(
+            out!(
                 "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = 2/ρ = {dt_fe:.4e}",
-                s.lambda_min, s.lambda_max
+                s.lambda_min,
+                s.lambda_max
             );
             if s.lambda_max > 1e-8 * s.radius {
-                println!(
+                out!(
                     "warning      growing modes: largest eigenvalue {:+.3e}",
                     s.lambda_max
                 );
@@ -217,13 +239,13 @@ fn check(path: &std::path::Path) -> ExitCode {
                 }
                 _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
             };
-            println!(
+            out!(
                 "stepper      {} to t = {}: about {steps}",
                 sc.stepper.as_str(),
                 sc.t_end
             );
         }
-        Err(e) => println!("spectrum     could not be estimated: {e}"),
+        Err(e) => out!("spectrum     could not be estimated: {e}"),
     }
     let mut fields = vec!["T", "rho", "h", "m", "omega", "id", "du_dt", "K"];
     if sc.operator == sph_diffusion::operator::OperatorName::TwoFirstDerivatives {
@@ -236,7 +258,7 @@ fn check(path: &std::path::Path) -> ExitCode {
     {
         fields.extend(["T_exact", "error"]);
     }
-    println!(
+    out!(
         "output       {} every {} (fields {})",
         sc.output_dir,
         sc.every,
@@ -244,7 +266,7 @@ fn check(path: &std::path::Path) -> ExitCode {
     );
     // SoA state (pos 3, m, ρ, h, Ω, id) + neighbour list + T, K (6), rates and stepper work.
     let per_particle = 8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0) + 4.0 * p.neighbours.mean_count() + 8.0;
-    println!(
+    out!(
         "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
         per_particle * n as f64 / 1048576.0,
         start.elapsed().as_secs_f64()
@@ -352,12 +374,16 @@ fn run_scene(
     }
     match result {
         Ok(s) => {
-            println!(
+            out!(
                 "{}: {} particles, {} steps, t = {:.6e}, wall {:.2} s",
-                s.name, s.n_particles, s.steps, s.t_end, s.wall_seconds
+                s.name,
+                s.n_particles,
+                s.steps,
+                s.t_end,
+                s.wall_seconds
             );
             let show = |x: Option<f64>| x.map_or("null".to_string(), |v| format!("{v:.4e}"));
-            println!(
+            out!(
                 "l1 {} l2 {} linf {} field_min {} field_max {} energy drift {}",
                 show(s.l1),
                 show(s.l2),
@@ -367,12 +393,12 @@ fn run_scene(
                 show(s.energy_rel_drift)
             );
             if let Some(e) = s.e_leak {
-                println!("e_leak {e:.4e}");
+                out!("e_leak {e:.4e}");
             }
             if let Some(k) = s.kappa_ratio {
-                println!("kappa_ratio {k:.4e}");
+                out!("kappa_ratio {k:.4e}");
             }
-            println!(
+            out!(
                 "wrote {} snapshots and summary.json to {}",
                 s.snapshots,
                 out_dir.display()

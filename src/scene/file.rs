@@ -55,6 +55,8 @@ pub struct ParticlesSection {
     /// `[[lo, hi], …]` per axis.
     #[serde(rename = "box")]
     pub domain: Option<Vec<[f64; 2]>>,
+    /// `custom` only: a particle file (columns x [y [z]] m [T]), relative to the scene file.
+    pub file: Option<String>,
 }
 
 /// `[physics]`.
@@ -103,6 +105,10 @@ pub struct ArtificialSection {
 pub struct ConductivitySection {
     /// Isotropic k (K = k I).
     pub k: Option<f64>,
+    /// `custom`: isotropic k(x, y, z, r) as an expression.
+    pub k_expression: Option<String>,
+    /// `custom`: K(x, y, z, r) as a ν×ν matrix of expressions.
+    pub tensor_expression: Option<Vec<Vec<String>>>,
     /// κ_∥ of a field-aligned K.
     pub kappa_parallel: Option<f64>,
     /// κ_⊥.
@@ -139,6 +145,10 @@ pub struct InitialSection {
     pub a: Option<f64>,
     /// Barenblatt B (the time shift s(0)).
     pub b: Option<f64>,
+    /// `custom`: T(x, y, z, r) at t = 0.
+    pub expression: Option<String>,
+    /// `custom`: the exact solution T(x, y, z, r, t), if known (errors are then reported).
+    pub exact: Option<String>,
 }
 
 /// `[time]`.

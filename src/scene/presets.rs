@@ -31,10 +31,12 @@ pub enum Preset {
     Loops,
     /// Porous-medium Barenblatt solution.
     Barenblatt,
+    /// Initial field, K and (optionally) the exact solution from expressions or a file.
+    Custom,
 }
 
 /// Every preset name, for messages.
-pub const NAMES: &str = "sine, slab, gaussian_pulse, ring, loops, barenblatt";
+pub const NAMES: &str = "sine, slab, gaussian_pulse, ring, loops, barenblatt, custom";
 
 impl Preset {
     /// The preset for `name` in `dim` dimensions, or why not.
@@ -49,9 +51,7 @@ impl Preset {
             "ring" => Preset::Ring,
             "loops" => Preset::Loops,
             "barenblatt" => Preset::Barenblatt,
-            "custom" => {
-                return Err("`custom` scenes (expressions or particle files) are not available in this version; use a preset".into())
-            }
+            "custom" => Preset::Custom,
             _ => return Err(format!("unknown problem `{name}`; expected one of {NAMES}")),
         };
         if matches!(p, Preset::Ring | Preset::Loops) && dim != 2 {
@@ -71,6 +71,7 @@ impl Preset {
             Preset::Ring => "ring",
             Preset::Loops => "loops",
             Preset::Barenblatt => "barenblatt",
+            Preset::Custom => "custom",
         }
     }
 
@@ -109,6 +110,7 @@ impl Preset {
             Preset::Slab => 10.0,
             Preset::GaussianPulse | Preset::Loops => 1.0,
             Preset::Ring => 200.0,
+            Preset::Custom => 1.0,
             Preset::Barenblatt => {
                 let nu = dim as f64;
                 (0.8f64.powf(nu + 2.0) - 0.3f64.powf(nu + 2.0)) / (2.0 * (nu + 2.0))
@@ -133,8 +135,42 @@ impl Preset {
                 ))
             }
         };
+        if self == Preset::Custom {
+            if let Some(e) = &c.k_expression {
+                let expr = crate::expr::Expr::parse(e, false)
+                    .map_err(|err| r.err("conductivity", "k_expression", err.to_string()))?;
+                return Ok(ConductivitySpec::Expression(expr));
+            }
+            if let Some(rows) = &c.tensor_expression {
+                let mut parsed = Vec::new();
+                for row in rows {
+                    let mut out = Vec::new();
+                    for e in row {
+                        out.push(crate::expr::Expr::parse(e, false).map_err(|err| {
+                            r.err("conductivity", "tensor_expression", format!("`{e}`: {err}"))
+                        })?);
+                    }
+                    parsed.push(out);
+                }
+                return Ok(ConductivitySpec::TensorExpression(parsed));
+            }
+            if c.kappa_parallel.is_none() {
+                return Ok(ConductivitySpec::Isotropic(1.0));
+            }
+        } else if c.k_expression.is_some() || c.tensor_expression.is_some() {
+            let key = if c.k_expression.is_some() {
+                "k_expression"
+            } else {
+                "tensor_expression"
+            };
+            return Err(r.err(
+                "conductivity",
+                key,
+                "expressions are for `custom` scenes; presets define their own K",
+            ));
+        }
         let (kpar_default, kperp_default) = match self {
-            Preset::Sine => (1.0, 1.0),
+            Preset::Sine | Preset::Custom => (1.0, 1.0),
             Preset::Slab | Preset::GaussianPulse | Preset::Ring => (0.01, 0.0),
             Preset::Loops => (1.0, 0.0),
             Preset::Barenblatt => {
@@ -176,6 +212,14 @@ impl Preset {
         dim: usize,
         r: &Reporter,
     ) -> Result<Problem, SceneError> {
+        if self != Preset::Custom && (i.expression.is_some() || i.exact.is_some()) {
+            let key = if i.expression.is_some() {
+                "expression"
+            } else {
+                "exact"
+            };
+            return Err(r.err("initial", key, "expressions are for `custom` scenes"));
+        }
         let unused = |key: &str, given: bool| {
             if given {
                 Err(r.err(
@@ -283,6 +327,23 @@ impl Preset {
                 r0: positive("r0", i.r0.unwrap_or(0.5))?,
                 sigma: positive("sigma", i.sigma.unwrap_or(0.1))?,
             }),
+            Preset::Custom => {
+                let parse = |key: &str,
+                             text: &Option<String>,
+                             allow_t: bool|
+                 -> Result<Option<crate::expr::Expr>, SceneError> {
+                    text.as_ref()
+                        .map(|e| {
+                            crate::expr::Expr::parse(e, allow_t)
+                                .map_err(|err| r.err("initial", key, err.to_string()))
+                        })
+                        .transpose()
+                };
+                Ok(Problem::Custom {
+                    initial: parse("expression", &i.expression, false)?,
+                    exact: parse("exact", &i.exact, true)?,
+                })
+            }
             Preset::Barenblatt => {
                 let nu = dim as f64;
                 Ok(Problem::Barenblatt {
@@ -312,6 +373,18 @@ impl ConductivitySpec {
                 kappa_perp,
             } => field_aligned(kappa_parallel, kappa_perp, [1.0, 0.0, 0.0], dim),
             ConductivitySpec::PorousMedium { eta } => isotropic_tensor(eta, dim),
+            // Varying fields: their value at the origin stands in where one tensor is asked for.
+            ConductivitySpec::Expression(ref e) => isotropic_tensor(e.eval([0.0; 3], 0.0), dim),
+            ConductivitySpec::TensorExpression(ref m) => {
+                let at = |i: usize, j: usize| {
+                    if i < m.len() && j < m[i].len() {
+                        m[i][j].eval([0.0; 3], 0.0)
+                    } else {
+                        0.0
+                    }
+                };
+                [at(0, 0), at(1, 1), at(2, 2), at(0, 1), at(0, 2), at(1, 2)]
+            }
         }
     }
 }
@@ -366,6 +439,13 @@ pub enum Problem {
         /// B = s(0).
         b: f64,
     },
+    /// From expressions (or the particle file's T column).
+    Custom {
+        /// T(x) at t = 0 (None when the particle file gives T).
+        initial: Option<crate::expr::Expr>,
+        /// T(x, t), if known.
+        exact: Option<crate::expr::Expr>,
+    },
 }
 
 impl Problem {
@@ -378,6 +458,7 @@ impl Problem {
             Problem::Ring => "ring",
             Problem::Loops { .. } => "loops",
             Problem::Barenblatt { .. } => "barenblatt",
+            Problem::Custom { .. } => "custom",
         }
     }
 
@@ -393,9 +474,13 @@ impl Problem {
             Problem::Slab => slab::initial(x[0]),
             Problem::Ring => ring::initial(x),
             Problem::Loops { r0, sigma } => loops::initial(x, *r0, *sigma),
+            // A particle file's T column replaces this (see run.rs); NaN marks "not given".
+            Problem::Custom { initial, .. } => {
+                initial.as_ref().map_or(f64::NAN, |e| e.eval(x, 0.0))
+            }
             _ => self
                 .exact(x, 0.0, domain, k, rho_cv)
-                .expect("has an exact solution"),
+                .expect("every other preset has an exact solution"),
         }
     }
 
@@ -410,6 +495,7 @@ impl Problem {
     ) -> Option<f64> {
         let dim = domain.dim;
         Some(match *self {
+            Problem::Custom { ref exact, .. } => exact.as_ref()?.eval(x, t),
             Problem::Sine {
                 mean,
                 amplitude,
@@ -537,6 +623,13 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         Preset::Slab | Preset::GaussianPulse => ("0.01", "0.0", ""),
         Preset::Ring => ("0.01", "0.0", ""),
         Preset::Loops => ("1.0", "0.0", ""),
+        Preset::Custom => (
+            "",
+            "",
+            "k = 1.0                       # or one of:\n\
+             # k_expression = \"1 + 0.5 * sin(2 * pi * x)\"        # isotropic k(x, y, z, r)\n\
+             # tensor_expression = [[\"1\", \"0\"], [\"0\", \"0.1\"]]  # K(x, y, z, r), symmetric PSD everywhere\n",
+        ),
         Preset::Barenblatt => (
             "",
             "",
@@ -561,6 +654,11 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         Preset::Loops => "r0 = 0.5\nsigma = 0.1\n".into(),
         Preset::Barenblatt => format!("a = 1.0\nb = {:?}    # s(0): the initial front is at r = sqrt(a) b^(1/(dim+2))\n", 0.3f64.powi(dim as i32 + 2)),
         Preset::Slab | Preset::Ring => "# this preset has no initial-field parameters\n".into(),
+        Preset::Custom => "expression = \"1 + exp(-r^2 / 0.02)\"   # T(x, y, z, r) at t = 0; functions: sin cos tan asin acos atan\n\
+                           # sinh cosh tanh exp log sqrt abs floor step atan2 min max pow; constants pi, e\n\
+                           # exact = \"...\"                       # T(x, y, z, r, t), if known: errors are then reported\n\
+                           # (or [particles] file = \"particles.txt\" with columns x [y [z]] m [T], and a box)\n"
+            .into(),
     };
     let t_end = p.t_end(dim);
     let lattice = p.lattice(dim);
