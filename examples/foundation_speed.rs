@@ -26,8 +26,11 @@ fn time(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn main() {
-    let n = 10_000_000;
-    println!("kernel batches: f, f', f'' at {n} q values in [0, 1.1 R), one thread, median of 5");
+    // A batch that stays in L1/L2 cache, evaluated many times: with 1e7 values both paths
+    // only measure the memory bus (32 bytes per q at ~10 GB/s).
+    let n = 4096;
+    let repeats = 2500;
+    println!("kernel batches: f, f', f'' at {n} q values in [0, 1.1 R) × {repeats}, one thread, median of 5");
     println!("| kernel | reference ns/q | fast ns/q | ratio |");
     println!("|---|---|---|---|");
     for k in KernelName::ALL {
@@ -37,13 +40,13 @@ fn main() {
             .collect();
         let mut out = ShapeValues::zeros(n);
         let (tr, tf) = with_kernel!(k, K => (
-            time(5, || eval_reference::<K>(&q, &mut out)),
-            time(5, || eval_fast::<K>(&q, &mut out)),
+            time(5, || (0..repeats).for_each(|_| eval_reference::<K>(std::hint::black_box(&q), &mut out))),
+            time(5, || (0..repeats).for_each(|_| eval_fast::<K>(std::hint::black_box(&q), &mut out))),
         ));
         println!(
             "| {k} | {:.2} | {:.2} | {:.1} |",
-            tr * 1e9 / n as f64,
-            tf * 1e9 / n as f64,
+            tr * 1e9 / (n * repeats) as f64,
+            tf * 1e9 / (n * repeats) as f64,
             tr / tf
         );
     }
