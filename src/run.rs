@@ -436,6 +436,8 @@ pub fn run_with_field(
     let mut ws = explicit::Workspace::new(n);
     let mut ws_rkl = rkl2::Workspace::new(n);
     let mut stages = None;
+    let mut prev_variance = variance(set, &t);
+    let mut growth_reported = false;
     let nonlinear = matches!(sys.conductivity, ConductivitySource::Nonlinear(_));
     let dt_fe = |s: &Spectrum| {
         if s.radius > 0.0 {
@@ -488,6 +490,18 @@ pub fn run_with_field(
             dt_max = dt_max.max(dt);
         }
         check_finite(&t, time, set, "T")?;
+        // A diffusion operator never increases Σ m (T − mean)²; if it does, a growing mode is
+        // at work: say so once, with the measured growth rate.
+        let now = variance(set, &t);
+        if !growth_reported && now > prev_variance * (1.0 + 1e-10) && prev_variance > 0.0 {
+            let rate = (now / prev_variance).ln() / (2.0 * dt);
+            warn(format!(
+                "the field's variance grew by a factor {:.6} in one step at t = {time:.4e}: a growing mode with rate ≈ {rate:.3e} is active ({} is not stable here)",
+                now / prev_variance, scene.operator
+            ), opts);
+            growth_reported = true;
+        }
+        prev_variance = now;
         let (lo, hi) = minmax(&t);
         field_min = field_min.min(lo);
         field_max = field_max.max(hi);
@@ -570,6 +584,17 @@ pub fn run_with_field(
     .map_err(|e| Error::Io(format!("writing summary.json: {e}")))?;
     drop(sys);
     Ok((summary, p, t))
+}
+
+/// Σ m (T − T̄)² with T̄ the mass-weighted mean.
+fn variance(set: &crate::particles::ParticleSet, t: &[f64]) -> f64 {
+    let m: f64 = set.mass.iter().sum();
+    let mean = set.mass.iter().zip(t).map(|(m, x)| m * x).sum::<f64>() / m;
+    set.mass
+        .iter()
+        .zip(t)
+        .map(|(m, x)| m * (x - mean) * (x - mean))
+        .sum()
 }
 
 fn minmax(t: &[f64]) -> (f64, f64) {

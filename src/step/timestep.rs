@@ -4,7 +4,8 @@
 //! For the symmetric operators (Brookshaw, Español–Revenga, 2FD) A = C⁻¹L is self-adjoint in
 //! ⟨x, y⟩ = Σ m c_v x y, so Lanczos in that inner product gives Ritz values inside the
 //! spectrum whose extremes converge fast (Kaniel–Paige); the direct operator is not symmetric
-//! and gets power iteration. Both under-estimate |λ| slightly, which the safety factor covers.
+//! and gets power iteration, plus a second, shifted one for its largest (growing) eigenvalue.
+//! Both under-estimate |λ| slightly, which the safety factor covers.
 
 use super::Diffusion;
 use crate::error::Result;
@@ -71,7 +72,7 @@ pub fn estimate(sys: &mut Diffusion, t_frozen: &[f64], iterations: usize) -> Res
         }
     } else {
         let mut growth = 0.0;
-        let mut evaluations = 0;
+        let mut evaluations = 0usize;
         for _ in 0..iterations {
             sys.dtdt(&v, &mut w)?;
             evaluations += 1;
@@ -86,11 +87,47 @@ pub fn estimate(sys: &mut Diffusion, t_frozen: &[f64], iterations: usize) -> Res
         // Power iteration gives |λ| of the dominant mode; its sign from the Rayleigh quotient.
         sys.dtdt(&v, &mut w)?;
         let rq = dot(&w, &v);
+        evaluations += 1;
+        let mut lambda_max = if rq > 0.0 { growth } else { 0.0 };
+        if rq < 0.0 && growth > 0.0 {
+            // Growing modes hide behind the dominant decaying one. A + ρI maps the spectrum
+            // to λ + ρ ≥ 0 with the decaying end near 0, so its dominant eigenvalue is
+            // λ_max + ρ: a second power iteration finds the largest (real part of) λ.
+            // The constant field (λ = 0) sits next to the top of A + ρI and would take most
+            // of the iterations: it is projected out of every iterate.
+            let total: f64 = weight.iter().sum();
+            let deflate = |u: &mut [f64]| {
+                let mean = (0..n).map(|a| weight[a] * u[a]).sum::<f64>() / total;
+                u.iter_mut().for_each(|x| *x -= mean);
+            };
+            let mut u: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();
+            deflate(&mut u);
+            let norm = dot(&u, &u).sqrt();
+            u.iter_mut().for_each(|x| *x /= norm);
+            let mut mu = 0.0;
+            for _ in 0..2 * iterations {
+                sys.dtdt(&u, &mut w)?;
+                evaluations += 1;
+                for a in 0..n {
+                    w[a] += growth * u[a];
+                }
+                deflate(&mut w);
+                mu = dot(&w, &u);
+                let len = dot(&w, &w).sqrt();
+                if len == 0.0 {
+                    break;
+                }
+                for a in 0..n {
+                    u[a] = w[a] / len;
+                }
+            }
+            lambda_max = mu - growth;
+        }
         Spectrum {
             lambda_min: if rq < 0.0 { -growth } else { rq.min(0.0) },
-            lambda_max: if rq > 0.0 { growth } else { 0.0 },
+            lambda_max,
             radius: growth,
-            evaluations: evaluations + 1,
+            evaluations,
         }
     };
     sys.conductivity = saved;
