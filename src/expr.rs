@@ -187,7 +187,7 @@ impl Parser<'_> {
                             self.pos += 1;
                         }
                     } else {
-                        self.pos = save; // `2e` is 2 times e
+                        self.pos = save; // `2e` is not an exponent; the `e` is then refused
                     }
                 }
                 let text = std::str::from_utf8(&self.s[start..self.pos]).expect("ascii");
@@ -335,7 +335,9 @@ mod tests {
         assert_eq!(v("2 ^ 3 ^ 2"), 512.0); // right-associative
         assert_eq!(v("-2 ^ 2"), -4.0); // unary minus binds looser than ^
         assert_eq!(v("2e3 + 1.5E-1"), 2000.15);
-        assert_eq!(v("2e"), 2.0 * std::f64::consts::E);
+        // No implicit multiplication: `2e` is an error, `2*e` is meant.
+        assert!(Expr::parse("2e", false).is_err());
+        assert_eq!(v("2*e"), 2.0 * std::f64::consts::E);
         assert_eq!(v("x * y + z"), 0.5 * -2.0 + 3.0);
         assert_eq!(v("r"), (0.25f64 + 4.0 + 9.0).sqrt());
         assert_eq!(v("t"), 0.25);

@@ -12,6 +12,7 @@
 // Index loops over the three axes read like the formulae they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod assemble;
 pub mod conductivity;
 pub mod density;
 pub mod error;
@@ -28,6 +29,7 @@ pub mod run;
 pub mod scene;
 pub mod setup;
 pub mod step;
+pub mod verify;
 
 pub use error::{Error, Result};
 

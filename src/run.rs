@@ -118,6 +118,15 @@ pub struct Summary {
     /// RKL2 stages per super-step (last one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rkl2_stages: Option<usize>,
+    /// Implicit: the linear solver used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<String>,
+    /// Implicit: Krylov and Picard iterations, summed over steps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub linear_iterations: Option<usize>,
+    /// Implicit, direct solvers: entries of the factor (the fill-in).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub factor_nnz: Option<usize>,
     /// Snapshots written.
     pub snapshots: usize,
     /// Warnings raised.
@@ -437,6 +446,25 @@ pub fn run_with_field(
     let mut ws_rkl = rkl2::Workspace::new(n);
     let mut stages = None;
     let mut prev_variance = variance(set, &t);
+    let mut linear_iterations = 0usize;
+    let mut singular_warned = false;
+    let mut ws_dtdt = vec![0.0; n];
+    let mut implicit = match scene.stepper {
+        Stepper::Implicit { theta, solver } => {
+            let options = crate::step::implicit::ImplicitOptions {
+                theta,
+                solver,
+                ..Default::default()
+            };
+            Some(crate::step::implicit::Implicit::new(
+                &mut sys,
+                &t,
+                scene.dt.expect("validated"),
+                options,
+            )?)
+        }
+        _ => None,
+    };
     let mut growth_reported = false;
     let nonlinear = matches!(sys.conductivity, ConductivitySource::Nonlinear(_));
     let dt_fe = |s: &Spectrum| {
@@ -468,9 +496,7 @@ pub fn run_with_field(
                 .dt
                 .unwrap_or(next_output - time)
                 .min(rkl2::max_super_step(stable)),
-            Stepper::Implicit { .. } => {
-                return Err(Error::Invalid("the implicit stepper is not available in this version (issue 5); use explicit or rkl2".into()))
-            }
+            Stepper::Implicit { .. } => scene.dt.expect("validated: implicit has dt"),
         };
         let dt = wanted.min(next_output - time);
         let clamped = dt < wanted;
@@ -481,7 +507,24 @@ pub fn run_with_field(
                 stages = Some(s);
                 rkl2::super_step(&mut sys, &mut t, dt, s, &mut ws_rkl)?;
             }
-            Stepper::Implicit { .. } => unreachable!(),
+            Stepper::Implicit { .. } => {
+                let imp = implicit.as_mut().expect("built before the loop");
+                imp.set_dt(dt)?;
+                let report = imp.step(&mut t)?;
+                linear_iterations += report.iterations + report.picard_iterations;
+                if report.near_singular && !singular_warned {
+                    warn(format!(
+                        "θ dt = {:.3e} is within 10% of 1/λ₊ = {:.3e}: backward Euler is near singular for this operator's growing mode",
+                        imp_theta(scene) * dt,
+                        1.0 / imp.lambda_plus().unwrap_or(f64::NAN)
+                    ), opts);
+                    singular_warned = true;
+                }
+                // The rates written with the next snapshot must be those of the new field.
+                if time + dt >= next_output * (1.0 - 1e-14) {
+                    sys.dtdt(&t, &mut ws_dtdt)?;
+                }
+            }
         }
         time = if clamped { next_output } else { time + dt };
         steps += 1;
@@ -574,6 +617,9 @@ pub fn run_with_field(
         dt_stable: finite(dt_fe(&first_spectrum)),
         dt_paper: dt_paper.and_then(finite),
         rkl2_stages: stages,
+        solver: implicit.as_ref().map(|i| i.solver().as_str().to_string()),
+        linear_iterations: implicit.as_ref().map(|_| linear_iterations),
+        factor_nnz: implicit.as_ref().and_then(|i| i.factor_nnz()),
         snapshots: writer.count,
         warnings,
     };
@@ -595,6 +641,13 @@ fn variance(set: &crate::particles::ParticleSet, t: &[f64]) -> f64 {
         .zip(t)
         .map(|(m, x)| m * (x - mean) * (x - mean))
         .sum()
+}
+
+fn imp_theta(scene: &Scene) -> f64 {
+    match scene.stepper {
+        Stepper::Implicit { theta, .. } => theta,
+        _ => 1.0,
+    }
 }
 
 fn minmax(t: &[f64]) -> (f64, f64) {

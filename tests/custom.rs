@@ -76,11 +76,10 @@ fn a_particle_file_gives_the_same_run_as_its_lattice() {
         ));
     }
     std::fs::write(d.join("lattice.txt"), text).unwrap();
-    let file_scene = format!(
+    let file_scene =
         "name = \"f\"\ndim = 2\nproblem = \"custom\"\n[particles]\nfile = \"lattice.txt\"\nbox = [[0.0, 1.0], [0.0, 1.0]]\n\
-         [conductivity]\nk_expression = \"0.01 * (1 + 0.5 * sin(2 * pi * x))\"\n[time]\nt_end = 0.2\n"
-    );
-    let b = parse(d.join("f.toml").to_str().unwrap(), &file_scene).unwrap();
+         [conductivity]\nk_expression = \"0.01 * (1 + 0.5 * sin(2 * pi * x))\"\n[time]\nt_end = 0.2\n";
+    let b = parse(d.join("f.toml").to_str().unwrap(), file_scene).unwrap();
     let (sb, tb, pb) = run(&b, "file");
     assert_eq!(sa.n_particles, sb.n_particles);
     assert_eq!(pa, pb, "particle order differs");

@@ -2,6 +2,8 @@
 //! λ = 1/3 and constant opacity is a linear sine decay; the dust fraction at constant ρ and
 //! t_s is porous-medium diffusion.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::prepared;

@@ -70,7 +70,28 @@ enum Command {
         /// The scene file (TOML).
         scene: PathBuf,
     },
-    /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt.
+    /// Run the verification suite (cases and gates in verification/cases/*.toml): writes
+    /// report.md and results.json, exits 1 on any unexpected result (a gate failing, or an
+    /// expected failure passing).
+    Verify {
+        /// Only the cases marked quick (what CI runs).
+        #[arg(long, conflicts_with = "full")]
+        quick: bool,
+        /// Every case.
+        #[arg(long)]
+        full: bool,
+        /// Only the named case(s).
+        #[arg(long)]
+        case: Vec<String>,
+        /// Where the cases are (default: verification/cases).
+        #[arg(long, default_value = "verification/cases")]
+        cases: PathBuf,
+        /// Where report.md and results.json go (default: verification/ for --full,
+        /// out/verify otherwise).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt, custom.
     New {
         /// The preset.
         problem: String,
@@ -94,6 +115,13 @@ fn main() -> ExitCode {
             }
         },
         Command::Check { scene } => check(&scene),
+        Command::Verify {
+            quick,
+            full,
+            case,
+            cases,
+            out,
+        } => verify(quick, full, &case, &cases, out),
         Command::Run {
             scene,
             out,
@@ -114,6 +142,127 @@ fn main() -> ExitCode {
             }
             run_scene(&scene, out, force, max_steps, max_wall)
         }
+    }
+}
+
+fn verify(
+    quick: bool,
+    full: bool,
+    names: &[String],
+    dir: &std::path::Path,
+    out: Option<PathBuf>,
+) -> ExitCode {
+    use sph_diffusion::verify;
+    let all = match verify::load_cases(dir) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    for n in names {
+        if !all.iter().any(|c| &c.name == n) {
+            eprintln!("error: no case named `{n}` in {}", dir.display());
+            return ExitCode::from(2);
+        }
+    }
+    let selected: Vec<_> = all
+        .iter()
+        .filter(|c| {
+            if !names.is_empty() {
+                names.contains(&c.name)
+            } else {
+                full || c.quick || !quick
+            }
+        })
+        .collect();
+    let mode = if full {
+        "full"
+    } else if quick {
+        "quick"
+    } else if names.is_empty() {
+        "full"
+    } else {
+        "case"
+    };
+    // Scene paths in the cases are relative to the repository: the parent of verification/.
+    let root = dir
+        .parent()
+        .and_then(|p| p.parent())
+        .unwrap_or(std::path::Path::new("."));
+    let mut results = Vec::new();
+    for c in selected {
+        let r = verify::run_case(c, root);
+        let status = if verify::unexpected(&r) {
+            "UNEXPECTED"
+        } else {
+            "ok"
+        };
+        out!("{status:>10}  {} ({:.2} s)", r.name, r.seconds);
+        for g in r.gates.iter().filter(|g| g.unexpected) {
+            let value = g
+                .value
+                .map_or("missing".to_string(), |v| format!("{v:.6e}"));
+            eprintln!(
+                "  case {}: {} = {value} {} the gate (min {:?}, max {:?}, abs max {:?}): {}",
+                r.name,
+                g.gate.metric,
+                if g.passed {
+                    "unexpectedly passes"
+                } else {
+                    "fails"
+                },
+                g.gate.min,
+                g.gate.max,
+                g.gate.abs_max,
+                g.gate.reason
+            );
+        }
+        if let Some(e) = &r.error {
+            eprintln!("  case {}: error: {e}", r.name);
+        }
+        results.push(r);
+    }
+    let out_dir = out.unwrap_or_else(|| {
+        if mode == "full" {
+            dir.parent().unwrap_or(dir).to_path_buf()
+        } else {
+            PathBuf::from("out/verify")
+        }
+    });
+    if let Err(e) = std::fs::create_dir_all(&out_dir) {
+        eprintln!("error: cannot create {}: {e}", out_dir.display());
+        return ExitCode::from(1);
+    }
+    let report = verify::report(&results, mode);
+    let json = serde_json::to_string_pretty(&results).expect("results serialise");
+    for (name, body) in [("report.md", report), ("results.json", json)] {
+        let path = out_dir.join(name);
+        if let Err(e) =
+            sph_diffusion::output::write_atomically(&path, |w| w.write_all(body.as_bytes()))
+        {
+            eprintln!("error: writing {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+    }
+    let bad = results.iter().filter(|r| verify::unexpected(r)).count();
+    let gates: usize = results.iter().map(|r| r.gates.len()).sum();
+    let expected: usize = results
+        .iter()
+        .flat_map(|r| &r.gates)
+        .filter(|g| g.gate.expected_failure)
+        .count();
+    out!(
+        "verify: {} passed, {} failed ({} cases, {gates} gates, {expected} expected failures); report in {}",
+        results.len() - bad,
+        bad,
+        results.len(),
+        out_dir.join("report.md").display()
+    );
+    if bad > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
     }
 }
 

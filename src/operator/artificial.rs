@@ -18,11 +18,25 @@ pub struct ArtificialConductivity {
 impl ArtificialConductivity {
     #[inline(always)]
     fn term<F: Form>(&self, form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> f64 {
+        self.term_with(form, ctx, a, b, t[a] - t[b])
+    }
+
+    /// The pair's term with T_a − T_b given; 1 gives its coefficient c_ab exactly
+    /// (du_a/dt += Σ_b c_ab (T_a − T_b)), which the matrix assembly reads.
+    #[inline(always)]
+    pub(crate) fn term_with<F: Form>(
+        &self,
+        form: F,
+        ctx: &Context,
+        a: usize,
+        b: usize,
+        diff: f64,
+    ) -> f64 {
         let set = ctx.set;
         let pair = Pair::new(set, a, b);
         let fbar = 0.5 * (form.dw(pair.r, set.h[a]) + form.dw(pair.r, set.h[b]));
         let rhobar = 0.5 * (set.rho[a] + set.rho[b]);
-        set.mass[b] * self.alpha * self.v_sig * ctx.c_v * (t[a] - t[b]) * fbar / rhobar
+        set.mass[b] * self.alpha * self.v_sig * ctx.c_v * diff * fbar / rhobar
     }
 
     pub(crate) fn add_reference<F: Form>(

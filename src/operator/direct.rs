@@ -12,6 +12,19 @@ use multiversion::multiversion;
 /// One pair's contributions: [∇K·∇W (3), (T_b − T_a)∇W (3), (T_b − T_a) K_a:∇∇W], each × V_b.
 #[inline(always)]
 fn pair_terms<F: Form>(form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> [f64; 7] {
+    pair_terms_with(form, ctx, a, b, t[b] - t[a])
+}
+
+/// [`pair_terms`] with the difference T_b − T_a given: with `dt = 1` (exact in every product)
+/// the last four are the pair's coefficients, which the matrix assembly reads.
+#[inline(always)]
+pub(crate) fn pair_terms_with<F: Form>(
+    form: F,
+    ctx: &Context,
+    a: usize,
+    b: usize,
+    dt: f64,
+) -> [f64; 7] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
     let h = set.h[a];
@@ -25,7 +38,6 @@ fn pair_terms<F: Form>(form: F, ctx: &Context, t: &[f64], a: usize, b: usize) ->
         dk[i] = kb[i] - ka[i];
     }
     let gk = apply(&dk, grad);
-    let dt = t[b] - t[a];
     let rkr = quad(ka, pair.rhat);
     let hess = form.d2w(pair.r, h) * rkr + f / pair.r * (trace(ka) - rkr);
     [

@@ -5,11 +5,11 @@
 //! [`OperatorName::properties`] table is what the property tests read: they never assume a
 //! property an operator does not declare.
 
-mod artificial;
-mod brookshaw;
-mod direct;
-mod espanol_revenga;
-mod two_first_derivatives;
+pub(crate) mod artificial;
+pub(crate) mod brookshaw;
+pub(crate) mod direct;
+pub(crate) mod espanol_revenga;
+pub(crate) mod two_first_derivatives;
 
 pub use artificial::ArtificialConductivity;
 

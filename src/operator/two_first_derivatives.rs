@@ -14,9 +14,21 @@ use multiversion::multiversion;
 /// m_b (T_b − T_a) ∇_a W_ab(h_a), before the 1/(Ω_a ρ_a) factor.
 #[inline(always)]
 fn gradient_term<F: Form>(form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> [f64; 3] {
+    gradient_term_with(form, ctx, a, b, t[b] - t[a])
+}
+
+/// [`gradient_term`] with T_b − T_a given (1 gives the gradient matrix's entries exactly).
+#[inline(always)]
+pub(crate) fn gradient_term_with<F: Form>(
+    form: F,
+    ctx: &Context,
+    a: usize,
+    b: usize,
+    diff: f64,
+) -> [f64; 3] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
-    let c = set.mass[b] * (t[b] - t[a]) * form.dw(pair.r, set.h[a]);
+    let c = set.mass[b] * diff * form.dw(pair.r, set.h[a]);
     [c * pair.rhat[0], c * pair.rhat[1], c * pair.rhat[2]]
 }
 
@@ -29,11 +41,25 @@ fn divergence_term<F: Form>(
     a: usize,
     b: usize,
 ) -> [f64; 2] {
+    divergence_pair(form, ctx, &q[a], &q[b], a, b)
+}
+
+/// [`divergence_term`] with the two fluxes given: unit vectors give the divergence matrix's
+/// entries exactly (the dot product with a unit axis is exact).
+#[inline(always)]
+pub(crate) fn divergence_pair<F: Form>(
+    form: F,
+    ctx: &Context,
+    qa: &[f64; 3],
+    qb: &[f64; 3],
+    a: usize,
+    b: usize,
+) -> [f64; 2] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
     let dot = |v: &[f64; 3]| v[0] * pair.rhat[0] + v[1] * pair.rhat[1] + v[2] * pair.rhat[2];
-    let ta = dot(&q[a]) * form.dw(pair.r, set.h[a]) / (set.omega[a] * set.rho[a] * set.rho[a]);
-    let tb = dot(&q[b]) * form.dw(pair.r, set.h[b]) / (set.omega[b] * set.rho[b] * set.rho[b]);
+    let ta = dot(qa) * form.dw(pair.r, set.h[a]) / (set.omega[a] * set.rho[a] * set.rho[a]);
+    let tb = dot(qb) * form.dw(pair.r, set.h[b]) / (set.omega[b] * set.rho[b] * set.rho[b]);
     [set.mass[b] * ta, set.mass[b] * tb]
 }
 

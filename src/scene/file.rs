@@ -167,6 +167,8 @@ pub struct TimeSection {
     pub dt: Option<f64>,
     /// θ of the implicit θ-method.
     pub theta: Option<f64>,
+    /// Linear solver of the implicit stepper: auto | cholesky | lu | cg | minres.
+    pub solver: Option<String>,
 }
 
 /// `[output]`.

@@ -46,10 +46,12 @@ pub enum Stepper {
     Explicit(Integrator),
     /// RKL2 super-time-stepping.
     Rkl2,
-    /// θ-method (issue 5).
+    /// θ-method: 1 backward Euler, ½ Crank–Nicolson.
     Implicit {
         /// θ.
         theta: f64,
+        /// The linear solver, or None for the operator's automatic choice.
+        solver: Option<crate::step::implicit::Solver>,
     },
 }
 
@@ -641,7 +643,14 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
             if t.dt.is_none() {
                 return Err(r.err("time", "dt", "the implicit stepper needs a fixed dt"));
             }
-            Stepper::Implicit { theta }
+            let solver = match t.solver.as_deref() {
+                None | Some("auto") => None,
+                Some(s) => Some(
+                    s.parse()
+                        .map_err(|e: String| r.err("time", "solver", format!("{e} (or auto)")))?,
+                ),
+            };
+            Stepper::Implicit { theta, solver }
         }
         o => {
             return Err(r.err(
@@ -651,6 +660,12 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
             ))
         }
     };
+    if t.solver.is_some() && !matches!(stepper, Stepper::Implicit { .. }) {
+        return Err(r.err("time", "solver", "applies to the implicit stepper only"));
+    }
+    if t.theta.is_some() && !matches!(stepper, Stepper::Implicit { .. }) {
+        return Err(r.err("time", "theta", "applies to the implicit stepper only"));
+    }
     if t.integrator.is_some() && !matches!(stepper, Stepper::Explicit(_)) {
         return Err(r.err("time", "integrator", "applies to the explicit stepper only"));
     }

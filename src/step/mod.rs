@@ -1,8 +1,9 @@
 //! Time integration of C dT/dt = L T (C = diag(m c_v)): the rate evaluation shared by every
-//! stepper, the stable-step estimate, explicit forward Euler and SSP-RK2, and RKL2
-//! super-time-stepping.
+//! stepper, the stable-step estimate, explicit forward Euler and SSP-RK2, RKL2
+//! super-time-stepping, and the implicit θ-method on the assembled matrix.
 
 pub mod explicit;
+pub mod implicit;
 pub mod rkl2;
 pub mod timestep;
 

@@ -1,0 +1,271 @@
+//! The operators as sparse matrices (SPEC §5): C dT/dt = L T with C = diag(m_a c_v) and
+//! L_ab the coefficient of T_b in m_a du_a/dt, for K independent of T (a K(T) is frozen by the
+//! caller at the current field).
+//!
+//! Every entry comes from the operator's own pair functions (src/operator/*), never from a
+//! second copy of a formula:
+//! - Brookshaw and Español–Revenga are pairwise, du_a/dt = Σ_b c_ab (T_a − T_b):
+//!   L_ab = −m_a c_ab (b ≠ a), L_aa = m_a Σ_b c_ab.
+//! - Direct: ρ_a du_a/dt = g_a·(Σ_b V_b (T_b − T_a) ∇W_ab) + Σ_b V_b (T_b − T_a) K_a:∇∇W_ab with
+//!   g_a = Σ_b V_b (K_b − K_a)∇W_ab independent of T, so the product of the two sums is linear
+//!   in T: L_ab = (m_a/ρ_a) V_b [g_a·∇W_ab + K_a:∇∇W_ab] (b ≠ a), L_aa = −Σ_{b≠a} L_ab.
+//! - 2FD: L = (M D) K G, a product of the gradient matrix G (νN × N), the block-diagonal
+//!   K (νN × νN) and the divergence matrix D (N × νN) scaled by M = diag(m). It is formed with
+//!   sparse products, never from per-pair triplets of the product, which would need
+//!   N (N_ngb + 1)² entries (SPEC §5).
+//! - The artificial conductivity, when the context has it, is pairwise and adds like
+//!   Brookshaw's term.
+//!
+//! The reference path is serial with the reference kernel forms; the fast path runs rayon
+//! over rows with the fast forms and concatenates the rows in order, so both emit their
+//! triplets in the same order and differ only by the kernel forms' round-off.
+
+use crate::error::{Error, Result};
+use crate::kernel::Normalised;
+use crate::operator::{
+    brookshaw, check, direct, espanol_revenga, rate, two_first_derivatives as tfd, Context,
+    FastForm, Form, OperatorName, Pair, Rates, ReferenceForm,
+};
+use crate::Path;
+pub use sph_sparse::Csc;
+
+/// A (row, column, value) triplet.
+type Triplet = (usize, usize, f64);
+
+/// The operator matrix, and for 2FD the factors it was multiplied from.
+#[derive(Clone, Debug)]
+pub struct OperatorMatrix {
+    /// L (N × N).
+    pub l: Csc,
+    /// 2FD only: L = divergence · conductivity · gradient.
+    pub factors: Option<TwoFirstFactors>,
+}
+
+/// The three factors of the 2FD matrix; the row/column of component d of particle a is
+/// a ν + d.
+#[derive(Clone, Debug)]
+pub struct TwoFirstFactors {
+    /// G (νN × N): G T is the differenced gradient of SPEC §3.4 step 1.
+    pub gradient: Csc,
+    /// Block-diagonal K (νN × νN).
+    pub conductivity: Csc,
+    /// M D (N × νN): (M D Q)_a = m_a du_a/dt for the flux Q (step 3).
+    pub divergence: Csc,
+}
+
+/// C = diag(m_a c_v), the heat capacity in C dT/dt = L T.
+pub fn capacity(ctx: &Context) -> Vec<f64> {
+    ctx.set.mass.iter().map(|m| m * ctx.c_v).collect()
+}
+
+/// The matrix-free L T: m_a du_a/dt from the operator's rate (fast path), into `out`.
+pub fn apply(
+    op: OperatorName,
+    ctx: &Context,
+    t: &[f64],
+    rates: &mut Rates,
+    out: &mut [f64],
+) -> Result<()> {
+    rate(op, Path::Fast, ctx, t, rates)?;
+    for ((o, d), m) in out.iter_mut().zip(&rates.du_dt).zip(&ctx.set.mass) {
+        *o = m * d;
+    }
+    Ok(())
+}
+
+/// L for operator `op` on `path` (see the module notes for each operator's entries).
+pub fn operator_matrix(op: OperatorName, path: Path, ctx: &Context) -> Result<OperatorMatrix> {
+    check(op, ctx)?;
+    crate::kernel::with_kernel!(ctx.kernel, K => {
+        let kern = Normalised::<K>::new(ctx.set.dim());
+        match path {
+            Path::Reference => build(ReferenceForm(kern), op, path, ctx),
+            Path::Fast => build(FastForm(kern), op, path, ctx),
+        }
+    })
+}
+
+fn sparse_error(e: sph_sparse::SolveError) -> Error {
+    Error::Invalid(format!("matrix assembly: {e}"))
+}
+
+/// Runs `body(a, out)` for a = 0..n, each pushing the triplets of its rows: serially on the
+/// reference path, in rayon chunks concatenated in order on the fast path (same order).
+fn rows(n: usize, path: Path, body: impl Fn(usize, &mut Vec<Triplet>) + Sync) -> Vec<Triplet> {
+    match path {
+        Path::Reference => {
+            let mut out = Vec::new();
+            for a in 0..n {
+                body(a, &mut out);
+            }
+            out
+        }
+        Path::Fast => {
+            use rayon::prelude::*;
+            const CHUNK: usize = 256;
+            let parts: Vec<Vec<Triplet>> = (0..n.div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let mut v = Vec::new();
+                    for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        body(a, &mut v);
+                    }
+                    v
+                })
+                .collect();
+            parts.concat()
+        }
+    }
+}
+
+fn build<F: Form>(form: F, op: OperatorName, path: Path, ctx: &Context) -> Result<OperatorMatrix> {
+    let n = ctx.set.len();
+    let set = ctx.set;
+    // The pairwise artificial conductivity, c_ab in du_a/dt += Σ_b c_ab (T_a − T_b).
+    let artificial = |a: usize, b: usize| -> f64 {
+        ctx.artificial
+            .map_or(0.0, |ac| ac.term_with(form, ctx, a, b, 1.0))
+    };
+    let pairwise = |coefficient: fn(F, &Context, usize, usize, &Pair) -> f64| {
+        rows(n, path, |a, out| {
+            let ma = set.mass[a];
+            let mut diagonal = 0.0;
+            for &b in ctx.neighbours.of(a) {
+                let b = b as usize;
+                let c = coefficient(form, ctx, a, b, &Pair::new(set, a, b)) + artificial(a, b);
+                out.push((a, b, -ma * c));
+                diagonal += c;
+            }
+            out.push((a, a, ma * diagonal));
+        })
+    };
+    let triplets = match op {
+        OperatorName::Brookshaw => pairwise(brookshaw::coefficient::<F>),
+        OperatorName::EspanolRevenga => pairwise(espanol_revenga::coefficient::<F>),
+        OperatorName::DirectSecondDerivative => rows(n, path, |a, out| {
+            let nb = ctx.neighbours.of(a);
+            // Pass 1: g_a = Σ_b V_b (K_b − K_a)∇_a W_ab, independent of T.
+            let mut g = [0.0; 3];
+            for &b in nb {
+                let p = direct::pair_terms_with(form, ctx, a, b as usize, 1.0);
+                for i in 0..3 {
+                    g[i] += p[i];
+                }
+            }
+            // Pass 2: with T_b − T_a = 1 the terms are the coefficients of (T_b − T_a).
+            let scale = set.mass[a] / set.rho[a];
+            let mut diagonal = 0.0;
+            for &b in nb {
+                let b = b as usize;
+                let p = direct::pair_terms_with(form, ctx, a, b, 1.0);
+                let e = scale * (g[0] * p[3] + g[1] * p[4] + g[2] * p[5] + p[6])
+                    - set.mass[a] * artificial(a, b);
+                out.push((a, b, e));
+                diagonal -= e;
+            }
+            out.push((a, a, diagonal));
+        }),
+        OperatorName::TwoFirstDerivatives => {
+            let factors = two_first_factors(form, path, ctx)?;
+            let kg = factors
+                .conductivity
+                .matmul(&factors.gradient)
+                .map_err(sparse_error)?;
+            let mut l = factors.divergence.matmul(&kg).map_err(sparse_error)?;
+            if ctx.artificial.is_some() {
+                let extra = pairwise(|_, _, _, _, _| 0.0);
+                let extra = Csc::from_triplets(n, n, &extra).map_err(sparse_error)?;
+                l = add(&l, &extra)?;
+            }
+            return Ok(OperatorMatrix {
+                l,
+                factors: Some(factors),
+            });
+        }
+    };
+    Ok(OperatorMatrix {
+        l: Csc::from_triplets(n, n, &triplets).map_err(sparse_error)?,
+        factors: None,
+    })
+}
+
+/// A + B (same shape), through triplets: A's entries first, then B's, summed in that order.
+fn add(a: &Csc, b: &Csc) -> Result<Csc> {
+    let mut t = Vec::with_capacity(a.nnz() + b.nnz());
+    for m in [a, b] {
+        for j in 0..m.ncols {
+            let (r, v) = m.column(j);
+            t.extend(r.iter().zip(v).map(|(&i, &x)| (i, j, x)));
+        }
+    }
+    Csc::from_triplets(a.nrows, a.ncols, &t).map_err(sparse_error)
+}
+
+/// Index of K^{ij} in [xx, yy, zz, xy, xz, yz].
+fn sym_index(i: usize, j: usize) -> usize {
+    match (i.min(j), i.max(j)) {
+        (0, 0) => 0,
+        (1, 1) => 1,
+        (2, 2) => 2,
+        (0, 1) => 3,
+        (0, 2) => 4,
+        _ => 5,
+    }
+}
+
+/// G, K and M D of the 2FD operator from its pair functions with unit differences.
+fn two_first_factors<F: Form>(form: F, path: Path, ctx: &Context) -> Result<TwoFirstFactors> {
+    let set = ctx.set;
+    let n = set.len();
+    let nu = set.dim();
+    let gradient = rows(n, path, |a, out| {
+        let s = 1.0 / (set.omega[a] * set.rho[a]);
+        let mut diagonal = [0.0; 3];
+        for &b in ctx.neighbours.of(a) {
+            let b = b as usize;
+            // m_b (T_b − T_a) ∇_a W_ab(h_a) with T_b − T_a = 1.
+            let g = tfd::gradient_term_with(form, ctx, a, b, 1.0);
+            for d in 0..nu {
+                out.push((a * nu + d, b, g[d] * s));
+                diagonal[d] -= g[d] * s;
+            }
+        }
+        for d in 0..nu {
+            out.push((a * nu + d, a, diagonal[d]));
+        }
+    });
+    let gradient = Csc::from_triplets(nu * n, n, &gradient).map_err(sparse_error)?;
+    let mut kt = Vec::with_capacity(n * nu * nu);
+    for a in 0..n {
+        let k = &ctx.conductivity.tensor[a];
+        for i in 0..nu {
+            for j in 0..nu {
+                kt.push((a * nu + i, a * nu + j, k[sym_index(i, j)]));
+            }
+        }
+    }
+    let conductivity = Csc::from_triplets(nu * n, nu * n, &kt).map_err(sparse_error)?;
+    let divergence = rows(n, path, |a, out| {
+        let ma = set.mass[a];
+        let mut own = [0.0; 3];
+        for &b in ctx.neighbours.of(a) {
+            let b = b as usize;
+            for d in 0..nu {
+                let mut e = [0.0; 3];
+                e[d] = 1.0;
+                let [ta, tb] = tfd::divergence_pair(form, ctx, &e, &e, a, b);
+                own[d] += ma * ta;
+                out.push((a, b * nu + d, ma * tb));
+            }
+        }
+        for d in 0..nu {
+            out.push((a, a * nu + d, own[d]));
+        }
+    });
+    let divergence = Csc::from_triplets(n, nu * n, &divergence).map_err(sparse_error)?;
+    Ok(TwoFirstFactors {
+        gradient,
+        conductivity,
+        divergence,
+    })
+}

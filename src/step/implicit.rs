@@ -1,0 +1,498 @@
+//! The implicit θ-method (SPEC §5) on the assembled operator matrix:
+//! (C − θ dt L) T^{n+1} = (C + (1−θ) dt L) T^n, θ = 1 backward Euler, θ = ½ Crank–Nicolson,
+//! C = diag(m c_v), L from [`crate::assemble`].
+//!
+//! The solver follows from the operator's declared properties: symmetric negative
+//! semi-definite L (Brookshaw, 2FD) makes C − θ dt L SPD for every dt (Cholesky); symmetric
+//! L with growing modes (Español–Revenga) makes it indefinite once θ dt λ₊ > 1 (MINRES);
+//! non-symmetric L (direct) needs LU. A factorisation is kept while dt and K are unchanged, and
+//! a change of dt or K only refactors numerically: the pattern of L depends on the neighbour
+//! list alone, so the symbolic analysis (ordering, elimination tree) is reused.
+//!
+//! For K(T) every step runs Picard iterations: L is assembled at the latest iterate for the
+//! implicit part (the explicit part uses L(T^n)), until successive iterates agree to
+//! `picard_tolerance` relative to max |T|.
+
+use super::{ConductivitySource, Diffusion};
+use crate::assemble::{capacity, operator_matrix, Csc};
+use crate::conductivity::Conductivity;
+use crate::error::{Error, Result};
+use crate::kernel::KernelName;
+use crate::neighbours::NeighbourList;
+use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
+use crate::particles::ParticleSet;
+use crate::Path;
+use sph_sparse::{conjugate_gradient, minres, Cholesky, Krylov, Lu, SolveError};
+use std::cell::RefCell;
+use std::fmt;
+use std::str::FromStr;
+
+/// The linear solver for C − θ dt L.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Solver {
+    /// Sparse LLᵀ (faer, AMD ordering): SPD systems.
+    Cholesky,
+    /// Sparse LU with partial pivoting (faer): any non-singular system.
+    Lu,
+    /// Jacobi-preconditioned conjugate gradients: SPD systems.
+    Cg,
+    /// Jacobi-preconditioned MINRES: symmetric, possibly indefinite systems.
+    Minres,
+}
+
+impl Solver {
+    /// The solver the operator's properties call for (module notes).
+    pub fn automatic(op: OperatorName) -> Solver {
+        let p = op.properties();
+        match (p.symmetric, p.negative_semidefinite) {
+            (true, true) => Solver::Cholesky,
+            (true, false) => Solver::Minres,
+            (false, _) => Solver::Lu,
+        }
+    }
+
+    /// The scene-file spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Solver::Cholesky => "cholesky",
+            Solver::Lu => "lu",
+            Solver::Cg => "cg",
+            Solver::Minres => "minres",
+        }
+    }
+
+    /// Whether the solver iterates (reports iterations and a tolerance-level residual).
+    pub fn iterative(self) -> bool {
+        matches!(self, Solver::Cg | Solver::Minres)
+    }
+}
+
+impl fmt::Display for Solver {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Solver {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "cholesky" => Ok(Solver::Cholesky),
+            "lu" => Ok(Solver::Lu),
+            "cg" => Ok(Solver::Cg),
+            "minres" => Ok(Solver::Minres),
+            _ => Err(format!(
+                "unknown solver `{s}`; expected cholesky, lu, cg or minres"
+            )),
+        }
+    }
+}
+
+/// Settings of the implicit stepper.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImplicitOptions {
+    /// θ ∈ [½, 1]: 1 backward Euler (L-stable, first order), ½ Crank–Nicolson (second order).
+    pub theta: f64,
+    /// `None`: [`Solver::automatic`].
+    pub solver: Option<Solver>,
+    /// Krylov solvers: stop at ‖b − A x‖₂ ≤ tolerance ‖b‖₂.
+    pub tolerance: f64,
+    /// Krylov solvers: iteration limit per solve.
+    pub max_iterations: usize,
+    /// Krylov solvers: apply L through the operator's rate instead of the assembled matrix.
+    pub matrix_free: bool,
+    /// Direct solvers: a relative residual above this is reported as a failed solve (a
+    /// backward-stable factorisation gives ~ε cond(A), far below it).
+    pub direct_residual_limit: f64,
+    /// K(T): Picard iterations stop when max |ΔT| ≤ picard_tolerance · max |T|.
+    pub picard_tolerance: f64,
+    /// K(T): Picard iteration limit per step.
+    pub max_picard: usize,
+}
+
+impl Default for ImplicitOptions {
+    fn default() -> Self {
+        ImplicitOptions {
+            theta: 1.0,
+            solver: None,
+            tolerance: 1e-12,
+            max_iterations: 10_000,
+            matrix_free: false,
+            direct_residual_limit: 1e-8,
+            picard_tolerance: 1e-10,
+            max_picard: 50,
+        }
+    }
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// The solver used.
+    pub solver: Solver,
+    /// Krylov iterations summed over the step's solves (0 for direct solvers).
+    pub iterations: usize,
+    /// Relative residual ‖b − A x‖₂/‖b‖₂ of the last solve, recomputed from x.
+    pub residual: f64,
+    /// Picard iterations (1 for a linear K).
+    pub picard_iterations: usize,
+    /// Whether the matrix was (re)factorised in this step.
+    pub factorised: bool,
+    /// θ dt is within 10% of 1/λ₊ (λ₊ > 0 the largest growing rate): C − θ dt L is nearly
+    /// singular there, and beyond it the step hides the growth (SPEC §5).
+    pub near_singular: bool,
+}
+
+enum Factor {
+    None,
+    Cholesky(Cholesky),
+    Lu(Lu),
+}
+
+/// The θ-method stepper for one system; holds the assembled L, C − θ dt L and its factor.
+pub struct Implicit<'a> {
+    op: OperatorName,
+    path: Path,
+    set: &'a ParticleSet,
+    neighbours: &'a NeighbourList,
+    kernel: KernelName,
+    source: ConductivitySource,
+    c_v: f64,
+    artificial: Option<ArtificialConductivity>,
+    options: ImplicitOptions,
+    solver: Solver,
+    dt: f64,
+    cap: Vec<f64>,
+    /// L at the K it was assembled for.
+    l: Csc,
+    /// C − θ dt L.
+    a: Csc,
+    factor: Factor,
+    /// The factor matches (dt, current K).
+    factor_valid: bool,
+    /// Largest positive eigenvalue of C⁻¹L when the operator has growing modes, else None.
+    lambda_plus: Option<f64>,
+    /// The K that L was assembled with (K(T): the last Picard iterate's).
+    k: Conductivity,
+    steps: usize,
+}
+
+impl<'a> Implicit<'a> {
+    /// A stepper for `sys` with step `dt`. L is assembled at K(t) (a fixed K ignores `t`);
+    /// for operators with growing modes λ₊ is estimated with Lanczos / power iteration
+    /// (`timestep::estimate`) so the near-singular warning can be raised.
+    pub fn new(
+        sys: &mut Diffusion<'a>,
+        t: &[f64],
+        dt: f64,
+        options: ImplicitOptions,
+    ) -> Result<Implicit<'a>> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "implicit step: dt = {dt} must be positive"
+            )));
+        }
+        if !(0.5..=1.0).contains(&options.theta) {
+            return Err(Error::Invalid(format!(
+                "implicit step: θ = {} must be in [0.5, 1] (unconditionally stable range)",
+                options.theta
+            )));
+        }
+        let lambda_plus = if sys.op.properties().growing_modes {
+            let s = super::timestep::estimate(sys, t, 60)?;
+            // Lanczos returns round-off (~1e-16 ρ) for a zero top eigenvalue: count only a
+            // clearly positive one.
+            (s.lambda_max > 1e-10 * s.radius).then_some(s.lambda_max)
+        } else {
+            None
+        };
+        let k = sys.conductivity_at(t)?;
+        let mut me = Implicit {
+            op: sys.op,
+            path: sys.path,
+            set: sys.set,
+            neighbours: sys.neighbours,
+            kernel: sys.kernel,
+            source: sys.conductivity.clone(),
+            c_v: sys.c_v,
+            artificial: sys.artificial,
+            options,
+            solver: options.solver.unwrap_or(Solver::automatic(sys.op)),
+            dt,
+            cap: Vec::new(),
+            l: Csc::default(),
+            a: Csc::default(),
+            factor: Factor::None,
+            factor_valid: false,
+            lambda_plus,
+            k: k.clone(),
+            steps: 0,
+        };
+        me.cap = capacity(&me.ctx(&k));
+        me.assemble(k)?;
+        Ok(me)
+    }
+
+    fn ctx<'c>(&'c self, k: &'c Conductivity) -> Context<'c> {
+        Context {
+            set: self.set,
+            neighbours: self.neighbours,
+            kernel: self.kernel,
+            conductivity: k,
+            c_v: self.c_v,
+            artificial: self.artificial,
+        }
+    }
+
+    fn assemble(&mut self, k: Conductivity) -> Result<()> {
+        self.l = operator_matrix(self.op, self.path, &self.ctx(&k))?.l;
+        self.k = k;
+        self.rebuild_a()
+    }
+
+    fn rebuild_a(&mut self) -> Result<()> {
+        self.a = self
+            .l
+            .diagonal_plus_scaled(&self.cap, -self.options.theta * self.dt)
+            .map_err(|e| Error::Invalid(format!("implicit step: {e}")))?;
+        self.factor_valid = false;
+        Ok(())
+    }
+
+    /// The solver in use.
+    pub fn solver(&self) -> Solver {
+        self.solver
+    }
+
+    /// The step.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The assembled L (at the last K).
+    pub fn matrix(&self) -> &Csc {
+        &self.l
+    }
+
+    /// The largest growing rate λ₊ of C⁻¹L, when the operator has growing modes and one was
+    /// found.
+    pub fn lambda_plus(&self) -> Option<f64> {
+        self.lambda_plus
+    }
+
+    /// Stored entries of the Cholesky factor (None before the first factorisation or for
+    /// another solver): its fill-in against `matrix().nnz()`.
+    pub fn factor_nnz(&self) -> Option<usize> {
+        match &self.factor {
+            Factor::Cholesky(c) => Some(c.factor_nnz()),
+            _ => None,
+        }
+    }
+
+    /// A new step: C − θ dt L is rebuilt and refactorised at the next step (same pattern).
+    pub fn set_dt(&mut self, dt: f64) -> Result<()> {
+        if dt != self.dt {
+            self.dt = dt;
+            self.rebuild_a()?;
+        }
+        Ok(())
+    }
+
+    /// Whether θ dt is within 10% of 1/λ₊.
+    pub fn near_singular(&self) -> bool {
+        self.lambda_plus
+            .is_some_and(|lp| (self.options.theta * self.dt * lp - 1.0).abs() < 0.1)
+    }
+
+    fn fail(&self, what: impl fmt::Display) -> Error {
+        Error::Invalid(format!(
+            "implicit step {} (dt = {:e}, θ = {}): {what}",
+            self.steps + 1,
+            self.dt,
+            self.options.theta
+        ))
+    }
+
+    /// Factorises C − θ dt L if the current factor is stale, reusing the symbolic analysis.
+    fn factorise(&mut self) -> Result<bool> {
+        if self.factor_valid || self.solver.iterative() {
+            return Ok(false);
+        }
+        let result = match (&mut self.factor, self.solver) {
+            (Factor::Cholesky(c), Solver::Cholesky) => c.refactor(&self.a),
+            (Factor::Lu(l), Solver::Lu) => l.refactor(&self.a),
+            (_, Solver::Cholesky) => Cholesky::factor(&self.a).map(|c| {
+                self.factor = Factor::Cholesky(c);
+            }),
+            _ => Lu::factor(&self.a).map(|l| {
+                self.factor = Factor::Lu(l);
+            }),
+        };
+        result.map_err(|e| self.solve_error(e))?;
+        self.factor_valid = true;
+        Ok(true)
+    }
+
+    fn solve_error(&self, e: SolveError) -> Error {
+        let hint = if self.near_singular() {
+            " (θ dt is within 10% of 1/λ₊: the system is nearly singular)"
+        } else {
+            ""
+        };
+        self.fail(format!("{e}{hint}"))
+    }
+
+    /// A x = b with the current matrix; x0 is the start for Krylov solvers.
+    fn solve(&mut self, b: &[f64], x0: &[f64]) -> Result<Krylov> {
+        self.factorise()?;
+        let n = b.len();
+        let rel = |x: &[f64], a: &Csc| {
+            let mut ax = vec![0.0; n];
+            a.matvec(x, &mut ax);
+            let r: f64 = (0..n).map(|i| (b[i] - ax[i]).powi(2)).sum::<f64>().sqrt();
+            let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if nb > 0.0 {
+                r / nb
+            } else {
+                r
+            }
+        };
+        let direct = |x: Vec<f64>, name: &str, me: &Self| -> Result<Krylov> {
+            let residual = rel(&x, &me.a);
+            if residual.is_nan() || residual > me.options.direct_residual_limit {
+                return Err(me.fail(format!(
+                    "{name}: relative residual {residual:e} above {:e} (singular or badly conditioned matrix)",
+                    me.options.direct_residual_limit
+                )));
+            }
+            Ok(Krylov {
+                x,
+                iterations: 0,
+                residual,
+            })
+        };
+        match (&self.factor, self.solver) {
+            (Factor::Cholesky(c), Solver::Cholesky) => direct(c.solve(b), Cholesky::name(), self),
+            (Factor::Lu(l), Solver::Lu) => {
+                let x = l.solve(b).map_err(|e| self.solve_error(e))?;
+                direct(x, Lu::name(), self)
+            }
+            (_, solver) => {
+                // Jacobi preconditioner; |A_ii| keeps it positive for an indefinite A.
+                let dinv: Vec<f64> = self.a.diagonal().iter().map(|d| 1.0 / d.abs()).collect();
+                let rates = RefCell::new(Rates::new(n));
+                let theta_dt = self.options.theta * self.dt;
+                let ctx = self.ctx(&self.k);
+                let matrix_free = |x: &[f64], y: &mut [f64]| {
+                    let mut r = rates.borrow_mut();
+                    rate(self.op, Path::Fast, &ctx, x, &mut r).expect("checked at assembly");
+                    for a in 0..n {
+                        y[a] = self.cap[a] * x[a] - theta_dt * self.set.mass[a] * r.du_dt[a];
+                    }
+                };
+                let assembled = |x: &[f64], y: &mut [f64]| self.a.matvec(x, y);
+                let apply: &dyn Fn(&[f64], &mut [f64]) = if self.options.matrix_free {
+                    &matrix_free
+                } else {
+                    &assembled
+                };
+                let krylov = if solver == Solver::Cg {
+                    conjugate_gradient
+                } else {
+                    minres
+                };
+                krylov(
+                    apply,
+                    &dinv,
+                    b,
+                    x0,
+                    self.options.tolerance,
+                    self.options.max_iterations,
+                )
+                .map_err(|e| self.solve_error(e))
+            }
+        }
+    }
+
+    /// Advances `t` by one step of dt.
+    pub fn step(&mut self, t: &mut [f64]) -> Result<StepReport> {
+        let n = t.len();
+        if n != self.cap.len() {
+            return Err(self.fail(format!(
+                "field has {n} values for {} particles",
+                self.cap.len()
+            )));
+        }
+        let nonlinear = matches!(self.source, ConductivitySource::Nonlinear(_));
+        if nonlinear {
+            // The explicit part and the first Picard iterate use K(T^n).
+            let k = self.conductivity_at(t)?;
+            self.assemble(k)?;
+        }
+        // b = C T^n + (1 − θ) dt L(T^n) T^n.
+        let mut lt = vec![0.0; n];
+        self.l.matvec(t, &mut lt);
+        let explicit = (1.0 - self.options.theta) * self.dt;
+        let b: Vec<f64> = (0..n)
+            .map(|a| self.cap[a] * t[a] + explicit * lt[a])
+            .collect();
+        let mut factorised = false;
+        let mut iterations = 0;
+        let mut picard = 0;
+        let mut x_prev = t.to_vec();
+        let last = loop {
+            picard += 1;
+            factorised |= !self.factor_valid && !self.solver.iterative();
+            let sol = self.solve(&b, &x_prev)?;
+            iterations += sol.iterations;
+            if !nonlinear {
+                break sol;
+            }
+            let scale = sol.x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            let change = sol
+                .x
+                .iter()
+                .zip(&x_prev)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            if change <= self.options.picard_tolerance * scale {
+                break sol;
+            }
+            if picard == self.options.max_picard {
+                return Err(self.fail(format!(
+                    "{} with Picard iteration for K(T): no convergence after {picard} iterations (max |ΔT| = {change:e}, relative {:e}, tolerance {:e})",
+                    self.solver,
+                    change / scale,
+                    self.options.picard_tolerance
+                )));
+            }
+            // Implicit part at the new iterate: K changes, the pattern does not.
+            let k = self.conductivity_at(&sol.x)?;
+            self.assemble(k)?;
+            x_prev = sol.x;
+        };
+        if let Some(a) = last.x.iter().position(|v| !v.is_finite()) {
+            return Err(self.fail(format!(
+                "{}: non-finite T at particle {a} (residual {:e})",
+                self.solver, last.residual
+            )));
+        }
+        t.copy_from_slice(&last.x);
+        self.steps += 1;
+        Ok(StepReport {
+            solver: self.solver,
+            iterations,
+            residual: last.residual,
+            picard_iterations: picard,
+            factorised,
+            near_singular: self.near_singular(),
+        })
+    }
+
+    fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
+        match &self.source {
+            ConductivitySource::Fixed(k) => Ok(k.clone()),
+            ConductivitySource::Nonlinear(nl) => nl.conductivity(t, self.set.dim()),
+        }
+    }
+}
