@@ -616,9 +616,11 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             assert_eq!(steps, (t_end / tau).ceil(), "{name}: super-steps");
         } else {
             let dt = parse_f64(after(out, "stepper ", "steps of dt = "), "step", out);
+            // Explicit steps at safety × the stable step; a fixed dt (implicit) is the scene's.
+            let want = float(&scene, "time", "dt").unwrap_or(safety * dt_fe);
             assert!(
-                (dt / dt_fe - safety).abs() <= tol,
-                "{name}: step {dt} is not safety {safety} × {dt_fe}"
+                (dt / want - 1.0).abs() <= tol,
+                "{name}: step {dt} is not {want} (safety {safety} × {dt_fe}, or the scene's dt)"
             );
             assert!(
                 steps * dt >= t_end * (1.0 - tol) && (steps - 1.0) * dt < t_end * (1.0 + tol),

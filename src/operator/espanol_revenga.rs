@@ -3,10 +3,9 @@
 //! For K = kI it is Brookshaw's operator; for strong anisotropy the bracket changes sign for
 //! pairs far from the field direction, which conduct from cold to hot.
 
-use super::{parallel, serial, Context, Form, Pair, Rates};
+use super::pairwise::PairCoefficient;
+use super::{Context, Form, Pair};
 use crate::conductivity::{quad, trace};
-use crate::lanes::sum_lanes;
-use multiversion::multiversion;
 
 /// c_ab in du_a/dt = Σ_b c_ab (T_a − T_b).
 #[inline(always)]
@@ -23,36 +22,13 @@ pub(crate) fn coefficient<F: Form>(form: F, ctx: &Context, a: usize, b: usize, p
     set.mass[b] / (set.rho[a] * set.rho[b]) * bracket * fbar / pair.r
 }
 
-/// Reference path.
-pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
-    let mut mag = vec![0.0; t.len()];
-    serial(&mut out.du_dt, |a| {
-        let mut s = 0.0;
-        for &b in ctx.neighbours.of(a) {
-            let b = b as usize;
-            let term = coefficient(form, ctx, a, b, &Pair::new(ctx.set, a, b)) * (t[a] - t[b]);
-            s += term;
-            mag[a] += term.abs();
-        }
-        s
-    });
-    out.magnitude = mag;
-}
+/// The operator as a [`PairCoefficient`], for the shared loops in [`super::pairwise`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct EspanolRevenga;
 
-/// Fast path.
-pub(crate) fn fast<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
-    parallel(&mut out.du_dt, |start, o| chunk(form, ctx, t, start, o));
-}
-
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn chunk<F: Form>(form: F, ctx: &Context, t: &[f64], start: usize, out: &mut [f64]) {
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let nb = ctx.neighbours.of(a);
-        let [s] = sum_lanes(nb.len(), |j| {
-            let b = nb[j] as usize;
-            [coefficient(form, ctx, a, b, &Pair::new(ctx.set, a, b)) * (t[a] - t[b])]
-        });
-        *o = s;
+impl PairCoefficient for EspanolRevenga {
+    #[inline(always)]
+    fn coefficient<F: Form>(self, form: F, ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
+        coefficient(form, ctx, a, b, pair)
     }
 }

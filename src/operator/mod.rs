@@ -9,6 +9,7 @@ pub(crate) mod artificial;
 pub(crate) mod brookshaw;
 pub(crate) mod direct;
 pub(crate) mod espanol_revenga;
+mod pairwise;
 pub(crate) mod two_first_derivatives;
 
 pub use artificial::ArtificialConductivity;
@@ -265,12 +266,12 @@ pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Ra
         let kern = Normalised::<K>::new(ctx.set.dim());
         match (op, path) {
             (OperatorName::Brookshaw, Path::Reference) =>
-                brookshaw::reference(ReferenceForm(kern), ctx, t, out),
-            (OperatorName::Brookshaw, Path::Fast) => brookshaw::fast(FastForm(kern), ctx, t, out),
+                pairwise::reference(brookshaw::Brookshaw, ReferenceForm(kern), ctx, t, out),
+            (OperatorName::Brookshaw, Path::Fast) => pairwise::fast(brookshaw::Brookshaw, FastForm(kern), ctx, t, out),
             (OperatorName::EspanolRevenga, Path::Reference) =>
-                espanol_revenga::reference(ReferenceForm(kern), ctx, t, out),
+                pairwise::reference(espanol_revenga::EspanolRevenga, ReferenceForm(kern), ctx, t, out),
             (OperatorName::EspanolRevenga, Path::Fast) =>
-                espanol_revenga::fast(FastForm(kern), ctx, t, out),
+                pairwise::fast(espanol_revenga::EspanolRevenga, FastForm(kern), ctx, t, out),
             (OperatorName::DirectSecondDerivative, Path::Reference) =>
                 direct::reference(ReferenceForm(kern), ctx, t, out),
             (OperatorName::DirectSecondDerivative, Path::Fast) =>
