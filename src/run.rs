@@ -46,6 +46,8 @@ pub struct RunOptions<'a> {
     pub progress: &'a mut dyn FnMut(&Progress),
     /// Warnings for the user (an explicit dt above the stable limit, box adjusted, …).
     pub warn: &'a mut dyn FnMut(&str),
+    /// Continue from the checkpoint in `out_dir` instead of starting at t = 0.
+    pub resume: bool,
 }
 
 /// The `summary.json` contract (issue 4). Non-finite numbers are written as null.
@@ -410,6 +412,21 @@ pub fn run_with_field(
         scene.c_v,
         scene.artificial,
     );
+    let fingerprint = crate::checkpoint::fingerprint(scene);
+    let state_path = opts.out_dir.join(format!("{}.checkpoint", scene.name));
+    let resumed = if opts.resume {
+        let cp = crate::checkpoint::Checkpoint::read(&state_path)?;
+        if cp.fingerprint != fingerprint || cp.field.len() != n {
+            return Err(Error::Invalid(format!(
+                "the checkpoint {} was written by a different scene (or particle set); resume with the scene that wrote it",
+                state_path.display()
+            )));
+        }
+        t.copy_from_slice(&cp.field);
+        Some(cp)
+    } else {
+        None
+    };
     let energy_initial = sys.energy(&t);
     let energy_abs: f64 = set
         .mass
@@ -417,11 +434,27 @@ pub fn run_with_field(
         .zip(&t)
         .map(|(m, x)| m * scene.c_v * x.abs())
         .sum();
-    let (mut field_min, mut field_max) = minmax(&t);
+    let (energy_initial, energy_abs) = match &resumed {
+        Some(cp) => (cp.energy_initial, cp.energy_abs),
+        None => (energy_initial, energy_abs),
+    };
+    let (mut field_min, mut field_max) = match &resumed {
+        Some(cp) => (cp.field_min, cp.field_max),
+        None => minmax(&t),
+    };
 
-    let mut spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
-    let first_spectrum = spectrum;
-    if spectrum.lambda_max > 1e-8 * spectrum.radius {
+    let (mut spectrum, first_spectrum) = match &resumed {
+        // The saved estimate, so the resumed run takes exactly the uninterrupted run's steps.
+        Some(cp) => {
+            sys.evaluations = cp.evaluations as usize;
+            (cp.spectrum, cp.first_spectrum)
+        }
+        None => {
+            let s = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+            (s, s)
+        }
+    };
+    if resumed.is_none() && spectrum.lambda_max > 1e-8 * spectrum.radius {
         warn(format!(
             "{} has growing modes on these particles: largest eigenvalue {:+.3e} (e-folding time {:.3e}) against a decay rate scale {:.3e}",
             scene.operator, spectrum.lambda_max, 1.0 / spectrum.lambda_max, spectrum.radius
@@ -435,18 +468,79 @@ pub fn run_with_field(
         pvd: Collection::new(),
         count: 0,
     };
-    sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
-    writer.write(&p, &sys, &t, 0.0)?;
-
     let mut time = 0.0;
     let mut steps = 0usize;
     let (mut dt_min, mut dt_max) = (f64::INFINITY, 0.0f64);
     let mut next_output = scene.every.min(scene.t_end);
+    let pvd_path = out_dir.join(format!("{}.pvd", scene.name));
+    let mut linear_iterations = resumed
+        .as_ref()
+        .map_or(0, |cp| cp.linear_iterations as usize);
+    match &resumed {
+        Some(cp) => {
+            time = cp.time;
+            steps = cp.steps as usize;
+            (dt_min, dt_max) = (cp.dt_min, cp.dt_max);
+            next_output = cp.next_output;
+            writer.count = cp.snapshots as usize;
+            // Snapshots the interrupted run wrote after its last checkpoint are dropped.
+            writer.pvd = Collection::read(&pvd_path)
+                .map_err(|e| Error::Io(format!("cannot read {}: {e}", pvd_path.display())))?;
+            writer.pvd.truncate_after(time);
+        }
+        None => {
+            sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
+            writer.write(&p, &sys, &t, 0.0)?;
+        }
+    }
+    let checkpoint = |time: f64,
+                      steps: usize,
+                      count: usize,
+                      evaluations: usize,
+                      linear: usize,
+                      next_output: f64,
+                      dt: (f64, f64),
+                      field: (f64, f64),
+                      spectrum: &Spectrum,
+                      t: &[f64]| {
+        crate::checkpoint::Checkpoint {
+            fingerprint,
+            time,
+            steps: steps as u64,
+            snapshots: count as u64,
+            evaluations: evaluations as u64,
+            linear_iterations: linear as u64,
+            next_output,
+            dt_min: dt.0,
+            dt_max: dt.1,
+            field_min: field.0,
+            field_max: field.1,
+            energy_initial,
+            energy_abs,
+            spectrum: *spectrum,
+            first_spectrum,
+            field: t.to_vec(),
+        }
+        .write(&state_path)
+    };
+    if resumed.is_none() {
+        checkpoint(
+            time,
+            steps,
+            writer.count,
+            sys.evaluations,
+            linear_iterations,
+            next_output,
+            (dt_min, dt_max),
+            (field_min, field_max),
+            &spectrum,
+            &t,
+        )?;
+    }
     let mut ws = explicit::Workspace::new(n);
     let mut ws_rkl = rkl2::Workspace::new(n);
     let mut stages = None;
     let mut prev_variance = variance(set, &t);
-    let mut linear_iterations = 0usize;
     let mut singular_warned = false;
     let mut ws_dtdt = vec![0.0; n];
     let mut implicit = match scene.stepper {
@@ -558,6 +652,18 @@ pub fn run_with_field(
         if time >= next_output * (1.0 - 1e-14) {
             writer.write(&p, &sys, &t, time)?;
             next_output = (next_output + scene.every).min(scene.t_end);
+            checkpoint(
+                time,
+                steps,
+                writer.count,
+                sys.evaluations,
+                linear_iterations,
+                next_output,
+                (dt_min, dt_max),
+                (field_min, field_max),
+                &spectrum,
+                &t,
+            )?;
         }
         if let Some(max) = opts.max_steps {
             if steps >= max && time < scene.t_end * (1.0 - 1e-14) {

@@ -331,6 +331,7 @@ fn ring(n: usize, kernel: KernelName, hfact: f64) -> (f64, f64, f64) {
         max_wall: None,
         progress: &mut progress,
         warn: &mut warn,
+        resume: false,
     };
     let (summary, p, t) = sph_diffusion::run::run_with_field(&scene, &mut opts).unwrap();
     let _ = std::fs::remove_dir_all(&dir);

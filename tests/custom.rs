@@ -13,6 +13,7 @@ fn run(scene: &Scene, tag: &str) -> (Summary, Vec<f64>, Vec<[f64; 3]>) {
         max_wall: None,
         progress: &mut progress,
         warn: &mut warn,
+        resume: false,
     };
     let (s, p, t) = run_with_field(scene, &mut opts).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
@@ -183,6 +184,7 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
         max_wall: None,
         progress: &mut progress,
         warn: &mut warn,
+        resume: false,
     };
     let err = run_with_field(&indefinite, &mut opts)
         .unwrap_err()

@@ -166,6 +166,7 @@ fn one_two_and_three_particles_give_clear_errors() {
             max_wall: None,
             progress: &mut progress,
             warn: &mut warn,
+            resume: false,
         };
         match run_with_field(&scene, &mut opts) {
             Ok(_) => panic!("{n} particles in a periodic box were accepted"),
@@ -278,6 +279,7 @@ fn growing_modes_are_detected_and_reported() {
             max_wall: None,
             progress: &mut progress,
             warn: &mut warn,
+            resume: false,
         };
         let result = run_with_field(&scene, &mut opts);
         let _ = std::fs::remove_dir_all(&dir);
@@ -308,6 +310,7 @@ fn an_unwritable_output_directory_is_a_clear_error() {
         max_wall: None,
         progress: &mut progress,
         warn: &mut warn,
+        resume: false,
     };
     let err = match run_with_field(&scene, &mut opts) {
         Ok(_) => panic!("wrote under a regular file"),

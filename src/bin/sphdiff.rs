@@ -63,6 +63,10 @@ enum Command {
         /// Stop with an error after this many wall-clock seconds.
         #[arg(long)]
         max_wall: Option<f64>,
+        /// Continue an interrupted run from the last complete snapshot in DIR (its output
+        /// directory); the result equals an uninterrupted run bit for bit.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
+        resume: Option<PathBuf>,
     },
     /// Validate a scene and print what would be computed (particles, neighbours, fields,
     /// stable step, steps, memory) without running it.
@@ -129,6 +133,7 @@ fn main() -> ExitCode {
             force,
             max_steps,
             max_wall,
+            resume,
         } => {
             if let Some(n) = threads {
                 if n == 0 {
@@ -140,7 +145,14 @@ fn main() -> ExitCode {
                     .build_global()
                     .expect("thread pool");
             }
-            run_scene(&scene, out, force, max_steps, max_wall)
+            run_scene(
+                &scene,
+                out.or(resume.clone()),
+                force,
+                max_steps,
+                max_wall,
+                resume.is_some(),
+            )
         }
     }
 }
@@ -429,13 +441,15 @@ fn run_scene(
     force: bool,
     max_steps: Option<usize>,
     max_wall: Option<f64>,
+    resume: bool,
 ) -> ExitCode {
     let sc = match load(path) {
         Ok(s) => s,
         Err(c) => return c,
     };
     let out_dir = out.unwrap_or_else(|| PathBuf::from(&sc.output_dir));
-    if out_dir.exists()
+    if !resume
+        && out_dir.exists()
         && std::fs::read_dir(&out_dir)
             .map(|mut d| d.next().is_some())
             .unwrap_or(true)
@@ -447,7 +461,7 @@ fn run_scene(
         );
         return ExitCode::from(2);
     }
-    if force {
+    if force && !resume {
         // Remove this scene's earlier outputs (and nothing else), so the new .pvd never sits
         // beside stale snapshots of a longer run.
         if let Ok(entries) = std::fs::read_dir(&out_dir) {
@@ -516,6 +530,7 @@ fn run_scene(
         max_wall,
         progress: &mut progress,
         warn: &mut warn,
+        resume,
     };
     let result = run(&sc, &mut opts);
     if let Some(b) = &bar {

@@ -71,6 +71,7 @@ fn scene(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
         max_wall: None,
         progress: &mut progress,
         warn: &mut warn,
+        resume: false,
     };
     let result = crate::run::run(&sc, &mut opts);
     let _ = std::fs::remove_dir_all(&dir);

@@ -1,0 +1,178 @@
+//! Checkpoints for `sphdiff run --resume`: everything a run needs to continue exactly where its
+//! last complete snapshot left off. The particles are not stored: the same scene rebuilds the
+//! same particles bit for bit (seeded lattice, deterministic density and neighbour search), and
+//! a fingerprint of the scene refuses a checkpoint written by a different one.
+//!
+//! Format (little endian): the magic `SPHDIFF-CHECKPOINT`, a version (u32), the fingerprint
+//! (u64), the counters and figures below, the field length (u64) and the field. Written
+//! atomically after each snapshot, so a killed run always leaves a consistent last one.
+
+use crate::error::{Error, Result};
+use crate::step::timestep::Spectrum;
+use std::path::Path;
+
+const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
+const VERSION: u32 = 1;
+
+/// The state of a run at a snapshot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Fingerprint of the scene that wrote it.
+    pub fingerprint: u64,
+    /// Simulated time.
+    pub time: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Snapshots written so far.
+    pub snapshots: u64,
+    /// Rate evaluations so far.
+    pub evaluations: u64,
+    /// Implicit stepper: Krylov and Picard iterations so far.
+    pub linear_iterations: u64,
+    /// The next output time.
+    pub next_output: f64,
+    /// Step extremes so far.
+    pub dt_min: f64,
+    /// Step extremes so far.
+    pub dt_max: f64,
+    /// Field extremes so far.
+    pub field_min: f64,
+    /// Field extremes so far.
+    pub field_max: f64,
+    /// Σ m c_v T at t = 0.
+    pub energy_initial: f64,
+    /// Σ m c_v |T| at t = 0.
+    pub energy_abs: f64,
+    /// The spectrum estimate in use (so the resumed run takes the same steps).
+    pub spectrum: Spectrum,
+    /// The spectrum at t = 0 (for the summary).
+    pub first_spectrum: Spectrum,
+    /// The field, in particle order.
+    pub field: Vec<f64>,
+}
+
+/// FNV-1a of the scene's description with its output directory left out, so `--out` and
+/// `--resume DIR` do not change it.
+pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
+    let mut s = scene.clone();
+    s.output_dir.clear();
+    let text = format!("{s:?}");
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+fn spectrum_bytes(s: &Spectrum, out: &mut Vec<u8>) {
+    for x in [s.lambda_min, s.lambda_max, s.radius] {
+        out.extend_from_slice(&x.to_le_bytes());
+    }
+    out.extend_from_slice(&(s.evaluations as u64).to_le_bytes());
+}
+
+impl Checkpoint {
+    /// Writes it atomically to `path`.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let mut b = Vec::with_capacity(200 + 8 * self.field.len());
+        b.extend_from_slice(MAGIC);
+        b.extend_from_slice(&VERSION.to_le_bytes());
+        b.extend_from_slice(&self.fingerprint.to_le_bytes());
+        b.extend_from_slice(&self.time.to_le_bytes());
+        for x in [
+            self.steps,
+            self.snapshots,
+            self.evaluations,
+            self.linear_iterations,
+        ] {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+        for x in [
+            self.next_output,
+            self.dt_min,
+            self.dt_max,
+            self.field_min,
+            self.field_max,
+            self.energy_initial,
+            self.energy_abs,
+        ] {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+        spectrum_bytes(&self.spectrum, &mut b);
+        spectrum_bytes(&self.first_spectrum, &mut b);
+        b.extend_from_slice(&(self.field.len() as u64).to_le_bytes());
+        for x in &self.field {
+            b.extend_from_slice(&x.to_le_bytes());
+        }
+        crate::output::write_atomically(path, |w| w.write_all(&b))
+            .map_err(|e| Error::Io(format!("writing checkpoint {}: {e}", path.display())))
+    }
+
+    /// Reads a checkpoint, refusing anything truncated or of another version.
+    pub fn read(path: &Path) -> Result<Checkpoint> {
+        let bytes = std::fs::read(path)
+            .map_err(|e| Error::Io(format!("cannot read checkpoint {}: {e}", path.display())))?;
+        let bad = |what: &str| {
+            Error::Io(format!(
+                "checkpoint {} is not valid: {what}",
+                path.display()
+            ))
+        };
+        if !bytes.starts_with(MAGIC) {
+            return Err(bad("not a checkpoint"));
+        }
+        let mut pos = MAGIC.len();
+        let mut take = |n: usize| -> Result<&[u8]> {
+            let s = bytes.get(pos..pos + n).ok_or_else(|| bad("truncated"))?;
+            pos += n;
+            Ok(s)
+        };
+        let version = u32::from_le_bytes(take(4)?.try_into().expect("4 bytes"));
+        if version != VERSION {
+            return Err(bad(&format!("version {version}, expected {VERSION}")));
+        }
+        let mut u =
+            || -> Result<u64> { Ok(u64::from_le_bytes(take(8)?.try_into().expect("8 bytes"))) };
+        let fingerprint = u()?;
+        let time = f64::from_bits(u()?);
+        let (steps, snapshots, evaluations, linear_iterations) = (u()?, u()?, u()?, u()?);
+        let mut f = [0.0; 7];
+        for x in &mut f {
+            *x = f64::from_bits(u()?);
+        }
+        let mut spec = || -> Result<Spectrum> {
+            Ok(Spectrum {
+                lambda_min: f64::from_bits(u()?),
+                lambda_max: f64::from_bits(u()?),
+                radius: f64::from_bits(u()?),
+                evaluations: u()? as usize,
+            })
+        };
+        let spectrum = spec()?;
+        let first_spectrum = spec()?;
+        let n = u()? as usize;
+        let mut field = Vec::with_capacity(n.min(1 << 30));
+        for _ in 0..n {
+            field.push(f64::from_bits(u()?));
+        }
+        Ok(Checkpoint {
+            fingerprint,
+            time,
+            steps,
+            snapshots,
+            evaluations,
+            linear_iterations,
+            next_output: f[0],
+            dt_min: f[1],
+            dt_max: f[2],
+            field_min: f[3],
+            field_max: f[4],
+            energy_initial: f[5],
+            energy_abs: f[6],
+            spectrum,
+            first_spectrum,
+            field,
+        })
+    }
+}

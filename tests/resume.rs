@@ -1,0 +1,208 @@
+//! `sphdiff run --resume DIR`: a run killed (SIGKILL) mid-run and resumed gives the same files
+//! as an uninterrupted run, byte for byte (summary.json but for its wall time); a different
+//! scene or a missing checkpoint is refused.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+}
+
+fn temp(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sphdiff_resume_{tag}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scene(dir: &Path, body: &str) -> PathBuf {
+    let p = dir.join("scene.toml");
+    std::fs::write(&p, body).unwrap();
+    p
+}
+
+fn run(args: &[&std::ffi::OsStr]) -> (i32, String) {
+    let o = bin().args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// Every file of `a` equals the same file of `b`; summary.json compared without wall_seconds.
+fn same_outputs(a: &Path, b: &Path) {
+    let mut names: Vec<_> = std::fs::read_dir(a)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    names.sort();
+    assert!(names.len() > 3, "too few outputs in {}", a.display());
+    for n in names {
+        let (x, y) = (
+            std::fs::read(a.join(&n)).unwrap(),
+            std::fs::read(b.join(&n)).unwrap_or_default(),
+        );
+        if n == "summary.json" {
+            let strip = |v: &[u8]| -> String {
+                String::from_utf8_lossy(v)
+                    .lines()
+                    .filter(|l| !l.contains("wall_seconds"))
+                    .collect::<Vec<_>>()
+                    .join("\n")
+            };
+            assert_eq!(strip(&x), strip(&y), "summary.json differs");
+        } else {
+            assert!(
+                x == y,
+                "{} differs between the uninterrupted and the resumed run",
+                n.to_string_lossy()
+            );
+        }
+    }
+}
+
+const RING: &str =
+    "name = \"ring\"\ndim = 2\nproblem = \"ring\"\n[particles]\nn = 64\n[output]\nevery = 20.0\n";
+
+#[test]
+fn a_killed_run_resumes_to_the_same_files() {
+    let dir = temp("kill");
+    let sc = scene(&dir, RING);
+    let (full, killed) = (dir.join("full"), dir.join("killed"));
+    assert_eq!(
+        run(&[
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            full.as_os_str()
+        ])
+        .0,
+        0
+    );
+    // Kill once the third snapshot is listed (a few seconds into a ~3 s run on 2 cores).
+    let mut child = bin()
+        .args([
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            killed.as_os_str(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        let listed = std::fs::read_to_string(killed.join("ring.pvd")).unwrap_or_default();
+        if listed.contains("ring_00003.vtu") || start.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL on Unix
+    let status = child.wait().unwrap();
+    assert!(
+        !status.success(),
+        "the run finished before it could be killed"
+    );
+    // Every snapshot the killed run lists is complete and equal to the uninterrupted one.
+    let listed = std::fs::read_to_string(killed.join("ring.pvd")).unwrap();
+    for i in 0..=3 {
+        let name = format!("ring_{i:05}.vtu");
+        if listed.contains(&name) {
+            assert_eq!(
+                std::fs::read(killed.join(&name)).unwrap(),
+                std::fs::read(full.join(&name)).unwrap(),
+                "{name}"
+            );
+        }
+    }
+    let (code, err) = run(&[
+        "run".as_ref(),
+        sc.as_os_str(),
+        "--resume".as_ref(),
+        killed.as_os_str(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &killed);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn an_implicit_run_stopped_early_resumes_to_the_same_files() {
+    let dir = temp("implicit");
+    let body = format!("{RING}[time]\nstepper = \"implicit\"\ndt = 2.0\n");
+    let sc = scene(&dir, &body);
+    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
+    assert_eq!(
+        run(&[
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            full.as_os_str()
+        ])
+        .0,
+        0
+    );
+    let (code, err) = run(&[
+        "run".as_ref(),
+        sc.as_os_str(),
+        "--out".as_ref(),
+        stopped.as_os_str(),
+        "--max-steps".as_ref(),
+        "35".as_ref(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    let (code, err) = run(&[
+        "run".as_ref(),
+        sc.as_os_str(),
+        "--resume".as_ref(),
+        stopped.as_os_str(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &stopped);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn resume_refuses_another_scene_and_a_missing_checkpoint() {
+    let dir = temp("refuse");
+    let sc = scene(&dir, RING);
+    let out = dir.join("out");
+    assert_eq!(
+        run(&[
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+            "--max-steps".as_ref(),
+            "100".as_ref()
+        ])
+        .0,
+        1
+    );
+    let other = dir.join("other.toml");
+    std::fs::write(&other, RING.replace("n = 64", "n = 48")).unwrap();
+    let (code, err) = run(&[
+        "run".as_ref(),
+        other.as_os_str(),
+        "--resume".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(code, 1);
+    assert!(err.contains("different scene"), "{err}");
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let (code, err) = run(&[
+        "run".as_ref(),
+        sc.as_os_str(),
+        "--resume".as_ref(),
+        empty.as_os_str(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("cannot read checkpoint"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
