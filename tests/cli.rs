@@ -1091,9 +1091,14 @@ fn run_and_check(fixture_name: &str) {
         .cloned()
         .collect();
     assert_eq!(listed, vtus, "{fixture_name}: .pvd members vs .vtu files");
+    // The .vtu files, the .pvd, summary.json and the resume checkpoint.
+    assert!(
+        files.iter().any(|f| f.ends_with(".checkpoint")),
+        "{fixture_name}: no checkpoint"
+    );
     assert_eq!(
         files.len(),
-        vtus.len() + 2,
+        vtus.len() + 3,
         "{fixture_name}: only the .vtu files, the .pvd and summary.json: {files:?}"
     );
     for f in &vtus {

@@ -468,6 +468,7 @@ fn run_scene(
             for e in entries.flatten() {
                 let name = e.file_name().to_string_lossy().to_string();
                 let ours = name == "summary.json"
+                    || name == format!("{}.checkpoint", sc.name)
                     || name == format!("{}.pvd", sc.name)
                     || (name.starts_with(&format!("{}_", sc.name)) && name.ends_with(".vtu"));
                 if ours {
