@@ -11,11 +11,11 @@
 
 mod common;
 
-use common::{n_for, prepared};
+use common::{lattices, n_for, prepared, psd_from};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::assemble::{capacity, operator_matrix, Csc, OperatorMatrix};
-use sph_diffusion::conductivity::{Conductivity, Mean, Sym3};
+use sph_diffusion::conductivity::{Conductivity, Mean};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, SplitMix64};
@@ -48,14 +48,6 @@ fn report() {
         .map(|(n, r)| format!("{n}: {r:.3e}"))
         .collect();
     println!("worst error/bound so far: {}", s.join("; "));
-}
-
-fn lattices(dim: usize) -> &'static [Lattice] {
-    match dim {
-        1 => &[Lattice::Line],
-        2 => &[Lattice::Square, Lattice::Hexagonal],
-        _ => &[Lattice::Cubic, Lattice::ClosePacked],
-    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -111,17 +103,6 @@ fn case() -> impl Strategy<Value = Case> {
                 }
             },
         )
-}
-
-/// K = A Aᵀ/16 on the first ν axes: PSD by construction, rank deficient whenever A is.
-fn psd_from(a: &[[i32; 3]; 3], dim: usize) -> Sym3 {
-    let mut m = [[0.0; 3]; 3];
-    for i in 0..dim {
-        for j in 0..dim {
-            m[i][j] = (0..dim).map(|k| (a[i][k] * a[j][k]) as f64).sum::<f64>() / 16.0;
-        }
-    }
-    [m[0][0], m[1][1], m[2][2], m[0][1], m[0][2], m[1][2]]
 }
 
 fn conductivity(c: &Case, p: &Prepared) -> Conductivity {

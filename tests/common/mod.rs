@@ -54,3 +54,24 @@ pub fn n_for(l: Lattice, kernel: KernelName, hfact: f64, jitter: f64) -> usize {
         n
     }
 }
+
+/// The lattices of each dimension.
+pub fn lattices(dim: usize) -> &'static [Lattice] {
+    match dim {
+        1 => &[Lattice::Line],
+        2 => &[Lattice::Square, Lattice::Hexagonal],
+        _ => &[Lattice::Cubic, Lattice::ClosePacked],
+    }
+}
+
+/// K = A Aᵀ/16 on the first ν axes from an integer matrix A: PSD by construction, rank
+/// deficient whenever A is.
+pub fn psd_from(a: &[[i32; 3]; 3], dim: usize) -> sph_diffusion::conductivity::Sym3 {
+    let mut m = [[0.0; 3]; 3];
+    for i in 0..dim {
+        for j in 0..dim {
+            m[i][j] = (0..dim).map(|k| (a[i][k] * a[j][k]) as f64).sum::<f64>() / 16.0;
+        }
+    }
+    [m[0][0], m[1][1], m[2][2], m[0][1], m[0][2], m[1][2]]
+}
