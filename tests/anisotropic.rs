@@ -319,22 +319,7 @@ fn ring(n: usize, kernel: KernelName, hfact: f64) -> (f64, f64, f64) {
         "name = \"ring_test\"\ndim = 2\nproblem = \"ring\"\n[particles]\nn = {n}\n[kernel]\nname = \"{kernel}\"\nhfact = {hfact}\n[time]\nt_end = 20.0\n[output]\nevery = 20.0\n"
     );
     let scene = sph_diffusion::scene::parse("ring_test.toml", &text).unwrap();
-    let dir = std::env::temp_dir().join(format!(
-        "sphdiff_ring_{n}_{kernel}_{hfact}_{}",
-        std::process::id()
-    ));
-    let mut progress = |_: &sph_diffusion::run::Progress| {};
-    let mut warn = |_: &str| {};
-    let mut opts = sph_diffusion::run::RunOptions {
-        out_dir: dir.clone(),
-        max_steps: None,
-        max_wall: None,
-        progress: &mut progress,
-        warn: &mut warn,
-        resume: false,
-    };
-    let (summary, p, t) = sph_diffusion::run::run_with_field(&scene, &mut opts).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    let (summary, p, t) = common::try_run(&scene, &format!("ring_{n}_{kernel}_{hfact}")).unwrap();
     let set = &p.set;
     let (mut l1, mut vol) = (0.0, 0.0);
     for a in 0..set.len() {

@@ -1,22 +1,12 @@
 //! `custom` scenes: expressions for T, K and the exact solution, and particle files.
 
-use sph_diffusion::run::{run_with_field, Progress, RunOptions, Summary};
+mod common;
+
+use sph_diffusion::run::Summary;
 use sph_diffusion::scene::{parse, Scene};
 
 fn run(scene: &Scene, tag: &str) -> (Summary, Vec<f64>, Vec<[f64; 3]>) {
-    let dir = std::env::temp_dir().join(format!("sphdiff_custom_{tag}_{}", std::process::id()));
-    let mut progress = |_: &Progress| {};
-    let mut warn = |_: &str| {};
-    let mut opts = RunOptions {
-        out_dir: dir.clone(),
-        max_steps: None,
-        max_wall: None,
-        progress: &mut progress,
-        warn: &mut warn,
-        resume: false,
-    };
-    let (s, p, t) = run_with_field(scene, &mut opts).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    let (s, p, t) = common::try_run(scene, &format!("custom_{tag}")).unwrap();
     let pos = (0..p.set.len()).map(|a| p.set.position(a)).collect();
     (s, t, pos)
 }
@@ -175,21 +165,10 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
         "name = \"b\"\ndim = 2\nproblem = \"custom\"\n[particles]\nn = 16\n[conductivity]\ntensor_expression = [[\"1\", \"2*x\"], [\"2*x\", \"1\"]]\n[initial]\nexpression = \"1\"\n[time]\nt_end = 1.0\n",
     )
     .unwrap();
-    let dir = std::env::temp_dir().join(format!("sphdiff_custom_indef_{}", std::process::id()));
-    let mut progress = |_: &Progress| {};
-    let mut warn = |_: &str| {};
-    let mut opts = RunOptions {
-        out_dir: dir.clone(),
-        max_steps: None,
-        max_wall: None,
-        progress: &mut progress,
-        warn: &mut warn,
-        resume: false,
+    let err = match common::try_run(&indefinite, "custom_indef") {
+        Ok(_) => panic!("an indefinite K was accepted"),
+        Err(e) => e.to_string(),
     };
-    let err = run_with_field(&indefinite, &mut opts)
-        .unwrap_err()
-        .to_string();
-    let _ = std::fs::remove_dir_all(&dir);
     assert!(
         err.contains("K at particle") && err.contains("positive semi-definite"),
         "{err}"

@@ -157,18 +157,7 @@ fn one_two_and_three_particles_give_clear_errors() {
     for n in 1..=3 {
         let text = format!("name = \"tiny\"\ndim = 1\nproblem = \"sine\"\n[particles]\nn = {n}\n");
         let scene = parse("tiny.toml", &text).unwrap();
-        let dir = std::env::temp_dir().join(format!("sphdiff_tiny_{n}_{}", std::process::id()));
-        let mut progress = |_: &Progress| {};
-        let mut warn = |_: &str| {};
-        let mut opts = RunOptions {
-            out_dir: dir.clone(),
-            max_steps: None,
-            max_wall: None,
-            progress: &mut progress,
-            warn: &mut warn,
-            resume: false,
-        };
-        match run_with_field(&scene, &mut opts) {
+        match common::try_run(&scene, &format!("tiny_{n}")) {
             Ok(_) => panic!("{n} particles in a periodic box were accepted"),
             Err(e) => {
                 let msg = e.to_string();
@@ -184,7 +173,6 @@ fn one_two_and_three_particles_give_clear_errors() {
                 );
             }
         }
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
 
