@@ -26,13 +26,14 @@ use std::sync::Mutex;
 const EPS: f64 = f64::EPSILON;
 
 /// Worst measured error / bound per check, over all cases run (printed with --nocapture).
-static WORST: Mutex<[f64; 5]> = Mutex::new([0.0; 5]);
-const NAMES: [&str; 5] = [
+static WORST: Mutex<[f64; 6]> = Mutex::new([0.0; 6]);
+const NAMES: [&str; 6] = [
     "L·T vs C·rate",
     "fast vs reference L",
     "|L_ab − L_ba|",
     "xᵀLx (positive part)",
     "λ_max(L) by power iteration",
+    "L·1 (constant field)",
 ];
 
 fn record(k: usize, ratio: f64) {
@@ -260,6 +261,18 @@ proptest! {
                 record(0, err / tol);
                 prop_assert!(err <= tol,
                     "{op} particle {a}: (L T) = {:e}, C du/dt = {want:e} (tol {tol:e})", lt[a]);
+            }
+            // A constant field: every rate is exactly 0 on the rate path (tests/operators.rs);
+            // the rows of L cancel, so L·1 is zero to the round-off of its entries (issue 8).
+            let scale_rows = row_sums(&scale_matrix);
+            for m in [&reference, &fast] {
+                let mut l1 = vec![0.0; n];
+                m.l.matvec(&vec![1.0; n], &mut l1);
+                for a in 0..n {
+                    let tol = cr * EPS * scale_rows[a];
+                    record(5, l1[a].abs() / tol);
+                    prop_assert!(l1[a].abs() <= tol, "{op} row {a}: (L 1) = {:e} (tol {tol:e})", l1[a]);
+                }
             }
             // Same triplet order on both paths: identical patterns.
             prop_assert_eq!(&fast.l.col_ptr, &reference.l.col_ptr, "{} pattern", op);

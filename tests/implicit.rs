@@ -169,7 +169,7 @@ fn crank_nicolson_and_rk2_agree_at_small_dt() {
 }
 
 #[test]
-fn huge_steps_conserve_energy_and_never_grow_l2() {
+fn steps_of_1e3_and_1e4_times_the_limit_conserve_energy_and_never_grow_l2() {
     let p = prepared(Lattice::Square, 24, 0.2, 3, KernelName::M4, 1.2);
     for (op, solver) in [
         (OperatorName::TwoFirstDerivatives, Solver::Cholesky),
@@ -178,10 +178,11 @@ fn huge_steps_conserve_energy_and_never_grow_l2() {
     ] {
         let mut sys = system(&p, op, iso(&p));
         let mut rng = SplitMix64::new(4);
-        let mut t: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
+        let t: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
         let limit = 2.0 / estimate(&mut sys, &t, 80).unwrap().radius;
-        let dt = 1000.0 * limit;
-        for theta in [1.0, 0.5] {
+        // Issue 8 asks for 1e4× the explicit limit; 1e3× is the issue 5 figure.
+        for (factor, theta) in [(1e3, 1.0), (1e3, 0.5), (1e4, 1.0), (1e4, 0.5)] {
+            let dt = factor * limit;
             let opts = ImplicitOptions {
                 theta,
                 solver: Some(solver),
@@ -208,19 +209,24 @@ fn huge_steps_conserve_energy_and_never_grow_l2() {
                 worst_drift = worst_drift.max((energy(&p, &tt) - e0).abs() / scale);
             }
             println!(
-                "{op} {solver} θ = {theta}: dt = 1000 × explicit limit, 10 steps, Σ m T drift {worst_drift:.1e} of Σ|m T|, Σ m T² → {prev:.3e}, {iterations} Krylov iterations{}",
+                "{op} {solver} θ = {theta}: dt = {factor:e} × explicit limit, 10 steps, Σ m T drift {worst_drift:.1e} of Σ|m T|, Σ m T² → {prev:.3e}, {iterations} Krylov iterations{}",
                 imp.factor_nnz().map_or(String::new(), |f| format!(", factor nnz {f} vs matrix {}", imp.matrix().nnz()))
             );
             // 1ᵀL = 0 (symmetric with zero row sums), so 1ᵀC T^{n+1} = 1ᵀ b = 1ᵀC T^n up to the
-            // solve: round-off (~1e-15 per step) for Cholesky, the residual tolerance 1e-12
-            // times cond(A) ~ 1 + dt ρ ≈ 2000 for CG. 1e-12 and 1e-8 of Σ|m T| leave margin.
-            let tol = if solver == Solver::Cg { 1e-8 } else { 1e-12 };
+            // solve's residual, which scales with ‖A‖ ~ 1 + dt ρ = 1 + 2 × factor: round-off
+            // (ε‖A‖ ≈ 2e-16 × 2 × factor per step) for Cholesky, 1e-15 × factor over 10 steps;
+            // for CG the relative residual tolerance 1e-12 times cond(A) ~ 1 + 2 × factor,
+            // summed over 10 steps, with a factor 2 of margin.
+            let tol = if solver == Solver::Cg {
+                1e-12 * (1.0 + 2.0 * factor) * 10.0 * 2.0
+            } else {
+                1e-15 * factor
+            };
             assert!(
                 worst_drift < tol,
                 "{op} {solver}: Σ m T drifted by {worst_drift:e}"
             );
         }
-        t.iter_mut().for_each(|x| *x *= 1.0);
     }
 }
 

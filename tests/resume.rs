@@ -2,67 +2,11 @@
 //! as an uninterrupted run, byte for byte (summary.json but for its wall time); a different
 //! scene or a missing checkpoint is refused.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+mod common;
+
+use common::process::{bin, run, same_outputs, scene, temp};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_sphdiff"))
-}
-
-fn temp(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sphdiff_resume_{tag}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn scene(dir: &Path, body: &str) -> PathBuf {
-    let p = dir.join("scene.toml");
-    std::fs::write(&p, body).unwrap();
-    p
-}
-
-fn run(args: &[&std::ffi::OsStr]) -> (i32, String) {
-    let o = bin().args(args).output().unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
-}
-
-/// Every file of `a` equals the same file of `b`; summary.json compared without wall_seconds.
-fn same_outputs(a: &Path, b: &Path) {
-    let mut names: Vec<_> = std::fs::read_dir(a)
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name())
-        .collect();
-    names.sort();
-    assert!(names.len() > 3, "too few outputs in {}", a.display());
-    for n in names {
-        let (x, y) = (
-            std::fs::read(a.join(&n)).unwrap(),
-            std::fs::read(b.join(&n)).unwrap_or_default(),
-        );
-        if n == "summary.json" {
-            let strip = |v: &[u8]| -> String {
-                String::from_utf8_lossy(v)
-                    .lines()
-                    .filter(|l| !l.contains("wall_seconds"))
-                    .collect::<Vec<_>>()
-                    .join("\n")
-            };
-            assert_eq!(strip(&x), strip(&y), "summary.json differs");
-        } else {
-            assert!(
-                x == y,
-                "{} differs between the uninterrupted and the resumed run",
-                n.to_string_lossy()
-            );
-        }
-    }
-}
 
 const RING: &str =
     "name = \"ring\"\ndim = 2\nproblem = \"ring\"\n[particles]\nn = 64\n[output]\nevery = 20.0\n";

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests: lattices and their vectors.
 #![allow(dead_code)]
 
+pub mod process;
+
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::particles::{Lattice, LatticeSpec};
 use sph_diffusion::setup::{prepare, Prepared};
