@@ -1,55 +1,91 @@
-//! Cost of the implicit backward-Euler step against N (2D square lattice, M4, h_fact 1.2,
-//! K = I): assembly, Cholesky factorisation (once) and solve (each step), the factor's fill-in,
-//! and Jacobi-preconditioned CG on the same system for comparison.
+//! Cost of the implicit backward-Euler step against N, for every solver: assembly, the
+//! factorisation (once; reused while dt and K stay the same), the time per step with the
+//! factor reused, the factor's fill-in, and the Krylov solvers' iterations and memory.
 //!
-//! `cargo run --release --example implicit_speed [max_side]` prints a markdown table. N grows
-//! by 4× per row until one row (both operators) takes more than `BUDGET` seconds: the next
-//! would take ≳ 4× longer (Cholesky of a 2D problem costs ~N^1.5 with nested-dissection-like
-//! orderings, AMD is no better).
+//! `cargo run --release --example implicit_speed -- DIM [MAX_N]`
+//!
+//! DIM 2: square lattice, sides 32…1024 (1e3 … 1e6 particles); DIM 3: cubic, sides 10…58
+//! (1e3 … 2e5). M4, h_fact 1.2, K = I, jitter 0.1, dt = 100 × the forward-Euler limit 2/ρ.
+//! Operators and solvers: Brookshaw and 2FD with Cholesky and CG (both SPD), Español–Revenga
+//! with MINRES (its L may be indefinite), the direct operator with LU (non-symmetric). One
+//! explicit RK2 step (two fast-path rate evaluations) is timed beside it for the ratio.
+//!
+//! Each (operator, solver) series stops on its own: a Cholesky whose symbolic analysis
+//! predicts more than `FACTOR_BYTES` of factor is not attempted (that is where it stops
+//! fitting in memory), and a row predicted (from the last one, time ∝ N^p) to take more
+//! than `ROW_SECONDS` is skipped with the prediction printed.
 
-use sph_diffusion::assemble::operator_matrix;
 use sph_diffusion::conductivity::Conductivity;
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::operator::{Context, OperatorName};
+use sph_diffusion::operator::OperatorName;
 use sph_diffusion::particles::{Lattice, LatticeSpec, SplitMix64};
 use sph_diffusion::setup::prepare;
+use sph_diffusion::step::explicit::{step as explicit_step, Integrator, Workspace};
 use sph_diffusion::step::implicit::{Implicit, ImplicitOptions, Solver};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::{ConductivitySource, Diffusion};
 use sph_diffusion::Path;
+use sph_sparse::Cholesky;
 use std::time::Instant;
 
-/// Seconds one row may take before the sweep stops.
-const BUDGET: f64 = 60.0;
-/// Steps timed per solver.
-const STEPS: usize = 5;
+/// Largest factor attempted: 24 GiB machine, leaving room for L, A and the particles.
+const FACTOR_BYTES: f64 = 14e9;
+/// Largest predicted wall time of one (operator, solver, N) measurement.
+const ROW_SECONDS: f64 = 400.0;
+/// Steps timed per solver (after the factorising one).
+const STEPS: usize = 3;
 /// dt as a multiple of the explicit (forward-Euler) limit 2/ρ.
 const DT_FACTOR: f64 = 100.0;
 
+const SERIES: [(OperatorName, Solver); 6] = [
+    (OperatorName::Brookshaw, Solver::Cholesky),
+    (OperatorName::Brookshaw, Solver::Cg),
+    (OperatorName::TwoFirstDerivatives, Solver::Cholesky),
+    (OperatorName::TwoFirstDerivatives, Solver::Cg),
+    (OperatorName::EspanolRevenga, Solver::Minres),
+    (OperatorName::DirectSecondDerivative, Solver::Lu),
+];
+
 fn main() {
-    let max_side: usize = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(1024);
-    println!("Backward Euler, 2D square lattice, M4, h_fact 1.2, K = I, dt = {DT_FACTOR} × explicit limit, {STEPS} steps each; faer Par::Seq, assembly on the fast path (rayon, 2 cores).\n");
-    println!("| operator | N | nnz(L) | assemble s | factor s | solve ms/step | nnz(factor) | fill nnz(factor)/nnz(lower L) | factor MB | CG iters/step | CG ms/step | CG MB |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let mut side = 32;
-    while side <= max_side {
-        let row = Instant::now();
+    let args: Vec<String> = std::env::args().collect();
+    let dim: usize = args.get(1).map_or(2, |s| s.parse().expect("DIM is 2 or 3"));
+    let max_n: usize = args
+        .get(2)
+        .map_or(usize::MAX, |s| s.parse().expect("MAX_N"));
+    let (lattice, sides): (Lattice, &[usize]) = match dim {
+        2 => (Lattice::Square, &[32, 64, 128, 256, 512, 1024]),
+        3 => (Lattice::Cubic, &[10, 16, 25, 40, 58]),
+        _ => panic!("DIM is 2 or 3"),
+    };
+    // Direct factorisations cost ~N^1.5 (2D) and ~N^2 (3D) with fill-reducing orderings;
+    // Krylov steps ~N × iterations, the iterations roughly fixed at a fixed dt/limit.
+    let p_direct = if dim == 2 { 1.5 } else { 2.0 };
+    println!(
+        "Backward Euler, {dim}D {lattice:?} lattice, M4, h_fact 1.2, K = I, jitter 0.1, dt = {DT_FACTOR} × explicit limit; faer Par::Seq (1 core), assembly and the explicit step on the fast path ({} threads).\n",
+        rayon::current_num_threads()
+    );
+    println!("| operator | solver | N | nnz(L) | assemble s | factor s | implicit step ms | explicit RK2 step ms | implicit/explicit | nnz(factor) | fill | solver MB | iters/step |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut last: [Option<(usize, f64)>; SERIES.len()] = [None; SERIES.len()];
+    for &side in sides {
         let spec = LatticeSpec {
-            lattice: Lattice::Square,
+            lattice,
             n: side,
-            lo: [-1.0, -1.0, 0.0],
-            hi: [1.0, 1.0, 0.0],
+            lo: [-1.0; 3],
+            hi: [1.0; 3],
             jitter: 0.1,
             seed: 1,
             rho0: 1.0,
         };
         let p = prepare(&spec, KernelName::M4, 1.2, Path::Fast).expect("lattice");
         let n = p.set.len();
-        let k = Conductivity::isotropic(n, 2, 1.0).unwrap();
-        for op in [OperatorName::Brookshaw, OperatorName::TwoFirstDerivatives] {
+        if n > max_n {
+            break;
+        }
+        let k = Conductivity::isotropic(n, dim, 1.0).unwrap();
+        let mut rng = SplitMix64::new(7);
+        let t0: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();
+        for (series, &(op, solver)) in SERIES.iter().enumerate() {
             let mut sys = Diffusion::new(
                 op,
                 Path::Fast,
@@ -60,65 +96,96 @@ fn main() {
                 1.0,
                 None,
             );
-            let mut rng = SplitMix64::new(7);
-            let t0: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();
-            let dt = DT_FACTOR * 2.0 / estimate(&mut sys, &t0, 40).unwrap().radius;
-            let ctx = Context {
-                set: &p.set,
-                neighbours: &p.neighbours,
-                kernel: KernelName::M4,
-                conductivity: &k,
-                c_v: 1.0,
-                artificial: None,
-            };
-            let clock = Instant::now();
-            let l = operator_matrix(op, Path::Fast, &ctx).unwrap().l;
-            let assemble = clock.elapsed().as_secs_f64();
-            let lower = (l.nnz() + n) / 2;
-            // Cholesky: the first step factors (the factor time is that step minus a solve).
-            let mut imp = Implicit::new(&mut sys, &t0, dt, ImplicitOptions::default()).unwrap();
-            let mut t = t0.clone();
-            let clock = Instant::now();
-            imp.step(&mut t).unwrap();
-            let first = clock.elapsed().as_secs_f64();
-            let clock = Instant::now();
-            for _ in 0..STEPS {
-                imp.step(&mut t).unwrap();
+            let p_time = if solver.iterative() { 1.2 } else { p_direct };
+            if let Some((n_prev, t_prev)) = last[series] {
+                if t_prev.is_infinite() {
+                    continue; // stopped on memory at a smaller N (printed there)
+                }
+                let predicted = t_prev * (n as f64 / n_prev as f64).powf(p_time);
+                if predicted > ROW_SECONDS {
+                    println!("| {op} | {solver} | {n} | | | skipped: predicted {predicted:.0} s from the last row (> {ROW_SECONDS} s) | | | | | | | |");
+                    continue;
+                }
             }
-            let solve = clock.elapsed().as_secs_f64() / STEPS as f64;
-            let factor = first - solve;
-            let fnnz = imp.factor_nnz().unwrap();
-            // CG on the same matrix.
+            let clock = Instant::now();
+            let spectrum = estimate(&mut sys, &t0, 40).unwrap();
+            let dt = DT_FACTOR * 2.0 / spectrum.radius;
+            // One explicit RK2 step at its own stable dt: the cost an implicit step replaces.
+            let mut te = t0.clone();
+            let mut ws = Workspace::new(n);
+            let e_clock = Instant::now();
+            explicit_step(&mut sys, Integrator::Rk2, &mut te, dt / DT_FACTOR, &mut ws).unwrap();
+            let explicit = e_clock.elapsed().as_secs_f64();
             let opts = ImplicitOptions {
-                solver: Some(Solver::Cg),
+                solver: Some(solver),
                 ..ImplicitOptions::default()
             };
-            let mut cg = Implicit::new(&mut sys, &t0, dt, opts).unwrap();
-            let mut t = t0.clone();
-            let mut iters = 0;
-            let clock = Instant::now();
-            for _ in 0..STEPS {
-                iters += cg.step(&mut t).unwrap().iterations;
+            let a_clock = Instant::now();
+            let mut imp = match Implicit::new(&mut sys, &t0, dt, opts) {
+                Ok(i) => i,
+                Err(e) => {
+                    println!("| {op} | {solver} | {n} | | failed: {e} | | | | | | | | |");
+                    continue;
+                }
+            };
+            let assemble = a_clock.elapsed().as_secs_f64();
+            let nnz_l = imp.matrix().nnz();
+            if solver == Solver::Cholesky {
+                let a = imp.matrix().diagonal_plus_scaled(&p.set.mass, -dt).unwrap();
+                let predicted = Cholesky::predicted_nnz(&a).unwrap();
+                let bytes = predicted as f64 * 8.0;
+                if bytes > FACTOR_BYTES {
+                    println!("| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | stops: the symbolic analysis predicts {predicted} factor entries ({:.1} GB > {:.0} GB) | | | | | | | |", bytes / 1e9, FACTOR_BYTES / 1e9);
+                    last[series] = Some((n, f64::INFINITY));
+                    continue;
+                }
             }
-            let cg_time = clock.elapsed().as_secs_f64() / STEPS as f64;
-            // CG keeps the matrix (values + row indices) and five work vectors.
-            let cg_mb = (l.nnz() * 16 + 6 * n * 8) as f64 / 1e6;
+            let mut t = t0.clone();
+            let first = Instant::now();
+            let r = imp.step(&mut t);
+            let first = first.elapsed().as_secs_f64();
+            if let Err(e) = r {
+                println!("| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | failed: {e} | | | | | | | |");
+                continue;
+            }
+            let mut iterations = r.unwrap().iterations;
+            let s_clock = Instant::now();
+            for _ in 0..STEPS {
+                iterations += imp.step(&mut t).unwrap().iterations;
+            }
+            let step = s_clock.elapsed().as_secs_f64() / STEPS as f64;
+            let factor = if solver.iterative() {
+                0.0
+            } else {
+                first - step
+            };
+            let lower = (nnz_l + n) / 2;
+            let (fnnz, fill, mb) = match imp.factor_nnz() {
+                Some(f) => (
+                    f.to_string(),
+                    format!("{:.1}", f as f64 / lower as f64),
+                    f as f64 * 8.0 / 1e6,
+                ),
+                // Krylov: A (values + row indices) and about six work vectors.
+                None => (
+                    String::new(),
+                    String::new(),
+                    (nnz_l * 16 + 6 * n * 8) as f64 / 1e6,
+                ),
+            };
+            let iters = if solver.iterative() {
+                format!("{}", iterations / (STEPS + 1))
+            } else {
+                String::new()
+            };
             println!(
-                "| {op} | {n} | {} | {assemble:.3} | {factor:.3} | {:.2} | {fnnz} | {:.1} | {:.1} | {} | {:.2} | {cg_mb:.1} |",
-                l.nnz(),
-                solve * 1e3,
-                fnnz as f64 / lower as f64,
-                fnnz as f64 * 8.0 / 1e6,
-                iters / STEPS,
-                cg_time * 1e3,
+                "| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | {} | {:.1} | {:.1} | {:.0} | {fnnz} | {fill} | {mb:.0} | {iters} |",
+                if solver.iterative() { "–".to_string() } else { format!("{factor:.2}") },
+                step * 1e3,
+                explicit * 1e3,
+                step / explicit,
             );
+            last[series] = Some((n, clock.elapsed().as_secs_f64()));
         }
-        let spent = row.elapsed().as_secs_f64();
-        if spent > BUDGET {
-            println!("\nStopped after N = {}: that row took {spent:.0} s (budget {BUDGET} s); the next (4× N) would take several times longer.", side * side);
-            return;
-        }
-        side *= 2;
     }
-    println!("\nStopped at the requested largest side {max_side}.");
 }

@@ -408,17 +408,7 @@ impl Cholesky {
     /// Symbolic analysis and numeric factorisation of `a`.
     pub fn factor(a: &Csc) -> Result<Cholesky, SolveError> {
         sequential();
-        a.check_square(CHOLESKY, None)?;
-        let symbolic = factorize_symbolic_cholesky(
-            a.faer_ref().symbolic(),
-            Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| SolveError::Invalid {
-            solver: CHOLESKY,
-            message: format!("symbolic analysis failed: {e:?}"),
-        })?;
+        let symbolic = Self::analyse(a)?;
         let mut c = Cholesky {
             numeric: Vec::new(),
             symbolic,
@@ -427,6 +417,27 @@ impl Cholesky {
         };
         c.refactor(a)?;
         Ok(c)
+    }
+
+    /// AMD ordering and the factor's structure.
+    fn analyse(a: &Csc) -> Result<SymbolicCholesky<usize>, SolveError> {
+        a.check_square(CHOLESKY, None)?;
+        factorize_symbolic_cholesky(
+            a.faer_ref().symbolic(),
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| SolveError::Invalid {
+            solver: CHOLESKY,
+            message: format!("symbolic analysis failed: {e:?}"),
+        })
+    }
+
+    /// The factor's stored entries from the symbolic analysis alone (no numeric work): how
+    /// much memory a factorisation of `a` would take, before committing to it.
+    pub fn predicted_nnz(a: &Csc) -> Result<usize, SolveError> {
+        Ok(Self::analyse(a)?.len_val())
     }
 
     /// New values on the same pattern: reuses the ordering and symbolic structure.
@@ -708,7 +719,8 @@ pub fn conjugate_gradient(
 /// Preconditioned MINRES (Paige & Saunders 1975) for A x = b with A symmetric, possibly
 /// indefinite; the preconditioner `diag_inv` must be positive (use 1/|A_ii|). It minimises
 /// the residual in the preconditioner's norm; it stops when that estimate falls below
-/// rel_tol times its start, and reports the recomputed 2-norm residual, which must then be
+/// rel_tol times its start and recomputes the 2-norm residual; while that is above rel_tol
+/// it restarts from the current x (at most `MINRES_RESTARTS` times). The result must be
 /// within 10 rel_tol (the two norms differ by at most √(cond diag) for a Jacobi
 /// preconditioner) or the solve is reported as not converged.
 pub fn minres(
@@ -721,17 +733,66 @@ pub fn minres(
 ) -> Result<Krylov, SolveError> {
     check_lengths(MINRES, diag_inv, b, x0)?;
     let n = b.len();
-    let mut x = x0.to_vec();
-    if norm(b) == 0.0 {
+    let b_norm = norm(b);
+    if b_norm == 0.0 {
         return Ok(Krylov {
             x: vec![0.0; n],
             iterations: 0,
             residual: 0.0,
         });
     }
+    let mut x = x0.to_vec();
+    let mut iterations = 0;
+    let mut residual = true_residual(apply, b, &x);
+    // The recurrence's residual estimate drifts from the true residual when A is nearly
+    // singular (θ dt close to 1/λ₊ for a growing mode): restart from the current x with the
+    // tolerance rescaled to the new start, a few times, before giving up.
+    for _cycle in 0..MINRES_RESTARTS {
+        if residual <= rel_tol || iterations >= max_iter {
+            break;
+        }
+        iterations += minres_cycle(
+            apply,
+            diag_inv,
+            b,
+            &mut x,
+            rel_tol / residual,
+            max_iter - iterations,
+        )?;
+        residual = true_residual(apply, b, &x);
+    }
+    if residual > 10.0 * rel_tol {
+        return Err(SolveError::NotConverged {
+            solver: MINRES,
+            iterations,
+            residual,
+            tolerance: rel_tol,
+        });
+    }
+    Ok(Krylov {
+        x,
+        iterations,
+        residual,
+    })
+}
+
+/// MINRES restarts allowed after the first cycle stops on its residual estimate.
+const MINRES_RESTARTS: usize = 8;
+
+/// One MINRES cycle from `x` until its estimate of the preconditioned residual falls below
+/// `rel_tol` times its start or `max_iter` iterations are spent; returns the iterations.
+fn minres_cycle(
+    apply: &dyn Fn(&[f64], &mut [f64]),
+    diag_inv: &[f64],
+    b: &[f64],
+    x: &mut [f64],
+    rel_tol: f64,
+    max_iter: usize,
+) -> Result<usize, SolveError> {
+    let n = b.len();
     // Notation of Saunders' minres.m / SciPy's minres.
     let mut r1 = vec![0.0; n];
-    apply(&x, &mut r1);
+    apply(x, &mut r1);
     for i in 0..n {
         r1[i] = b[i] - r1[i];
     }
@@ -744,15 +805,7 @@ pub fn minres(
     let mut w2 = vec![0.0; n];
     let mut v = vec![0.0; n];
     let mut iterations = 0;
-    while phibar > rel_tol * beta1 {
-        if iterations == max_iter {
-            return Err(SolveError::NotConverged {
-                solver: MINRES,
-                iterations,
-                residual: true_residual(apply, b, &x),
-                tolerance: rel_tol,
-            });
-        }
+    while phibar > rel_tol * beta1 && iterations < max_iter && beta > 0.0 {
         iterations += 1;
         let s = 1.0 / beta;
         for i in 0..n {
@@ -800,32 +853,12 @@ pub fn minres(
             w[i] = (v[i] - oldeps * w1 - delta * w2[i]) * denom;
             x[i] += phi * w[i];
         }
-        if beta == 0.0 {
-            break; // exact invariant subspace: x is the solution
-        }
+        // beta = 0: an exact invariant subspace, x is the solution.
     }
-    let residual = true_residual(apply, b, &x);
-    if residual > 10.0 * rel_tol {
-        return Err(SolveError::NotConverged {
-            solver: MINRES,
-            iterations,
-            residual,
-            tolerance: rel_tol,
-        });
-    }
-    Ok(Krylov {
-        x,
-        iterations,
-        residual,
-    })
+    Ok(iterations)
 }
 
-/// The name of the CG solver, for reports.
-pub fn cg_name() -> &'static str {
-    CG
-}
-
-/// The name of the MINRES solver, for reports.
+/// The MINRES solver's name, for reports and errors.
 pub fn minres_name() -> &'static str {
     MINRES
 }
@@ -888,6 +921,8 @@ mod tests {
         // Backward stable: residual ~ ε ‖A‖ ‖x‖ (‖A‖ = 4, ‖x‖ ≲ 1e3 here).
         assert!(residual(&a, &x, &b) < 1e-10, "cholesky");
         assert!(chol.factor_nnz() >= 2 * n - 1);
+        // The symbolic prediction is the same structure the numeric factor then fills.
+        assert_eq!(Cholesky::predicted_nnz(&a).unwrap(), chol.factor_nnz());
         let lu = Lu::factor(&a).unwrap();
         assert!(residual(&a, &lu.solve(&b).unwrap(), &b) < 1e-10, "lu");
         let apply = |x: &[f64], y: &mut [f64]| a.matvec(x, y);
@@ -896,6 +931,21 @@ mod tests {
         assert!(cg.residual <= 1e-11, "cg residual {}", cg.residual);
         let mr = minres(&apply, &dinv, &b, &vec![0.0; n], 1e-12, 10 * n).unwrap();
         assert!(mr.residual <= 1e-11, "minres residual {}", mr.residual);
+        // Indefinite and nearly singular (eigenvalues 2 − 2cos θ_k shifted to straddle 0, the
+        // nearest 1e-5 from it): the
+        // recurrence's estimate drifts from the true residual; restarts bring the true
+        // 2-norm residual under the tolerance itself.
+        let near = 2.0 - 2.0 * (50.0 * std::f64::consts::PI / (n as f64 + 1.0)).cos();
+        let ind = laplacian(n, 1e-5 - near);
+        let apply = |x: &[f64], y: &mut [f64]| ind.matvec(x, y);
+        let dinv: Vec<f64> = ind.diagonal().iter().map(|d| 1.0 / d.abs()).collect();
+        let mr = minres(&apply, &dinv, &b, &vec![0.0; n], 1e-12, 20 * n).unwrap();
+        assert!(
+            mr.residual <= 1e-12,
+            "indefinite minres residual {}",
+            mr.residual
+        );
+        assert!(residual(&ind, &mr.x, &b) <= 1e-12 * norm(&b));
         // Refactor with new values on the same pattern.
         let a2 = laplacian(n, 1.0);
         let mut chol = chol;
