@@ -27,16 +27,85 @@ pub fn sum_lanes<const M: usize>(n: usize, mut term: impl FnMut(usize) -> [f64; 
             }
         }
     }
-    let mut out = [0.0; M];
-    for m in 0..M {
-        let a = &acc[m];
-        out[m] = ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]));
-    }
+    let mut out = reduce(&acc);
     for i in chunks * LANES..n {
         let t = term(i);
         for m in 0..M {
             out[m] += t[m];
         }
+    }
+    out
+}
+
+/// A pair term evaluated in two phases, for [`gather_sum`]: `gather(b)` copies the `G`
+/// numbers the pair needs from neighbour b (scalar, bounds-checked loads), `term` computes the
+/// `M` summands from those numbers alone. A trait with `#[inline(always)]` methods rather than
+/// closures: closures inside a `multiversion` function are compiled once, without its target
+/// features, and called instead of inlined (measured: that alone kept the lanes scalar).
+pub trait PairLanes<const G: usize, const M: usize> {
+    /// The numbers of neighbour `b`.
+    fn gather(&self, b: usize) -> [f64; G];
+    /// The pair's summands from the gathered numbers.
+    fn term(&self, g: &[f64; G]) -> [f64; M];
+}
+
+/// `field[b]`, or 0 when b is out of range: a load the compiler can turn into a (masked)
+/// vector gather, where an indexing panic would be a branch per lane. The neighbour lists are
+/// built in range, so the 0 is never read in practice; an out-of-range list gives wrong
+/// numbers here and a panic on the reference path, which the tests compare against.
+#[inline(always)]
+pub fn at<T: Copy + Default>(field: &[T], b: usize) -> T {
+    field.get(b).copied().unwrap_or_default()
+}
+
+/// The same sum as [`sum_lanes`] over a neighbour list, in two phases per chunk of
+/// [`LANES`]: gather every lane's numbers, then run the term on the lane arrays. The second
+/// phase has no loads through indices, no bounds checks and no branches, which is what lets
+/// the compiler turn it into vector instructions; the summation order is [`sum_lanes`]'.
+#[inline(always)]
+pub fn gather_sum<const G: usize, const M: usize, P: PairLanes<G, M>>(
+    neighbours: &[u32],
+    pair: &P,
+) -> [f64; M] {
+    let mut acc = [[0.0; LANES]; M];
+    let chunks = neighbours.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        let mut lanes = [[0.0; LANES]; G];
+        for (l, &b) in chunk.iter().enumerate() {
+            let v = pair.gather(b as usize);
+            for g in 0..G {
+                lanes[g][l] = v[g];
+            }
+        }
+        for l in 0..LANES {
+            let mut v = [0.0; G];
+            for g in 0..G {
+                v[g] = lanes[g][l];
+            }
+            let t = pair.term(&v);
+            for m in 0..M {
+                acc[m][l] += t[m];
+            }
+        }
+    }
+    let mut out = reduce(&acc);
+    for &b in tail {
+        let t = pair.term(&pair.gather(b as usize));
+        for m in 0..M {
+            out[m] += t[m];
+        }
+    }
+    out
+}
+
+/// The lanes of each sum added in a fixed tree.
+#[inline(always)]
+fn reduce<const M: usize>(acc: &[[f64; LANES]; M]) -> [f64; M] {
+    let mut out = [0.0; M];
+    for m in 0..M {
+        let a = &acc[m];
+        out[m] = ((a[0] + a[4]) + (a[2] + a[6])) + ((a[1] + a[5]) + (a[3] + a[7]));
     }
     out
 }
@@ -53,6 +122,27 @@ mod tests {
             let exact0 = (n * n.saturating_sub(1) / 2) as f64;
             let exact1: f64 = (0..n).map(|i| (i * i) as f64).sum();
             assert_eq!(s, [exact0, exact1], "n = {n}");
+        }
+    }
+
+    #[test]
+    fn gathered_sum_equals_the_lane_sum_bit_for_bit() {
+        // Same terms, same order: the two must agree exactly, with a non-associative sum.
+        let values: Vec<f64> = (0..100).map(|i| 1.0 / (1.0 + i as f64).sqrt()).collect();
+        for n in 0..40 {
+            let list: Vec<u32> = (0..n).map(|i| (i * 7 % 100) as u32).collect();
+            struct Cube<'a>(&'a [f64]);
+            impl PairLanes<1, 1> for Cube<'_> {
+                fn gather(&self, b: usize) -> [f64; 1] {
+                    [self.0[b]]
+                }
+                fn term(&self, g: &[f64; 1]) -> [f64; 1] {
+                    [g[0].powi(3)]
+                }
+            }
+            let lane = sum_lanes(n, |i| [values[list[i] as usize].powi(3)]);
+            let gathered = gather_sum(&list, &Cube(&values));
+            assert_eq!(lane[0].to_bits(), gathered[0].to_bits(), "n = {n}");
         }
     }
 }

@@ -279,6 +279,25 @@ impl<K: Kernel> Normalised<K> {
         self.scale(h) / (h * h) * K::d2f_fast(r / h)
     }
 
+    /// C_ν / h^(ν+1): F = this × f′(r/h). The fast paths keep it per particle so a pair's F
+    /// costs no division and no power of h.
+    #[inline(always)]
+    pub fn dw_scale(&self, h: f64) -> f64 {
+        self.scale(h) / h
+    }
+
+    /// F = ∂W/∂r, fast form, from a particle's 1/h and [`Self::dw_scale`].
+    #[inline(always)]
+    pub fn dw_from(&self, r: f64, inv_h: f64, dw_scale: f64) -> f64 {
+        dw_scale * K::df_fast(r * inv_h)
+    }
+
+    /// W'' = ∂²W/∂r², fast form, from 1/h and C_ν/h^(ν+2).
+    #[inline(always)]
+    pub fn d2w_from(&self, r: f64, inv_h: f64, d2w_scale: f64) -> f64 {
+        d2w_scale * K::d2f_fast(r * inv_h)
+    }
+
     /// ∂W/∂h, fast form.
     #[inline(always)]
     pub fn dw_dh_fast(&self, r: f64, h: f64) -> f64 {

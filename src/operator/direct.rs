@@ -4,9 +4,10 @@
 //! with K:∇∇W = W'' r̂·K·r̂ + (F/r)(tr K − r̂·K·r̂). Not pairwise antisymmetric (energy is not
 //! conserved exactly) and with growing modes even for isotropic K: measured, never assumed stable.
 
-use super::{parallel, serial, Context, Form, Pair, Rates};
-use crate::conductivity::{apply, quad, trace};
-use crate::lanes::sum_lanes;
+use super::{parallel, serial, Context, FastForm, Form, Pair, Rates};
+use crate::conductivity::{apply, quad, trace, Sym3};
+use crate::kernel::{Kernel, Normalised};
+use crate::lanes::{at, gather_sum, PairLanes};
 use multiversion::multiversion;
 
 /// One pair's contributions: [∇K·∇W (3), (T_b − T_a)∇W (3), (T_b − T_a) K_a:∇∇W], each × V_b.
@@ -28,22 +29,53 @@ pub(crate) fn pair_terms_with<F: Form>(
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
     let h = set.h[a];
-    let f = form.dw(pair.r, h);
-    let vb = set.mass[b] / set.rho[b];
+    pair_terms_from(
+        &pair,
+        form.dw(pair.r, h),
+        form.d2w(pair.r, h),
+        set.mass[b] / set.rho[b],
+        &ctx.conductivity.tensor[a],
+        &ctx.conductivity.tensor[b],
+        dt,
+    )
+}
+
+/// The pair's seven numbers from F, W'' (at h_a), V_b, K_a, K_b and T_b − T_a: the one
+/// definition both paths and the assembly evaluate (the ∇K part, then the T part).
+#[inline(always)]
+fn pair_terms_from(
+    pair: &Pair,
+    f: f64,
+    d2: f64,
+    vb: f64,
+    ka: &Sym3,
+    kb: &Sym3,
+    dt: f64,
+) -> [f64; 7] {
+    let [g0, g1, g2] = conductivity_terms(pair, f, vb, ka, kb);
+    let [t0, t1, t2, t3] = field_terms(pair, f, d2, vb, ka, dt);
+    [g0, g1, g2, t0, t1, t2, t3]
+}
+
+/// V_b (K_b − K_a)·∇_a W_ab: zero when K is uniform.
+#[inline(always)]
+fn conductivity_terms(pair: &Pair, f: f64, vb: f64, ka: &Sym3, kb: &Sym3) -> [f64; 3] {
     let grad = [pair.rhat[0] * f, pair.rhat[1] * f, pair.rhat[2] * f];
-    let ka = &ctx.conductivity.tensor[a];
-    let kb = &ctx.conductivity.tensor[b];
     let mut dk = [0.0; 6];
     for i in 0..6 {
         dk[i] = kb[i] - ka[i];
     }
     let gk = apply(&dk, grad);
+    [vb * gk[0], vb * gk[1], vb * gk[2]]
+}
+
+/// V_b (T_b − T_a) ∇_a W_ab and V_b (T_b − T_a) K_a:∇∇W_ab.
+#[inline(always)]
+fn field_terms(pair: &Pair, f: f64, d2: f64, vb: f64, ka: &Sym3, dt: f64) -> [f64; 4] {
+    let grad = [pair.rhat[0] * f, pair.rhat[1] * f, pair.rhat[2] * f];
     let rkr = quad(ka, pair.rhat);
-    let hess = form.d2w(pair.r, h) * rkr + f / pair.r * (trace(ka) - rkr);
+    let hess = d2 * rkr + f / pair.r * (trace(ka) - rkr);
     [
-        vb * gk[0],
-        vb * gk[1],
-        vb * gk[2],
         vb * dt * grad[0],
         vb * dt * grad[1],
         vb * dt * grad[2],
@@ -77,17 +109,117 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
     out.magnitude = mag;
 }
 
-/// Fast path.
-pub(crate) fn fast<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
-    parallel(&mut out.du_dt, |start, o| chunk(form, ctx, t, start, o));
+/// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes.
+/// Every kernel value is at h_a, so the factors of h are per particle, not per pair.
+pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
+    parallel(&mut out.du_dt, |start, o| chunk(form.0, ctx, t, start, o));
+}
+
+/// Particle a's side of its pairs (every kernel value is at h_a), and where the
+/// neighbours' numbers are. The ∇K sums and the T sums are two passes over the neighbours:
+/// each alone vectorises (one pass of all seven did not), and the first is skipped when K is
+/// uniform, where every one of its terms is exactly zero.
+struct Lanes<'a, K: Kernel> {
+    kern: Normalised<K>,
+    ctx: &'a Context<'a>,
+    t: &'a [f64],
+    xa: [f64; 3],
+    inv_h: f64,
+    dw_scale: f64,
+    d2w_scale: f64,
+    ka: Sym3,
+    ta: f64,
+}
+
+impl<K: Kernel> Lanes<'_, K> {
+    #[inline(always)]
+    fn pair(&self, g: &[f64]) -> Pair {
+        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
+        Pair::from_difference(&self.ctx.set.domain, d)
+    }
+}
+
+/// The ∇K pass.
+struct ConductivityLanes<'a, K: Kernel>(Lanes<'a, K>);
+
+impl<K: Kernel> PairLanes<11, 3> for ConductivityLanes<'_, K> {
+    #[inline(always)]
+    fn gather(&self, b: usize) -> [f64; 11] {
+        let set = self.0.ctx.set;
+        let kb = at(&self.0.ctx.conductivity.tensor, b);
+        [
+            at(&set.pos[0], b),
+            at(&set.pos[1], b),
+            at(&set.pos[2], b),
+            at(&set.mass, b),
+            at(&set.rho, b),
+            kb[0],
+            kb[1],
+            kb[2],
+            kb[3],
+            kb[4],
+            kb[5],
+        ]
+    }
+
+    #[inline(always)]
+    fn term(&self, g: &[f64; 11]) -> [f64; 3] {
+        let l = &self.0;
+        let pair = l.pair(g);
+        let f = l.kern.dw_from(pair.r, l.inv_h, l.dw_scale);
+        let kb = [g[5], g[6], g[7], g[8], g[9], g[10]];
+        conductivity_terms(&pair, f, g[3] / g[4], &l.ka, &kb)
+    }
+}
+
+impl<K: Kernel> PairLanes<6, 4> for Lanes<'_, K> {
+    #[inline(always)]
+    fn gather(&self, b: usize) -> [f64; 6] {
+        let set = self.ctx.set;
+        [
+            at(&set.pos[0], b),
+            at(&set.pos[1], b),
+            at(&set.pos[2], b),
+            at(&set.mass, b),
+            at(&set.rho, b),
+            at(self.t, b),
+        ]
+    }
+
+    #[inline(always)]
+    fn term(&self, g: &[f64; 6]) -> [f64; 4] {
+        let pair = self.pair(g);
+        let f = self.kern.dw_from(pair.r, self.inv_h, self.dw_scale);
+        let d2 = self.kern.d2w_from(pair.r, self.inv_h, self.d2w_scale);
+        field_terms(&pair, f, d2, g[3] / g[4], &self.ka, g[5] - self.ta)
+    }
 }
 
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn chunk<F: Form>(form: F, ctx: &Context, t: &[f64], start: usize, out: &mut [f64]) {
+fn chunk<K: Kernel>(kern: Normalised<K>, ctx: &Context, t: &[f64], start: usize, out: &mut [f64]) {
+    let set = ctx.set;
+    let uniform = ctx.conductivity.uniform;
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
+        let h = set.h[a];
+        let lanes = Lanes {
+            kern,
+            ctx,
+            t,
+            xa: set.position(a),
+            inv_h: 1.0 / h,
+            dw_scale: kern.dw_scale(h),
+            d2w_scale: kern.scale(h) / (h * h),
+            ka: ctx.conductivity.tensor[a],
+            ta: t[a],
+        };
         let nb = ctx.neighbours.of(a);
-        let s = sum_lanes(nb.len(), |j| pair_terms(form, ctx, t, a, nb[j] as usize));
-        *o = combine(&s, ctx.set.rho[a]);
+        let [t0, t1, t2, t3] = gather_sum(nb, &lanes);
+        let [g0, g1, g2] = if uniform {
+            [0.0; 3]
+        } else {
+            gather_sum(nb, &ConductivityLanes(lanes))
+        };
+        *o = combine(&[g0, g1, g2, t0, t1, t2, t3], set.rho[a]);
     }
 }

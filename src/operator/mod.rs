@@ -10,7 +10,10 @@ pub(crate) mod brookshaw;
 pub(crate) mod direct;
 pub(crate) mod espanol_revenga;
 mod pairwise;
+mod tables;
 pub(crate) mod two_first_derivatives;
+
+pub(crate) use tables::KernelTables;
 
 pub use artificial::ArtificialConductivity;
 
@@ -18,7 +21,7 @@ use crate::conductivity::Conductivity;
 use crate::error::{Error, Result};
 use crate::kernel::{with_kernel, Kernel, KernelName, Normalised};
 use crate::neighbours::NeighbourList;
-use crate::particles::ParticleSet;
+use crate::particles::{ParticleSet, PeriodicBox};
 use crate::Path;
 use std::fmt;
 use std::str::FromStr;
@@ -189,7 +192,17 @@ pub(crate) struct Pair {
 impl Pair {
     #[inline(always)]
     pub(crate) fn new(set: &ParticleSet, a: usize, b: usize) -> Pair {
-        let d = set.domain.separation(set.position(a), set.position(b));
+        Pair::from_difference(&set.domain, {
+            let (pa, pb) = (set.position(a), set.position(b));
+            [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]]
+        })
+    }
+
+    /// From r_a − r_b before the minimum image: the fast paths gather coordinates into
+    /// lanes and form the pair there.
+    #[inline(always)]
+    pub(crate) fn from_difference(domain: &PeriodicBox, d: [f64; 3]) -> Pair {
+        let d = domain.minimum_image(d);
         let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         // Distinct particles only (r > 0); a coincident pair would be a broken particle set.
         let inv = 1.0 / r;
@@ -211,6 +224,9 @@ pub struct Rates {
     pub flux: Vec<[f64; 3]>,
     /// Reference path only: Σ_b |term_ab| per particle, the scale of its round-off.
     pub magnitude: Vec<f64>,
+    /// Fast path scratch: per-particle kernel factors, kept so repeated evaluations do not
+    /// allocate.
+    pub(crate) tables: KernelTables,
 }
 
 impl Rates {
@@ -221,6 +237,7 @@ impl Rates {
             gradient: Vec::new(),
             flux: Vec::new(),
             magnitude: Vec::new(),
+            tables: KernelTables::default(),
         }
     }
 }
@@ -267,11 +284,11 @@ pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Ra
         match (op, path) {
             (OperatorName::Brookshaw, Path::Reference) =>
                 pairwise::reference(brookshaw::Brookshaw, ReferenceForm(kern), ctx, t, out),
-            (OperatorName::Brookshaw, Path::Fast) => pairwise::fast(brookshaw::Brookshaw, FastForm(kern), ctx, t, out),
+            (OperatorName::Brookshaw, Path::Fast) => brookshaw::fast(FastForm(kern), ctx, t, out),
             (OperatorName::EspanolRevenga, Path::Reference) =>
                 pairwise::reference(espanol_revenga::EspanolRevenga, ReferenceForm(kern), ctx, t, out),
             (OperatorName::EspanolRevenga, Path::Fast) =>
-                pairwise::fast(espanol_revenga::EspanolRevenga, FastForm(kern), ctx, t, out),
+                espanol_revenga::fast(FastForm(kern), ctx, t, out),
             (OperatorName::DirectSecondDerivative, Path::Reference) =>
                 direct::reference(ReferenceForm(kern), ctx, t, out),
             (OperatorName::DirectSecondDerivative, Path::Fast) =>

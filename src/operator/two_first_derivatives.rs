@@ -6,9 +6,10 @@
 //! Steps 1 and 3 are negative adjoints in ⟨f, g⟩ = Σ V f g, so Σ m T du/dt = −Σ V G·K·G ≤ 0.
 //! (The poster writes ∇_b W_ab in the second term; it must be ∇_a W_ab(h_b), SPEC §9.)
 
-use super::{parallel, serial, Context, Form, Pair, Rates};
+use super::{parallel, serial, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::apply;
-use crate::lanes::sum_lanes;
+use crate::kernel::{Kernel, Normalised};
+use crate::lanes::{at, gather_sum, PairLanes};
 use multiversion::multiversion;
 
 /// m_b (T_b − T_a) ∇_a W_ab(h_a), before the 1/(Ω_a ρ_a) factor.
@@ -28,7 +29,14 @@ pub(crate) fn gradient_term_with<F: Form>(
 ) -> [f64; 3] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
-    let c = set.mass[b] * diff * form.dw(pair.r, set.h[a]);
+    gradient_from(&pair, set.mass[b], diff, form.dw(pair.r, set.h[a]))
+}
+
+/// m_b (T_b − T_a) F_a r̂ from the pair's numbers: the one definition both paths and the
+/// assembly evaluate.
+#[inline(always)]
+fn gradient_from(pair: &Pair, m_b: f64, diff: f64, f_a: f64) -> [f64; 3] {
+    let c = m_b * diff * f_a;
     [c * pair.rhat[0], c * pair.rhat[1], c * pair.rhat[2]]
 }
 
@@ -57,10 +65,36 @@ pub(crate) fn divergence_pair<F: Form>(
 ) -> [f64; 2] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
+    divergence_from(
+        &pair,
+        qa,
+        qb,
+        form.dw(pair.r, set.h[a]),
+        form.dw(pair.r, set.h[b]),
+        [set.omega[a], set.rho[a]],
+        [set.omega[b], set.rho[b]],
+        set.mass[b],
+    )
+}
+
+/// The two halves of the divergence term from the pair's numbers (`ob` = [Ω, ρ] of each
+/// side): the one definition both paths and the assembly evaluate.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn divergence_from(
+    pair: &Pair,
+    qa: &[f64; 3],
+    qb: &[f64; 3],
+    f_a: f64,
+    f_b: f64,
+    oa: [f64; 2],
+    ob: [f64; 2],
+    m_b: f64,
+) -> [f64; 2] {
     let dot = |v: &[f64; 3]| v[0] * pair.rhat[0] + v[1] * pair.rhat[1] + v[2] * pair.rhat[2];
-    let ta = dot(qa) * form.dw(pair.r, set.h[a]) / (set.omega[a] * set.rho[a] * set.rho[a]);
-    let tb = dot(qb) * form.dw(pair.r, set.h[b]) / (set.omega[b] * set.rho[b] * set.rho[b]);
-    [set.mass[b] * ta, set.mass[b] * tb]
+    let ta = dot(qa) * f_a / (oa[0] * oa[1] * oa[1]);
+    let tb = dot(qb) * f_b / (ob[0] * ob[1] * ob[1]);
+    [m_b * ta, m_b * tb]
 }
 
 fn resize(out: &mut Rates, n: usize) {
@@ -117,12 +151,16 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
     out.magnitude = mag;
 }
 
-/// Fast path.
-pub(crate) fn fast<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
+/// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes,
+/// in three passes (gradient, flux, divergence).
+pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
     let n = t.len();
     resize(out, n);
+    let mut tables = std::mem::take(&mut out.tables);
+    tables.fill(&form.0, &ctx.set.h);
+    let tab = &tables;
     parallel(&mut out.gradient, |start, o| {
-        gradient_chunk(form, ctx, t, start, o)
+        gradient_chunk(form.0, ctx, tab, t, start, o)
     });
     let g = &out.gradient;
     parallel(&mut out.flux, |start, o| {
@@ -132,36 +170,139 @@ pub(crate) fn fast<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) 
     });
     let q = &out.flux;
     parallel(&mut out.du_dt, |start, o| {
-        divergence_chunk(form, ctx, q, start, o)
+        divergence_chunk(form.0, ctx, tab, q, start, o)
     });
+    out.tables = tables;
+}
+
+/// Particle a's side of its gradient pairs, and where the neighbours' numbers are.
+struct GradientLanes<'a, K: Kernel> {
+    kern: Normalised<K>,
+    ctx: &'a Context<'a>,
+    t: &'a [f64],
+    xa: [f64; 3],
+    inv_ha: f64,
+    scale_a: f64,
+    ta: f64,
+}
+
+impl<K: Kernel> PairLanes<5, 3> for GradientLanes<'_, K> {
+    #[inline(always)]
+    fn gather(&self, b: usize) -> [f64; 5] {
+        let set = self.ctx.set;
+        [
+            at(&set.pos[0], b),
+            at(&set.pos[1], b),
+            at(&set.pos[2], b),
+            at(&set.mass, b),
+            at(self.t, b),
+        ]
+    }
+
+    #[inline(always)]
+    fn term(&self, g: &[f64; 5]) -> [f64; 3] {
+        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
+        let pair = Pair::from_difference(&self.ctx.set.domain, d);
+        let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
+        gradient_from(&pair, g[3], g[4] - self.ta, f_a)
+    }
+}
+
+/// Particle a's side of its divergence pairs, and where the neighbours' numbers are.
+struct DivergenceLanes<'a, K: Kernel> {
+    kern: Normalised<K>,
+    ctx: &'a Context<'a>,
+    tab: &'a KernelTables,
+    q: &'a [[f64; 3]],
+    xa: [f64; 3],
+    inv_ha: f64,
+    scale_a: f64,
+    qa: [f64; 3],
+    oa: [f64; 2],
+}
+
+impl<K: Kernel> PairLanes<11, 2> for DivergenceLanes<'_, K> {
+    #[inline(always)]
+    fn gather(&self, b: usize) -> [f64; 11] {
+        let set = self.ctx.set;
+        let qb = at(self.q, b);
+        [
+            at(&set.pos[0], b),
+            at(&set.pos[1], b),
+            at(&set.pos[2], b),
+            at(&self.tab.inv_h, b),
+            at(&self.tab.dw_scale, b),
+            at(&set.omega, b),
+            at(&set.rho, b),
+            at(&set.mass, b),
+            qb[0],
+            qb[1],
+            qb[2],
+        ]
+    }
+
+    #[inline(always)]
+    fn term(&self, g: &[f64; 11]) -> [f64; 2] {
+        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
+        let pair = Pair::from_difference(&self.ctx.set.domain, d);
+        let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
+        let f_b = self.kern.dw_from(pair.r, g[3], g[4]);
+        let qb = [g[8], g[9], g[10]];
+        divergence_from(&pair, &self.qa, &qb, f_a, f_b, self.oa, [g[5], g[6]], g[7])
+    }
 }
 
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn gradient_chunk<F: Form>(form: F, ctx: &Context, t: &[f64], start: usize, out: &mut [[f64; 3]]) {
+fn gradient_chunk<K: Kernel>(
+    kern: Normalised<K>,
+    ctx: &Context,
+    tab: &KernelTables,
+    t: &[f64],
+    start: usize,
+    out: &mut [[f64; 3]],
+) {
     let set = ctx.set;
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
-        let nb = ctx.neighbours.of(a);
-        let g = sum_lanes(nb.len(), |j| gradient_term(form, ctx, t, a, nb[j] as usize));
+        let lanes = GradientLanes {
+            kern,
+            ctx,
+            t,
+            xa: set.position(a),
+            inv_ha: tab.inv_h[a],
+            scale_a: tab.dw_scale[a],
+            ta: t[a],
+        };
+        let g = gather_sum(ctx.neighbours.of(a), &lanes);
         let s = 1.0 / (set.omega[a] * set.rho[a]);
         *o = [g[0] * s, g[1] * s, g[2] * s];
     }
 }
 
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn divergence_chunk<F: Form>(
-    form: F,
+fn divergence_chunk<K: Kernel>(
+    kern: Normalised<K>,
     ctx: &Context,
+    tab: &KernelTables,
     q: &[[f64; 3]],
     start: usize,
     out: &mut [f64],
 ) {
+    let set = ctx.set;
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
-        let nb = ctx.neighbours.of(a);
-        let [sa, sb] = sum_lanes(nb.len(), |j| {
-            divergence_term(form, ctx, q, a, nb[j] as usize)
-        });
+        let lanes = DivergenceLanes {
+            kern,
+            ctx,
+            tab,
+            q,
+            xa: set.position(a),
+            inv_ha: tab.inv_h[a],
+            scale_a: tab.dw_scale[a],
+            qa: q[a],
+            oa: [set.omega[a], set.rho[a]],
+        };
+        let [sa, sb] = gather_sum(ctx.neighbours.of(a), &lanes);
         *o = sa + sb;
     }
 }

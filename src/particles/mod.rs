@@ -48,15 +48,21 @@ impl PeriodicBox {
     /// |dx| < L and one shift by ±L suffices; the selects keep it branch-free.
     #[inline(always)]
     pub fn separation(&self, a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-        let mut d = [0.0; 3];
+        self.minimum_image([a[0] - b[0], a[1] - b[1], a[2] - b[2]])
+    }
+
+    /// The minimum image of a difference of two positions inside the box (|d_k| < L_k).
+    #[inline(always)]
+    pub fn minimum_image(&self, d: [f64; 3]) -> [f64; 3] {
+        let mut out = [0.0; 3];
         for k in 0..3 {
             let l = self.len[k];
-            let mut dx = a[k] - b[k];
+            let mut dx = d[k];
             dx = if dx > 0.5 * l { dx - l } else { dx };
             dx = if dx < -0.5 * l { dx + l } else { dx };
-            d[k] = dx;
+            out[k] = dx;
         }
-        d
+        out
     }
 
     /// Maps a point into the box.
