@@ -13,6 +13,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod assemble;
+pub mod bench;
 pub mod checkpoint;
 pub mod conductivity;
 pub mod density;

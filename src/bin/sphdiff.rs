@@ -95,6 +95,51 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Time every stage (kernel, neighbours, density, rate, assembly, implicit, step) on a
+    /// lattice, the fast path against the reference in the same run; prints a markdown table
+    /// with particles/s, pairs/s, a GFLOP/s estimate, bytes per particle and, for two or more
+    /// sizes, the scaling exponent of each stage.
+    #[command(
+        long_about = "Time every stage of a run on a jittered lattice (M4, h_fact 1.2, K = I by default): \
+                      kernel batches, neighbour list, density/h, each operator's rate and matrix, \
+                      Cholesky factor and solve, and a whole explicit RK2 step. Each figure is the \
+                      median of --runs repetitions; the reference path is timed in the same process \
+                      so the fast/reference ratio is not skewed by a busy machine.\n\n\
+                      Example: sphdiff bench --dim 3 --n 1e4,1e5 --stage rate,step"
+    )]
+    Bench {
+        /// 1 (line), 2 (square) or 3 (cubic lattice).
+        #[arg(long, default_value_t = 3)]
+        dim: usize,
+        /// Particle counts, comma-separated (1e3,1e4,...); each is rounded to a whole lattice
+        /// side N^(1/dim).
+        #[arg(long, value_delimiter = ',', default_value = "1e5")]
+        n: Vec<String>,
+        /// Kernel: m4, m5, m6, wendland_c2, wendland_c4, wendland_c6, gaussian.
+        #[arg(long, default_value = "m4")]
+        kernel: String,
+        /// h_fact.
+        #[arg(long, default_value_t = 1.2)]
+        hfact: f64,
+        /// Lattice jitter as a fraction of the spacing.
+        #[arg(long, default_value_t = 0.05)]
+        jitter: f64,
+        /// Repetitions per measurement; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Operators, comma-separated, or `all`.
+        #[arg(long, value_delimiter = ',', default_value = "all")]
+        operator: Vec<String>,
+        /// Stages, comma-separated, or `all`.
+        #[arg(long, value_delimiter = ',', default_value = "all")]
+        stage: Vec<String>,
+        /// Skip the reference path (serial, and slow at large N).
+        #[arg(long)]
+        no_reference: bool,
+        /// Worker threads for the fast path (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt, custom.
     New {
         /// The preset.
@@ -119,6 +164,49 @@ fn main() -> ExitCode {
             }
         },
         Command::Check { scene } => check(&scene),
+        Command::Bench {
+            dim,
+            n,
+            kernel,
+            hfact,
+            jitter,
+            runs,
+            operator,
+            stage,
+            no_reference,
+            threads,
+        } => {
+            let parsed = bench_options(
+                dim,
+                &n,
+                &kernel,
+                hfact,
+                jitter,
+                runs,
+                &operator,
+                &stage,
+                !no_reference,
+            );
+            match parsed {
+                Ok(opts) => {
+                    if let Some(t) = threads {
+                        if t == 0 {
+                            eprintln!("error: --threads must be at least 1");
+                            return ExitCode::from(2);
+                        }
+                        rayon::ThreadPoolBuilder::new()
+                            .num_threads(t)
+                            .build_global()
+                            .expect("thread pool");
+                    }
+                    bench(&opts)
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
         Command::Verify {
             quick,
             full,
@@ -155,6 +243,138 @@ fn main() -> ExitCode {
             )
         }
     }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn bench_options(
+    dim: usize,
+    n: &[String],
+    kernel: &str,
+    hfact: f64,
+    jitter: f64,
+    runs: usize,
+    operator: &[String],
+    stage: &[String],
+    reference: bool,
+) -> Result<sph_diffusion::bench::BenchOptions, String> {
+    use sph_diffusion::bench::{BenchOptions, Stage};
+    use sph_diffusion::operator::OperatorName;
+    if !(1..=3).contains(&dim) {
+        return Err(format!("--dim must be 1, 2 or 3, got {dim}"));
+    }
+    let mut sizes = Vec::new();
+    for s in n {
+        let x: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("--n: `{s}` is not a number"))?;
+        if !(8.0..=1e9).contains(&x) {
+            return Err(format!("--n: {s} must be between 8 and 1e9 particles"));
+        }
+        sizes.push(x.round() as usize);
+    }
+    if !(hfact > 0.0 && hfact.is_finite()) {
+        return Err(format!("--hfact must be positive, got {hfact}"));
+    }
+    if !(0.0..0.5).contains(&jitter) {
+        return Err(format!("--jitter must be in [0, 0.5), got {jitter}"));
+    }
+    if runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    let operators = if operator.iter().any(|o| o == "all") {
+        OperatorName::ALL.to_vec()
+    } else {
+        operator
+            .iter()
+            .map(|o| o.parse::<OperatorName>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("--operator: {e}"))?
+    };
+    let stages = if stage.iter().any(|s| s == "all") {
+        Stage::ALL.to_vec()
+    } else {
+        stage
+            .iter()
+            .map(|s| s.parse::<Stage>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("--stage: {e}"))?
+    };
+    Ok(BenchOptions {
+        dim,
+        sizes,
+        kernel: kernel.parse().map_err(|e| format!("--kernel: {e}"))?,
+        hfact,
+        jitter,
+        runs,
+        operators,
+        stages,
+        reference,
+    })
+}
+
+fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
+    use sph_diffusion::bench;
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    out!(
+        "sphdiff bench: {}D, {}, h_fact {}, jitter {}, K = I; {} threads on {cpu}; median of {} runs; release build: {}\n",
+        opts.dim,
+        opts.kernel,
+        opts.hfact,
+        opts.jitter,
+        rayon::current_num_threads(),
+        opts.runs,
+        !cfg!(debug_assertions)
+    );
+    let mut progress = |what: &str| {
+        if std::io::stderr().is_terminal() {
+            eprint!("\r\x1b[K  {what} …");
+        }
+    };
+    let rows = match bench::run(opts, &mut progress) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("\nerror: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if std::io::stderr().is_terminal() {
+        eprint!("\r\x1b[K");
+    }
+    out_raw!("{}", bench::table(&rows));
+    let exponents = bench::scaling_exponents(&rows);
+    if !exponents.is_empty() {
+        out!("\nScaling exponent p of the fast path's time ∝ N^p over the sizes timed:\n");
+        out!("| stage | what | p |\n|---|---|---|");
+        for (stage, what, p) in exponents {
+            out!("| {} | {what} | {p:.2} |", stage.as_str());
+        }
+    }
+    if let Some(last) = rows.last() {
+        let mean = last.pairs as f64 / last.n as f64;
+        out!("\nMemory of an explicit RK2 run, counted from the data structures ({mean:.1} neighbours):\n");
+        out!("| operator | bytes/particle | particles in 20 GiB |\n|---|---|---|");
+        for &op in &opts.operators {
+            let b = bench::bytes_per_particle(op, mean);
+            out!("| {op} | {b:.0} | {:.2e} |", 20.0 * 1024f64.powi(3) / b);
+        }
+        if let Some(peak) = bench::peak_rss() {
+            out!(
+                "\nPeak resident memory of this process: {:.0} MB ({:.0} bytes per particle at N = {}, including the benchmark's own copies).",
+                peak / 1e6,
+                peak / last.n as f64,
+                last.n
+            );
+        }
+    }
+    ExitCode::SUCCESS
 }
 
 fn verify(

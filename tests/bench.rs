@@ -1,0 +1,89 @@
+//! `sphdiff bench`: the table a user reads (every requested operator with fast, reference and
+//! their ratio; scaling exponents for two sizes; memory per particle), and clear errors.
+
+mod common;
+
+use common::process::run;
+
+/// The number in the last column of a markdown row.
+fn last_number(row: &str) -> f64 {
+    row.trim_end_matches('|')
+        .rsplit('|')
+        .next()
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("no number at the end of `{row}`"))
+}
+
+#[test]
+fn bench_prints_every_operator_with_ratio_and_exponents() {
+    let o = common::process::bin()
+        .args([
+            "bench",
+            "--dim",
+            "2",
+            "--n",
+            "400,1600",
+            "--runs",
+            "1",
+            "--stage",
+            "rate,step",
+        ])
+        .output()
+        .unwrap();
+    let all = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{all}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let (table, rest) = all
+        .split_once("Scaling exponent")
+        .unwrap_or_else(|| panic!("no scaling exponents: {all}"));
+    for op in [
+        "brookshaw",
+        "espanol_revenga",
+        "direct_second_derivative",
+        "two_first_derivatives",
+    ] {
+        // A rate row at each size, with a positive fast/reference ratio in the last column.
+        let rows: Vec<&str> = table
+            .lines()
+            .filter(|l| l.starts_with(&format!("| rate | {op} |")))
+            .collect();
+        assert_eq!(rows.len(), 2, "{op}: {table}");
+        for r in rows {
+            assert!(last_number(r) > 0.0, "{r}");
+        }
+        assert!(
+            table.contains(&format!("| step | {op} RK2 step |")),
+            "{table}"
+        );
+        // Its exponent over the two sizes (the value depends on the machine; it is a number).
+        let line = rest
+            .lines()
+            .find(|l| l.starts_with(&format!("| rate | {op} |")))
+            .unwrap_or_else(|| panic!("{op}: no exponent in {rest}"));
+        assert!(last_number(line).is_finite(), "{line}");
+    }
+    assert!(rest.contains("bytes/particle"), "{rest}");
+}
+
+#[test]
+fn bench_refuses_bad_flags_with_status_2() {
+    for (args, says) in [
+        (vec!["bench", "--dim", "4"], "--dim"),
+        (vec!["bench", "--n", "abc"], "--n"),
+        (vec!["bench", "--n", "2"], "--n"),
+        (vec!["bench", "--operator", "nope"], "unknown operator"),
+        (vec!["bench", "--stage", "nope"], "unknown stage"),
+        (vec!["bench", "--kernel", "nope"], "--kernel"),
+        (vec!["bench", "--runs", "0"], "--runs"),
+    ] {
+        let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
+        let (code, err) = run(&os);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
+}
