@@ -330,6 +330,53 @@ fn automatic_solvers_follow_the_properties() {
 }
 
 #[test]
+fn automatic_choice_falls_back_to_cg_when_the_factor_would_fill_in() {
+    // The automatic SPD choice is Cholesky unless the symbolic analysis predicts a fill
+    // (factor entries per entry of A's lower triangle) above `max_fill`. Measured here on a
+    // small 3D lattice: the fill is between 1 and the default 200, so the default keeps
+    // Cholesky and a limit of 1 (every factor has at least A's entries) switches to CG,
+    // which then gives the same step to its tolerance.
+    let p = prepared(Lattice::Cubic, 10, 0.1, 2, KernelName::M4, 1.2);
+    let mut sys = system(&p, OperatorName::Brookshaw, iso(&p));
+    let mut rng = SplitMix64::new(5);
+    let t0: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
+    let dt = 1e-2;
+    let mut by_default = Implicit::new(&mut sys, &t0, dt, ImplicitOptions::default()).unwrap();
+    assert_eq!(by_default.solver(), Solver::Cholesky);
+    let mut t_chol = t0.clone();
+    by_default.step(&mut t_chol).unwrap();
+    let fill = by_default.factor_nnz().unwrap() as f64
+        / ((by_default.matrix().nnz() + p.set.len()) / 2) as f64;
+    assert!(fill > 1.0 && fill < 200.0, "fill {fill}");
+    let tight = ImplicitOptions {
+        max_fill: 1.0,
+        ..ImplicitOptions::default()
+    };
+    let mut switched = Implicit::new(&mut sys, &t0, dt, tight).unwrap();
+    assert_eq!(switched.solver(), Solver::Cg);
+    let mut t_cg = t0.clone();
+    let r = switched.step(&mut t_cg).unwrap();
+    assert!(r.iterations > 0);
+    let d = t_chol
+        .iter()
+        .zip(&t_cg)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    // CG to relative residual 1e-12, cond(A) ≈ 1 + dt ρ (small here): 1e-9 leaves margin.
+    assert!(d < 1e-9, "Cholesky and CG steps differ by {d:e}");
+    // An explicit choice is never overridden.
+    let forced = ImplicitOptions {
+        solver: Some(Solver::Cholesky),
+        max_fill: 1.0,
+        ..ImplicitOptions::default()
+    };
+    assert_eq!(
+        Implicit::new(&mut sys, &t0, dt, forced).unwrap().solver(),
+        Solver::Cholesky
+    );
+}
+
+#[test]
 fn espanol_revenga_growth_is_flagged_and_failures_name_the_solver() {
     // Strongly anisotropic ER has growing modes (SPEC §3.2): on the square lattice with
     // K = x̂x̂ᵀ, λ₊ ≈ +20 against λ_min ≈ −370 (measured with 200 Lanczos steps).

@@ -108,6 +108,12 @@ pub struct ImplicitOptions {
     pub picard_tolerance: f64,
     /// K(T): Picard iteration limit per step.
     pub max_picard: usize,
+    /// Automatic choice only: when the symbolic analysis predicts a Cholesky factor with more
+    /// than this many entries per entry of A's lower triangle, CG is used instead. Measured
+    /// (`examples/implicit_speed.rs`, 3D Brookshaw): at fill 273 a solve with the reused
+    /// factor costs more than a whole CG solve, and the factor takes 66× CG's memory; in 2D
+    /// the fill stays below 50 up to 1e6 particles and Cholesky wins by 10×.
+    pub max_fill: f64,
 }
 
 impl Default for ImplicitOptions {
@@ -121,6 +127,7 @@ impl Default for ImplicitOptions {
             direct_residual_limit: 1e-8,
             picard_tolerance: 1e-10,
             max_picard: 50,
+            max_fill: 200.0,
         }
     }
 }
@@ -230,6 +237,13 @@ impl<'a> Implicit<'a> {
         };
         me.cap = capacity(&me.ctx(&k));
         me.assemble(k)?;
+        if options.solver.is_none() && me.solver == Solver::Cholesky {
+            let predicted = Cholesky::predicted_nnz(&me.a).map_err(|e| me.solve_error(e))?;
+            let lower = (me.a.nnz() + me.a.nrows) / 2;
+            if predicted as f64 > options.max_fill * lower as f64 {
+                me.solver = Solver::Cg;
+            }
+        }
         Ok(me)
     }
 
