@@ -2,7 +2,8 @@
 //! factorisation (once; reused while dt and K stay the same), the time per step with the
 //! factor reused, the factor's fill-in, and the Krylov solvers' iterations and memory.
 //!
-//! `cargo run --release --example implicit_speed -- DIM [MAX_N]`
+//! `cargo run --release --example implicit_speed -- DIM [MAX_N [MIN_N]]`
+//! (environment: `SERIES=OPERATOR/SOLVER,…` for some series only, `ROW_SECONDS` for the time stop)
 //!
 //! DIM 2: square lattice, sides 32…1024 (1e3 … 1e6 particles); DIM 3: cubic, sides 10…58
 //! (1e3 … 2e5). M4, h_fact 1.2, K = I, jitter 0.1, dt = 100 × the forward-Euler limit 2/ρ.
@@ -52,6 +53,12 @@ fn main() {
     let max_n: usize = args
         .get(2)
         .map_or(usize::MAX, |s| s.parse().expect("MAX_N"));
+    let min_n: usize = args.get(3).map_or(0, |s| s.parse().expect("MIN_N"));
+    // `SERIES=two_first_derivatives/cholesky,brookshaw/cg` times those series only.
+    let only = std::env::var("SERIES").ok();
+    let row_seconds: f64 = std::env::var("ROW_SECONDS")
+        .ok()
+        .map_or(ROW_SECONDS, |s| s.parse().expect("ROW_SECONDS"));
     let (lattice, sides): (Lattice, &[usize]) = match dim {
         2 => (Lattice::Square, &[32, 64, 128, 256, 512, 1024]),
         3 => (Lattice::Cubic, &[10, 16, 25, 40, 58]),
@@ -82,10 +89,20 @@ fn main() {
         if n > max_n {
             break;
         }
+        if n < min_n {
+            continue;
+        }
         let k = Conductivity::isotropic(n, dim, 1.0).unwrap();
         let mut rng = SplitMix64::new(7);
         let t0: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();
         for (series, &(op, solver)) in SERIES.iter().enumerate() {
+            let name = format!("{op}/{solver}");
+            if only
+                .as_ref()
+                .is_some_and(|s| !s.split(',').any(|x| x == name))
+            {
+                continue;
+            }
             let mut sys = Diffusion::new(
                 op,
                 Path::Fast,
@@ -102,8 +119,8 @@ fn main() {
                     continue; // stopped on memory at a smaller N (printed there)
                 }
                 let predicted = t_prev * (n as f64 / n_prev as f64).powf(p_time);
-                if predicted > ROW_SECONDS {
-                    println!("| {op} | {solver} | {n} | | | skipped: predicted {predicted:.0} s from the last row (> {ROW_SECONDS} s) | | | | | | | |");
+                if predicted > row_seconds {
+                    println!("| {op} | {solver} | {n} | | | skipped: predicted {predicted:.0} s from the last row (> {row_seconds} s) | | | | | | | |");
                     continue;
                 }
             }
@@ -150,8 +167,19 @@ fn main() {
             }
             let mut iterations = r.unwrap().iterations;
             let s_clock = Instant::now();
-            for _ in 0..STEPS {
-                iterations += imp.step(&mut t).unwrap().iterations;
+            let mut failed = None;
+            for s in 0..STEPS {
+                match imp.step(&mut t) {
+                    Ok(r) => iterations += r.iterations,
+                    Err(e) => {
+                        failed = Some(format!("step {} failed: {e}", s + 2));
+                        break;
+                    }
+                }
+            }
+            if let Some(f) = failed {
+                println!("| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | {first:.2} (first step) | {f} | | | | | | |");
+                continue;
             }
             let step = s_clock.elapsed().as_secs_f64() / STEPS as f64;
             let factor = if solver.iterative() {
