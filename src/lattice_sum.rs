@@ -108,6 +108,24 @@ fn state<K: Kernel>(l: Lattice, dx: f64, hfact: f64) -> LatticeState {
     }
 }
 
+/// The summation density ρ(h) = Σ_b m W(|s_b|, h) of the perfect lattice (ρ₀ = 1), self
+/// included. Inverting h = h_fact (m/ρ(h))^(1/ν) gives h_fact = h (ρ(h)/m)^(1/ν): the h_fact
+/// at which the support R h reaches a given distance, without solving for h.
+pub fn lattice_density(kernel: KernelName, l: Lattice, dx: f64, h: f64) -> f64 {
+    with_kernel!(kernel, K => density::<K>(l, dx, h))
+}
+
+fn density<K: Kernel>(l: Lattice, dx: f64, h: f64) -> f64 {
+    let kern = Normalised::<K>::new(l.dim());
+    let m = volume_per_particle(l, dx);
+    let r = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    m * kern.w(0.0, h)
+        + lattice_vectors(l, dx, K::RADIUS * h)
+            .iter()
+            .map(|v| m * kern.w(r(v), h))
+            .sum::<f64>()
+}
+
 /// The 2FD gradient symbol g(k) = Σ_s (m/(Ωρ)) sin(k·s) ŝ F(s): the differenced gradient of
 /// sin(k·x) is −g cos(k·x) on the perfect lattice, so g → k as kh → 0 and |g − k| is the
 /// gradient's own error.
@@ -195,4 +213,89 @@ fn rate<K: Kernel>(
         // G = −cos θ g; the divergence returns −sin θ g·K·g/ρ.
         OperatorName::TwoFirstDerivatives => -quad(kt, symbol::<K>(l, dx, st, k)) / rho,
     }
+}
+
+/// A least-squares fit of a signed error e(kh) = floor + c (kh)² + d (kh)⁴ (SPEC §8).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ErrorFit {
+    /// The k → 0 limit: the error that refinement at fixed h_fact does not remove.
+    pub floor: f64,
+    /// The (kh)² coefficient: the leading smoothing error.
+    pub c: f64,
+    /// The (kh)⁴ coefficient, fitted so that it does not leak into the floor.
+    pub d: f64,
+    /// The largest |residual| left (the unfitted (kh)⁶ term and round-off).
+    pub residual: f64,
+}
+
+impl ErrorFit {
+    /// floor + c (kh)², the model drawn beside the data.
+    pub fn leading(&self, kh: f64) -> f64 {
+        self.floor + self.c * kh * kh
+    }
+}
+
+/// Fits e = floor + c (kh)² + d (kh)⁴ to `points` = (kh, e) by least squares.
+///
+/// The error is signed and can cross zero, so an order is not assumed but fitted; with
+/// wavelengths of 64 … 4096 spacings (kh ≲ 0.2) what the fit leaves is ≲ 1e-8.
+pub fn fit_error(points: &[(f64, f64)]) -> ErrorFit {
+    // Normal equations of the 3-parameter linear model in x = (kh)²; Gaussian elimination is
+    // enough for a 3×3 system this well scaled (kh ≤ 0.3).
+    let mut a = [[0.0; 3]; 3];
+    let mut rhs = [0.0; 3];
+    for &(kh, e) in points {
+        let x = kh * kh;
+        let basis = [1.0, x, x * x];
+        for i in 0..3 {
+            rhs[i] += basis[i] * e;
+            for j in 0..3 {
+                a[i][j] += basis[i] * basis[j];
+            }
+        }
+    }
+    for p in 0..3 {
+        for r in p + 1..3 {
+            let f = a[r][p] / a[p][p];
+            for c in p..3 {
+                a[r][c] -= f * a[p][c];
+            }
+            rhs[r] -= f * rhs[p];
+        }
+    }
+    let mut coef = [0.0; 3];
+    for i in (0..3).rev() {
+        let s: f64 = (i + 1..3).map(|j| a[i][j] * coef[j]).sum();
+        coef[i] = (rhs[i] - s) / a[i][i];
+    }
+    let residual = points
+        .iter()
+        .map(|&(kh, e)| {
+            let x = kh * kh;
+            (e - coef[0] - coef[1] * x - coef[2] * x * x).abs()
+        })
+        .fold(0.0, f64::max);
+    ErrorFit {
+        floor: coef[0],
+        c: coef[1],
+        d: coef[2],
+        residual,
+    }
+}
+
+/// The relative error of the sine-mode rate along x at a wavelength of `wavelength` spacings,
+/// against the exact −k·K·k/ρ with ρ the summation density (SPEC §8), on the lattice of unit
+/// x-spacing that `st` was solved for; returns (kh, error).
+pub fn sine_error(
+    op: OperatorName,
+    kernel: KernelName,
+    l: Lattice,
+    st: &LatticeState,
+    k_tensor: &Sym3,
+    wavelength: f64,
+) -> (f64, f64) {
+    let k = [2.0 * std::f64::consts::PI / wavelength, 0.0, 0.0];
+    let exact = -quad(k_tensor, k) / st.rho;
+    let lambda = sine_rate(op, kernel, l, 1.0, st, k_tensor, k);
+    (k[0] * st.h, lambda / exact - 1.0)
 }

@@ -8,16 +8,13 @@
 //! - Español–Revenga with K = kI is Brookshaw's operator, so the same floor;
 //! - ER at an angle and the direct operator: floors measured and reported.
 
-#![allow(clippy::needless_range_loop)]
-
-use sph_diffusion::conductivity::{field_aligned, isotropic_tensor, quad, Sym3};
+use sph_diffusion::conductivity::{field_aligned, isotropic_tensor, Sym3};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::lattice_sum::{lattice_state, sine_rate};
+use sph_diffusion::lattice_sum::{fit_error, lattice_state, sine_error};
 use sph_diffusion::operator::OperatorName;
 use sph_diffusion::particles::Lattice;
-use std::f64::consts::PI;
 
-/// Relative error of λ at wavelengths of `n` spacings along x.
+/// (kh, relative error of λ) at a wavelength of `n` spacings along x.
 fn rel_error(
     op: OperatorName,
     kernel: KernelName,
@@ -26,54 +23,15 @@ fn rel_error(
     kt: &Sym3,
     n: f64,
 ) -> (f64, f64) {
-    let dx = 1.0;
-    let st = lattice_state(kernel, l, dx, hfact);
-    let k = [2.0 * PI / (n * dx), 0.0, 0.0];
-    let exact = -quad(kt, k) / st.rho;
-    let lambda = sine_rate(op, kernel, l, dx, &st, kt, k);
-    (lambda / exact - 1.0, k[0] * st.h)
+    sine_error(op, kernel, l, &lattice_state(kernel, l, 1.0, hfact), kt, n)
 }
 
-/// Least-squares fit of e = floor + c (kh)² + d (kh)⁴; returns (floor, c, max residual).
-/// The (kh)⁴ term is fitted so that it does not leak into the floor; what is left is the
-/// (kh)⁶ term, ≲ 1e-8 on this sweep.
+/// (floor, c, max residual) of the shared fit floor + c (kh)² + d (kh)⁴: the (kh)⁴ term is
+/// fitted so that it does not leak into the floor; what is left is the (kh)⁶ term, ≲ 1e-8 on
+/// this sweep.
 fn fit(points: &[(f64, f64)]) -> (f64, f64, f64) {
-    // Normal equations of the 3-parameter linear model in x = (kh)².
-    let mut a = [[0.0; 3]; 3];
-    let mut rhs = [0.0; 3];
-    for &(e, kh) in points {
-        let x = kh * kh;
-        let basis = [1.0, x, x * x];
-        for i in 0..3 {
-            rhs[i] += basis[i] * e;
-            for j in 0..3 {
-                a[i][j] += basis[i] * basis[j];
-            }
-        }
-    }
-    // Gaussian elimination (3×3, well conditioned after the points are scaled by kh ≤ 0.3).
-    for p in 0..3 {
-        for r in p + 1..3 {
-            let f = a[r][p] / a[p][p];
-            for c in p..3 {
-                a[r][c] -= f * a[p][c];
-            }
-            rhs[r] -= f * rhs[p];
-        }
-    }
-    let mut coef = [0.0; 3];
-    for i in (0..3).rev() {
-        let s: f64 = (i + 1..3).map(|j| a[i][j] * coef[j]).sum();
-        coef[i] = (rhs[i] - s) / a[i][i];
-    }
-    let resid = points
-        .iter()
-        .map(|&(e, kh)| {
-            let x = kh * kh;
-            (e - coef[0] - coef[1] * x - coef[2] * x * x).abs()
-        })
-        .fold(0.0, f64::max);
-    (coef[0], coef[1], resid)
+    let f = fit_error(points);
+    (f.floor, f.c, f.residual)
 }
 
 /// Wavelengths of 64 … 4096 spacings: kh from ~0.15 to ~0.002, where the (kh)⁶ term left
@@ -106,7 +64,7 @@ fn two_first_derivatives_has_no_floor_and_converges_at_order_two() {
                 let kt = isotropic_tensor(1.0, l.dim());
                 let pts = sweep(OperatorName::TwoFirstDerivatives, kernel, l, hfact, &kt);
                 let (floor, c, resid) = fit(&pts);
-                let (e1, e2) = (pts[3].0, pts[4].0);
+                let (e1, e2) = (pts[3].1, pts[4].1);
                 let order = (e1 / e2).log2();
                 println!("2FD {l} {kernel} hfact {hfact}: floor {floor:+.2e} c {c:+.3e} order {order:.3} (fit residual {resid:.1e})");
                 // No floor: the lattice's second moment Σ s_i s_j F/s is isotropic and the rate

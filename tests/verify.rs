@@ -89,3 +89,241 @@ fn gates_pass_fail_and_expected_failures_are_judged() {
     assert!(err.contains("has no threshold"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+fn temp_root(tag: &str) -> std::path::PathBuf {
+    let root = std::env::temp_dir().join(format!("sphdiff_verify_{tag}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(root.join("cases")).unwrap();
+    root
+}
+
+/// Tags opened minus tags closed, and whether the text is one `<svg …>…</svg>` element: a
+/// well-formedness check that needs no XML crate (plotters escapes text).
+fn svg_balanced(svg: &str) -> bool {
+    let body = svg.trim();
+    let body = match body.strip_prefix("<?xml") {
+        Some(rest) => rest.split_once("?>").map_or("", |(_, b)| b).trim(),
+        None => body,
+    };
+    if !body.starts_with("<svg") || !body.ends_with("</svg>") {
+        return false;
+    }
+    let mut stack: Vec<String> = Vec::new();
+    let mut rest = body;
+    while let Some(i) = rest.find('<') {
+        let Some(j) = rest[i..].find('>') else {
+            return false;
+        };
+        let tag = &rest[i + 1..i + j];
+        rest = &rest[i + j + 1..];
+        if let Some(name) = tag.strip_prefix('/') {
+            if stack.pop().as_deref() != Some(name.trim()) {
+                return false;
+            }
+        } else if !tag.ends_with('/') {
+            stack.push(tag.split_whitespace().next().unwrap_or("").to_string());
+        }
+    }
+    stack.is_empty()
+}
+
+#[test]
+fn figures_are_svg_files_with_the_cases_series_and_the_report_embeds_them() {
+    let root = temp_root("figures");
+    let cases = root.join("cases");
+    for (name, lattice, with_meta) in [
+        ("conv_square", "square", true),
+        ("conv_cubic", "cubic", false),
+    ] {
+        let meta = if with_meta {
+            "title = \"2FD convergence\"\nx_label = \"kh\"\ny_label = \"|e|\"\nlog_x = true\nlog_y = true\n"
+        } else {
+            ""
+        };
+        std::fs::write(
+            cases.join(format!("{name}.toml")),
+            format!(
+                "name = \"{name}\"\nstudy = \"conv\"\nkind = \"sine_accuracy\"\n\
+                 params = {{ operator = \"two_first_derivatives\", kernel = \"m4\", lattice = \"{lattice}\", hfact = 1.2 }}\n\n\
+                 [[gates]]\nmetric = \"order\"\nmin = 1.8\nreason = \"order 2\"\n\n\
+                 [[figure]]\nid = \"conv\"\nlabel = \"{lattice} lattice\"\n{meta}"
+            ),
+        )
+        .unwrap();
+    }
+    std::fs::write(
+        cases.join("shapes.toml"),
+        "name = \"shapes\"\nstudy = \"kernels\"\nkind = \"kernel_shapes\"\n\
+         params = { dim = 1, kernels = [\"m4\", \"gaussian\"], points = 11 }\n\n\
+         [[gates]]\nmetric = \"r2_m4_1d\"\nmin = 0.3333333\nmax = 0.3333334\nreason = \"1/3\"\n\n\
+         [[figure]]\nid = \"shape\"\ntitle = \"Shapes\"\nx_label = \"q\"\ny_label = \"W h\"\nseries = [\"f\", \"d2f:gaussian\"]\nlabel = \"\"\n",
+    )
+    .unwrap();
+    let out = root.join("out");
+    let (code, stdout, stderr) = verify(&cases, &out);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let conv = std::fs::read_to_string(out.join("figures/conv.svg")).unwrap();
+    assert!(svg_balanced(&conv), "conv.svg is not well formed");
+    for text in [
+        "2FD convergence",
+        "kh",
+        "|e|",
+        "square lattice",
+        "cubic lattice",
+        "square lattice fit: floor",
+    ] {
+        assert!(conv.contains(text), "conv.svg lacks `{text}`");
+    }
+    // Two data series (markers) and two fits (dashed segments) were drawn.
+    assert!(conv.matches("<circle").count() >= 2 * 7, "markers missing");
+    let shape = std::fs::read_to_string(out.join("figures/shape.svg")).unwrap();
+    assert!(svg_balanced(&shape));
+    // f of both kernels and f'' of the Gaussian only: three polylines, three legend entries.
+    assert_eq!(shape.matches("<polyline").count(), 3 + 3, "{shape}");
+    assert!(shape.contains(">m4<") && shape.contains(">gaussian<"));
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let conv_at = report
+        .find("![2FD convergence](figures/conv.svg)")
+        .expect("conv embedded");
+    let shape_at = report
+        .find("![Shapes](figures/shape.svg)")
+        .expect("shape embedded");
+    // Each under its own study.
+    assert!(
+        conv_at < report.find("## kernels").unwrap()
+            && shape_at > report.find("## kernels").unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+/// Neighbour classes of the square and cubic lattices against a brute-force count of integer
+/// points inside R h, with h solved independently of the kind (via the public lattice state).
+#[test]
+fn neighbour_class_counts_match_brute_force_enumeration() {
+    use sph_diffusion::kernel::KernelName;
+    use sph_diffusion::lattice_sum::lattice_state;
+    use sph_diffusion::particles::Lattice;
+    let root = temp_root("classes");
+    let at = [0.9, 1.0, 1.2, 1.37, 1.5, 2.0, 2.3];
+    for (lattice, l) in [("square", Lattice::Square), ("cubic", Lattice::Cubic)] {
+        std::fs::write(
+            root.join("cases").join(format!("{lattice}.toml")),
+            format!(
+                "name = \"{lattice}\"\nstudy = \"s\"\nkind = \"neighbour_classes\"\n\
+                 params = {{ lattice = \"{lattice}\", kernel = \"m4\", hfact = [0.8, 2.5, 0.01], at = {at:?} }}\n"
+            ),
+        )
+        .unwrap();
+        let _ = l;
+    }
+    let (code, stdout, stderr) = verify(&root.join("cases"), &root.join("out"));
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let results: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("out/results.json")).unwrap())
+            .unwrap();
+    for (lattice, l) in [("square", Lattice::Square), ("cubic", Lattice::Cubic)] {
+        let r = results
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["name"] == lattice)
+            .unwrap();
+        let dim = l.dim() as i64;
+        for hf in at {
+            let h = lattice_state(KernelName::M4, l, 1.0, hf).h;
+            let r2max = (2.0 * h) * (2.0 * h);
+            let mut counts = [0usize; 4];
+            let m = (2.0 * h).ceil() as i64 + 1;
+            let kr = if dim == 3 { -m..=m } else { 0..=0 };
+            for i in -m..=m {
+                for j in -m..=m {
+                    for k in kr.clone() {
+                        let d2 = (i * i + j * j + k * k) as f64;
+                        if d2 > 0.0 && d2 < r2max {
+                            counts[[i, j, k].iter().filter(|&&c| c != 0).count()] += 1;
+                        }
+                    }
+                }
+            }
+            for c in 1..=dim as usize {
+                let got = r["metrics"][format!("class{c}_hfact_{hf}")]
+                    .as_f64()
+                    .unwrap();
+                assert_eq!(got, counts[c] as f64, "{lattice} hfact {hf} class {c}");
+            }
+            let steps = r["metrics"][format!("steps_minus_direct_hfact_{hf}")]
+                .as_f64()
+                .unwrap();
+            assert_eq!(
+                steps, 0.0,
+                "{lattice} hfact {hf}: the shell table disagrees"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn bad_figure_entries_and_series_requests_are_clear_errors() {
+    let root = temp_root("badfig");
+    let cases = root.join("cases");
+    let base = "name = \"a\"\nstudy = \"s\"\nkind = \"kernel_shapes\"\nparams = { dim = 1 }\n\n\
+                [[gates]]\nmetric = \"centre_m4\"\nmin = 0.0\nreason = \"positive\"\n\n";
+    let write = |fig: &str| std::fs::write(cases.join("a.toml"), format!("{base}{fig}")).unwrap();
+
+    write("[[figure]]\nid = \"f\"\nx_label = \"q\"\ny_label = \"W\"\ncolour = \"red\"\n");
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("a.toml") && err.contains("unknown field `colour`"),
+        "{err}"
+    );
+
+    write("[[figure]]\nid = \"f\"\ny_label = \"W\"\n");
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("figure `f` has no x_label"), "{err}");
+
+    write("[[figure]]\nid = \"f/g\"\nx_label = \"q\"\ny_label = \"W\"\n");
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("figure id `f/g`"), "{err}");
+
+    write("[[figure]]\nid = \"f\"\nx_label = \"q\"\ny_label = \"W\"\nseries = [\"nope\"]\n");
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("case `a`: figure `f` asks for series `nope`") && err.contains("f, df, d2f"),
+        "{err}"
+    );
+
+    // Two cases that disagree about a figure's title.
+    write("[[figure]]\nid = \"f\"\ntitle = \"one\"\nx_label = \"q\"\ny_label = \"W\"\n");
+    std::fs::write(
+        cases.join("b.toml"),
+        base.replace("\"a\"", "\"b\"") + "[[figure]]\nid = \"f\"\ntitle = \"two\"\n",
+    )
+    .unwrap();
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("case `b` gives title = \"two\" but case `a` gives \"one\""),
+        "{err}"
+    );
+    std::fs::remove_file(cases.join("b.toml")).unwrap();
+
+    // A bad parameter of a new kind names the case and the field.
+    std::fs::write(
+        cases.join("a.toml"),
+        "name = \"a\"\nstudy = \"s\"\nkind = \"kernel_errors\"\n\
+         params = { lattice = \"square\", hfact = 1.2, wavelength = \"long\" }\n",
+    )
+    .unwrap();
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("case `a`: params.wavelength must be a number"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -75,7 +75,7 @@ enum Command {
         scene: PathBuf,
     },
     /// Run the verification suite (cases and gates in verification/cases/*.toml): writes
-    /// report.md and results.json, exits 1 on any unexpected result (a gate failing, or an
+    /// report.md, results.json and figures/*.svg, exits 1 on any unexpected result (a gate failing, or an
     /// expected failure passing).
     Verify {
         /// Only the cases marked quick (what CI runs).
@@ -246,7 +246,14 @@ fn verify(
         eprintln!("error: cannot create {}: {e}", out_dir.display());
         return ExitCode::from(1);
     }
-    let report = verify::report(&results, mode);
+    let figures = match verify::write_figures(&results, &out_dir) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let report = verify::report(&results, mode, &figures);
     let json = serde_json::to_string_pretty(&results).expect("results serialise");
     for (name, body) in [("report.md", report), ("results.json", json)] {
         let path = out_dir.join(name);

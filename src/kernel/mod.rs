@@ -12,6 +12,7 @@
 
 pub mod batch;
 mod gaussian;
+pub mod moments;
 pub mod quadrature;
 mod spline;
 mod wendland;

@@ -1,56 +1,47 @@
-//! What each kind of case measures.
+//! What each kind of case measures (the kinds of studies 1-3 are in their own files:
+//! [`super::kernels_study`], [`super::sweep`], [`super::classes`]).
 //!
 //! - `scene`: runs a scene file (`params.scene`, relative to the repository) and yields every
 //!   number of its summary (l1, l2, linf, field_min, energy_rel_drift, e_leak, kappa_ratio, …).
 //! - `sine_accuracy`: the relative error of an operator's sine-mode rate on a perfect lattice
 //!   (lattice sums, SPEC §8) over wavelengths of 64…4096 spacings, fitted as
 //!   floor + c (kh)² + d (kh)⁴; yields `floor`, `c`, `order` (from the two finest points) and
-//!   `floor_minus_omega` (floor − (Ω − 1)). Params: operator, kernel, lattice, hfact,
+//!   `floor_minus_omega` (floor − (Ω − 1)); for isotropic K also `c_continuum`, the
+//!   lattice-free value of c (−α⟨q²⟩/ν, α = 1/4, 1/2, 1 for Brookshaw/ER, direct, 2FD), and
+//!   `c_rel_continuum` = c/c_continuum − 1. Series: `error` (|e| against kh, points) and
+//!   `fit` (|floor + c (kh)²|, dashed). Params: operator, kernel, lattice, hfact,
 //!   angle_deg (K = b bᵀ at that angle; isotropic K when absent).
 //! - `spectrum`: the exact spectrum of an operator on a perfect periodic lattice (every λ(k) on
 //!   the reciprocal grid of `n` cells a side); yields `lambda_min`, `lambda_max`,
 //!   `growth_ratio` = λ_max/|λ_min| and the forward-Euler coefficient
 //!   `c_dt` = 2/|λ_min| · κ/(ρ c_v h²) (SPEC §5). Params as for sine_accuracy, plus `n`.
 
+use super::output::{Output, Series, Style};
+use super::params::{self, number, text};
 use super::Case;
-use crate::conductivity::{field_aligned, isotropic_tensor, quad, Sym3};
+use crate::conductivity::{field_aligned, isotropic_tensor, Sym3};
 use crate::kernel::KernelName;
-use crate::lattice_sum::{lattice_state, sine_rate};
+use crate::lattice_sum::{fit_error, lattice_state, sine_error, sine_rate};
 use crate::operator::OperatorName;
 use crate::particles::Lattice;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::path::Path;
 
-fn param<'a>(case: &'a Case, key: &str) -> Result<&'a toml::Value, String> {
-    case.params
-        .get(key)
-        .ok_or_else(|| format!("case `{}` needs params.{key}", case.name))
-}
-
-fn text(case: &Case, key: &str) -> Result<String, String> {
-    param(case, key)?
-        .as_str()
-        .map(str::to_string)
-        .ok_or_else(|| format!("params.{key} must be a string"))
-}
-
-fn number(case: &Case, key: &str) -> Result<f64, String> {
-    match param(case, key)? {
-        toml::Value::Float(f) => Ok(*f),
-        toml::Value::Integer(i) => Ok(*i as f64),
-        _ => Err(format!("params.{key} must be a number")),
-    }
-}
-
-/// The metrics of one case.
-pub fn metrics(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
+/// Runs one case: its metrics, series and tables.
+pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
     match case.kind.as_str() {
-        "scene" => scene(case, root),
+        "scene" => scene(case, root).map(Output::metrics),
         "sine_accuracy" => sine_accuracy(case),
-        "spectrum" => spectrum(case),
+        "spectrum" => spectrum(case).map(Output::metrics),
+        "kernel_shapes" => super::kernels_study::shapes(case),
+        "kernel_errors" => super::kernels_study::errors(case),
+        "hfact_sweep" => super::sweep::run(case),
+        "neighbour_classes" => super::classes::run(case),
         k => Err(format!(
-            "unknown case kind `{k}`; expected scene, sine_accuracy or spectrum"
+            "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
+             kernel_shapes, kernel_errors, hfact_sweep or neighbour_classes",
+            case.name
         )),
     }
 }
@@ -89,6 +80,29 @@ fn scene(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
     Ok(m)
 }
 
+/// K = b bᵀ with b at `params.angle_deg` in the x–y plane, or K = I when absent.
+pub fn tensor(case: &Case, dim: usize) -> Result<Sym3, String> {
+    Ok(match case.params.get("angle_deg") {
+        Some(_) => {
+            let th = number(case, "angle_deg")?.to_radians();
+            field_aligned(1.0, 0.0, [th.cos(), th.sin(), 0.0], dim)
+        }
+        None => isotropic_tensor(1.0, dim),
+    })
+}
+
+/// α in the lattice-free smoothing error e ≈ −α (kh)² ⟨q²⟩/ν of isotropic diffusion:
+/// expanding 1 − cos k·s in each operator's integral gives −k²(1 − k²⟨r²⟩/(4ν)) for
+/// Brookshaw (= ER with K = kI), −k² Ŵ(k) for the direct Hessian and −k² Ŵ(k)² for 2FD, with
+/// Ŵ(k) ≈ 1 − k²⟨r²⟩/(2ν) the kernel's Fourier transform.
+pub fn continuum_alpha(op: OperatorName) -> f64 {
+    match op {
+        OperatorName::Brookshaw | OperatorName::EspanolRevenga => 0.25,
+        OperatorName::DirectSecondDerivative => 0.5,
+        OperatorName::TwoFirstDerivatives => 1.0,
+    }
+}
+
 struct Setup {
     op: OperatorName,
     kernel: KernelName,
@@ -98,18 +112,11 @@ struct Setup {
 }
 
 fn setup(case: &Case) -> Result<Setup, String> {
-    let op: OperatorName = text(case, "operator")?.parse()?;
-    let kernel: KernelName = text(case, "kernel")?.parse()?;
-    let lattice: Lattice = text(case, "lattice")?.parse()?;
+    let op = params::operator(case)?;
+    let kernel = params::kernel(case)?;
+    let lattice = params::lattice(case)?;
     let hfact = number(case, "hfact")?;
-    let dim = lattice.dim();
-    let k = match case.params.get("angle_deg") {
-        Some(_) => {
-            let th = number(case, "angle_deg")?.to_radians();
-            field_aligned(1.0, 0.0, [th.cos(), th.sin(), 0.0], dim)
-        }
-        None => isotropic_tensor(1.0, dim),
-    };
+    let k = tensor(case, lattice.dim())?;
     Ok(Setup {
         op,
         kernel,
@@ -119,74 +126,100 @@ fn setup(case: &Case) -> Result<Setup, String> {
     })
 }
 
-fn sine_accuracy(case: &Case) -> Result<BTreeMap<String, f64>, String> {
+/// Wavelengths of 64 … 4096 spacings: kh from ~0.15 to ~0.002, where the (kh)⁶ term left
+/// after the fit is below 1e-9.
+const SWEEP: [f64; 7] = [64.0, 128.0, 256.0, 512.0, 1024.0, 2048.0, 4096.0];
+
+fn sine_accuracy(case: &Case) -> Result<Output, String> {
     let s = setup(case)?;
     let st = lattice_state(s.kernel, s.lattice, 1.0, s.hfact);
-    let mut pts = Vec::new();
-    for n in [64.0, 128.0, 256.0, 512.0, 1024.0, 2048.0, 4096.0] {
-        let k = [2.0 * PI / n, 0.0, 0.0];
-        let exact = -quad(&s.k, k) / st.rho;
-        let lambda = sine_rate(s.op, s.kernel, s.lattice, 1.0, &st, &s.k, k);
-        pts.push((lambda / exact - 1.0, k[0] * st.h));
-    }
-    let (floor, c) = fit(&pts);
+    let pts: Vec<(f64, f64)> = SWEEP
+        .iter()
+        .map(|&n| sine_error(s.op, s.kernel, s.lattice, &st, &s.k, n))
+        .collect();
+    let f = fit_error(&pts);
     let n = pts.len();
-    let order = ((pts[n - 2].0 - floor) / (pts[n - 1].0 - floor))
+    let order = ((pts[n - 2].1 - f.floor) / (pts[n - 1].1 - f.floor))
         .abs()
         .log2();
-    let mut m = BTreeMap::new();
-    m.insert("floor".into(), floor);
-    m.insert("c".into(), c);
-    m.insert("order".into(), order);
-    m.insert("floor_minus_omega".into(), floor - (st.omega - 1.0));
-    m.insert("neighbours".into(), st.neighbours as f64);
-    Ok(m)
-}
-
-/// Least squares of e = floor + c x + d x², x = (kh)²; returns (floor, c).
-fn fit(points: &[(f64, f64)]) -> (f64, f64) {
-    let mut a = [[0.0; 3]; 3];
-    let mut r = [0.0; 3];
-    for &(e, kh) in points {
-        let x = kh * kh;
-        let b = [1.0, x, x * x];
-        for i in 0..3 {
-            r[i] += b[i] * e;
-            for j in 0..3 {
-                a[i][j] += b[i] * b[j];
-            }
-        }
+    let mut out = Output::default();
+    out.put("floor", f.floor);
+    out.put("c", f.c);
+    out.put("order", order);
+    out.put("floor_minus_omega", f.floor - (st.omega - 1.0));
+    out.put("neighbours", st.neighbours as f64);
+    if !case.params.contains_key("angle_deg") {
+        let dim = s.lattice.dim();
+        let mu = crate::kernel::moments::moment(s.kernel, dim, 2);
+        let cc = -continuum_alpha(s.op) * mu / dim as f64;
+        out.put("c_continuum", cc);
+        out.put("c_rel_continuum", f.c / cc - 1.0);
     }
-    for p in 0..3 {
-        for q in p + 1..3 {
-            let f = a[q][p] / a[p][p];
-            for c in p..3 {
-                a[q][c] -= f * a[p][c];
-            }
-            r[q] -= f * r[p];
-        }
-    }
-    let mut x = [0.0; 3];
-    for i in (0..3).rev() {
-        let s: f64 = (i + 1..3).map(|j| a[i][j] * x[j]).sum();
-        x[i] = (r[i] - s) / a[i][i];
-    }
-    (x[0], x[1])
+    let (kh, e): (Vec<f64>, Vec<f64>) = pts.iter().map(|&(k, e)| (k, e.abs())).unzip();
+    out.series
+        .push(Series::new("error", "", "", Style::Points, kh, e));
+    // The model on a log-spaced grid over the measured kh, so it reads as a line on log axes.
+    let (a, b) = (pts[n - 1].0.ln(), pts[0].0.ln());
+    let x: Vec<f64> = (0..=40)
+        .map(|i| (a + (b - a) * i as f64 / 40.0).exp())
+        .collect();
+    let y = x.iter().map(|&k| f.leading(k).abs()).collect();
+    let label = format!(
+        "fit: floor {:+.1e}, c {:+.3}, order {order:.2}",
+        f.floor, f.c
+    );
+    out.series
+        .push(Series::new("fit", &label, "", Style::Dashed, x, y));
+    Ok(out)
 }
 
 fn spectrum(case: &Case) -> Result<BTreeMap<String, f64>, String> {
     let s = setup(case)?;
-    let n = number(case, "n")? as i64;
-    let st = lattice_state(s.kernel, s.lattice, 1.0, s.hfact);
-    let dim = s.lattice.dim();
+    let n = number(case, "n")?;
+    if !(1.0..=4096.0).contains(&n) {
+        return Err(format!("case `{}`: params.n must be 1 … 4096", case.name));
+    }
+    let b = spectrum_bounds(s.op, s.kernel, s.lattice, s.hfact, &s.k, n as i64);
+    let mut m = BTreeMap::new();
+    m.insert("lambda_min".into(), b.lambda_min);
+    m.insert("lambda_max".into(), b.lambda_max);
+    m.insert("growth_ratio".into(), b.growth_ratio);
+    m.insert("c_dt".into(), b.c_dt);
+    Ok(m)
+}
+
+/// The extreme eigenvalues of an operator on a perfect periodic lattice and what follows.
+#[derive(Clone, Copy, Debug)]
+pub struct Bounds {
+    /// Most negative λ(k).
+    pub lambda_min: f64,
+    /// Largest λ(k) (0 for the constant mode unless a mode grows).
+    pub lambda_max: f64,
+    /// λ_max/|λ_min|.
+    pub growth_ratio: f64,
+    /// Forward-Euler C = 2/|λ_min| · κ/(ρ c_v h²) (SPEC §5).
+    pub c_dt: f64,
+}
+
+/// Every λ(k) on the reciprocal grid of a periodic box of `n` cells a side.
+pub fn spectrum_bounds(
+    op: OperatorName,
+    kernel: KernelName,
+    lattice: Lattice,
+    hfact: f64,
+    kt: &Sym3,
+    n: i64,
+) -> Bounds {
+    let st = lattice_state(kernel, lattice, 1.0, hfact);
+    let dim = lattice.dim();
     // The reciprocal grid of a periodic box of n spacings a side (fcc: n conventional cells
     // of 2 spacings, whose reciprocal cell is covered by k ∈ [0, 2π/1)^3 on a finer grid).
-    let period = if s.lattice == Lattice::ClosePacked {
+    let period = if lattice == Lattice::ClosePacked {
         2.0 * n as f64
     } else {
         n as f64
     };
-    let ny = match s.lattice {
+    let ny = match lattice {
         Lattice::Hexagonal => (n as f64 / 3f64.sqrt()).round().max(1.0),
         _ => n as f64,
     };
@@ -198,7 +231,7 @@ fn spectrum(case: &Case) -> Result<BTreeMap<String, f64>, String> {
                 let mut k = [0.0; 3];
                 k[0] = 2.0 * PI * i as f64 / period;
                 if dim > 1 {
-                    k[1] = if s.lattice == Lattice::Hexagonal {
+                    k[1] = if lattice == Lattice::Hexagonal {
                         2.0 * PI * j as f64 / (ny * 3f64.sqrt())
                     } else {
                         2.0 * PI * j as f64 / period
@@ -207,20 +240,17 @@ fn spectrum(case: &Case) -> Result<BTreeMap<String, f64>, String> {
                 if dim > 2 {
                     k[2] = 2.0 * PI * l as f64 / period;
                 }
-                let lambda = sine_rate(s.op, s.kernel, s.lattice, 1.0, &st, &s.k, k);
+                let lambda = sine_rate(op, kernel, lattice, 1.0, &st, kt, k);
                 lo = lo.min(lambda);
                 hi = hi.max(lambda);
             }
         }
     }
-    let kmax = crate::conductivity::eigenvalues(&s.k)[2];
-    let mut m = BTreeMap::new();
-    m.insert("lambda_min".into(), lo);
-    m.insert("lambda_max".into(), hi);
-    m.insert("growth_ratio".into(), hi / lo.abs());
-    m.insert(
-        "c_dt".into(),
-        2.0 / lo.abs() * kmax / (st.rho * st.h * st.h),
-    );
-    Ok(m)
+    let kmax = crate::conductivity::eigenvalues(kt)[2];
+    Bounds {
+        lambda_min: lo,
+        lambda_max: hi,
+        growth_ratio: hi / lo.abs(),
+        c_dt: 2.0 / lo.abs() * kmax / (st.rho * st.h * st.h),
+    }
 }

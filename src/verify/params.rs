@@ -1,0 +1,121 @@
+//! Reading a case's `params` table: every error names the case and the field, and a bad case
+//! file is an `Err`, never a panic.
+
+use super::Case;
+use crate::kernel::KernelName;
+use crate::operator::OperatorName;
+use crate::particles::Lattice;
+
+/// The raw value of `params.key`.
+pub fn param<'a>(case: &'a Case, key: &str) -> Result<&'a toml::Value, String> {
+    case.params
+        .get(key)
+        .ok_or_else(|| format!("case `{}` needs params.{key}", case.name))
+}
+
+fn bad(case: &Case, key: &str, what: &str) -> String {
+    format!("case `{}`: params.{key} must be {what}", case.name)
+}
+
+/// A string parameter.
+pub fn text(case: &Case, key: &str) -> Result<String, String> {
+    param(case, key)?
+        .as_str()
+        .map(str::to_string)
+        .ok_or_else(|| bad(case, key, "a string"))
+}
+
+fn as_number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// A number parameter (integer or float).
+pub fn number(case: &Case, key: &str) -> Result<f64, String> {
+    as_number(param(case, key)?).ok_or_else(|| bad(case, key, "a number"))
+}
+
+/// A number parameter with a default.
+pub fn number_or(case: &Case, key: &str, default: f64) -> Result<f64, String> {
+    match case.params.get(key) {
+        None => Ok(default),
+        Some(_) => number(case, key),
+    }
+}
+
+/// A list of numbers.
+pub fn numbers(case: &Case, key: &str) -> Result<Vec<f64>, String> {
+    let what = "a non-empty array of numbers";
+    let arr = param(case, key)?
+        .as_array()
+        .ok_or_else(|| bad(case, key, what))?;
+    let v: Option<Vec<f64>> = arr.iter().map(as_number).collect();
+    match v {
+        Some(v) if !v.is_empty() && v.iter().all(|x| x.is_finite()) => Ok(v),
+        _ => Err(bad(case, key, what)),
+    }
+}
+
+/// A list of strings, parsed one by one; an absent key gives `default`.
+pub fn parsed_list<T: std::str::FromStr<Err = String>>(
+    case: &Case,
+    key: &str,
+    default: &[T],
+) -> Result<Vec<T>, String>
+where
+    T: Clone,
+{
+    let Some(v) = case.params.get(key) else {
+        return Ok(default.to_vec());
+    };
+    let arr = v
+        .as_array()
+        .filter(|a| !a.is_empty())
+        .ok_or_else(|| bad(case, key, "a non-empty array of strings"))?;
+    arr.iter()
+        .map(|x| {
+            x.as_str()
+                .ok_or_else(|| bad(case, key, "a non-empty array of strings"))?
+                .parse::<T>()
+                .map_err(|e| format!("case `{}`: params.{key}: {e}", case.name))
+        })
+        .collect()
+}
+
+/// `params.operator` as an operator name.
+pub fn operator(case: &Case) -> Result<OperatorName, String> {
+    text(case, "operator")?
+        .parse()
+        .map_err(|e| format!("case `{}`: params.operator: {e}", case.name))
+}
+
+/// `params.kernel` as a kernel name.
+pub fn kernel(case: &Case) -> Result<KernelName, String> {
+    text(case, "kernel")?
+        .parse()
+        .map_err(|e| format!("case `{}`: params.kernel: {e}", case.name))
+}
+
+/// `params.lattice` as a lattice.
+pub fn lattice(case: &Case) -> Result<Lattice, String> {
+    text(case, "lattice")?
+        .parse()
+        .map_err(|e| format!("case `{}`: params.lattice: {e}", case.name))
+}
+
+/// An inclusive grid `params.key = [start, stop, step]`.
+pub fn grid(case: &Case, key: &str) -> Result<Vec<f64>, String> {
+    let v = numbers(case, key)?;
+    let what = "[start, stop, step] with start ≤ stop and step > 0 (at most 10 000 points)";
+    if v.len() != 3 || v[2] <= 0.0 || v[1] < v[0] || (v[1] - v[0]) / v[2] > 1e4 {
+        return Err(bad(case, key, what));
+    }
+    let n = ((v[1] - v[0]) / v[2] + 1e-9).floor() as usize;
+    // Rounded to the step's decimals so that 1.2 is 1.2 and the metric names read well.
+    Ok((0..=n)
+        .map(|i| ((v[0] + i as f64 * v[2]) * 1e9).round() / 1e9)
+        .collect())
+}
