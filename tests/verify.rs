@@ -178,9 +178,27 @@ fn figures_are_svg_files_with_the_cases_series_and_the_report_embeds_them() {
     assert!(conv.matches("<circle").count() >= 2 * 7, "markers missing");
     let shape = std::fs::read_to_string(out.join("figures/shape.svg")).unwrap();
     assert!(svg_balanced(&shape));
-    // f of both kernels and f'' of the Gaussian only: three polylines, three legend entries.
-    assert_eq!(shape.matches("<polyline").count(), 3 + 3, "{shape}");
-    assert!(shape.contains(">m4<") && shape.contains(">gaussian<"));
+    // f of both kernels and f'' of the Gaussian only: three data lines of 11 points (axes,
+    // grid and legend samples are shorter), and three legend entries, the Gaussian's two
+    // told apart by their group.
+    let long_lines = shape
+        .split("<polyline")
+        .skip(1)
+        .filter(|p| {
+            let pts = p
+                .split("points=\"")
+                .nth(1)
+                .and_then(|q| q.split('"').next());
+            pts.is_some_and(|q| q.split_whitespace().count() == 11)
+        })
+        .count();
+    assert_eq!(long_lines, 3, "{shape}");
+    for legend in ["m4", "gaussian (f)", "gaussian (d2f)"] {
+        assert!(
+            shape.contains(&format!("\n{legend}\n</text>")),
+            "no legend `{legend}`: {shape}"
+        );
+    }
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     let conv_at = report
         .find("![2FD convergence](figures/conv.svg)")

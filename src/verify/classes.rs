@@ -149,7 +149,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
         title: format!(
             "Neighbour shells of the {lattice} lattice entering the {kernel} support (R = {radius}) up to h_fact {last}"
         ),
-        header: ["|r_ab|²/dx²", "non-zero components", "neighbours", "enters at h_fact", "total inside"]
+        header: ["r_ab²/dx²", "non-zero components", "neighbours", "enters at h_fact", "total inside"]
             .map(String::from)
             .to_vec(),
         rows,

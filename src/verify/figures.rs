@@ -275,6 +275,20 @@ fn collect<'a>(fig: &Figure, results: &'a [CaseResult]) -> Vec<Drawn<'a>> {
             });
         }
     }
+    // Two series of one case with one legend text (the same label in two groups): name the
+    // group too, so that the legend stays unambiguous.
+    let twins: Vec<bool> = (0..out.len())
+        .map(|i| {
+            (0..out.len()).any(|j| {
+                out[j].legend == out[i].legend && out[j].series.group != out[i].series.group
+            })
+        })
+        .collect();
+    for (d, twin) in out.iter_mut().zip(twins) {
+        if twin {
+            d.legend = format!("{} ({})", d.legend, d.series.group);
+        }
+    }
     out
 }
 
