@@ -343,5 +343,19 @@ fn bad_figure_entries_and_series_requests_are_clear_errors() {
         err.contains("case `a`: params.wavelength must be a number"),
         "{err}"
     );
+
+    // A sweep below the h_fact where the h–ρ equation has a neighbour inside is refused.
+    std::fs::write(
+        cases.join("a.toml"),
+        "name = \"a\"\nstudy = \"s\"\nkind = \"hfact_sweep\"\n\
+         params = { lattice = \"square\", kernel = \"wendland_c6\", hfact = [0.5, 0.6, 0.1], wavelength = 32, stability = false }\n",
+    )
+    .unwrap();
+    let (code, _, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("case `a`: h_fact 0.5 leaves no neighbour inside the wendland_c6 support"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -16,6 +16,7 @@ pub mod output;
 mod params;
 mod report;
 mod studies;
+mod svg;
 mod sweep;
 
 pub use report::{report, write_figures};

@@ -85,7 +85,7 @@ pub struct Output {
 
 impl Output {
     /// Output with metrics only (the kinds that draw nothing).
-    pub fn metrics(metrics: BTreeMap<String, f64>) -> Self {
+    pub fn from_metrics(metrics: BTreeMap<String, f64>) -> Self {
         Output {
             metrics,
             ..Default::default()

@@ -60,13 +60,9 @@ pub fn numbers(case: &Case, key: &str) -> Result<Vec<f64>, String> {
 }
 
 /// A list of strings, parsed one by one; an absent key gives `default`.
-pub fn parsed_list<T: std::str::FromStr<Err = String>>(
-    case: &Case,
-    key: &str,
-    default: &[T],
-) -> Result<Vec<T>, String>
+pub fn parsed_list<T>(case: &Case, key: &str, default: &[T]) -> Result<Vec<T>, String>
 where
-    T: Clone,
+    T: std::str::FromStr<Err = String> + Clone,
 {
     let Some(v) = case.params.get(key) else {
         return Ok(default.to_vec());

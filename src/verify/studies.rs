@@ -31,9 +31,9 @@ use std::path::Path;
 /// Runs one case: its metrics, series and tables.
 pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
     match case.kind.as_str() {
-        "scene" => scene(case, root).map(Output::metrics),
+        "scene" => scene(case, root).map(Output::from_metrics),
         "sine_accuracy" => sine_accuracy(case),
-        "spectrum" => spectrum(case).map(Output::metrics),
+        "spectrum" => spectrum(case).map(Output::from_metrics),
         "kernel_shapes" => super::kernels_study::shapes(case),
         "kernel_errors" => super::kernels_study::errors(case),
         "hfact_sweep" => super::sweep::run(case),

@@ -46,8 +46,16 @@ struct Sweep {
 }
 
 impl Sweep {
-    fn at(&self, op: OperatorName, hfact: f64) -> Point {
+    fn at(&self, op: OperatorName, hfact: f64) -> Result<Point, String> {
         let st = lattice_state(self.kernel, self.lattice, 1.0, hfact);
+        // Below some h_fact a peaked kernel's self term alone exceeds the density h_fact asks
+        // for: the h–ρ equation has no solution with a neighbour inside, and no rate exists.
+        if st.neighbours == 0 {
+            return Err(format!(
+                "h_fact {hfact} leaves no neighbour inside the {} support on the {} lattice; start the grid higher",
+                self.kernel, self.lattice
+            ));
+        }
         let e = sine_error(
             op,
             self.kernel,
@@ -63,7 +71,7 @@ impl Sweep {
         } else {
             (f64::NAN, f64::NAN)
         };
-        Point { e, c_dt, growth }
+        Ok(Point { e, c_dt, growth })
     }
 }
 
@@ -136,7 +144,11 @@ pub fn run(case: &Case) -> Result<Output, String> {
         0.0
     };
     for &op in &ops {
-        let pts: Vec<Point> = hfacts.iter().map(|&hf| sw.at(op, hf)).collect();
+        let pts = hfacts
+            .iter()
+            .map(|&hf| sw.at(op, hf))
+            .collect::<Result<Vec<Point>, String>>()
+            .map_err(|e| format!("case `{}`: {e}", case.name))?;
         let abs: Vec<f64> = pts.iter().map(|p| p.e.abs()).collect();
         let best = (0..pts.len())
             .min_by(|&a, &b| abs[a].total_cmp(&abs[b]))
@@ -181,7 +193,9 @@ pub fn run(case: &Case) -> Result<Output, String> {
             ));
         }
         for &hf in &at {
-            let p = sw.at(op, hf);
+            let p = sw
+                .at(op, hf)
+                .map_err(|e| format!("case `{}`: {e}", case.name))?;
             out.put(format!("e_{op}_hfact_{hf}"), p.e);
             if stability {
                 out.put(format!("c_dt_{op}_hfact_{hf}"), p.c_dt);
