@@ -359,3 +359,73 @@ fn bad_figure_entries_and_series_requests_are_clear_errors() {
     );
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn tradeoff_runs_variants_marks_the_front_and_refuses_bad_variants() {
+    let root = temp_root("tradeoff");
+    let cases = root.join("cases");
+    let scene = root.join("sine.toml");
+    std::fs::write(
+        &scene,
+        "name = \"s\"\ndim = 1\nproblem = \"sine\"\n[particles]\nn = 32\n[output]\nevery = 1.0\n",
+    )
+    .unwrap();
+    let case = |variants: &str| {
+        format!(
+            "name = \"t\"\nstudy = \"8\"\nkind = \"tradeoff\"\n[params]\nscene = \"{}\"\nrepeats = 1\n\
+             variants = [{variants}]\n\n[[figure]]\nid = \"tr\"\nx_label = \"s\"\ny_label = \"l2\"\n\
+             log_x = true\nlog_y = true\nseries = [\"tradeoff\"]\n",
+            scene.display()
+        )
+    };
+    std::fs::write(
+        cases.join("t.toml"),
+        case("{ label = \"coarse\", set = { \"particles.n\" = 16 } }, { label = \"fine\", set = {} }"),
+    )
+    .unwrap();
+    let out = root.join("out");
+    let (code, stdout, err) = verify(&cases, &out);
+    assert_eq!(code, 0, "{stdout}{err}");
+    let json = std::fs::read_to_string(out.join("results.json")).unwrap();
+    for m in ["error.coarse", "wall.fine", "front.fine", "front_size"] {
+        assert!(json.contains(m), "{m} missing from {json}");
+    }
+    // The finer run is more accurate; whatever the timings, the coarse or the fine run is
+    // on the front, so the front is not empty.
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(report.contains("| coarse | particles.n = 16 |"), "{report}");
+    let svg = std::fs::read_to_string(out.join("figures/tr.svg")).unwrap();
+    assert!(
+        svg.contains("Pareto front") && svg.contains("coarse"),
+        "{svg}"
+    );
+    for (variants, says) in [
+        (
+            "{ label = \"a\" }, { label = \"a\" }",
+            "label `a` is used twice",
+        ),
+        (
+            "{ label = \"a\", set = { \"nodot\" = 1 } }",
+            "`nodot` is not `section.key`",
+        ),
+        ("{ label = \"a\", colour = 1 }", "unknown key `colour`"),
+        (
+            "{ label = \"a\", unset = [\"time.nope\"] }",
+            "unset `time.nope` is not in the scene",
+        ),
+        ("{ label = \"a b\" }", "label of letters, digits and _"),
+        (
+            "{ label = \"a\", set = { \"kernel.name\" = \"nope\" } }",
+            "kernel.name",
+        ),
+    ] {
+        std::fs::write(cases.join("t.toml"), case(variants)).unwrap();
+        let (code, stdout, err) = verify(&cases, &out);
+        assert_ne!(code, 0, "{variants}: {stdout}");
+        assert!(
+            stdout.contains(says) || err.contains(says),
+            "{variants}: `{says}` not in {stdout}{err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

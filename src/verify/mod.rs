@@ -18,6 +18,7 @@ mod report;
 mod studies;
 mod svg;
 mod sweep;
+mod tradeoff;
 
 pub use report::{report, write_figures};
 

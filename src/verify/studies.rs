@@ -38,9 +38,10 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "kernel_errors" => super::kernels_study::errors(case),
         "hfact_sweep" => super::sweep::run(case),
         "neighbour_classes" => super::classes::run(case),
+        "tradeoff" => super::tradeoff::run(case, root),
         k => Err(format!(
             "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
-             kernel_shapes, kernel_errors, hfact_sweep or neighbour_classes",
+             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes or tradeoff",
             case.name
         )),
     }
