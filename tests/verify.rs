@@ -429,3 +429,44 @@ fn tradeoff_runs_variants_marks_the_front_and_refuses_bad_variants() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn checkerboard_is_2fds_null_mode_and_bad_params_are_named() {
+    let root = temp_root("checkerboard");
+    let cases = root.join("cases");
+    let case = |params: &str, gate: &str| {
+        std::fs::write(
+            cases.join("c.toml"),
+            format!("name = \"c\"\nstudy = \"7\"\nkind = \"checkerboard\"\nparams = {{ {params} }}\n\n[[gates]]\n{gate}\nreason = \"r\"\n"),
+        )
+        .unwrap()
+    };
+    // The null mode, and the gate that would catch a 2FD that damped it.
+    let p = "operator = \"two_first_derivatives\", kernel = \"m4\", lattice = \"square\", hfact = 1.2, n = 16";
+    case(p, "metric = \"decay\"\nabs_max = 1e-12");
+    let (code, out, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 0, "{out}{err}");
+    case(p, "metric = \"decay\"\nmin = 1e-6");
+    let (code, out, _) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 1, "a zero decay passed `min = 1e-6`: {out}");
+    for (params, says) in [
+        (p.replace("square", "hexagonal"), "needs square or cubic"),
+        (
+            p.replace("n = 16", "n = 15"),
+            "n must be an even whole number",
+        ),
+        (
+            format!("{p}, artificial = {{ alpha = -1.0, v_sig = 1.0 }}"),
+            "artificial.alpha",
+        ),
+    ] {
+        case(&params, "metric = \"decay\"\nmin = 0.0");
+        let (code, out, err) = verify(&cases, &root.join("out"));
+        assert_ne!(code, 0, "{params}");
+        assert!(
+            out.contains(says) || err.contains(says),
+            "`{says}` not in {out}{err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -9,6 +9,7 @@
 //! cases that name the same id share the figure ([`figures`]), written to
 //! `OUT/figures/ID.svg` and embedded in report.md under the study of its first case.
 
+mod checkerboard;
 mod classes;
 pub mod figures;
 mod kernels_study;

@@ -39,9 +39,10 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "hfact_sweep" => super::sweep::run(case),
         "neighbour_classes" => super::classes::run(case),
         "tradeoff" => super::tradeoff::run(case, root),
+        "checkerboard" => super::checkerboard::run(case),
         k => Err(format!(
             "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
-             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes or tradeoff",
+             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff or checkerboard",
             case.name
         )),
     }
