@@ -632,9 +632,19 @@ pub fn run_with_field(
         let now = variance(set, &t);
         if !growth_reported && now > prev_variance * (1.0 + 1e-10) && prev_variance > 0.0 {
             let rate = (now / prev_variance).ln() / (2.0 * dt);
+            // An explicit step above its stable limit grows every operator's top mode: say
+            // which of the two is unstable.
+            let cause = if matches!(scene.stepper, Stepper::Explicit(_)) && dt > dt_fe(&spectrum) {
+                format!(
+                    "the explicit step dt = {dt:.3e} is above its stable limit {:.3e}",
+                    dt_fe(&spectrum)
+                )
+            } else {
+                format!("{} is not stable here", scene.operator)
+            };
             warn(format!(
-                "the field's variance grew by a factor {:.6} in one step at t = {time:.4e}: a growing mode with rate ≈ {rate:.3e} is active ({} is not stable here)",
-                now / prev_variance, scene.operator
+                "the field's variance grew by a factor {:.6} in one step at t = {time:.4e}: a growing mode with rate ≈ {rate:.3e} is active ({cause})",
+                now / prev_variance
             ), opts);
             growth_reported = true;
         }
