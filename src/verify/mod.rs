@@ -10,6 +10,7 @@
 //! `OUT/figures/ID.svg` and embedded in report.md under the study of its first case.
 
 mod classes;
+mod convergence;
 pub mod figures;
 mod kernels_study;
 pub mod output;

@@ -1,5 +1,6 @@
 //! What each kind of case measures (the kinds of studies 1-3 are in their own files:
-//! [`super::kernels_study`], [`super::sweep`], [`super::classes`]).
+//! [`super::kernels_study`], [`super::sweep`], [`super::classes`]; study 6 on particle sets in
+//! [`super::convergence`]).
 //!
 //! - `scene`: runs a scene file (`params.scene`, relative to the repository) and yields every
 //!   number of its summary (l1, l2, linf, field_min, energy_rel_drift, e_leak, kappa_ratio, …).
@@ -38,9 +39,10 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "kernel_errors" => super::kernels_study::errors(case),
         "hfact_sweep" => super::sweep::run(case),
         "neighbour_classes" => super::classes::run(case),
+        "convergence" => super::convergence::run(case),
         k => Err(format!(
             "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
-             kernel_shapes, kernel_errors, hfact_sweep or neighbour_classes",
+             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes or convergence",
             case.name
         )),
     }
