@@ -79,8 +79,8 @@ fn error_2fd(n: usize) -> f64 {
     )
     .unwrap();
     let (mut num, mut den) = (0.0, 0.0);
-    for a in 0..set.len() {
-        let exact = -k * k * t[a] / set.rho[a];
+    for (a, ta) in t.iter().enumerate() {
+        let exact = -k * k * ta / set.rho[a];
         num += (out.du_dt[a] - exact).powi(2) * set.mass[a] / set.rho[a];
         den += exact * exact * set.mass[a] / set.rho[a];
     }
