@@ -29,7 +29,8 @@
 //!
 //! Metrics: `error_n{n}`, `projected_n{n}` and `neighbours_n{n}` (mean neighbour number) at each n,
 //! `hfact_n{n}` when p ≠ 0, `order` (log(e₋₂/e₋₁)/log(dx₋₂/dx₋₁), the two finest points),
-//! `order_coarse` (the two coarsest), `error_finest`, `error_coarsest` and `error_ratio` =
+//! `order_coarse` (the two coarsest), `order_fit` (least-squares slope of log e against log dx
+//! over every n; the legend shows it), `error_finest`, `error_coarsest` and `error_ratio` =
 //! e_finest/e_coarsest (< 1 when the error falls), `error_max_fine` (the largest error over the
 //! finer half of the n list), `projected_order` (from |projected| at the two finest points), and
 //! on perfect lattices with problem `sine`, `projected_minus_lattice_sum`: the largest
@@ -277,7 +278,18 @@ pub fn run(case: &Case) -> Result<Output, String> {
     if problem == Problem::Sine && jitter == 0.0 {
         out.put("projected_minus_lattice_sum", lattice_gap);
     }
-    let label = format!("order {order:.2}");
+    // Least-squares slope of log e against log dx over every point: the legend's order, steadier
+    // than the two finest points where an error crosses zero.
+    let (lx, ly): (Vec<f64>, Vec<f64>) = dx.iter().zip(&err).map(|(d, e)| (d.ln(), e.ln())).unzip();
+    let (mx, my) = (
+        lx.iter().sum::<f64>() / m as f64,
+        ly.iter().sum::<f64>() / m as f64,
+    );
+    let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+    let order_fit = sxy / sxx;
+    out.put("order_fit", order_fit);
+    let label = format!("fitted order {order_fit:.2}");
     let guide: Vec<f64> = dx.iter().map(|&d| err[0] * (d / dx[0]).powi(2)).collect();
     out.series.push(Series::new(
         "error",
