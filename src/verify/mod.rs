@@ -11,6 +11,7 @@
 
 mod checkerboard;
 mod classes;
+mod convergence;
 pub mod figures;
 mod kernels_study;
 pub mod output;

@@ -1,5 +1,6 @@
 //! What each kind of case measures (the kinds of studies 1-3 are in their own files:
-//! [`super::kernels_study`], [`super::sweep`], [`super::classes`]).
+//! [`super::kernels_study`], [`super::sweep`], [`super::classes`]; study 6 on particle sets in
+//! [`super::convergence`]).
 //!
 //! - `scene`: runs a scene file (`params.scene`, relative to the repository) and yields every
 //!   number of its summary (l1, l2, linf, field_min, energy_rel_drift, e_leak, kappa_ratio, …).
@@ -40,9 +41,10 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "neighbour_classes" => super::classes::run(case),
         "tradeoff" => super::tradeoff::run(case, root),
         "checkerboard" => super::checkerboard::run(case),
+        "convergence" => super::convergence::run(case),
         k => Err(format!(
             "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
-             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff or checkerboard",
+             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff, checkerboard or convergence",
             case.name
         )),
     }
