@@ -53,8 +53,21 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
 fn scene(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
     let path = root.join(text(case, "scene")?);
     let sc = crate::scene::load(&path).map_err(|e| e.to_string())?;
+    let summary = run_scene(case, "scene", &sc)?;
+    let mut m = summary_numbers(&summary)?;
+    m.insert("warnings".into(), summary.warnings.len() as f64);
+    Ok(m)
+}
+
+/// Runs `sc` into a scratch directory (removed afterwards, whatever happened) and returns its
+/// summary; `tag` keeps the directories of one case's several runs apart.
+pub(super) fn run_scene(
+    case: &Case,
+    tag: &str,
+    sc: &crate::scene::Scene,
+) -> Result<crate::run::Summary, String> {
     let dir = std::env::temp_dir().join(format!(
-        "sphdiff_verify_{}_{}",
+        "sphdiff_verify_{}_{tag}_{}",
         case.name,
         std::process::id()
     ));
@@ -68,20 +81,24 @@ fn scene(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
         warn: &mut warn,
         resume: false,
     };
-    let result = crate::run::run(&sc, &mut opts);
+    let result = crate::run::run(sc, &mut opts);
     let _ = std::fs::remove_dir_all(&dir);
-    let summary = result.map_err(|e| e.to_string())?;
-    let json = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
-    let mut m = BTreeMap::new();
-    if let Some(obj) = json.as_object() {
-        for (k, v) in obj {
-            if let Some(x) = v.as_f64() {
-                m.insert(k.clone(), x);
-            }
-        }
-    }
-    m.insert("warnings".into(), summary.warnings.len() as f64);
-    Ok(m)
+    result.map_err(|e| format!("case `{}` ({tag}): {e}", case.name))
+}
+
+/// Every number of a summary, by its `summary.json` name.
+pub(super) fn summary_numbers(
+    summary: &crate::run::Summary,
+) -> Result<BTreeMap<String, f64>, String> {
+    let json = serde_json::to_value(summary).map_err(|e| e.to_string())?;
+    Ok(json
+        .as_object()
+        .map(|obj| {
+            obj.iter()
+                .filter_map(|(k, v)| v.as_f64().map(|x| (k.clone(), x)))
+                .collect()
+        })
+        .unwrap_or_default())
 }
 
 /// K = b bᵀ with b at `params.angle_deg` in the x–y plane, or K = I when absent.

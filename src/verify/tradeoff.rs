@@ -153,33 +153,18 @@ fn time_to_solution(
     sc: &crate::scene::Scene,
     metric: &str,
 ) -> Result<(f64, f64), String> {
-    let dir = std::env::temp_dir().join(format!(
-        "sphdiff_tradeoff_{}_{label}_{}",
-        case.name,
-        std::process::id()
-    ));
-    let mut progress = |_: &crate::run::Progress| {};
-    let mut warn = |_: &str| {};
-    let mut opts = crate::run::RunOptions {
-        out_dir: dir.clone(),
-        max_steps: None,
-        max_wall: None,
-        progress: &mut progress,
-        warn: &mut warn,
-        resume: false,
-    };
     let clock = Instant::now();
-    let result = crate::run::run(sc, &mut opts);
+    let summary = super::studies::run_scene(case, label, sc)?;
     let wall = clock.elapsed().as_secs_f64();
-    let _ = std::fs::remove_dir_all(&dir);
-    let summary = result.map_err(|e| format!("case `{}`, variant {label}: {e}", case.name))?;
-    let json = serde_json::to_value(&summary).map_err(|e| e.to_string())?;
-    let error = json.get(metric).and_then(|v| v.as_f64()).ok_or_else(|| {
-        format!(
-            "case `{}`, variant {label}: the summary has no number `{metric}`",
-            case.name
-        )
-    })?;
+    let error = super::studies::summary_numbers(&summary)?
+        .get(metric)
+        .copied()
+        .ok_or_else(|| {
+            format!(
+                "case `{}`, variant {label}: the summary has no number `{metric}`",
+                case.name
+            )
+        })?;
     Ok((wall, error))
 }
 
