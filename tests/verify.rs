@@ -470,3 +470,48 @@ fn checkerboard_is_2fds_null_mode_and_bad_params_are_named() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+#[test]
+fn scene_sweep_draws_a_curve_per_label_and_refuses_bad_params() {
+    let root = temp_root("sweep");
+    let cases = root.join("cases");
+    let scene = root.join("sine.toml");
+    std::fs::write(
+        &scene,
+        "name = \"s\"\ndim = 1\nproblem = \"sine\"\n[particles]\nn = 32\n[output]\nevery = 1.0\n",
+    )
+    .unwrap();
+    let case = |params: &str| {
+        std::fs::write(
+            cases.join("w.toml"),
+            format!(
+                "name = \"w\"\nstudy = \"4\"\nkind = \"scene_sweep\"\n[params]\nscene = \"{}\"\n{params}\n\n\
+                 [[figure]]\nid = \"sw\"\nx_label = \"n\"\ny_label = \"l2\"\nseries = [\"l2\"]\n",
+                scene.display()
+            ),
+        )
+        .unwrap()
+    };
+    case("key = \"particles.n\"\nvalues = [16, 32]\nmetrics = [\"l2\"]\ncurves = [{ label = \"fd2\" }, { label = \"brookshaw\", set = { \"operator.name\" = \"brookshaw\" } }]");
+    let out = root.join("out");
+    let (code, stdout, err) = verify(&cases, &out);
+    assert_eq!(code, 0, "{stdout}{err}");
+    let json = std::fs::read_to_string(out.join("results.json")).unwrap();
+    for m in ["l2.fd2.at_16", "l2.fd2.at_32", "l2.brookshaw.at_32"] {
+        assert!(json.contains(m), "{m} missing");
+    }
+    let svg = std::fs::read_to_string(out.join("figures/sw.svg")).unwrap();
+    assert!(svg.contains("fd2") && svg.contains("brookshaw"), "{svg}");
+    for (params, says) in [
+        ("key = \"n\"\nvalues = [16]\ncurves = [{ label = \"a\" }]", "key must be `section.key`"),
+        ("key = \"particles.n\"\nvalues = [16]\nmetrics = [\"nope\"]\ncurves = [{ label = \"a\" }]", "no number `nope`"),
+        ("key = \"particles.n\"\nvalues = [16]\ncurves = []", "curves must be a non-empty array"),
+        ("key = \"particles.n\"\nvalues = [0]\ncurves = [{ label = \"a\" }]", "particles.n"),
+    ] {
+        case(params);
+        let (code, stdout, err) = verify(&cases, &out);
+        assert_ne!(code, 0, "{params}");
+        assert!(stdout.contains(says) || err.contains(says), "`{says}` not in {stdout}{err}");
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

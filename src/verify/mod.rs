@@ -17,6 +17,7 @@ mod kernels_study;
 pub mod output;
 mod params;
 mod report;
+mod scene_sweep;
 mod studies;
 mod svg;
 mod sweep;

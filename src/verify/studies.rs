@@ -42,9 +42,10 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "tradeoff" => super::tradeoff::run(case, root),
         "checkerboard" => super::checkerboard::run(case),
         "convergence" => super::convergence::run(case),
+        "scene_sweep" => super::scene_sweep::run(case, root),
         k => Err(format!(
             "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
-             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff, checkerboard or convergence",
+             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff, checkerboard, convergence or scene_sweep",
             case.name
         )),
     }

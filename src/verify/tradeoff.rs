@@ -14,7 +14,7 @@
 use super::output::{Output, Series, Style, Table};
 use super::params::text;
 use super::Case;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Two errors closer than this (relative) are equal: the fast and reference paths agree to
@@ -31,17 +31,7 @@ struct Point {
 /// Runs every variant and marks the front.
 pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
     let bad = |what: &str| format!("case `{}`: params.{what}", case.name);
-    let scene_path = root.join(text(case, "scene")?);
-    let base_text = std::fs::read_to_string(&scene_path).map_err(|e| {
-        format!(
-            "case `{}`: cannot read {}: {e}",
-            case.name,
-            scene_path.display()
-        )
-    })?;
-    let base: toml::Table = base_text
-        .parse()
-        .map_err(|e| format!("case `{}`: {}: {e}", case.name, scene_path.display()))?;
+    let (scene_path, base) = base_scene(case, root)?;
     let repeats = super::params::number_or(case, "repeats", 3.0)?;
     if !(1.0..=20.0).contains(&repeats) || repeats.fract() != 0.0 {
         return Err(bad("repeats must be a whole number from 1 to 20"));
@@ -58,41 +48,11 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         .ok_or_else(|| bad("variants must be a non-empty array of { label, set } tables"))?;
     let mut points = Vec::new();
     for v in variants {
-        let (label, set, unset) = variant(v).map_err(|e| bad(&format!("variants: {e}")))?;
+        let (label, settings, sc) = scene_variant(&base, &scene_path, v, &[])
+            .map_err(|e| bad(&format!("variants: {e}")))?;
         if points.iter().any(|p: &Point| p.label == label) {
             return Err(bad(&format!("variants: label `{label}` is used twice")));
         }
-        let mut scene = base.clone();
-        let mut settings = Vec::new();
-        for key in unset {
-            let removed = key.split_once('.').and_then(|(section, name)| {
-                scene
-                    .get_mut(section)
-                    .and_then(|t| t.as_table_mut())
-                    .and_then(|t| t.remove(name))
-            });
-            if removed.is_none() {
-                return Err(bad(&format!(
-                    "variants.{label}: unset `{key}` is not in the scene"
-                )));
-            }
-            settings.push(format!("no {key}"));
-        }
-        for (key, value) in set {
-            let (section, name) = key
-                .split_once('.')
-                .ok_or_else(|| bad(&format!("variants.{label}: `{key}` is not `section.key`")))?;
-            let table = scene
-                .entry(section)
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                .as_table_mut()
-                .ok_or_else(|| bad(&format!("variants.{label}: `{section}` is not a section")))?;
-            table.insert(name.to_string(), value.clone());
-            settings.push(format!("{key} = {value}"));
-        }
-        let source = toml::to_string(&scene).map_err(|e| e.to_string())?;
-        let file = format!("{} [{label}]", scene_path.display());
-        let sc = crate::scene::parse(&file, &source).map_err(|e| e.to_string())?;
         let mut walls = Vec::new();
         let mut error = 0.0;
         for _ in 0..repeats as usize {
@@ -104,11 +64,7 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         let wall = walls[walls.len() / 2];
         points.push(Point {
             label,
-            settings: if settings.is_empty() {
-                "(the base scene)".into()
-            } else {
-                settings.join(", ")
-            },
+            settings,
             wall,
             error,
         });
@@ -116,6 +72,72 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
     Ok(output(&points, &metric))
 }
 
+/// `params.scene` read as a TOML table, and its path.
+pub(super) fn base_scene(case: &Case, root: &Path) -> Result<(PathBuf, toml::Table), String> {
+    let path = root.join(text(case, "scene")?);
+    let source = std::fs::read_to_string(&path)
+        .map_err(|e| format!("case `{}`: cannot read {}: {e}", case.name, path.display()))?;
+    let table = source
+        .parse()
+        .map_err(|e| format!("case `{}`: {}: {e}", case.name, path.display()))?;
+    Ok((path, table))
+}
+
+/// The scene of variant `v` (`{ label, set, unset }`) of the base scene, with `extra` settings
+/// applied after the variant's: its label, a description of its settings, and the validated
+/// scene.
+pub(super) fn scene_variant(
+    base: &toml::Table,
+    path: &Path,
+    v: &toml::Value,
+    extra: &[(&str, toml::Value)],
+) -> Result<(String, String, crate::scene::Scene), String> {
+    let (label, set, unset) = variant(v)?;
+    let mut scene = base.clone();
+    let mut settings = Vec::new();
+    for key in unset {
+        let removed = key.split_once('.').and_then(|(section, name)| {
+            scene
+                .get_mut(section)
+                .and_then(|t| t.as_table_mut())
+                .and_then(|t| t.remove(name))
+        });
+        if removed.is_none() {
+            return Err(format!("{label}: unset `{key}` is not in the scene"));
+        }
+        settings.push(format!("no {key}"));
+    }
+    let extra = extra.iter().map(|(k, v)| (k.to_string(), v.clone()));
+    for (key, value) in set.into_iter().chain(extra) {
+        set_key(&mut scene, &key, value.clone()).map_err(|e| format!("{label}: {e}"))?;
+        settings.push(format!("{key} = {value}"));
+    }
+    let source = toml::to_string(&scene).map_err(|e| e.to_string())?;
+    let file = format!("{} [{label}]", path.display());
+    let sc = crate::scene::parse(&file, &source).map_err(|e| e.to_string())?;
+    let settings = if settings.is_empty() {
+        "(the base scene)".to_string()
+    } else {
+        settings.join(", ")
+    };
+    Ok((label, settings, sc))
+}
+
+/// Sets `section.key` of a scene's table (creating the section).
+fn set_key(scene: &mut toml::Table, key: &str, value: toml::Value) -> Result<(), String> {
+    let (section, name) = key
+        .split_once('.')
+        .ok_or_else(|| format!("`{key}` is not `section.key`"))?;
+    let table = scene
+        .entry(section)
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+        .ok_or_else(|| format!("`{section}` is not a section"))?;
+    table.insert(name.to_string(), value);
+    Ok(())
+}
+
+/// A variant's label, overrides and removals.
 fn variant(v: &toml::Value) -> Result<(String, toml::Table, Vec<String>), String> {
     let t = v
         .as_table()
