@@ -313,10 +313,23 @@ proptest! {
             if props.symmetric {
                 let lt = m.l.transpose();
                 let st = scale.transpose();
+                // An entry whose kernel factors sit at q within round-off of the support edge
+                // (a lattice shell exactly on R h, e.g. h_fact 1.0 with Wendland C2 on a line)
+                // is itself round-off-sized: F there carries an absolute error of order
+                // ε max|f″| times the kernel's scale, which is set by the row's largest
+                // entries, not by its own size. So the bound adds ε times the row's largest
+                // entry scale (found by proptest: entries of 8e-17 differing by 2%).
+                let mut row_max = vec![0.0f64; n];
+                for j in 0..n {
+                    let (rows, vals) = scale.column(j);
+                    for (&i, &v) in rows.iter().zip(vals) {
+                        row_max[i] = row_max[i].max(v);
+                    }
+                }
                 for j in 0..n {
                     let (rows, vals) = m.l.column(j);
                     for (&i, &v) in rows.iter().zip(vals) {
-                        let tol = cr * EPS * (scale.get(i, j) + st.get(i, j));
+                        let tol = cr * EPS * (scale.get(i, j) + st.get(i, j) + row_max[i].max(row_max[j]));
                         let err = (v - lt.get(i, j)).abs();
                         record(2, err / tol);
                         prop_assert!(err <= tol,
