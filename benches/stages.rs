@@ -16,7 +16,7 @@ use sph_diffusion::operator::{rate, Context, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, LatticeSpec};
 use sph_diffusion::setup::{prepare, Prepared};
 use sph_diffusion::step::explicit::{step, Integrator, Workspace};
-use sph_diffusion::step::{ConductivitySource, Diffusion};
+use sph_diffusion::step::Diffusion;
 use sph_diffusion::Path;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -79,14 +79,7 @@ fn field(p: &Prepared) -> Vec<f64> {
 fn time_rate(b: Bencher, dim: usize, n: usize, op: OperatorName, path: Path) {
     let p = lattice(dim, n);
     let k = Conductivity::isotropic(p.set.len(), dim, 1.0).unwrap();
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     let t = field(&p);
     let mut out = Rates::new(p.set.len());
     b.bench_local(|| rate(op, path, &ctx, &t, &mut out).unwrap());
@@ -161,14 +154,7 @@ fn density_3d(b: Bencher, n: usize) {
 fn assembly_3d_2fd(b: Bencher, n: usize) {
     let p = lattice(3, n);
     let k = Conductivity::isotropic(p.set.len(), 3, 1.0).unwrap();
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     b.bench_local(|| operator_matrix(OperatorName::TwoFirstDerivatives, Path::Fast, &ctx).unwrap());
 }
 
@@ -176,14 +162,7 @@ fn assembly_3d_2fd(b: Bencher, n: usize) {
 fn cholesky_factor_and_solve_2d_brookshaw(b: Bencher, n: usize) {
     let p = lattice(2, n);
     let k = Conductivity::isotropic(p.set.len(), 2, 1.0).unwrap();
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     let l = operator_matrix(OperatorName::Brookshaw, Path::Fast, &ctx)
         .unwrap()
         .l;
@@ -199,15 +178,13 @@ fn cholesky_factor_and_solve_2d_brookshaw(b: Bencher, n: usize) {
 fn explicit_rk2_step_3d_2fd(b: Bencher, n: usize) {
     let p = lattice(3, n);
     let k = Conductivity::isotropic(p.set.len(), 3, 1.0).unwrap();
-    let mut sys = Diffusion::new(
+    let mut sys = Diffusion::fixed(
         OperatorName::TwoFirstDerivatives,
         Path::Fast,
         &p.set,
         &p.neighbours,
         KernelName::M4,
-        ConductivitySource::Fixed(k),
-        1.0,
-        None,
+        k,
     );
     let mut t = field(&p);
     let mut ws = Workspace::new(p.set.len());

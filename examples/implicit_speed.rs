@@ -24,7 +24,7 @@ use sph_diffusion::setup::prepare;
 use sph_diffusion::step::explicit::{step as explicit_step, Integrator, Workspace};
 use sph_diffusion::step::implicit::{Implicit, ImplicitOptions, Solver};
 use sph_diffusion::step::timestep::estimate;
-use sph_diffusion::step::{ConductivitySource, Diffusion};
+use sph_diffusion::step::Diffusion;
 use sph_diffusion::Path;
 use sph_sparse::Cholesky;
 use std::time::Instant;
@@ -103,15 +103,13 @@ fn main() {
             {
                 continue;
             }
-            let mut sys = Diffusion::new(
+            let mut sys = Diffusion::fixed(
                 op,
                 Path::Fast,
                 &p.set,
                 &p.neighbours,
                 KernelName::M4,
-                ConductivitySource::Fixed(k.clone()),
-                1.0,
-                None,
+                k.clone(),
             );
             let p_time = if solver.iterative() { 1.2 } else { p_direct };
             if let Some((n_prev, t_prev)) = last[series] {
@@ -149,7 +147,7 @@ fn main() {
             let nnz_l = imp.matrix().nnz();
             if solver == Solver::Cholesky {
                 let a = imp.matrix().diagonal_plus_scaled(&p.set.mass, -dt).unwrap();
-                let predicted = Cholesky::predicted_nnz(&a).unwrap();
+                let predicted = Cholesky::analyse(&a).unwrap().factor_nnz();
                 let bytes = predicted as f64 * 8.0;
                 if bytes > FACTOR_BYTES {
                     println!("| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | stops: the symbolic analysis predicts {predicted} factor entries ({:.1} GB > {:.0} GB) | | | | | | | |", bytes / 1e9, FACTOR_BYTES / 1e9);

@@ -19,7 +19,7 @@ use crate::operator::{rate, Context, OperatorName, Rates};
 use crate::particles::{Lattice, LatticeSpec, ParticleSet};
 use crate::setup::{prepare, Prepared};
 use crate::step::explicit::{step, Integrator, Workspace};
-use crate::step::{ConductivitySource, Diffusion};
+use crate::step::Diffusion;
 use crate::Path;
 use std::time::Instant;
 
@@ -244,14 +244,7 @@ fn stage_rows(
     };
     let dim = p.set.dim();
     let k = Conductivity::isotropic(n, dim, 1.0)?;
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: opts.kernel,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, opts.kernel, &k);
     let t: Vec<f64> = (0..n)
         .map(|a| (std::f64::consts::TAU * p.set.pos[0][a]).sin())
         .collect();
@@ -373,8 +366,9 @@ fn stage_rows(
                 let a = l
                     .diagonal_plus_scaled(&cap, -100.0 * 2.0 / rho)
                     .map_err(|e| Error::Invalid(e.to_string()))?;
-                let predicted = sph_sparse::Cholesky::predicted_nnz(&a)
-                    .map_err(|e| Error::Invalid(e.to_string()))?;
+                let predicted = sph_sparse::Cholesky::analyse(&a)
+                    .map_err(|e| Error::Invalid(e.to_string()))?
+                    .factor_nnz();
                 if predicted > MAX_FACTOR_ENTRIES {
                     // 3D fill grows ~N^(4/3) and its cost ~N^2: say so instead of timing it.
                     rows.push(row(
@@ -409,15 +403,13 @@ fn stage_rows(
         }
         Stage::Step => {
             for &op in &opts.operators {
-                let mut sys = Diffusion::new(
+                let mut sys = Diffusion::fixed(
                     op,
                     Path::Fast,
                     &p.set,
                     &p.neighbours,
                     opts.kernel,
-                    ConductivitySource::Fixed(k.clone()),
-                    1.0,
-                    None,
+                    k.clone(),
                 );
                 let mut ws = Workspace::new(n);
                 let mut tt = t.clone();

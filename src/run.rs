@@ -374,6 +374,30 @@ pub fn run(scene: &Scene, opts: &mut RunOptions) -> Result<Summary> {
     run_with_field(scene, opts).map(|(s, _, _)| s)
 }
 
+/// Runs `scene` into a fresh scratch directory (the system's temporary directory, named by
+/// `tag` and the process id; removed afterwards, whatever happened), with warnings told to
+/// `warn` and no progress: for callers that want the numbers, not the files (the
+/// verification suite, the tests).
+pub fn run_in_scratch(
+    scene: &Scene,
+    tag: &str,
+    warn: &mut dyn FnMut(&str),
+) -> Result<(Summary, Prepared, Vec<f64>)> {
+    let dir = std::env::temp_dir().join(format!("sphdiff_{tag}_{}", std::process::id()));
+    let mut progress = |_: &Progress| {};
+    let mut opts = RunOptions {
+        out_dir: dir.clone(),
+        max_steps: None,
+        max_wall: None,
+        progress: &mut progress,
+        warn,
+        resume: false,
+    };
+    let result = run_with_field(scene, &mut opts);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
 /// As [`run`], also returning the particles and the final field.
 pub fn run_with_field(
     scene: &Scene,

@@ -16,7 +16,7 @@ use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::timestep::estimate;
-use sph_diffusion::step::{ConductivitySource, Diffusion};
+use sph_diffusion::step::Diffusion;
 use sph_diffusion::Path;
 use std::f64::consts::PI;
 
@@ -49,16 +49,7 @@ fn system<'a>(
     kernel: KernelName,
     k: Conductivity,
 ) -> Diffusion<'a> {
-    Diffusion::new(
-        op,
-        Path::Fast,
-        &p.set,
-        &p.neighbours,
-        kernel,
-        ConductivitySource::Fixed(k),
-        1.0,
-        None,
-    )
+    Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, kernel, k)
 }
 
 fn psd(a: &[[i32; 3]; 3], dim: usize) -> Sym3 {
@@ -279,14 +270,7 @@ fn brookshaw_keeps_the_extremes_below_its_monotone_step() {
     for jitter in [0.0, 0.2, 0.4] {
         let p = prepared(Lattice::Square, 32, jitter, 5, KernelName::M4, 1.2);
         let k = Conductivity::isotropic(p.set.len(), 2, 0.01).unwrap();
-        let ctx = Context {
-            set: &p.set,
-            neighbours: &p.neighbours,
-            kernel: KernelName::M4,
-            conductivity: &k,
-            c_v: 1.0,
-            artificial: None,
-        };
+        let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
         let diag = pair_diagonal(OperatorName::Brookshaw, &ctx)
             .unwrap()
             .unwrap();

@@ -386,14 +386,7 @@ proptest! {
 fn two_first_derivatives_matrix_is_the_product_of_its_factors() {
     let p = prepared(Lattice::Square, 16, 0.1, 1, KernelName::M4, 1.2);
     let k = Conductivity::isotropic(p.set.len(), 2, 1.0).unwrap();
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     let n = p.set.len();
     let m = operator_matrix(OperatorName::TwoFirstDerivatives, Path::Fast, &ctx).unwrap();
     let f = m.factors.as_ref().unwrap();

@@ -9,12 +9,12 @@ use sph_diffusion::conductivity::{field_aligned, Conductivity, Mean};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::{pair_diagonal, rate, Context, OperatorName, Rates};
 use sph_diffusion::particles::Lattice;
-use sph_diffusion::run::{run_with_field, Progress, RunOptions};
+use sph_diffusion::run::{run_in_scratch, run_with_field, Progress, RunOptions};
 use sph_diffusion::scene::parse;
 use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::timestep::estimate;
-use sph_diffusion::step::{ConductivitySource, Diffusion};
+use sph_diffusion::step::Diffusion;
 use sph_diffusion::{Error, Path};
 
 fn l2(p: &Prepared, t: &[f64]) -> f64 {
@@ -30,16 +30,7 @@ fn evolve(
     t0: Vec<f64>,
     steps: usize,
 ) -> (f64, bool, Vec<f64>) {
-    let mut sys = Diffusion::new(
-        op,
-        Path::Fast,
-        &p.set,
-        &p.neighbours,
-        KernelName::M4,
-        ConductivitySource::Fixed(k),
-        1.0,
-        None,
-    );
+    let mut sys = Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, KernelName::M4, k);
     let dt = 0.9 * 2.0 / estimate(&mut sys, &t0, 40).unwrap().radius;
     let e0 = sys.energy(&t0);
     let scale: f64 = (0..t0.len()).map(|a| p.set.mass[a] * t0[a].abs()).sum();
@@ -91,27 +82,18 @@ fn conductivity_contrast_of_1e8_across_an_interface() {
     let t0: Vec<f64> = (0..p.set.len())
         .map(|a| if p.set.pos[1][a] < 0.0 { 1.0 } else { 0.0 })
         .collect();
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     let diag = pair_diagonal(OperatorName::Brookshaw, &ctx)
         .unwrap()
         .unwrap();
     let dt = 1.0 / diag.iter().map(|x| x.abs()).fold(0.0, f64::max);
-    let mut sys = Diffusion::new(
+    let mut sys = Diffusion::fixed(
         OperatorName::Brookshaw,
         Path::Fast,
         &p.set,
         &p.neighbours,
         KernelName::M4,
-        ConductivitySource::Fixed(k.clone()),
-        1.0,
-        None,
+        k.clone(),
     );
     let mut t = t0.clone();
     let mut ws = explicit::Workspace::new(t.len());
@@ -193,14 +175,7 @@ fn scaling_t_by_powers_of_two_scales_every_rate_exactly() {
         } else {
             &k
         };
-        let ctx = Context {
-            set: &p.set,
-            neighbours: &p.neighbours,
-            kernel: KernelName::WendlandC4,
-            conductivity: kk,
-            c_v: 1.0,
-            artificial: None,
-        };
+        let ctx = Context::new(&p.set, &p.neighbours, KernelName::WendlandC4, kk);
         let mut base = Rates::new(t.len());
         rate(op, Path::Fast, &ctx, &t, &mut base).unwrap();
         for e in [500, -500] {
@@ -257,21 +232,11 @@ fn growing_modes_are_detected_and_reported() {
              [conductivity]\ntensor = {tensor}\n[time]\nt_end = 1e-3\n"
         );
         let scene = parse("g.toml", &text).unwrap();
-        let dir = std::env::temp_dir().join(format!("sphdiff_grow_{op}_{}", std::process::id()));
-        let mut progress = |_: &Progress| {};
         let mut seen = Vec::new();
-        let mut warn = |w: &str| seen.push(w.to_string());
-        let mut opts = RunOptions {
-            out_dir: dir.clone(),
-            max_steps: None,
-            max_wall: None,
-            progress: &mut progress,
-            warn: &mut warn,
-            resume: false,
-        };
-        let result = run_with_field(&scene, &mut opts);
-        let _ = std::fs::remove_dir_all(&dir);
-        let (summary, _, _) = result.unwrap();
+        let (summary, _, _) = run_in_scratch(&scene, &format!("grow_{op}"), &mut |w| {
+            seen.push(w.to_string())
+        })
+        .unwrap();
         let warned = seen.iter().any(|w| w.contains("growing modes"));
         println!("{op}: λ_max = {:?}, warned {warned}", summary.lambda_max);
         assert_eq!(warned, warns, "{op}: warnings {seen:?}");

@@ -20,16 +20,7 @@ use sph_diffusion::Path;
 use std::f64::consts::PI;
 
 fn system(p: &Prepared, op: OperatorName, k: Conductivity) -> Diffusion<'_> {
-    Diffusion::new(
-        op,
-        Path::Fast,
-        &p.set,
-        &p.neighbours,
-        KernelName::M4,
-        ConductivitySource::Fixed(k),
-        1.0,
-        None,
-    )
+    Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, KernelName::M4, k)
 }
 
 fn iso(p: &Prepared) -> Conductivity {

@@ -192,8 +192,7 @@ proptest! {
         let n = n_for(c.lattice, c.kernel, c.hfact, c.jitter);
         let p = prepared(c.lattice, n, c.jitter, c.seed, c.kernel, c.hfact);
         let k = conductivity(&c, &p);
-        let ctx = Context { set: &p.set, neighbours: &p.neighbours, kernel: c.kernel,
-            conductivity: &k, c_v: 1.0, artificial: None };
+        let ctx = Context::new(&p.set, &p.neighbours, c.kernel, &k);
         let t = vec![3.25; p.set.len()];
         for op in operators_for(&k) {
             let (r, f) = both_paths(op, &ctx, &t);

@@ -56,14 +56,7 @@ fn radiation_with_lambda_one_third_decays_a_sine_mode() {
     let d = radiation_coefficient(c, kappa, rho, 1.0, 0.0, false);
     assert!((d - c / (3.0 * kappa * rho)).abs() < 1e-16);
     let k = Conductivity::isotropic(p.set.len(), 2, d).unwrap();
-    let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &k,
-        c_v: 1.0,
-        artificial: None,
-    };
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     let kx = 2.0 * PI / p.set.domain.len[0];
     let e: Vec<f64> = (0..p.set.len())
         .map(|a| (kx * p.set.pos[0][a]).sin())
@@ -137,14 +130,7 @@ fn dust_fraction_at_constant_density_is_porous_medium_diffusion() {
         for path in [Path::Reference, Path::Fast] {
             let mut dust = Rates::new(eps.len());
             let mut pm = Rates::new(eps.len());
-            let ctx = |k| Context {
-                set: &p.set,
-                neighbours: &p.neighbours,
-                kernel: KernelName::M5,
-                conductivity: k,
-                c_v: 1.0,
-                artificial: None,
-            };
+            let ctx = |k| Context::new(&p.set, &p.neighbours, KernelName::M5, k);
             rate(op, path, &ctx(&k_dust), &pressure, &mut dust).unwrap();
             rate(op, path, &ctx(&k_pm), &eps, &mut pm).unwrap();
             for a in 0..eps.len() {

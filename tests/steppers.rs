@@ -13,22 +13,13 @@ use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::timestep::estimate;
-use sph_diffusion::step::{rkl2, ConductivitySource, Diffusion};
+use sph_diffusion::step::{rkl2, Diffusion};
 use sph_diffusion::Path;
 use std::f64::consts::PI;
 
 fn system(p: &Prepared, op: OperatorName) -> Diffusion<'_> {
     let k = Conductivity::isotropic(p.set.len(), p.set.dim(), 1.0).unwrap();
-    Diffusion::new(
-        op,
-        Path::Fast,
-        &p.set,
-        &p.neighbours,
-        KernelName::M4,
-        ConductivitySource::Fixed(k),
-        1.0,
-        None,
-    )
+    Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, KernelName::M4, k)
 }
 
 fn state(p: &Prepared) -> LatticeState {

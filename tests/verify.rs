@@ -360,16 +360,31 @@ fn bad_figure_entries_and_series_requests_are_clear_errors() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
-#[test]
-fn tradeoff_runs_variants_marks_the_front_and_refuses_bad_variants() {
-    let root = temp_root("tradeoff");
-    let cases = root.join("cases");
+/// A small 1D sine scene in `root`, the base of the variant kinds' tests.
+fn sine_scene(root: &std::path::Path) -> std::path::PathBuf {
     let scene = root.join("sine.toml");
     std::fs::write(
         &scene,
         "name = \"s\"\ndim = 1\nproblem = \"sine\"\n[particles]\nn = 32\n[output]\nevery = 1.0\n",
     )
     .unwrap();
+    scene
+}
+
+/// The metrics of case `name` in `OUT/results.json`.
+fn case_metrics(out: &std::path::Path, name: &str) -> serde_json::Map<String, serde_json::Value> {
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
+    let cases = json.get("cases").unwrap_or(&json).as_array().unwrap();
+    let case = cases.iter().find(|c| c["name"] == name).unwrap();
+    case["metrics"].as_object().unwrap().clone()
+}
+
+#[test]
+fn tradeoff_runs_variants_marks_the_front_and_refuses_bad_variants() {
+    let root = temp_root("tradeoff");
+    let cases = root.join("cases");
+    let scene = sine_scene(&root);
     let case = |variants: &str| {
         format!(
             "name = \"t\"\nstudy = \"8\"\nkind = \"tradeoff\"\n[params]\nscene = \"{}\"\nrepeats = 1\n\
@@ -386,12 +401,18 @@ fn tradeoff_runs_variants_marks_the_front_and_refuses_bad_variants() {
     let out = root.join("out");
     let (code, stdout, err) = verify(&cases, &out);
     assert_eq!(code, 0, "{stdout}{err}");
-    let json = std::fs::read_to_string(out.join("results.json")).unwrap();
-    for m in ["error.coarse", "wall.fine", "front.fine", "front_size"] {
-        assert!(json.contains(m), "{m} missing from {json}");
-    }
-    // The finer run is more accurate; whatever the timings, the coarse or the fine run is
-    // on the front, so the front is not empty.
+    let m = case_metrics(&out, "t");
+    let num = |k: &str| {
+        m[k].as_f64()
+            .unwrap_or_else(|| panic!("{k} missing from {m:?}"))
+    };
+    // The finer run is more accurate, so it is on the front whatever the timings; the
+    // coarse one is there exactly when it is faster.
+    assert!(num("error.fine") < num("error.coarse"), "{m:?}");
+    assert_eq!(num("front.fine"), 1.0, "{m:?}");
+    let coarse_on = f64::from(num("wall.coarse") < num("wall.fine"));
+    assert_eq!(num("front.coarse"), coarse_on, "{m:?}");
+    assert_eq!(num("front_size"), 1.0 + coarse_on, "{m:?}");
     let report = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(report.contains("| coarse | particles.n = 16 |"), "{report}");
     let svg = std::fs::read_to_string(out.join("figures/tr.svg")).unwrap();
@@ -475,12 +496,7 @@ fn checkerboard_is_2fds_null_mode_and_bad_params_are_named() {
 fn scene_sweep_draws_a_curve_per_label_and_refuses_bad_params() {
     let root = temp_root("sweep");
     let cases = root.join("cases");
-    let scene = root.join("sine.toml");
-    std::fs::write(
-        &scene,
-        "name = \"s\"\ndim = 1\nproblem = \"sine\"\n[particles]\nn = 32\n[output]\nevery = 1.0\n",
-    )
-    .unwrap();
+    let scene = sine_scene(&root);
     let case = |params: &str| {
         std::fs::write(
             cases.join("w.toml"),

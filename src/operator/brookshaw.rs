@@ -136,8 +136,7 @@ impl<K: Kernel, M: MeanRule> PairLanes<9, 1> for Lanes<'_, K, M> {
 
     #[inline(always)]
     fn term(&self, g: &[f64; 9]) -> [f64; 1] {
-        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
-        let pair = Pair::from_difference(&self.ctx.set.domain, d);
+        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
         let f_b = self.kern.dw_from(pair.r, g[3], g[4]);
         let c = pair_coefficient(

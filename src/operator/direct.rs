@@ -131,14 +131,6 @@ struct Lanes<'a, K: Kernel> {
     ta: f64,
 }
 
-impl<K: Kernel> Lanes<'_, K> {
-    #[inline(always)]
-    fn pair(&self, g: &[f64]) -> Pair {
-        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
-        Pair::from_difference(&self.ctx.set.domain, d)
-    }
-}
-
 /// The ∇K pass.
 struct ConductivityLanes<'a, K: Kernel>(Lanes<'a, K>);
 
@@ -165,7 +157,7 @@ impl<K: Kernel> PairLanes<11, 3> for ConductivityLanes<'_, K> {
     #[inline(always)]
     fn term(&self, g: &[f64; 11]) -> [f64; 3] {
         let l = &self.0;
-        let pair = l.pair(g);
+        let pair = Pair::from_lanes(&l.ctx.set.domain, &l.xa, g);
         let f = l.kern.dw_from(pair.r, l.inv_h, l.dw_scale);
         let kb = [g[5], g[6], g[7], g[8], g[9], g[10]];
         conductivity_terms(&pair, f, g[3] / g[4], &l.ka, &kb)
@@ -188,7 +180,7 @@ impl<K: Kernel> PairLanes<6, 4> for Lanes<'_, K> {
 
     #[inline(always)]
     fn term(&self, g: &[f64; 6]) -> [f64; 4] {
-        let pair = self.pair(g);
+        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f = self.kern.dw_from(pair.r, self.inv_h, self.dw_scale);
         let d2 = self.kern.d2w_from(pair.r, self.inv_h, self.d2w_scale);
         field_terms(&pair, f, d2, g[3] / g[4], &self.ka, g[5] - self.ta)

@@ -182,6 +182,25 @@ pub struct Context<'a> {
     pub artificial: Option<ArtificialConductivity>,
 }
 
+impl<'a> Context<'a> {
+    /// A context with c_v = 1 and no artificial conductivity (set those fields for more).
+    pub fn new(
+        set: &'a ParticleSet,
+        neighbours: &'a NeighbourList,
+        kernel: KernelName,
+        conductivity: &'a Conductivity,
+    ) -> Self {
+        Context {
+            set,
+            neighbours,
+            kernel,
+            conductivity,
+            c_v: 1.0,
+            artificial: None,
+        }
+    }
+}
+
 /// One pair's geometry: r_ab = r_a − r_b (minimum image), its length, and the unit vector.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Pair {
@@ -196,6 +215,13 @@ impl Pair {
             let (pa, pb) = (set.position(a), set.position(b));
             [pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]]
         })
+    }
+
+    /// From particle a's position and a neighbour's position in the first three gathered
+    /// lanes: the pair as every fast path forms it.
+    #[inline(always)]
+    pub(crate) fn from_lanes(domain: &PeriodicBox, xa: &[f64; 3], g: &[f64]) -> Pair {
+        Pair::from_difference(domain, [xa[0] - g[0], xa[1] - g[1], xa[2] - g[2]])
     }
 
     /// From r_a − r_b before the minimum image: the fast paths gather coordinates into

@@ -201,8 +201,7 @@ impl<K: Kernel> PairLanes<5, 3> for GradientLanes<'_, K> {
 
     #[inline(always)]
     fn term(&self, g: &[f64; 5]) -> [f64; 3] {
-        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
-        let pair = Pair::from_difference(&self.ctx.set.domain, d);
+        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
         gradient_from(&pair, g[3], g[4] - self.ta, f_a)
     }
@@ -243,8 +242,7 @@ impl<K: Kernel> PairLanes<11, 2> for DivergenceLanes<'_, K> {
 
     #[inline(always)]
     fn term(&self, g: &[f64; 11]) -> [f64; 2] {
-        let d = [self.xa[0] - g[0], self.xa[1] - g[1], self.xa[2] - g[2]];
-        let pair = Pair::from_difference(&self.ctx.set.domain, d);
+        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
         let f_b = self.kern.dw_from(pair.r, g[3], g[4]);
         let qb = [g[8], g[9], g[10]];

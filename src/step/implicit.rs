@@ -238,10 +238,13 @@ impl<'a> Implicit<'a> {
         me.cap = capacity(&me.ctx(&k));
         me.assemble(k)?;
         if options.solver.is_none() && me.solver == Solver::Cholesky {
-            let predicted = Cholesky::predicted_nnz(&me.a).map_err(|e| me.solve_error(e))?;
+            // The analysis is kept: the first factorisation only adds the numeric part.
+            let analysed = Cholesky::analyse(&me.a).map_err(|e| me.solve_error(e))?;
             let lower = (me.a.nnz() + me.a.nrows) / 2;
-            if predicted as f64 > options.max_fill * lower as f64 {
+            if analysed.factor_nnz() as f64 > options.max_fill * lower as f64 {
                 me.solver = Solver::Cg;
+            } else {
+                me.factor = Factor::Cholesky(analysed);
             }
         }
         Ok(me)
@@ -294,8 +297,8 @@ impl<'a> Implicit<'a> {
         self.lambda_plus
     }
 
-    /// Stored entries of the Cholesky factor (None before the first factorisation or for
-    /// another solver): its fill-in against `matrix().nnz()`.
+    /// Stored entries of the Cholesky factor, known once the matrix is analysed (None before
+    /// that or for another solver): its fill-in against `matrix().nnz()`.
     pub fn factor_nnz(&self) -> Option<usize> {
         match &self.factor {
             Factor::Cholesky(c) => Some(c.factor_nnz()),

@@ -78,6 +78,27 @@ impl<'a> Diffusion<'a> {
         }
     }
 
+    /// The common system: a fixed K, c_v = 1, no artificial conductivity.
+    pub fn fixed(
+        op: OperatorName,
+        path: Path,
+        set: &'a ParticleSet,
+        neighbours: &'a NeighbourList,
+        kernel: KernelName,
+        k: Conductivity,
+    ) -> Self {
+        Diffusion::new(
+            op,
+            path,
+            set,
+            neighbours,
+            kernel,
+            ConductivitySource::Fixed(k),
+            1.0,
+            None,
+        )
+    }
+
     /// The conductivity in force for field `t` (for K(T), evaluated from `t`).
     pub fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
         match &self.conductivity {

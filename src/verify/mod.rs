@@ -22,6 +22,7 @@ mod studies;
 mod svg;
 mod sweep;
 mod tradeoff;
+mod variants;
 
 pub use report::{report, write_figures};
 

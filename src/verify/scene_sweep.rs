@@ -9,7 +9,7 @@
 
 use super::output::{Output, Series, Style};
 use super::params::{numbers, text};
-use super::tradeoff::{base_scene, scene_variant};
+use super::variants::{base_scene, scene_variant};
 use super::Case;
 use std::path::Path;
 

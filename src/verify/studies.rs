@@ -60,31 +60,16 @@ fn scene(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
     Ok(m)
 }
 
-/// Runs `sc` into a scratch directory (removed afterwards, whatever happened) and returns its
-/// summary; `tag` keeps the directories of one case's several runs apart.
+/// Runs `sc` into a scratch directory and returns its summary; `tag` keeps the directories
+/// of one case's several runs apart.
 pub(super) fn run_scene(
     case: &Case,
     tag: &str,
     sc: &crate::scene::Scene,
 ) -> Result<crate::run::Summary, String> {
-    let dir = std::env::temp_dir().join(format!(
-        "sphdiff_verify_{}_{tag}_{}",
-        case.name,
-        std::process::id()
-    ));
-    let mut progress = |_: &crate::run::Progress| {};
-    let mut warn = |_: &str| {};
-    let mut opts = crate::run::RunOptions {
-        out_dir: dir.clone(),
-        max_steps: None,
-        max_wall: None,
-        progress: &mut progress,
-        warn: &mut warn,
-        resume: false,
-    };
-    let result = crate::run::run(sc, &mut opts);
-    let _ = std::fs::remove_dir_all(&dir);
-    result.map_err(|e| format!("case `{}` ({tag}): {e}", case.name))
+    crate::run::run_in_scratch(sc, &format!("verify_{}_{tag}", case.name), &mut |_| {})
+        .map(|(summary, _, _)| summary)
+        .map_err(|e| format!("case `{}` ({tag}): {e}", case.name))
 }
 
 /// Every number of a summary, by its `summary.json` name.

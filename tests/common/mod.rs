@@ -84,18 +84,5 @@ pub fn try_run(
     scene: &sph_diffusion::scene::Scene,
     tag: &str,
 ) -> sph_diffusion::Result<(sph_diffusion::run::Summary, Prepared, Vec<f64>)> {
-    let dir = std::env::temp_dir().join(format!("sphdiff_{tag}_{}", std::process::id()));
-    let mut progress = |_: &sph_diffusion::run::Progress| {};
-    let mut warn = |_: &str| {};
-    let mut opts = sph_diffusion::run::RunOptions {
-        out_dir: dir.clone(),
-        max_steps: None,
-        max_wall: None,
-        progress: &mut progress,
-        warn: &mut warn,
-        resume: false,
-    };
-    let result = sph_diffusion::run::run_with_field(scene, &mut opts);
-    let _ = std::fs::remove_dir_all(&dir);
-    result
+    sph_diffusion::run::run_in_scratch(scene, tag, &mut |_| {})
 }

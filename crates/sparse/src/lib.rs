@@ -407,22 +407,18 @@ pub struct Cholesky {
 impl Cholesky {
     /// Symbolic analysis and numeric factorisation of `a`.
     pub fn factor(a: &Csc) -> Result<Cholesky, SolveError> {
-        sequential();
-        let symbolic = Self::analyse(a)?;
-        let mut c = Cholesky {
-            numeric: Vec::new(),
-            symbolic,
-            col_ptr: a.col_ptr.clone(),
-            row_idx: a.row_idx.clone(),
-        };
+        let mut c = Self::analyse(a)?;
         c.refactor(a)?;
         Ok(c)
     }
 
-    /// AMD ordering and the factor's structure.
-    fn analyse(a: &Csc) -> Result<SymbolicCholesky<usize>, SolveError> {
+    /// The symbolic analysis alone (AMD ordering and the factor's structure, no numeric
+    /// work): [`Self::factor_nnz`] then says how much memory the factor will take before
+    /// committing to it, and [`Self::refactor`] completes it without analysing again.
+    pub fn analyse(a: &Csc) -> Result<Cholesky, SolveError> {
+        sequential();
         a.check_square(CHOLESKY, None)?;
-        factorize_symbolic_cholesky(
+        let symbolic = factorize_symbolic_cholesky(
             a.faer_ref().symbolic(),
             Side::Lower,
             SymmetricOrdering::Amd,
@@ -431,13 +427,13 @@ impl Cholesky {
         .map_err(|e| SolveError::Invalid {
             solver: CHOLESKY,
             message: format!("symbolic analysis failed: {e:?}"),
+        })?;
+        Ok(Cholesky {
+            numeric: Vec::new(),
+            symbolic,
+            col_ptr: a.col_ptr.clone(),
+            row_idx: a.row_idx.clone(),
         })
-    }
-
-    /// The factor's stored entries from the symbolic analysis alone (no numeric work): how
-    /// much memory a factorisation of `a` would take, before committing to it.
-    pub fn predicted_nnz(a: &Csc) -> Result<usize, SolveError> {
-        Ok(Self::analyse(a)?.len_val())
     }
 
     /// New values on the same pattern: reuses the ordering and symbolic structure.
@@ -478,6 +474,10 @@ impl Cholesky {
     pub fn solve(&self, b: &[f64]) -> Vec<f64> {
         let n = self.symbolic.nrows();
         assert_eq!(b.len(), n, "Cholesky::solve: right-hand side length");
+        assert!(
+            !self.numeric.is_empty() || n == 0,
+            "Cholesky::solve before the numeric factorisation (analyse, then refactor)"
+        );
         let mut x = b.to_vec();
         let scratch = self.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq);
         let mut buffer = MemBuffer::new(scratch);
@@ -490,7 +490,8 @@ impl Cholesky {
         x
     }
 
-    /// Stored entries of the factor L (its fill-in, against the matrix's lower triangle).
+    /// Stored entries of the factor L (its fill-in, against the matrix's lower triangle),
+    /// known from the symbolic analysis.
     pub fn factor_nnz(&self) -> usize {
         self.symbolic.len_val()
     }
@@ -921,8 +922,12 @@ mod tests {
         // Backward stable: residual ~ ε ‖A‖ ‖x‖ (‖A‖ = 4, ‖x‖ ≲ 1e3 here).
         assert!(residual(&a, &x, &b) < 1e-10, "cholesky");
         assert!(chol.factor_nnz() >= 2 * n - 1);
-        // The symbolic prediction is the same structure the numeric factor then fills.
-        assert_eq!(Cholesky::predicted_nnz(&a).unwrap(), chol.factor_nnz());
+        // The symbolic analysis alone gives the structure the numeric factor then fills, and
+        // completing it gives the same solve as a one-call factorisation.
+        let mut analysed = Cholesky::analyse(&a).unwrap();
+        assert_eq!(analysed.factor_nnz(), chol.factor_nnz());
+        analysed.refactor(&a).unwrap();
+        assert_eq!(analysed.solve(&b), x);
         let lu = Lu::factor(&a).unwrap();
         assert!(residual(&a, &lu.solve(&b).unwrap(), &b) < 1e-10, "lu");
         let apply = |x: &[f64], y: &mut [f64]| a.matvec(x, y);
