@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 use crate::kernel::batch::{eval_fast, eval_reference, ShapeValues};
 use crate::kernel::{with_kernel, KernelName};
 use crate::neighbours::{brute_force, cell_list, distance2, Criterion};
-use crate::operator::{rate, Context, OperatorName, Rates};
+use crate::operator::{limited_rate, rate, Context, OperatorName, Rates};
 use crate::particles::{Lattice, LatticeSpec, ParticleSet};
 use crate::setup::{prepare, Prepared};
 use crate::step::explicit::{step, Integrator, Workspace};
@@ -40,11 +40,15 @@ pub enum Stage {
     Implicit,
     /// A whole explicit RK2 step (two rate evaluations and the updates).
     Step,
+    /// 2FD with `monotone = true` against 2FD, on a step in T with κ_⊥ = 0 (where the
+    /// limiter acts): its rate on both paths and a whole RK2 step at the stable dt, with the
+    /// ratio to the unlimited step timed in the same run.
+    Monotone,
 }
 
 impl Stage {
     /// Every stage, in pipeline order.
-    pub const ALL: [Stage; 7] = [
+    pub const ALL: [Stage; 8] = [
         Stage::Kernel,
         Stage::Neighbours,
         Stage::Density,
@@ -52,6 +56,7 @@ impl Stage {
         Stage::Assembly,
         Stage::Implicit,
         Stage::Step,
+        Stage::Monotone,
     ];
 
     /// The command-line spelling.
@@ -64,6 +69,7 @@ impl Stage {
             Stage::Assembly => "assembly",
             Stage::Implicit => "implicit",
             Stage::Step => "step",
+            Stage::Monotone => "monotone",
         }
     }
 }
@@ -424,7 +430,77 @@ fn stage_rows(
                 ));
             }
         }
+        Stage::Monotone => monotone_rows(opts, p, &row, rows)?,
     }
+    Ok(())
+}
+
+/// The monotone stage: a step T = 10 + 2 (x > 0) with K = b bᵀ at 30° (κ_⊥ = 0).
+fn monotone_rows(
+    opts: &BenchOptions,
+    p: &Prepared,
+    row: &dyn Fn(String, f64, Option<f64>, Option<f64>) -> Row,
+    rows: &mut Vec<Row>,
+) -> Result<()> {
+    let op = OperatorName::TwoFirstDerivatives;
+    let (n, dim) = (p.set.len(), p.set.dim());
+    let th = 30f64.to_radians();
+    let k = Conductivity::constant_tensor(
+        n,
+        crate::conductivity::field_aligned(1.0, 0.0, [th.cos(), th.sin(), 0.0], dim),
+    )?;
+    let ctx = Context::new(&p.set, &p.neighbours, opts.kernel, &k);
+    let t: Vec<f64> = (0..n)
+        .map(|a| 10.0 + 2.0 * ((p.set.pos[0][a] > 0.0) as u8 as f64))
+        .collect();
+    let mut sys = Diffusion::fixed(
+        op,
+        Path::Fast,
+        &p.set,
+        &p.neighbours,
+        opts.kernel,
+        k.clone(),
+    );
+    let spectrum = crate::step::timestep::estimate(&mut sys, &t, 40)?;
+    let dt = 0.9 * 2.0 / spectrum.radius;
+    let mut out = Rates::new(n);
+    let fast = time(opts.runs, || {
+        limited_rate(op, Path::Fast, &ctx, &t, dt, &mut out).map(|_| ())
+    })?;
+    let reference = if opts.reference {
+        Some(time(opts.runs, || {
+            limited_rate(op, Path::Reference, &ctx, &t, dt, &mut out).map(|_| ())
+        })?)
+    } else {
+        None
+    };
+    let unlimited = time(opts.runs, || rate(op, Path::Fast, &ctx, &t, &mut out))?;
+    rows.push(row(
+        format!("{op} rate, monotone ({:.2}× unlimited)", fast / unlimited),
+        fast,
+        reference,
+        None,
+    ));
+    let mut ws = Workspace::new(n);
+    let mut step_time = |monotone: bool| {
+        sys.monotone = monotone;
+        let mut tt = t.clone();
+        time(opts.runs, || {
+            tt.copy_from_slice(&t);
+            step(&mut sys, Integrator::Rk2, &mut tt, dt, &mut ws)
+        })
+    };
+    let plain = step_time(false)?;
+    let limited = step_time(true)?;
+    rows.push(row(
+        format!(
+            "{op} RK2 step, monotone ({:.2}× unlimited)",
+            limited / plain
+        ),
+        limited,
+        None,
+        None,
+    ));
     Ok(())
 }
 

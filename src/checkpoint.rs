@@ -12,7 +12,7 @@ use crate::step::timestep::Spectrum;
 use std::path::Path;
 
 const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// The state of a run at a snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -29,6 +29,8 @@ pub struct Checkpoint {
     pub evaluations: u64,
     /// Implicit stepper: Krylov and Picard iterations so far.
     pub linear_iterations: u64,
+    /// Monotone runs: what the limiter did so far.
+    pub limiter: crate::operator::LimiterCount,
     /// The next output time.
     pub next_output: f64,
     /// Step extremes so far.
@@ -85,6 +87,9 @@ impl Checkpoint {
             self.snapshots,
             self.evaluations,
             self.linear_iterations,
+            self.limiter.pairs,
+            self.limiter.limited,
+            self.limiter.passes,
         ] {
             b.extend_from_slice(&x.to_le_bytes());
         }
@@ -137,6 +142,11 @@ impl Checkpoint {
         let fingerprint = u()?;
         let time = f64::from_bits(u()?);
         let (steps, snapshots, evaluations, linear_iterations) = (u()?, u()?, u()?, u()?);
+        let limiter = crate::operator::LimiterCount {
+            pairs: u()?,
+            limited: u()?,
+            passes: u()?,
+        };
         let mut f = [0.0; 7];
         for x in &mut f {
             *x = f64::from_bits(u()?);
@@ -163,6 +173,7 @@ impl Checkpoint {
             snapshots,
             evaluations,
             linear_iterations,
+            limiter,
             next_output: f[0],
             dt_min: f[1],
             dt_max: f[2],

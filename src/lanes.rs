@@ -67,10 +67,33 @@ pub fn gather_sum<const G: usize, const M: usize, P: PairLanes<G, M>>(
     neighbours: &[u32],
     pair: &P,
 ) -> [f64; M] {
+    gather_sum_each(neighbours, pair, &mut ())
+}
+
+/// Where [`gather_sum_each`] hands each pair's summands, by the pair's position in the list
+/// (the flux limiter keeps them; `()` drops them).
+pub trait PairSink<const M: usize> {
+    /// Pair `k` of the list gave the summands `t`.
+    fn put(&mut self, k: usize, t: &[f64; M]);
+}
+
+impl<const M: usize> PairSink<M> for () {
+    #[inline(always)]
+    fn put(&mut self, _: usize, _: &[f64; M]) {}
+}
+
+/// [`gather_sum`], also handing every pair's summands to `sink`: the same terms in the same
+/// order, so the sum is bit for bit [`gather_sum`]'s.
+#[inline(always)]
+pub fn gather_sum_each<const G: usize, const M: usize, P: PairLanes<G, M>, S: PairSink<M>>(
+    neighbours: &[u32],
+    pair: &P,
+    sink: &mut S,
+) -> [f64; M] {
     let mut acc = [[0.0; LANES]; M];
     let chunks = neighbours.chunks_exact(LANES);
     let tail = chunks.remainder();
-    for chunk in chunks {
+    for (c, chunk) in chunks.enumerate() {
         let mut lanes = [[0.0; LANES]; G];
         for (l, &b) in chunk.iter().enumerate() {
             let v = pair.gather(b as usize);
@@ -84,14 +107,17 @@ pub fn gather_sum<const G: usize, const M: usize, P: PairLanes<G, M>>(
                 v[g] = lanes[g][l];
             }
             let t = pair.term(&v);
+            sink.put(c * LANES + l, &t);
             for m in 0..M {
                 acc[m][l] += t[m];
             }
         }
     }
     let mut out = reduce(&acc);
-    for &b in tail {
+    let first = neighbours.len() - tail.len();
+    for (i, &b) in tail.iter().enumerate() {
         let t = pair.term(&pair.gather(b as usize));
+        sink.put(first + i, &t);
         for m in 0..M {
             out[m] += t[m];
         }

@@ -32,6 +32,10 @@ pub struct Progress {
     pub dt: f64,
     /// Wall time so far.
     pub wall: f64,
+    /// Smallest T now (after this step).
+    pub field_min: f64,
+    /// Largest T now.
+    pub field_max: f64,
 }
 
 /// How to run.
@@ -106,6 +110,9 @@ pub struct Summary {
     /// Ring: Σ_{r ∉ (0.5, 0.7)} V (T − 10).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub e_leak: Option<f64>,
+    /// Ring: Σ_{r ∉ (0.5, 0.7)} V |T − 10| (undershoots no longer cancel leaked heat).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e_leak_abs: Option<f64>,
     /// Loops: κ_∥ / κ_⊥,eff.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kappa_ratio: Option<f64>,
@@ -129,6 +136,12 @@ pub struct Summary {
     /// Implicit, direct solvers: entries of the factor (the fill-in).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub factor_nnz: Option<usize>,
+    /// Monotone runs: the mean fraction of pair fluxes (with a non-zero flux) that the
+    /// limiter reduced, over every limited rate evaluation; null when the option is off.
+    pub limited_fraction: Option<f64>,
+    /// Mean wall seconds inside one step (the stepper alone: no setup, snapshots or
+    /// checkpoints), over the steps this process took.
+    pub seconds_per_step: Option<f64>,
     /// Snapshots written.
     pub snapshots: usize,
     /// Warnings raised.
@@ -383,13 +396,22 @@ pub fn run_in_scratch(
     tag: &str,
     warn: &mut dyn FnMut(&str),
 ) -> Result<(Summary, Prepared, Vec<f64>)> {
+    run_in_scratch_watched(scene, tag, warn, &mut |_| {})
+}
+
+/// As [`run_in_scratch`], also calling `progress` after every step.
+pub fn run_in_scratch_watched(
+    scene: &Scene,
+    tag: &str,
+    warn: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Summary, Prepared, Vec<f64>)> {
     let dir = std::env::temp_dir().join(format!("sphdiff_{tag}_{}", std::process::id()));
-    let mut progress = |_: &Progress| {};
     let mut opts = RunOptions {
         out_dir: dir.clone(),
         max_steps: None,
         max_wall: None,
-        progress: &mut progress,
+        progress,
         warn,
         resume: false,
     };
@@ -436,6 +458,7 @@ pub fn run_with_field(
         scene.c_v,
         scene.artificial,
     );
+    sys.monotone = scene.monotone;
     let fingerprint = crate::checkpoint::fingerprint(scene);
     let state_path = opts.out_dir.join(format!("{}.checkpoint", scene.name));
     let resumed = if opts.resume {
@@ -471,6 +494,7 @@ pub fn run_with_field(
         // The saved estimate, so the resumed run takes exactly the uninterrupted run's steps.
         Some(cp) => {
             sys.evaluations = cp.evaluations as usize;
+            sys.limiter = cp.limiter;
             (cp.spectrum, cp.first_spectrum)
         }
         None => {
@@ -520,7 +544,7 @@ pub fn run_with_field(
     let checkpoint = |time: f64,
                       steps: usize,
                       count: usize,
-                      evaluations: usize,
+                      (evaluations, limiter): (usize, crate::operator::LimiterCount),
                       linear: usize,
                       next_output: f64,
                       dt: (f64, f64),
@@ -534,6 +558,7 @@ pub fn run_with_field(
             snapshots: count as u64,
             evaluations: evaluations as u64,
             linear_iterations: linear as u64,
+            limiter,
             next_output,
             dt_min: dt.0,
             dt_max: dt.1,
@@ -552,7 +577,7 @@ pub fn run_with_field(
             time,
             steps,
             writer.count,
-            sys.evaluations,
+            (sys.evaluations, sys.limiter),
             linear_iterations,
             next_output,
             (dt_min, dt_max),
@@ -584,6 +609,9 @@ pub fn run_with_field(
         _ => None,
     };
     let mut growth_reported = false;
+    // Time inside the steps of this process (a resumed run reports its own part).
+    let mut stepping_seconds = 0.0;
+    let steps_before = steps;
     let nonlinear = matches!(sys.conductivity, ConductivitySource::Nonlinear(_));
     let dt_fe = |s: &Spectrum| {
         if s.radius > 0.0 {
@@ -618,6 +646,7 @@ pub fn run_with_field(
         };
         let dt = wanted.min(next_output - time);
         let clamped = dt < wanted;
+        let step_start = Instant::now();
         match scene.stepper {
             Stepper::Explicit(integ) => explicit::step(&mut sys, integ, &mut t, dt, &mut ws)?,
             Stepper::Rkl2 => {
@@ -644,6 +673,7 @@ pub fn run_with_field(
                 }
             }
         }
+        stepping_seconds += step_start.elapsed().as_secs_f64();
         time = if clamped { next_output } else { time + dt };
         steps += 1;
         if !clamped {
@@ -682,6 +712,8 @@ pub fn run_with_field(
             steps,
             dt,
             wall: start.elapsed().as_secs_f64(),
+            field_min: lo,
+            field_max: hi,
         });
         if time >= next_output * (1.0 - 1e-14) {
             writer.write(&p, &sys, &t, time)?;
@@ -690,7 +722,7 @@ pub fn run_with_field(
                 time,
                 steps,
                 writer.count,
-                sys.evaluations,
+                (sys.evaluations, sys.limiter),
                 linear_iterations,
                 next_output,
                 (dt_min, dt_max),
@@ -718,6 +750,8 @@ pub fn run_with_field(
     }
     let energy_final = sys.energy(&t);
     let errs = errors(scene, set, &t, time);
+    let leak = matches!(scene.problem, crate::scene::Problem::Ring)
+        .then(|| crate::problem::ring::leak(set, &t));
     let summary = Summary {
         schema_version: 1,
         name: scene.name.clone(),
@@ -748,9 +782,8 @@ pub fn run_with_field(
         l1: errs.and_then(|e| finite(e.0)),
         l2: errs.and_then(|e| finite(e.1)),
         linf: errs.and_then(|e| finite(e.2)),
-        e_leak: matches!(scene.problem, crate::scene::Problem::Ring)
-            .then(|| ring_leak(set, &t))
-            .and_then(finite),
+        e_leak: leak.map(|l| l.0).and_then(finite),
+        e_leak_abs: leak.map(|l| l.1).and_then(finite),
         kappa_ratio: loops_ratio(scene, set, &t, time).and_then(finite),
         spectral_radius: finite(first_spectrum.radius),
         lambda_max: finite(first_spectrum.lambda_max),
@@ -760,6 +793,8 @@ pub fn run_with_field(
         solver: implicit.as_ref().map(|i| i.solver().as_str().to_string()),
         linear_iterations: implicit.as_ref().map(|_| linear_iterations),
         factor_nnz: implicit.as_ref().and_then(|i| i.factor_nnz()),
+        limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
+        seconds_per_step: finite(stepping_seconds / (steps - steps_before).max(1) as f64),
         snapshots: writer.count,
         warnings,
     };
@@ -809,17 +844,6 @@ fn paper_dt(scene: &Scene, p: &Prepared, sys: &Diffusion, t: &[f64]) -> Option<f
         }
     }
     Some(paper_coefficient(scene.operator, scene.dim) * worst)
-}
-
-/// Heat outside the annulus 0.5 < r < 0.7: Σ V (T − 10).
-pub fn ring_leak(set: &crate::particles::ParticleSet, t: &[f64]) -> f64 {
-    (0..set.len())
-        .filter(|&a| {
-            let r = (set.pos[0][a].powi(2) + set.pos[1][a].powi(2)).sqrt();
-            !(0.5 < r && r < 0.7)
-        })
-        .map(|a| set.volume(a) * (t[a] - 10.0))
-        .sum()
 }
 
 fn loops_ratio(

@@ -1210,12 +1210,15 @@ fn max_wall_fails_with_exit_1_and_keeps_the_first_snapshot() {
 // 7. Thread count does not change results
 // ---------------------------------------------------------------------------------------
 
-/// summary.json without its one wall-clock field. Numbers are written in shortest
-/// round-trip form, so equal text means bit-identical numbers.
+/// summary.json without its wall-clock fields (wall_seconds, seconds_per_step). Numbers are
+/// written in shortest round-trip form, so equal text means bit-identical numbers.
 fn summary_without_wall(dir: &Path) -> String {
     let text = fs::read_to_string(dir.join("summary.json")).unwrap();
     text.lines()
-        .filter(|l| !l.trim_start().starts_with("\"wall_seconds\""))
+        .filter(|l| {
+            let l = l.trim_start();
+            !l.starts_with("\"wall_seconds\"") && !l.starts_with("\"seconds_per_step\"")
+        })
         .collect::<Vec<_>>()
         .join("\n")
 }

@@ -635,6 +635,12 @@ fn check(path: &std::path::Path) -> ExitCode {
         }
         Err(e) => out!("spectrum     could not be estimated: {e}"),
     }
+    let limiter_bytes = if sc.monotone {
+        monotone_cost(&sc, &mut sys, &t)
+    } else {
+        out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");
+        0.0
+    };
     let mut fields = vec!["T", "rho", "h", "m", "omega", "id", "du_dt", "K"];
     if sc.operator == sph_diffusion::operator::OperatorName::TwoFirstDerivatives {
         fields.push("grad_T");
@@ -653,13 +659,53 @@ fn check(path: &std::path::Path) -> ExitCode {
         fields.join(", ")
     );
     // SoA state (pos 3, m, ρ, h, Ω, id) + neighbour list + T, K (6), rates and stepper work.
-    let per_particle = 8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0) + 4.0 * p.neighbours.mean_count() + 8.0;
+    let per_particle =
+        8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0) + 4.0 * p.neighbours.mean_count() + 8.0 + limiter_bytes;
     out!(
         "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
         per_particle * n as f64 / 1048576.0,
         start.elapsed().as_secs_f64()
     );
     ExitCode::SUCCESS
+}
+
+/// Prints what the monotone option costs on this scene: one limited rate evaluation against
+/// an unlimited one (medians of 5, this machine, the initial field at the stable step), and
+/// returns the limiter's bytes per particle (a pair flux per neighbour, two particle states).
+fn monotone_cost(sc: &scene::Scene, sys: &mut sph_diffusion::step::Diffusion, t: &[f64]) -> f64 {
+    let bytes = 8.0 * sys.neighbours.mean_count() + 2.0 * 56.0;
+    let dt = match sph_diffusion::step::timestep::estimate(sys, t, 10) {
+        Ok(s) if s.radius > 0.0 => sc.safety * 2.0 / s.radius,
+        _ => 1.0,
+    };
+    sys.monotone = true;
+    let mut out = vec![0.0; t.len()];
+    let mut median = |limited: bool| -> Option<f64> {
+        let mut v = Vec::new();
+        for _ in 0..5 {
+            let start = Instant::now();
+            let r = if limited {
+                sys.dtdt_stage(t, dt, &mut out)
+            } else {
+                sys.dtdt(t, &mut out)
+            };
+            r.ok()?;
+            v.push(start.elapsed().as_secs_f64());
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[2])
+    };
+    match (median(false), median(true)) {
+        (Some(plain), Some(limited)) => out!(
+            "monotone     on: 2FD pair fluxes limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+            sph_diffusion::operator::MONOTONE_PASSES,
+            1e3 * limited,
+            1e3 * plain,
+            limited / plain
+        ),
+        _ => out!("monotone     on (its cost could not be measured on the initial field)"),
+    }
+    bytes
 }
 
 fn run_scene(

@@ -9,6 +9,7 @@ pub(crate) mod artificial;
 pub(crate) mod brookshaw;
 pub(crate) mod direct;
 pub(crate) mod espanol_revenga;
+pub(crate) mod monotone;
 mod pairwise;
 mod tables;
 pub(crate) mod two_first_derivatives;
@@ -16,6 +17,7 @@ pub(crate) mod two_first_derivatives;
 pub(crate) use tables::KernelTables;
 
 pub use artificial::ArtificialConductivity;
+pub use monotone::{LimiterCount, PASSES as MONOTONE_PASSES};
 
 use crate::conductivity::Conductivity;
 use crate::error::{Error, Result};
@@ -253,6 +255,8 @@ pub struct Rates {
     /// Fast path scratch: per-particle kernel factors, kept so repeated evaluations do not
     /// allocate.
     pub(crate) tables: KernelTables,
+    /// Monotone fast path scratch: pair fluxes and per-particle bounds.
+    pub(crate) limiter: monotone::LimiterScratch,
 }
 
 impl Rates {
@@ -264,6 +268,7 @@ impl Rates {
             flux: Vec::new(),
             magnitude: Vec::new(),
             tables: KernelTables::default(),
+            limiter: Default::default(),
         }
     }
 }
@@ -334,6 +339,59 @@ pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Ra
     Ok(())
 }
 
+/// The operators that have a monotone (flux-limited) form.
+pub fn has_monotone_form(op: OperatorName) -> bool {
+    op == OperatorName::TwoFirstDerivatives
+}
+
+/// du/dt of `t` limited so that a forward-Euler step of `dt` (one SSP-RK2 stage) keeps every
+/// particle inside the range of its neighbourhood ([`monotone`] has the scheme). Conserves
+/// Σ m u like the operator itself; equals [`rate`] wherever no new extremum would form.
+pub fn limited_rate(
+    op: OperatorName,
+    path: Path,
+    ctx: &Context,
+    t: &[f64],
+    dt: f64,
+    out: &mut Rates,
+) -> Result<LimiterCount> {
+    check(op, ctx)?;
+    if !has_monotone_form(op) {
+        return Err(Error::Invalid(format!(
+            "{op} has no monotone form; use two_first_derivatives (brookshaw is monotone at its own stable step)"
+        )));
+    }
+    if ctx.artificial.is_some() {
+        return Err(Error::Invalid(
+            "the monotone limiter does not combine with artificial conductivity".into(),
+        ));
+    }
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "the limited rate needs the stage's step, a positive finite dt; got {dt}"
+        )));
+    }
+    let n = ctx.set.len();
+    if t.len() != n {
+        return Err(Error::Invalid(format!(
+            "field has {} values for {n} particles",
+            t.len()
+        )));
+    }
+    out.du_dt.resize(n, 0.0);
+    out.magnitude.clear();
+    if path == Path::Reference {
+        out.magnitude.resize(n, 0.0);
+    }
+    Ok(with_kernel!(ctx.kernel, K => {
+        let kern = Normalised::<K>::new(ctx.set.dim());
+        match path {
+            Path::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, out),
+            Path::Fast => monotone::fast(FastForm(kern), ctx, t, dt, out),
+        }
+    }))
+}
+
 /// Runs `body(a)` for every particle into `out[a]`: serially on the reference path.
 pub(crate) fn serial<T>(out: &mut [T], mut body: impl FnMut(usize) -> T) {
     for (a, o) in out.iter_mut().enumerate() {
@@ -341,10 +399,13 @@ pub(crate) fn serial<T>(out: &mut [T], mut body: impl FnMut(usize) -> T) {
     }
 }
 
-/// Rayon over chunks of particles; each chunk runs `chunk(start, out_chunk)`.
+/// Particles per rayon task on the fast paths: large enough to amortise the task, small
+/// enough to balance two to a few dozen threads.
+pub(crate) const CHUNK: usize = 256;
+
+/// Rayon over chunks of [`CHUNK`] particles; each chunk runs `chunk(start, out_chunk)`.
 pub(crate) fn parallel<T: Send>(out: &mut [T], chunk: impl Fn(usize, &mut [T]) + Sync) {
     use rayon::prelude::*;
-    const CHUNK: usize = 256;
     out.par_chunks_mut(CHUNK)
         .enumerate()
         .for_each(|(c, o)| chunk(c * CHUNK, o));

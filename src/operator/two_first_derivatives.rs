@@ -40,9 +40,10 @@ fn gradient_from(pair: &Pair, m_b: f64, diff: f64, f_a: f64) -> [f64; 3] {
     [c * pair.rhat[0], c * pair.rhat[1], c * pair.rhat[2]]
 }
 
-/// m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)], as its two halves.
+/// m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)], as its two halves:
+/// their sum is particle a's share of the pair flux (the monotone limiter's F_ab / m_a).
 #[inline(always)]
-fn divergence_term<F: Form>(
+pub(crate) fn divergence_term<F: Form>(
     form: F,
     ctx: &Context,
     q: &[[f64; 3]],
@@ -154,8 +155,25 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes,
 /// in three passes (gradient, flux, divergence).
 pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
+    let tables = gradient_and_flux_fast(form, ctx, t, out);
+    let (tab, q) = (&tables, &out.flux);
+    parallel(&mut out.du_dt, |start, o| {
+        divergence_chunk(form.0, ctx, tab, q, start, o)
+    });
+    out.tables = tables;
+}
+
+/// The fast path's first two passes: G into `out.gradient`, Q = K G into `out.flux`. Returns
+/// the filled kernel tables (taken from `out`; give them back when done).
+pub(crate) fn gradient_and_flux_fast<K: Kernel>(
+    form: FastForm<K>,
+    ctx: &Context,
+    t: &[f64],
+    out: &mut Rates,
+) -> KernelTables {
     let n = t.len();
     resize(out, n);
+    out.du_dt.resize(n, 0.0);
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
     let tab = &tables;
@@ -168,11 +186,7 @@ pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: 
             *qa = apply(&ctx.conductivity.tensor[start + i], g[start + i]);
         }
     });
-    let q = &out.flux;
-    parallel(&mut out.du_dt, |start, o| {
-        divergence_chunk(form.0, ctx, tab, q, start, o)
-    });
-    out.tables = tables;
+    tables
 }
 
 /// Particle a's side of its gradient pairs, and where the neighbours' numbers are.
@@ -208,7 +222,7 @@ impl<K: Kernel> PairLanes<5, 3> for GradientLanes<'_, K> {
 }
 
 /// Particle a's side of its divergence pairs, and where the neighbours' numbers are.
-struct DivergenceLanes<'a, K: Kernel> {
+pub(crate) struct DivergenceLanes<'a, K: Kernel> {
     kern: Normalised<K>,
     ctx: &'a Context<'a>,
     tab: &'a KernelTables,
@@ -218,6 +232,31 @@ struct DivergenceLanes<'a, K: Kernel> {
     scale_a: f64,
     qa: [f64; 3],
     oa: [f64; 2],
+}
+
+impl<'a, K: Kernel> DivergenceLanes<'a, K> {
+    /// Particle a's divergence pairs over the fluxes `q`.
+    #[inline(always)]
+    pub(crate) fn of(
+        kern: Normalised<K>,
+        ctx: &'a Context<'a>,
+        tab: &'a KernelTables,
+        q: &'a [[f64; 3]],
+        a: usize,
+    ) -> Self {
+        let set = ctx.set;
+        DivergenceLanes {
+            kern,
+            ctx,
+            tab,
+            q,
+            xa: set.position(a),
+            inv_ha: tab.inv_h[a],
+            scale_a: tab.dw_scale[a],
+            qa: q[a],
+            oa: [set.omega[a], set.rho[a]],
+        }
+    }
 }
 
 impl<K: Kernel> PairLanes<11, 2> for DivergenceLanes<'_, K> {
@@ -286,20 +325,9 @@ fn divergence_chunk<K: Kernel>(
     start: usize,
     out: &mut [f64],
 ) {
-    let set = ctx.set;
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
-        let lanes = DivergenceLanes {
-            kern,
-            ctx,
-            tab,
-            q,
-            xa: set.position(a),
-            inv_ha: tab.inv_h[a],
-            scale_a: tab.dw_scale[a],
-            qa: q[a],
-            oa: [set.omega[a], set.rho[a]],
-        };
+        let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
         let [sa, sb] = gather_sum(ctx.neighbours.of(a), &lanes);
         *o = sa + sb;
     }

@@ -54,6 +54,18 @@ fn in_annulus(r: f64) -> bool {
     r > R_INNER && r < R_OUTER
 }
 
+/// Heat outside the annulus, Σ_{r ∉ (0.5, 0.7)} V_a (T_a − 10), and the same with |T_a − 10|:
+/// the first lets undershoots below 10 cancel heat that leaked out, the second does not.
+pub fn leak(set: &crate::particles::ParticleSet, t: &[f64]) -> (f64, f64) {
+    (0..set.len())
+        .filter(|&a| !in_annulus(radius(set.position(a))))
+        .map(|a| {
+            let e = set.volume(a) * (t[a] - T_BACKGROUND);
+            (e, e.abs())
+        })
+        .fold((0.0, 0.0), |(s, m), (e, ea)| (s + e, m + ea))
+}
+
 /// Initial condition: 12 where 0.5 < r < 0.7 and |φ| < π/12, else 10.
 pub fn initial(x: [f64; 3]) -> f64 {
     let phi = x[1].atan2(x[0]);

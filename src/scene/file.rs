@@ -87,6 +87,8 @@ pub struct OperatorSection {
     pub name: Option<String>,
     /// fast | reference.
     pub path: Option<String>,
+    /// Flux-limited (monotone) explicit stages.
+    pub monotone: Option<bool>,
 }
 
 /// Artificial conductivity parameters.

@@ -119,6 +119,8 @@ pub struct Scene {
     pub operator: OperatorName,
     /// Path.
     pub path: Path,
+    /// Flux-limited explicit stages: no particle leaves its neighbourhood's range.
+    pub monotone: bool,
     /// K.
     pub conductivity: ConductivitySpec,
     /// Pair mean for per-particle isotropic k.
@@ -669,6 +671,23 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
     if t.integrator.is_some() && !matches!(stepper, Stepper::Explicit(_)) {
         return Err(r.err("time", "integrator", "applies to the explicit stepper only"));
     }
+    let monotone = raw.operator.monotone.unwrap_or(false);
+    if monotone {
+        let refuse = |why: String| Err(r.err("operator", "monotone", why));
+        if !crate::operator::has_monotone_form(operator) {
+            return refuse(format!(
+                "{operator} has no monotone form; use two_first_derivatives (brookshaw is monotone already at its stable step)"
+            ));
+        }
+        if artificial.is_some() {
+            return refuse("does not combine with conductivity.artificial_conductivity (the limiter bounds 2FD's pair fluxes only)".into());
+        }
+        match stepper {
+            Stepper::Explicit(_) => {}
+            Stepper::Rkl2 => return refuse("needs the explicit stepper (euler or rk2): RKL2's stages are not convex combinations of forward-Euler steps, so no per-stage limit bounds them".into()),
+            Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler or rk2): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages".into()),
+        }
+    }
     let t_end = positive(r, "time", "t_end", t.t_end.unwrap_or(preset.t_end(dim)))?;
     let safety = t.safety.unwrap_or(0.9);
     if !(safety > 0.0 && safety <= 1.0) {
@@ -689,6 +708,7 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
         hfact,
         operator,
         path,
+        monotone,
         conductivity,
         mean,
         artificial,

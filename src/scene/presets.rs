@@ -682,7 +682,8 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          hfact = 1.2\n\n\
          [operator]\n\
          name = \"two_first_derivatives\"  # brookshaw | espanol_revenga | direct_second_derivative | two_first_derivatives\n\
-         path = \"fast\"                 # fast | reference\n\n\
+         path = \"fast\"                 # fast | reference\n\
+         monotone = false              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\n\
          [conductivity]\n{k}\n\
          [initial]\n{initial}\n\
          [time]\n\

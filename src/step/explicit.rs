@@ -52,7 +52,8 @@ impl Workspace {
     }
 }
 
-/// Advances `t` by `dt`.
+/// Advances `t` by `dt`. Each stage is a forward-Euler step of `dt` (SSP-RK2's second is
+/// averaged with the start), so a monotone system keeps every stage inside its bounds.
 pub fn step(
     sys: &mut Diffusion,
     integrator: Integrator,
@@ -60,7 +61,7 @@ pub fn step(
     dt: f64,
     ws: &mut Workspace,
 ) -> Result<()> {
-    sys.dtdt(t, &mut ws.k1)?;
+    sys.dtdt_stage(t, dt, &mut ws.k1)?;
     match integrator {
         Integrator::Euler => {
             for (x, k) in t.iter_mut().zip(&ws.k1) {
@@ -71,7 +72,7 @@ pub fn step(
             for a in 0..t.len() {
                 ws.stage[a] = t[a] + dt * ws.k1[a];
             }
-            sys.dtdt(&ws.stage, &mut ws.k1)?;
+            sys.dtdt_stage(&ws.stage, dt, &mut ws.k1)?;
             for a in 0..t.len() {
                 t[a] = 0.5 * t[a] + 0.5 * (ws.stage[a] + dt * ws.k1[a]);
             }

@@ -11,7 +11,9 @@ use crate::conductivity::{Conductivity, NonlinearK};
 use crate::error::{Error, Result};
 use crate::kernel::KernelName;
 use crate::neighbours::NeighbourList;
-use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
+use crate::operator::{
+    limited_rate, rate, ArtificialConductivity, Context, LimiterCount, OperatorName, Rates,
+};
 use crate::particles::ParticleSet;
 use crate::Path;
 
@@ -47,6 +49,10 @@ pub struct Diffusion<'a> {
     pub evaluations: usize,
     /// The last evaluation's output (du/dt, and G for 2FD).
     pub rates: Rates,
+    /// Explicit stages use the monotone (flux-limited) rate ([`limited_rate`]).
+    pub monotone: bool,
+    /// What the limiter did, summed over the limited evaluations.
+    pub limiter: LimiterCount,
     current_k: Option<Conductivity>,
 }
 
@@ -74,6 +80,8 @@ impl<'a> Diffusion<'a> {
             artificial,
             evaluations: 0,
             rates: Rates::new(set.len()),
+            monotone: false,
+            limiter: LimiterCount::default(),
             current_k: None,
         }
     }
@@ -107,8 +115,19 @@ impl<'a> Diffusion<'a> {
         }
     }
 
-    /// dT/dt = (du/dt)/c_v into `out`.
+    /// dT/dt = (du/dt)/c_v into `out`: the operator's own rate, never limited (the spectrum
+    /// estimate, the implicit stepper and the snapshots' du/dt read this).
     pub fn dtdt(&mut self, t: &[f64], out: &mut [f64]) -> Result<()> {
+        self.evaluate(t, None, out)
+    }
+
+    /// dT/dt for one forward-Euler stage of length `dt`: limited when [`Self::monotone`] is
+    /// set, so the stage keeps every particle inside its neighbourhood's range.
+    pub fn dtdt_stage(&mut self, t: &[f64], dt: f64, out: &mut [f64]) -> Result<()> {
+        self.evaluate(t, self.monotone.then_some(dt), out)
+    }
+
+    fn evaluate(&mut self, t: &[f64], limit_dt: Option<f64>, out: &mut [f64]) -> Result<()> {
         self.evaluations += 1;
         if let ConductivitySource::Nonlinear(nl) = &self.conductivity {
             self.current_k = Some(nl.conductivity(t, self.set.dim())?);
@@ -126,7 +145,13 @@ impl<'a> Diffusion<'a> {
             c_v: self.c_v,
             artificial: self.artificial,
         };
-        rate(self.op, self.path, &ctx, t, &mut self.rates)?;
+        match limit_dt {
+            None => rate(self.op, self.path, &ctx, t, &mut self.rates)?,
+            Some(dt) => {
+                let count = limited_rate(self.op, self.path, &ctx, t, dt, &mut self.rates)?;
+                self.limiter.add(count);
+            }
+        }
         let inv = 1.0 / self.c_v;
         for (o, d) in out.iter_mut().zip(&self.rates.du_dt) {
             *o = d * inv;

@@ -13,6 +13,7 @@ mod checkerboard;
 mod classes;
 mod convergence;
 pub mod figures;
+mod history;
 mod kernels_study;
 pub mod output;
 mod params;

@@ -43,9 +43,10 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "checkerboard" => super::checkerboard::run(case),
         "convergence" => super::convergence::run(case),
         "scene_sweep" => super::scene_sweep::run(case, root),
+        "history" => super::history::run(case, root),
         k => Err(format!(
             "case `{}`: unknown kind `{k}`; expected scene, sine_accuracy, spectrum, \
-             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff, checkerboard, convergence or scene_sweep",
+             kernel_shapes, kernel_errors, hfact_sweep, neighbour_classes, tradeoff, checkerboard, convergence, scene_sweep or history",
             case.name
         )),
     }

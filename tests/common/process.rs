@@ -51,7 +51,8 @@ pub fn same_outputs(a: &Path, b: &Path) {
             let strip = |v: &[u8]| -> String {
                 String::from_utf8_lossy(v)
                     .lines()
-                    .filter(|l| !l.contains("wall_seconds"))
+                    // The wall-clock fields (wall_seconds, seconds_per_step) differ by run.
+                    .filter(|l| !l.contains("wall_seconds") && !l.contains("seconds_per_step"))
                     .collect::<Vec<_>>()
                     .join("\n")
             };

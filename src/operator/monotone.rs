@@ -1,0 +1,406 @@
+//! Monotone two first derivatives: flux-corrected transport (Zalesak 1979) on 2FD's own pair
+//! fluxes, with a low-order flux of zero.
+//!
+//! 2FD's rate is a sum of antisymmetric pair fluxes: m_a du_a/dt = Σ_b F_ab with
+//! F_ab = m_a m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)] = −F_ba. A
+//! forward-Euler step of length dt (one stage of SSP-RK2) is limited pair by pair:
+//! 1. the bounds T_a^max, T_a^min over a and its neighbours at the start of the stage;
+//! 2. the inflow and outflow P_a^± = Σ_b max(F_ab, 0), Σ_b min(F_ab, 0), and the room left
+//!    Q_a^± = m_a c_v (T_a^max − T_a)/dt, m_a c_v (T_a^min − T_a)/dt;
+//! 3. R_a^± = min(1, Q_a^±/P_a^±), 1 where P_a^± = 0;
+//! 4. α_ab = min(R_a^+, R_b^−) where F_ab > 0, min(R_a^−, R_b^+) otherwise: symmetric, so
+//!    Σ m u is conserved exactly as by 2FD itself;
+//! 5. m_a du_a/dt = Σ_b α_ab F_ab.
+//!
+//! The inflow that reaches a is at most R_a^+ P_a^+ ≤ Q_a^+, and the outflow at least Q_a^−,
+//! so the stage ends inside [T_a^min, T_a^max] for any dt: a discrete maximum principle
+//! without a smaller step.
+//!
+//! Zalesak's bound is the worst case (every outflow cut while every inflow arrives). 2FD's
+//! pair fluxes are individually large and cancel in the sum, so on a smooth field one pass
+//! already cuts most of them (a sine mode: 80% of the pairs, 18× the error). The limiter is
+//! therefore iterated (Schär & Smolarkiewicz 1996; Kuzmin's iterative FCT): what a pass let
+//! through is added to the rate, the room left is recomputed from it, and the fluxes still
+//! held back are limited again, up to [`PASSES`] times or until a pass lets nothing more
+//! through. Every pass keeps the bound and the symmetry of α, so the stage stays bounded and
+//! conservative.
+//!
+//! A particle whose shares all went through by the last pass gets 2FD's rate bit for bit
+//! (each path returns its own unlimited sum). Everything here is divided by m_a (the shares
+//! f_ab = F_ab/m_a that 2FD's divergence pass sums), which leaves every R and α unchanged.
+//!
+//! Why this form (`verification/monotonicity.md` has the measurements): a linear stencil
+//! cannot be monotone for κ_⊥ = 0 (Huang 2015), so the limiter is nonlinear; a zero low-order
+//! flux adds no diffusion across the field, unlike a Brookshaw-type low-order flux, and keeps
+//! 2FD's stable step. The cost is 8 bytes per pair and, per rate evaluation, one pass that
+//! keeps the pair fluxes plus a light pass (two gathers per pair) per limiter pass.
+
+use super::two_first_derivatives::{self, DivergenceLanes};
+use super::{Context, FastForm, Form, Rates, CHUNK};
+use crate::kernel::Kernel;
+use crate::lanes::{at, gather_sum_each, PairSink};
+use multiversion::multiversion;
+use rayon::prelude::*;
+
+/// Limiter passes at most per rate evaluation; each lets through a share of what the last one
+/// held back. Measured (`verification/monotonicity.md`): one pass cuts 80% of a sine mode's
+/// pairs (l1 18× 2FD's), two cut none; passes beyond two change the ring's and the slab's l1
+/// by under 1% and cost 10% of a step each.
+pub const PASSES: usize = 2;
+
+/// What the limiter did in one rate evaluation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LimiterCount {
+    /// Directed pairs (a, b) with a non-zero flux.
+    pub pairs: u64,
+    /// Those whose flux the limiter reduced (held back in part after the last pass).
+    pub limited: u64,
+    /// Limiter passes made.
+    pub passes: u64,
+}
+
+impl LimiterCount {
+    /// Adds another evaluation's counts.
+    pub fn add(&mut self, other: LimiterCount) {
+        self.pairs += other.pairs;
+        self.limited += other.limited;
+        self.passes += other.passes;
+    }
+
+    /// limited / pairs, or 0 when no pair had a flux.
+    pub fn fraction(&self) -> f64 {
+        if self.pairs == 0 {
+            0.0
+        } else {
+            self.limited as f64 / self.pairs as f64
+        }
+    }
+}
+
+/// Fast-path storage, kept between evaluations so a run allocates it once.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LimiterScratch {
+    /// The share f_ab still held back, for every entry of the neighbour list, in its order.
+    held: Vec<f64>,
+    /// Each particle's state, and the next pass's.
+    particles: [Vec<Particle>; 2],
+}
+
+/// A particle's side of the limiter.
+#[derive(Clone, Copy, Debug, Default)]
+struct Particle {
+    /// [T^min, T^max] over the particle and its neighbours at the start of the stage.
+    bounds: [f64; 2],
+    /// Rate let through so far.
+    accepted: f64,
+    /// [R^+, R^−] for the next pass.
+    ratios: [f64; 2],
+    /// The fast path's unlimited sum (2FD's rate bit for bit).
+    unlimited: f64,
+    /// Pairs of the row with a non-zero flux.
+    flowing: u32,
+    /// Some share of the row is still held back: the rate is what went through. Otherwise
+    /// every share went through and the rate is 2FD's own sum (the same number up to its
+    /// order of addition), so a field the limiter leaves alone gets 2FD's rate exactly.
+    cut: bool,
+}
+
+/// min(1, room/flow), 1 where nothing flows: the share of a particle's inflow (or outflow)
+/// that fits inside its bound. `room` and `flow` have the same sign (or room is 0).
+#[inline(always)]
+fn ratio(room: f64, flow: f64) -> f64 {
+    if flow == 0.0 {
+        1.0
+    } else {
+        (room / flow).min(1.0)
+    }
+}
+
+/// α_ab for a's share `f` of the pair flux, from a's and b's [R^+, R^−].
+#[inline(always)]
+fn alpha(f: f64, ra: [f64; 2], rb: [f64; 2]) -> f64 {
+    if f > 0.0 {
+        ra[0].min(rb[1])
+    } else {
+        ra[1].min(rb[0])
+    }
+}
+
+/// [R^+, R^−] of a particle at T_a = `t` once `accepted` of rate went through: its room
+/// [Q^+, Q^−] = c_v (bound − T_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
+/// where round-off in what was accepted would flip its sign) over the inflow and outflow
+/// [P^+, P^−] still held back in `row`.
+#[inline(always)]
+fn ratios(c_v: f64, dt: f64, t: f64, [lo, hi]: [f64; 2], accepted: f64, row: &[f64]) -> [f64; 2] {
+    let (mut inflow, mut outflow) = (0.0, 0.0);
+    for &f in row {
+        inflow += f.max(0.0);
+        outflow += f.min(0.0);
+    }
+    let room_up = (c_v * (hi - t) / dt - accepted).max(0.0);
+    let room_down = (c_v * (lo - t) / dt - accepted).min(0.0);
+    [ratio(room_up, inflow), ratio(room_down, outflow)]
+}
+
+/// Particle a before the first pass: its bounds, and its ratios with nothing accepted.
+#[inline(always)]
+fn start(c_v: f64, dt: f64, t: &[f64], nb: &[u32], a: usize, row: &[f64]) -> Particle {
+    let (mut lo, mut hi) = (t[a], t[a]);
+    for &b in nb {
+        let tb = at(t, b as usize);
+        lo = lo.min(tb);
+        hi = hi.max(tb);
+    }
+    Particle {
+        bounds: [lo, hi],
+        accepted: 0.0,
+        ratios: ratios(c_v, dt, t[a], [lo, hi], 0.0, row),
+        unlimited: 0.0,
+        flowing: row.iter().map(|&f| (f != 0.0) as u32).sum(),
+        cut: false,
+    }
+}
+
+/// What one pass did over some rows.
+#[derive(Clone, Copy, Debug, Default)]
+struct Pass {
+    /// Pairs still held back in part.
+    held: u64,
+    /// Some share went through.
+    moved: bool,
+}
+
+impl Pass {
+    fn join(self, o: Pass) -> Pass {
+        Pass {
+            held: self.held + o.held,
+            moved: self.moved || o.moved,
+        }
+    }
+}
+
+/// One limiter pass over particle a's row (`row`, the shares still held back, keeps what
+/// this pass holds back): α from a's and its neighbours' ratios in `old`, then a's new state.
+#[inline(always)]
+fn pass_particle(
+    c_v: f64,
+    dt: f64,
+    t: &[f64],
+    nb: &[u32],
+    a: usize,
+    row: &mut [f64],
+    old: &[Particle],
+) -> (Particle, Pass) {
+    let p = old[a];
+    let mut through = 0.0;
+    let mut pass = Pass::default();
+    for (g, &b) in row.iter_mut().zip(nb) {
+        if *g == 0.0 {
+            continue;
+        }
+        let al = alpha(*g, p.ratios, at(old, b as usize).ratios);
+        through += al * *g;
+        pass.moved |= al > 0.0;
+        *g -= al * *g;
+        pass.held += (*g != 0.0) as u64;
+    }
+    let accepted = p.accepted + through;
+    let next = Particle {
+        accepted,
+        ratios: ratios(c_v, dt, t[a], p.bounds, accepted, row),
+        cut: pass.held > 0,
+        ..p
+    };
+    (next, pass)
+}
+
+/// The passes, over `rows` (the neighbour list's shares) and `state` (the particles, and room
+/// for the next pass's): `each_pass` runs one pass over every particle and reports it.
+fn iterate(
+    state: &mut [Vec<Particle>; 2],
+    mut each_pass: impl FnMut(&[Particle], &mut [Particle]) -> Pass,
+) -> (u64, u64) {
+    let mut held = 0;
+    let mut passes = 0;
+    for _ in 0..PASSES {
+        let [old, new] = state;
+        let pass = each_pass(old, new);
+        state.swap(0, 1);
+        passes += 1;
+        held = pass.held;
+        if pass.held == 0 || !pass.moved {
+            break;
+        }
+    }
+    (held, passes)
+}
+
+/// Reference path: 2FD's reference passes for Q, then the limiter one pair at a time, in list
+/// order, serially. `out.magnitude` keeps 2FD's round-off scale.
+pub(crate) fn reference<F: Form>(
+    form: F,
+    ctx: &Context,
+    t: &[f64],
+    dt: f64,
+    out: &mut Rates,
+) -> LimiterCount {
+    two_first_derivatives::reference(form, ctx, t, out);
+    let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
+    let unlimited = out.du_dt.clone();
+    let q = &out.flux;
+    let mut held = vec![0.0; nl.pairs()];
+    let mut state = [Vec::with_capacity(n), vec![Particle::default(); n]];
+    for a in 0..n {
+        let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
+        for (g, &b) in row.iter_mut().zip(nl.of(a)) {
+            let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, q, a, b as usize);
+            *g = ta + tb;
+        }
+        state[0].push(start(c_v, dt, t, nl.of(a), a, row));
+    }
+    let (limited, passes) = iterate(&mut state, |old, new| {
+        let mut total = Pass::default();
+        for a in 0..n {
+            let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
+            let (p, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, old);
+            new[a] = p;
+            total = total.join(pass);
+        }
+        total
+    });
+    for ((d, p), u) in out.du_dt.iter_mut().zip(&state[0]).zip(unlimited) {
+        *d = if p.cut { p.accepted } else { u };
+    }
+    LimiterCount {
+        pairs: state[0].iter().map(|p| p.flowing as u64).sum(),
+        limited,
+        passes,
+    }
+}
+
+/// The neighbour-list entries of each chunk of [`CHUNK`] particles, as disjoint slices.
+fn rows_by_chunk<'a>(held: &'a mut [f64], offsets: &[usize]) -> Vec<&'a mut [f64]> {
+    let n = offsets.len() - 1;
+    let mut rest = held;
+    let mut pieces = Vec::with_capacity(n.div_ceil(CHUNK));
+    for first in (0..n).step_by(CHUNK) {
+        let end = (first + CHUNK).min(n);
+        let (piece, tail) = std::mem::take(&mut rest).split_at_mut(offsets[end] - offsets[first]);
+        pieces.push(piece);
+        rest = tail;
+    }
+    pieces
+}
+
+/// Fast path: 2FD's gradient and flux passes, one lane pass that keeps every f_ab (and 2FD's
+/// unlimited sum), then the limiter passes, rayon over particle chunks. Every sum runs over
+/// one particle's row in list order, so the result is the same for any thread count.
+pub(crate) fn fast<K: Kernel>(
+    form: FastForm<K>,
+    ctx: &Context,
+    t: &[f64],
+    dt: f64,
+    out: &mut Rates,
+) -> LimiterCount {
+    let tables = two_first_derivatives::gradient_and_flux_fast(form, ctx, t, out);
+    let mut scratch = std::mem::take(&mut out.limiter);
+    let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
+    scratch.held.resize(nl.pairs(), 0.0);
+    for s in &mut scratch.particles {
+        s.resize(n, Particle::default());
+    }
+    {
+        let (tab, q) = (&tables, &out.flux);
+        scratch.particles[0]
+            .par_chunks_mut(CHUNK)
+            .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
+            .enumerate()
+            .for_each(|(c, (o, rows))| keep_chunk(form.0, ctx, tab, q, t, dt, c * CHUNK, o, rows));
+    }
+    let held = &mut scratch.held;
+    let (limited, passes) = iterate(&mut scratch.particles, |old, new| {
+        new.par_chunks_mut(CHUNK)
+            .zip(rows_by_chunk(held, &nl.offsets))
+            .enumerate()
+            .map(|(c, (o, rows))| pass_chunk(c_v, dt, t, nl, old, c * CHUNK, o, rows))
+            .reduce(Pass::default, Pass::join)
+    });
+    let state = &scratch.particles[0];
+    out.du_dt
+        .par_iter_mut()
+        .zip(state.par_iter())
+        .for_each(|(d, p)| *d = if p.cut { p.accepted } else { p.unlimited });
+    let pairs = state.iter().map(|p| p.flowing as u64).sum();
+    out.tables = tables;
+    out.limiter = scratch;
+    LimiterCount {
+        pairs,
+        limited,
+        passes,
+    }
+}
+
+/// Keeps a's shares f_ab = ta + tb in its row.
+struct Keep<'a>(&'a mut [f64]);
+
+impl PairSink<2> for Keep<'_> {
+    #[inline(always)]
+    fn put(&mut self, k: usize, t: &[f64; 2]) {
+        if let Some(f) = self.0.get_mut(k) {
+            *f = t[0] + t[1];
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
+fn keep_chunk<K: Kernel>(
+    kern: crate::kernel::Normalised<K>,
+    ctx: &Context,
+    tab: &super::KernelTables,
+    q: &[[f64; 3]],
+    t: &[f64],
+    dt: f64,
+    first: usize,
+    out: &mut [Particle],
+    rows: &mut [f64],
+) {
+    let offsets = &ctx.neighbours.offsets;
+    let base = offsets[first];
+    for (i, o) in out.iter_mut().enumerate() {
+        let a = first + i;
+        let nb = ctx.neighbours.of(a);
+        let row = &mut rows[offsets[a] - base..offsets[a + 1] - base];
+        let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
+        // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
+        let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
+        *o = Particle {
+            unlimited: sa + sb,
+            ..start(ctx.c_v, dt, t, nb, a, row)
+        };
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
+fn pass_chunk(
+    c_v: f64,
+    dt: f64,
+    t: &[f64],
+    nl: &crate::neighbours::NeighbourList,
+    old: &[Particle],
+    first: usize,
+    out: &mut [Particle],
+    rows: &mut [f64],
+) -> Pass {
+    let base = nl.offsets[first];
+    let mut total = Pass::default();
+    for (i, o) in out.iter_mut().enumerate() {
+        let a = first + i;
+        let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
+        let (p, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, old);
+        *o = p;
+        total = total.join(pass);
+    }
+    total
+}

@@ -1,0 +1,391 @@
+//! The monotone (flux-limited) 2FD rate: local bounds, conservation, fast against reference,
+//! 2FD's rate where the limiter holds nothing back, determinism, and the scene contract.
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use common::{lattices, n_for, prepared, psd_from};
+use proptest::prelude::*;
+use proptest::test_runner::{Config, FileFailurePersistence};
+use sph_diffusion::conductivity::Conductivity;
+use sph_diffusion::kernel::KernelName;
+use sph_diffusion::operator::{limited_rate, rate, Context, OperatorName, Rates};
+use sph_diffusion::particles::{Lattice, SplitMix64};
+use sph_diffusion::setup::Prepared;
+use sph_diffusion::step::timestep::estimate;
+use sph_diffusion::step::Diffusion;
+use sph_diffusion::Path;
+
+const EPS: f64 = f64::EPSILON;
+const OP: OperatorName = OperatorName::TwoFirstDerivatives;
+
+#[derive(Clone, Debug)]
+struct Case {
+    lattice: Lattice,
+    kernel: KernelName,
+    jitter: f64,
+    seed: u64,
+    tensor: [[i32; 3]; 3],
+    /// 0 steps, 1 spikes, 2 noise, 3 a smooth mode.
+    data: u8,
+    /// dt as a multiple of the stable forward-Euler step.
+    dt_factor: f64,
+}
+
+fn case() -> impl Strategy<Value = Case> {
+    (
+        1usize..=3,
+        0usize..2,
+        prop::sample::select(vec![KernelName::M4, KernelName::WendlandC2, KernelName::M6]),
+        0u32..=30,
+        0u64..1000,
+        prop::array::uniform3(prop::array::uniform3(-4i32..=4)),
+        0u8..4,
+        prop::sample::select(vec![0.5, 1.0, 10.0]),
+    )
+        .prop_map(|(dim, li, kernel, jit, seed, tensor, data, dt_factor)| {
+            let ls = lattices(dim);
+            Case {
+                lattice: ls[li % ls.len()],
+                kernel,
+                jitter: jit as f64 / 100.0,
+                seed,
+                tensor,
+                data,
+                dt_factor,
+            }
+        })
+}
+
+/// Rough data: steps, isolated spikes, noise, or a smooth mode (which the limiter should
+/// mostly leave alone).
+fn rough_field(p: &Prepared, data: u8, seed: u64) -> Vec<f64> {
+    let mut rng = SplitMix64::new(seed ^ 0x5EED);
+    (0..p.set.len())
+        .map(|a| {
+            let x = p.set.position(a);
+            match data {
+                0 => 10.0 + 2.0 * ((x[0] + 0.3 * x[1] > 0.1) as u8 as f64),
+                1 => 1.0 + 5.0 * ((rng.symmetric() > 0.9) as u8 as f64),
+                2 => rng.symmetric(),
+                _ => (3.0 * x[0]).sin() + (2.0 * x[1] - x[2]).cos(),
+            }
+        })
+        .collect()
+}
+
+fn stable_dt(p: &Prepared, k: &Conductivity, kernel: KernelName, t: &[f64]) -> f64 {
+    let mut sys = Diffusion::fixed(OP, Path::Fast, &p.set, &p.neighbours, kernel, k.clone());
+    let s = estimate(&mut sys, t, 40).unwrap();
+    if s.radius > 0.0 {
+        2.0 / s.radius
+    } else {
+        1.0
+    }
+}
+
+proptest! {
+    #![proptest_config(Config {
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
+        cases: 32,
+        ..Config::default()
+    })]
+
+    /// One forward-Euler step with the limited rate stays inside every particle's local
+    /// bounds, conserves Σ m u, and the fast path equals the reference path.
+    #[test]
+    fn a_limited_step_keeps_local_bounds_conserves_and_paths_agree(c in case()) {
+        let n = n_for(c.lattice, c.kernel, 1.2, c.jitter);
+        let p = prepared(c.lattice, n, c.jitter, c.seed, c.kernel, 1.2);
+        let dim = p.set.dim();
+        let k = Conductivity::constant_tensor(p.set.len(), psd_from(&c.tensor, dim)).unwrap();
+        let ctx = Context::new(&p.set, &p.neighbours, c.kernel, &k);
+        let t = rough_field(&p, c.data, c.seed);
+        let dt = c.dt_factor * stable_dt(&p, &k, c.kernel, &t);
+        let mut r = Rates::new(t.len());
+        let mut f = Rates::new(t.len());
+        limited_rate(OP, Path::Reference, &ctx, &t, dt, &mut r).unwrap();
+        limited_rate(OP, Path::Fast, &ctx, &t, dt, &mut f).unwrap();
+        let nb = &p.neighbours;
+        let n_ngb = (0..t.len()).map(|a| nb.of(a).len()).max().unwrap() as f64;
+        // 2FD's own fast/reference bound (tests/operators.rs: reordering plus term evaluation).
+        let c_round = 2.0 * n_ngb + 64.0;
+        let m = &p.set.mass;
+        let t_scale = t.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+        for (path, rates) in [("reference", &r), ("fast", &f)] {
+            for a in 0..t.len() {
+                let (lo, hi) = nb.of(a).iter().fold((t[a], t[a]), |(lo, hi), &b| {
+                    (lo.min(t[b as usize]), hi.max(t[b as usize]))
+                });
+                let next = t[a] + dt * rates.du_dt[a];
+                // The bound holds exactly for the accepted sums; the sums themselves round
+                // by ≤ c_round ε of their terms' scale (2FD's magnitude), times dt, and the
+                // update adds an ε of T.
+                let tol = c_round * EPS * dt * r.magnitude[a] + 4.0 * EPS * t_scale;
+                prop_assert!(next >= lo - tol && next <= hi + tol,
+                    "{path} particle {a}: T {} → {next} outside [{lo}, {hi}] (tol {tol:e}, dt {dt:e})", t[a]);
+            }
+            // Σ m du: each accepted pair share appears once with each sign, α symmetric.
+            let total: f64 = (0..t.len()).map(|a| m[a] * rates.du_dt[a]).sum();
+            let scale: f64 = (0..t.len()).map(|a| m[a] * r.magnitude[a]).sum();
+            let c_sum = c_round + 2.0 * t.len() as f64;
+            prop_assert!(total.abs() <= c_sum * EPS * scale,
+                "{path}: Σ m du/dt = {total:e} (scale {scale:e})");
+        }
+        // The limiter is continuous in the pair fluxes, so the paths differ by what their
+        // fluxes differ: 2FD's bound at a, plus the rounding that reaches a through each
+        // neighbour's ratios (its own 2FD bound, weighted by m_b/m_a) in each of the passes.
+        for a in 0..t.len() {
+            let through_b: f64 = nb.of(a).iter()
+                .map(|&b| r.magnitude[b as usize] * m[b as usize] / m[a])
+                .sum();
+            let passes = sph_diffusion::operator::MONOTONE_PASSES as f64;
+            let tol = c_round * EPS * (2.0 + passes) * (r.magnitude[a] + through_b);
+            prop_assert!((r.du_dt[a] - f.du_dt[a]).abs() <= tol,
+                "particle {a}: reference {:e} fast {:e} (tol {tol:e})", r.du_dt[a], f.du_dt[a]);
+        }
+    }
+}
+
+/// On a smooth mode and on a linear field away from the periodic seam the limiter holds
+/// nothing back, and the rate is 2FD's bit for bit on both paths.
+#[test]
+fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
+    for dim in 1..=3 {
+        let l = lattices(dim)[0];
+        let n = [64, 32, 32][dim - 1];
+        let p = prepared(l, n, 0.0, 1, KernelName::M4, 1.2);
+        let k = Conductivity::constant_tensor(
+            p.set.len(),
+            psd_from(&[[4, 1, 0], [1, 3, 1], [0, 1, 2]], dim),
+        )
+        .unwrap();
+        let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+        let support = 2.0 * p.set.h.iter().copied().fold(0.0, f64::max);
+        let sine: Vec<f64> = (0..p.set.len())
+            .map(|a| (std::f64::consts::PI * p.set.pos[0][a]).sin())
+            .collect();
+        let linear: Vec<f64> = (0..p.set.len())
+            .map(|a| {
+                (0..dim)
+                    .map(|d| [0.7, -0.3, 0.2][d] * p.set.pos[d][a])
+                    .sum()
+            })
+            .collect();
+        for (name, t, reach) in [("sine", &sine, 0.0), ("linear", &linear, 5.0 * support)] {
+            let dt = stable_dt(&p, &k, KernelName::M4, t) * 0.9;
+            for path in [Path::Reference, Path::Fast] {
+                let mut plain = Rates::new(t.len());
+                let mut limited = Rates::new(t.len());
+                rate(OP, path, &ctx, t, &mut plain).unwrap();
+                let count = limited_rate(OP, path, &ctx, t, dt, &mut limited).unwrap();
+                let mut checked = 0;
+                for a in 0..t.len() {
+                    let inside = (0..dim).all(|d| {
+                        let x = p.set.pos[d][a] - p.set.domain.lo[d];
+                        x >= reach && x <= p.set.domain.len[d] - reach
+                    });
+                    if inside {
+                        checked += 1;
+                        assert_eq!(
+                            limited.du_dt[a].to_bits(),
+                            plain.du_dt[a].to_bits(),
+                            "{dim}D {name} {path:?} particle {a}: {} vs {}",
+                            limited.du_dt[a],
+                            plain.du_dt[a]
+                        );
+                    }
+                }
+                assert!(checked > 0, "{dim}D {name}: no particle checked");
+                if name == "sine" {
+                    assert_eq!(count.limited, 0, "{dim}D sine {path:?}: {count:?}");
+                }
+            }
+        }
+    }
+}
+
+/// The rate does not depend on the thread count: every sum runs over one particle's row in
+/// list order, and the pass count is an integer reduction.
+#[test]
+fn the_limited_rate_is_the_same_for_any_thread_count() {
+    let p = prepared(Lattice::Square, 48, 0.2, 7, KernelName::M4, 1.2);
+    let k = Conductivity::azimuthal(&p.set, 1.0, 0.0, [0.0, 0.0]).unwrap();
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+    let t = rough_field(&p, 0, 3);
+    let dt = stable_dt(&p, &k, KernelName::M4, &t);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut r = Rates::new(t.len());
+            let count = limited_rate(OP, Path::Fast, &ctx, &t, dt, &mut r).unwrap();
+            (r.du_dt, count)
+        })
+    };
+    let (one, c1) = run(1);
+    let (two, c2) = run(2);
+    let (three, c3) = run(3);
+    assert!(c1.limited > 0, "the case must exercise the limiter: {c1:?}");
+    assert_eq!((c1, c1), (c2, c3));
+    for a in 0..t.len() {
+        assert_eq!(one[a].to_bits(), two[a].to_bits(), "particle {a}");
+        assert_eq!(one[a].to_bits(), three[a].to_bits(), "particle {a}");
+    }
+}
+
+/// The operators without a monotone form, artificial conductivity and a bad dt are refused.
+#[test]
+fn limited_rate_refuses_what_it_cannot_bound() {
+    let p = prepared(Lattice::Square, 16, 0.0, 1, KernelName::M4, 1.2);
+    let k = Conductivity::isotropic(p.set.len(), 2, 1.0).unwrap();
+    let t = vec![1.0; p.set.len()];
+    let mut r = Rates::new(t.len());
+    let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+    for op in [
+        OperatorName::Brookshaw,
+        OperatorName::EspanolRevenga,
+        OperatorName::DirectSecondDerivative,
+    ] {
+        let e = limited_rate(op, Path::Fast, &ctx, &t, 1e-3, &mut r)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("no monotone form"), "{op}: {e}");
+    }
+    for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let e = limited_rate(OP, Path::Fast, &ctx, &t, dt, &mut r)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("positive finite dt"), "dt {dt}: {e}");
+    }
+    let mut with_ac = ctx;
+    with_ac.artificial = Some(sph_diffusion::operator::ArtificialConductivity {
+        alpha: 1.0,
+        v_sig: 1.0,
+    });
+    let e = limited_rate(OP, Path::Fast, &with_ac, &t, 1e-3, &mut r)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("artificial conductivity"), "{e}");
+}
+
+fn ring_scene(extra: &str) -> String {
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/scenes/ring.toml"
+    ))
+    .unwrap();
+    let base = base.replace(
+        "path = \"fast\"",
+        &format!("path = \"fast\"\nmonotone = true\n{extra}"),
+    );
+    base.replace("n = 64 ", "n = 32 ")
+        .replace("t_end = 200.0", "t_end = 50.0")
+}
+
+/// The scene key: refused with the steppers and options it cannot bound, each naming
+/// `operator.monotone` and its line.
+#[test]
+fn the_scene_refuses_combinations_without_a_bound() {
+    let cases = [
+        (
+            "name = \"brookshaw\"",
+            "[conductivity]\nk = 1.0",
+            "no monotone form",
+        ),
+        ("", "[time]\nstepper = \"rkl2\"", "RKL2"),
+        ("", "[time]\nstepper = \"implicit\"\ndt = 1.0", "implicit"),
+        (
+            "",
+            "[conductivity]\nartificial_conductivity = { alpha = 1.0, v_sig = 1.0 }",
+            "artificial_conductivity",
+        ),
+    ];
+    for (op, section, needle) in cases {
+        let src = format!(
+            "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\n{op}\nmonotone = true\n{section}\n"
+        );
+        let e = sph_diffusion::scene::parse("m.toml", &src)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("m.toml:6: operator.monotone"), "{needle}: {e}");
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+    // The option is off unless asked for, and the ring fixture parses with it on.
+    let sc = sph_diffusion::scene::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/scenes/ring.toml"
+    )))
+    .unwrap();
+    assert!(!sc.monotone);
+    assert!(
+        sph_diffusion::scene::parse("ring.toml", &ring_scene(""))
+            .unwrap()
+            .monotone
+    );
+}
+
+/// A monotone run, forward Euler and SSP-RK2, fast and reference: T stays in the initial
+/// range [10, 12] over the whole run (field_min/field_max are over every step), Σ m u is
+/// conserved, the summary reports the limiter, and both paths give the same summary.
+#[test]
+fn monotone_ring_runs_stay_in_the_initial_range() {
+    let mut l1 = Vec::new();
+    for integrator in ["euler", "rk2"] {
+        for path in ["fast", "reference"] {
+            let src = ring_scene("")
+                .replace(
+                    "integrator = \"rk2\"",
+                    &format!("integrator = \"{integrator}\""),
+                )
+                .replace("path = \"fast\"", &format!("path = \"{path}\""));
+            let sc = sph_diffusion::scene::parse("ring.toml", &src).unwrap();
+            let (s, _, _) = common::try_run(&sc, &format!("monotone_{integrator}_{path}")).unwrap();
+            let tag = format!("{integrator} {path}");
+            // Bounds hold to the round-off of T ≈ 12 over the run's steps.
+            assert!(
+                s.field_min.unwrap() >= 10.0 - 1e-12,
+                "{tag}: {:?}",
+                s.field_min
+            );
+            assert!(
+                s.field_max.unwrap() <= 12.0 + 1e-12,
+                "{tag}: {:?}",
+                s.field_max
+            );
+            assert!(
+                s.energy_rel_drift.unwrap().abs() <= 1e-12,
+                "{tag}: {:?}",
+                s.energy_rel_drift
+            );
+            let f = s.limited_fraction.expect("reported when on");
+            assert!(f > 0.0 && f < 1.0, "{tag}: limited_fraction {f}");
+            // Unlimited 2FD undershoots on this case (the guard against a test that cannot fail).
+            l1.push((tag, s.l1.unwrap()));
+        }
+    }
+    let plain =
+        sph_diffusion::scene::parse("ring.toml", &ring_scene("").replace("monotone = true", ""))
+            .unwrap();
+    let (s, _, _) = common::try_run(&plain, "monotone_off").unwrap();
+    assert!(
+        s.field_min.unwrap() < 10.0 - 1e-3,
+        "unlimited 2FD should undershoot here: {:?}",
+        s.field_min
+    );
+    assert!(s.limited_fraction.is_none());
+    // Fast and reference agree to round-off amplified over the run.
+    for pair in l1.chunks(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        assert!(
+            (a.1 - b.1).abs() <= 1e-9 * a.1,
+            "{} {} vs {} {}",
+            a.0,
+            a.1,
+            b.0,
+            b.1
+        );
+    }
+}
