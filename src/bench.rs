@@ -465,11 +465,20 @@ fn monotone_rows(
     let dt = 0.9 * 2.0 / spectrum.radius;
     let mut out = Rates::new(n);
     let fast = time(opts.runs, || {
-        limited_rate(op, Path::Fast, &ctx, &t, dt, &mut out).map(|_| ())
+        limited_rate(op, Path::Fast, &ctx, &t, dt, sys.limiter_passes, &mut out).map(|_| ())
     })?;
     let reference = if opts.reference {
         Some(time(opts.runs, || {
-            limited_rate(op, Path::Reference, &ctx, &t, dt, &mut out).map(|_| ())
+            limited_rate(
+                op,
+                Path::Reference,
+                &ctx,
+                &t,
+                dt,
+                sys.limiter_passes,
+                &mut out,
+            )
+            .map(|_| ())
         })?)
     } else {
         None

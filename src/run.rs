@@ -459,6 +459,7 @@ pub fn run_with_field(
         scene.artificial,
     );
     sys.monotone = scene.monotone;
+    sys.limiter_passes = scene.limiter_passes;
     let fingerprint = crate::checkpoint::fingerprint(scene);
     let state_path = opts.out_dir.join(format!("{}.checkpoint", scene.name));
     let resumed = if opts.resume {

@@ -18,6 +18,7 @@ use sph_diffusion::Path;
 
 const EPS: f64 = f64::EPSILON;
 const OP: OperatorName = OperatorName::TwoFirstDerivatives;
+const PASSES: usize = sph_diffusion::operator::DEFAULT_LIMITER_PASSES;
 
 #[derive(Clone, Debug)]
 struct Case {
@@ -30,6 +31,8 @@ struct Case {
     data: u8,
     /// dt as a multiple of the stable forward-Euler step.
     dt_factor: f64,
+    /// Limiter passes (every pass keeps the bounds).
+    passes: usize,
 }
 
 fn case() -> impl Strategy<Value = Case> {
@@ -42,19 +45,23 @@ fn case() -> impl Strategy<Value = Case> {
         prop::array::uniform3(prop::array::uniform3(-4i32..=4)),
         0u8..4,
         prop::sample::select(vec![0.5, 1.0, 10.0]),
+        1usize..=3,
     )
-        .prop_map(|(dim, li, kernel, jit, seed, tensor, data, dt_factor)| {
-            let ls = lattices(dim);
-            Case {
-                lattice: ls[li % ls.len()],
-                kernel,
-                jitter: jit as f64 / 100.0,
-                seed,
-                tensor,
-                data,
-                dt_factor,
-            }
-        })
+        .prop_map(
+            |(dim, li, kernel, jit, seed, tensor, data, dt_factor, passes)| {
+                let ls = lattices(dim);
+                Case {
+                    lattice: ls[li % ls.len()],
+                    kernel,
+                    jitter: jit as f64 / 100.0,
+                    seed,
+                    tensor,
+                    data,
+                    dt_factor,
+                    passes,
+                }
+            },
+        )
 }
 
 /// Rough data: steps, isolated spikes, noise, or a smooth mode (which the limiter should
@@ -104,8 +111,8 @@ proptest! {
         let dt = c.dt_factor * stable_dt(&p, &k, c.kernel, &t);
         let mut r = Rates::new(t.len());
         let mut f = Rates::new(t.len());
-        limited_rate(OP, Path::Reference, &ctx, &t, dt, &mut r).unwrap();
-        limited_rate(OP, Path::Fast, &ctx, &t, dt, &mut f).unwrap();
+        limited_rate(OP, Path::Reference, &ctx, &t, dt, c.passes, &mut r).unwrap();
+        limited_rate(OP, Path::Fast, &ctx, &t, dt, c.passes, &mut f).unwrap();
         let nb = &p.neighbours;
         let n_ngb = (0..t.len()).map(|a| nb.of(a).len()).max().unwrap() as f64;
         // 2FD's own fast/reference bound (tests/operators.rs: reordering plus term evaluation).
@@ -139,7 +146,7 @@ proptest! {
             let through_b: f64 = nb.of(a).iter()
                 .map(|&b| r.magnitude[b as usize] * m[b as usize] / m[a])
                 .sum();
-            let passes = sph_diffusion::operator::MONOTONE_PASSES as f64;
+            let passes = c.passes as f64;
             let tol = c_round * EPS * (2.0 + passes) * (r.magnitude[a] + through_b);
             prop_assert!((r.du_dt[a] - f.du_dt[a]).abs() <= tol,
                 "particle {a}: reference {:e} fast {:e} (tol {tol:e})", r.du_dt[a], f.du_dt[a]);
@@ -178,7 +185,7 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                 let mut plain = Rates::new(t.len());
                 let mut limited = Rates::new(t.len());
                 rate(OP, path, &ctx, t, &mut plain).unwrap();
-                let count = limited_rate(OP, path, &ctx, t, dt, &mut limited).unwrap();
+                let count = limited_rate(OP, path, &ctx, t, dt, PASSES, &mut limited).unwrap();
                 let mut checked = 0;
                 for a in 0..t.len() {
                     let inside = (0..dim).all(|d| {
@@ -221,7 +228,7 @@ fn the_limited_rate_is_the_same_for_any_thread_count() {
             .unwrap();
         pool.install(|| {
             let mut r = Rates::new(t.len());
-            let count = limited_rate(OP, Path::Fast, &ctx, &t, dt, &mut r).unwrap();
+            let count = limited_rate(OP, Path::Fast, &ctx, &t, dt, PASSES, &mut r).unwrap();
             (r.du_dt, count)
         })
     };
@@ -249,13 +256,19 @@ fn limited_rate_refuses_what_it_cannot_bound() {
         OperatorName::EspanolRevenga,
         OperatorName::DirectSecondDerivative,
     ] {
-        let e = limited_rate(op, Path::Fast, &ctx, &t, 1e-3, &mut r)
+        let e = limited_rate(op, Path::Fast, &ctx, &t, 1e-3, PASSES, &mut r)
             .unwrap_err()
             .to_string();
         assert!(e.contains("no monotone form"), "{op}: {e}");
     }
+    for passes in [0, sph_diffusion::operator::MAX_LIMITER_PASSES + 1] {
+        let e = limited_rate(OP, Path::Fast, &ctx, &t, 1e-3, passes, &mut r)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("passes"), "passes {passes}: {e}");
+    }
     for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        let e = limited_rate(OP, Path::Fast, &ctx, &t, dt, &mut r)
+        let e = limited_rate(OP, Path::Fast, &ctx, &t, dt, PASSES, &mut r)
             .unwrap_err()
             .to_string();
         assert!(e.contains("positive finite dt"), "dt {dt}: {e}");
@@ -265,7 +278,7 @@ fn limited_rate_refuses_what_it_cannot_bound() {
         alpha: 1.0,
         v_sig: 1.0,
     });
-    let e = limited_rate(OP, Path::Fast, &with_ac, &t, 1e-3, &mut r)
+    let e = limited_rate(OP, Path::Fast, &with_ac, &t, 1e-3, PASSES, &mut r)
         .unwrap_err()
         .to_string();
     assert!(e.contains("artificial conductivity"), "{e}");
@@ -303,6 +316,26 @@ fn the_scene_refuses_combinations_without_a_bound() {
             "artificial_conductivity",
         ),
     ];
+    for passes in ["limiter_passes = 0", "limiter_passes = 17"] {
+        let src = format!(
+            "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nmonotone = true\n{passes}\n"
+        );
+        let e = sph_diffusion::scene::parse("m.toml", &src)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("m.toml:6: operator.limiter_passes") && e.contains("must be 1 to"),
+            "{e}"
+        );
+    }
+    let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nlimiter_passes = 1\n";
+    let e = sph_diffusion::scene::parse("m.toml", src)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("m.toml:5: operator.limiter_passes") && e.contains("monotone = true only"),
+        "{e}"
+    );
     for (op, section, needle) in cases {
         let src = format!(
             "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\n{op}\nmonotone = true\n{section}\n"

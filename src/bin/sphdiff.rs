@@ -698,7 +698,7 @@ fn monotone_cost(sc: &scene::Scene, sys: &mut sph_diffusion::step::Diffusion, t:
     match (median(false), median(true)) {
         (Some(plain), Some(limited)) => out!(
             "monotone     on: 2FD pair fluxes limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
-            sph_diffusion::operator::MONOTONE_PASSES,
+            sys.limiter_passes,
             1e3 * limited,
             1e3 * plain,
             limited / plain

@@ -17,7 +17,9 @@ pub(crate) mod two_first_derivatives;
 pub(crate) use tables::KernelTables;
 
 pub use artificial::ArtificialConductivity;
-pub use monotone::{LimiterCount, PASSES as MONOTONE_PASSES};
+pub use monotone::{
+    LimiterCount, DEFAULT_PASSES as DEFAULT_LIMITER_PASSES, MAX_PASSES as MAX_LIMITER_PASSES,
+};
 
 use crate::conductivity::Conductivity;
 use crate::error::{Error, Result};
@@ -345,14 +347,16 @@ pub fn has_monotone_form(op: OperatorName) -> bool {
 }
 
 /// du/dt of `t` limited so that a forward-Euler step of `dt` (one SSP-RK2 stage) keeps every
-/// particle inside the range of its neighbourhood ([`monotone`] has the scheme). Conserves
-/// Σ m u like the operator itself; equals [`rate`] wherever no new extremum would form.
+/// particle inside the range of its neighbourhood ([`monotone`] has the scheme), in at most
+/// `passes` limiter passes ([`DEFAULT_LIMITER_PASSES`]). Conserves Σ m u like the operator
+/// itself; equals [`rate`] wherever every flux went through.
 pub fn limited_rate(
     op: OperatorName,
     path: Path,
     ctx: &Context,
     t: &[f64],
     dt: f64,
+    passes: usize,
     out: &mut Rates,
 ) -> Result<LimiterCount> {
     check(op, ctx)?;
@@ -365,6 +369,12 @@ pub fn limited_rate(
         return Err(Error::Invalid(
             "the monotone limiter does not combine with artificial conductivity".into(),
         ));
+    }
+    if !(1..=monotone::MAX_PASSES).contains(&passes) {
+        return Err(Error::Invalid(format!(
+            "the limiter makes 1 to {} passes; got {passes}",
+            monotone::MAX_PASSES
+        )));
     }
     if !(dt > 0.0 && dt.is_finite()) {
         return Err(Error::Invalid(format!(
@@ -386,8 +396,8 @@ pub fn limited_rate(
     Ok(with_kernel!(ctx.kernel, K => {
         let kern = Normalised::<K>::new(ctx.set.dim());
         match path {
-            Path::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, out),
-            Path::Fast => monotone::fast(FastForm(kern), ctx, t, dt, out),
+            Path::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, passes, out),
+            Path::Fast => monotone::fast(FastForm(kern), ctx, t, dt, passes, out),
         }
     }))
 }

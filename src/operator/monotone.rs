@@ -21,7 +21,8 @@
 //! already cuts most of them (a sine mode: 80% of the pairs, 18× the error). The limiter is
 //! therefore iterated (Schär & Smolarkiewicz 1996; Kuzmin's iterative FCT): what a pass let
 //! through is added to the rate, the room left is recomputed from it, and the fluxes still
-//! held back are limited again, up to [`PASSES`] times or until a pass lets nothing more
+//! held back are limited again, up to a given number of passes ([`DEFAULT_PASSES`]; the scene
+//! key `operator.limiter_passes`) or until a pass lets nothing more
 //! through. Every pass keeps the bound and the symmetry of α, so the stage stays bounded and
 //! conservative.
 //!
@@ -42,11 +43,16 @@ use crate::lanes::{at, gather_sum_each, PairSink};
 use multiversion::multiversion;
 use rayon::prelude::*;
 
-/// Limiter passes at most per rate evaluation; each lets through a share of what the last one
-/// held back. Measured (`verification/monotonicity.md`): one pass cuts 80% of a sine mode's
-/// pairs (l1 18× 2FD's), two cut none; passes beyond two change the ring's and the slab's l1
-/// by under 1% and cost 10% of a step each.
-pub const PASSES: usize = 2;
+/// Limiter passes at most per rate evaluation unless a scene says otherwise; each lets through
+/// a share of what the last one held back. Measured (`verification/monotonicity.md`): one pass
+/// holds back 80% of a sine mode's pairs (l1 18× 2FD's), two none; passes beyond two change
+/// the ring's and the slab's l1 by under 1% and cost 10% of a step each. One pass clips more
+/// disorder noise on strongly jittered particles (ring, jitter 0.2, n = 128: l1 0.0095 against
+/// 0.0150), at that cost on smooth fields.
+pub const DEFAULT_PASSES: usize = 2;
+
+/// The most passes a scene may ask for (more change nothing measurable).
+pub const MAX_PASSES: usize = 16;
 
 /// What the limiter did in one rate evaluation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -217,12 +223,13 @@ fn pass_particle(
 /// The passes, over `rows` (the neighbour list's shares) and `state` (the particles, and room
 /// for the next pass's): `each_pass` runs one pass over every particle and reports it.
 fn iterate(
+    max_passes: usize,
     state: &mut [Vec<Particle>; 2],
     mut each_pass: impl FnMut(&[Particle], &mut [Particle]) -> Pass,
 ) -> (u64, u64) {
     let mut held = 0;
     let mut passes = 0;
-    for _ in 0..PASSES {
+    for _ in 0..max_passes.max(1) {
         let [old, new] = state;
         let pass = each_pass(old, new);
         state.swap(0, 1);
@@ -242,6 +249,7 @@ pub(crate) fn reference<F: Form>(
     ctx: &Context,
     t: &[f64],
     dt: f64,
+    max_passes: usize,
     out: &mut Rates,
 ) -> LimiterCount {
     two_first_derivatives::reference(form, ctx, t, out);
@@ -258,7 +266,7 @@ pub(crate) fn reference<F: Form>(
         }
         state[0].push(start(c_v, dt, t, nl.of(a), a, row));
     }
-    let (limited, passes) = iterate(&mut state, |old, new| {
+    let (limited, passes) = iterate(max_passes, &mut state, |old, new| {
         let mut total = Pass::default();
         for a in 0..n {
             let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
@@ -300,6 +308,7 @@ pub(crate) fn fast<K: Kernel>(
     ctx: &Context,
     t: &[f64],
     dt: f64,
+    max_passes: usize,
     out: &mut Rates,
 ) -> LimiterCount {
     let tables = two_first_derivatives::gradient_and_flux_fast(form, ctx, t, out);
@@ -318,7 +327,7 @@ pub(crate) fn fast<K: Kernel>(
             .for_each(|(c, (o, rows))| keep_chunk(form.0, ctx, tab, q, t, dt, c * CHUNK, o, rows));
     }
     let held = &mut scratch.held;
-    let (limited, passes) = iterate(&mut scratch.particles, |old, new| {
+    let (limited, passes) = iterate(max_passes, &mut scratch.particles, |old, new| {
         new.par_chunks_mut(CHUNK)
             .zip(rows_by_chunk(held, &nl.offsets))
             .enumerate()

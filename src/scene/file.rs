@@ -89,6 +89,8 @@ pub struct OperatorSection {
     pub path: Option<String>,
     /// Flux-limited (monotone) explicit stages.
     pub monotone: Option<bool>,
+    /// Limiter passes per rate evaluation (with monotone).
+    pub limiter_passes: Option<i64>,
 }
 
 /// Artificial conductivity parameters.

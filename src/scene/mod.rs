@@ -121,6 +121,8 @@ pub struct Scene {
     pub path: Path,
     /// Flux-limited explicit stages: no particle leaves its neighbourhood's range.
     pub monotone: bool,
+    /// Limiter passes per rate evaluation (monotone only).
+    pub limiter_passes: usize,
     /// K.
     pub conductivity: ConductivitySpec,
     /// Pair mean for per-particle isotropic k.
@@ -672,6 +674,21 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
         return Err(r.err("time", "integrator", "applies to the explicit stepper only"));
     }
     let monotone = raw.operator.monotone.unwrap_or(false);
+    let max = crate::operator::MAX_LIMITER_PASSES;
+    let limiter_passes = match raw.operator.limiter_passes {
+        None => crate::operator::DEFAULT_LIMITER_PASSES,
+        Some(_) if !monotone => {
+            return Err(r.err("operator", "limiter_passes", "applies with operator.monotone = true only"))
+        }
+        Some(p) if p >= 1 && p <= max as i64 => p as usize,
+        Some(p) => {
+            return Err(r.err(
+                "operator",
+                "limiter_passes",
+                format!("must be 1 to {max} (2, the default, leaves smooth fields as 2FD computes them; 1 clips more disorder noise); got {p}"),
+            ))
+        }
+    };
     if monotone {
         let refuse = |why: String| Err(r.err("operator", "monotone", why));
         if !crate::operator::has_monotone_form(operator) {
@@ -709,6 +726,7 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
         operator,
         path,
         monotone,
+        limiter_passes,
         conductivity,
         mean,
         artificial,

@@ -683,7 +683,8 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          [operator]\n\
          name = \"two_first_derivatives\"  # brookshaw | espanol_revenga | direct_second_derivative | two_first_derivatives\n\
          path = \"fast\"                 # fast | reference\n\
-         monotone = false              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\n\
+         monotone = false              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\
+         # limiter_passes = 2          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n\n\
          [conductivity]\n{k}\n\
          [initial]\n{initial}\n\
          [time]\n\

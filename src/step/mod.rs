@@ -51,6 +51,8 @@ pub struct Diffusion<'a> {
     pub rates: Rates,
     /// Explicit stages use the monotone (flux-limited) rate ([`limited_rate`]).
     pub monotone: bool,
+    /// Limiter passes per limited evaluation.
+    pub limiter_passes: usize,
     /// What the limiter did, summed over the limited evaluations.
     pub limiter: LimiterCount,
     current_k: Option<Conductivity>,
@@ -81,6 +83,7 @@ impl<'a> Diffusion<'a> {
             evaluations: 0,
             rates: Rates::new(set.len()),
             monotone: false,
+            limiter_passes: crate::operator::DEFAULT_LIMITER_PASSES,
             limiter: LimiterCount::default(),
             current_k: None,
         }
@@ -148,7 +151,15 @@ impl<'a> Diffusion<'a> {
         match limit_dt {
             None => rate(self.op, self.path, &ctx, t, &mut self.rates)?,
             Some(dt) => {
-                let count = limited_rate(self.op, self.path, &ctx, t, dt, &mut self.rates)?;
+                let count = limited_rate(
+                    self.op,
+                    self.path,
+                    &ctx,
+                    t,
+                    dt,
+                    self.limiter_passes,
+                    &mut self.rates,
+                )?;
                 self.limiter.add(count);
             }
         }
