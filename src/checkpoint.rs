@@ -58,6 +58,8 @@ pub struct Checkpoint {
 pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
     let mut s = scene.clone();
     s.output_dir.clear();
+    // The file's name and text (comments, the path it was given by) do not change the run.
+    s.origin = Default::default();
     let text = format!("{s:?}");
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in text.bytes() {

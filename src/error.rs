@@ -84,6 +84,10 @@ pub enum Error {
     /// Invalid input to an operator or stepper.
     #[error("{0}")]
     Invalid(String),
+    /// The scene asks for something that cannot work (too large for the memory or the disk,
+    /// a support wider than the box, …): bad input, with the file, line and key.
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
 }
 
 /// Shorthand for results of this crate.

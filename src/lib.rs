@@ -26,6 +26,7 @@ pub mod neighbours;
 pub mod operator;
 pub mod output;
 pub mod particles;
+pub mod plan;
 pub mod problem;
 pub mod run;
 pub mod scene;

@@ -52,6 +52,9 @@ pub struct RunOptions<'a> {
     pub warn: &'a mut dyn FnMut(&str),
     /// Continue from the checkpoint in `out_dir` instead of starting at t = 0.
     pub resume: bool,
+    /// Memory the run may use, bytes (None: MemAvailable); a scene estimated above it is
+    /// refused before anything is allocated ([`crate::plan::admit`]).
+    pub memory_limit: Option<f64>,
 }
 
 /// The `summary.json` contract (issue 4). Non-finite numbers are written as null.
@@ -142,6 +145,9 @@ pub struct Summary {
     /// Mean wall seconds inside one step (the stepper alone: no setup, snapshots or
     /// checkpoints), over the steps this process took.
     pub seconds_per_step: Option<f64>,
+    /// Peak resident memory of the process (VmHWM, Linux), bytes: what `check`'s memory
+    /// estimate is measured against.
+    pub peak_memory_bytes: Option<f64>,
     /// Snapshots written.
     pub snapshots: usize,
     /// Warnings raised.
@@ -174,6 +180,24 @@ pub fn particles(scene: &Scene) -> Result<Prepared> {
         volume_per_particle,
     };
     crate::setup::prepare_set(set, info, scene.kernel, scene.hfact, scene.path)
+}
+
+/// Setup failures that come from the scene's numbers (the support against the box, a
+/// particle left without neighbours, h that does not converge) are bad input at the key that
+/// sets them; anything else stays as it is.
+pub fn setup_error(scene: &Scene, e: Error) -> Error {
+    match e {
+        Error::BoxTooNarrow { .. }
+        | Error::SupportExceedsBox { .. }
+        | Error::IsolatedParticle { .. }
+        | Error::DensityNotConverged { .. } => {
+            Error::Scene(scene.error("kernel", "hfact", e.to_string()))
+        }
+        Error::Particles(m) if m.contains("cannot be allocated") => {
+            Error::Scene(scene.error("particles", "n", m))
+        }
+        e => e,
+    }
 }
 
 /// T at t = 0 on the prepared particles.
@@ -414,6 +438,7 @@ pub fn run_in_scratch_watched(
         progress,
         warn,
         resume: false,
+        memory_limit: None,
     };
     let result = run_with_field(scene, &mut opts);
     let _ = std::fs::remove_dir_all(&dir);
@@ -431,9 +456,14 @@ pub fn run_with_field(
         (opts.warn)(&w);
         warnings.push(w);
     };
+    // Refused scenes allocate nothing and write nothing (not even the output directory).
+    let admission = crate::plan::admit(scene, &opts.out_dir, opts.memory_limit)?;
+    for w in admission.warnings {
+        warn(w, opts);
+    }
+    let p = particles(scene).map_err(|e| setup_error(scene, e))?;
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
-    let p = particles(scene)?;
     if p.lattice.box_adjusted {
         warn(
             format!(
@@ -503,6 +533,20 @@ pub fn run_with_field(
             (s, s)
         }
     };
+    if resumed.is_none() && spectrum.radius > 0.0 {
+        let stable = scene.safety * 2.0 / spectrum.radius;
+        let dt = match scene.stepper {
+            Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
+            Stepper::Rkl2 => scene
+                .dt
+                .unwrap_or(scene.every)
+                .min(rkl2::max_super_step(stable)),
+            Stepper::Implicit { .. } => scene.dt.unwrap_or(stable),
+        };
+        for w in crate::plan::step_warnings(scene, dt) {
+            warn(w, opts);
+        }
+    }
     if resumed.is_none() && spectrum.lambda_max > 1e-8 * spectrum.radius {
         warn(format!(
             "{} has growing modes on these particles: largest eigenvalue {:+.3e} (e-folding time {:.3e}) against a decay rate scale {:.3e}",
@@ -796,6 +840,7 @@ pub fn run_with_field(
         factor_nnz: implicit.as_ref().and_then(|i| i.factor_nnz()),
         limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
         seconds_per_step: finite(stepping_seconds / (steps - steps_before).max(1) as f64),
+        peak_memory_bytes: crate::bench::peak_rss(),
         snapshots: writer.count,
         warnings,
     };

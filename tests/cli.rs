@@ -1210,14 +1210,17 @@ fn max_wall_fails_with_exit_1_and_keeps_the_first_snapshot() {
 // 7. Thread count does not change results
 // ---------------------------------------------------------------------------------------
 
-/// summary.json without its wall-clock fields (wall_seconds, seconds_per_step). Numbers are
-/// written in shortest round-trip form, so equal text means bit-identical numbers.
+/// summary.json without its wall-clock and memory fields (wall_seconds, seconds_per_step,
+/// peak_memory_bytes). Numbers are written in shortest round-trip form, so equal text means
+/// bit-identical numbers.
 fn summary_without_wall(dir: &Path) -> String {
     let text = fs::read_to_string(dir.join("summary.json")).unwrap();
     text.lines()
         .filter(|l| {
             let l = l.trim_start();
-            !l.starts_with("\"wall_seconds\"") && !l.starts_with("\"seconds_per_step\"")
+            !l.starts_with("\"wall_seconds\"")
+                && !l.starts_with("\"seconds_per_step\"")
+                && !l.starts_with("\"peak_memory_bytes\"")
         })
         .collect::<Vec<_>>()
         .join("\n")
@@ -1285,8 +1288,24 @@ const MUTATED_FIXTURES: [&str; 6] = [
     "ring_rkl2",
 ];
 
-const TOKENS: [&str; 9] = [
-    "-1", "0", "1", "1e400", "\"x\"", "[1, 2]", "nan", "true", "-0.0",
+/// Damaged values, the numeric extremes among them (issue 17): every one must give exit 0 or
+/// a clear exit 2 from `check`, never a panic, an abort or a hang.
+const TOKENS: [&str; 15] = [
+    "-1",
+    "0",
+    "1",
+    "1e400",
+    "\"x\"",
+    "[1, 2]",
+    "nan",
+    "true",
+    "-0.0",
+    "1e300",
+    "1e-300",
+    "-1e300",
+    "9223372036854775807",
+    "4294967296",
+    "1e308",
 ];
 
 #[derive(Clone, Debug)]

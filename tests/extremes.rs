@@ -150,7 +150,7 @@ fn one_two_and_three_particles_give_clear_errors() {
                         Error::IsolatedParticle { .. }
                             | Error::SupportExceedsBox { .. }
                             | Error::BoxTooNarrow { .. }
-                    ),
+                    ) || matches!(&e, Error::Scene(s) if s.key == "kernel.hfact"),
                     "{msg}"
                 );
             }
@@ -264,6 +264,7 @@ fn an_unwritable_output_directory_is_a_clear_error() {
         progress: &mut progress,
         warn: &mut warn,
         resume: false,
+        memory_limit: None,
     };
     let err = match run_with_field(&scene, &mut opts) {
         Ok(_) => panic!("wrote under a regular file"),

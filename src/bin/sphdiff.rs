@@ -67,12 +67,21 @@ enum Command {
         /// directory); the result equals an uninterrupted run bit for bit.
         #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
         resume: Option<PathBuf>,
+        /// Memory the run may use (8G, 512M, 1.5e9; default: MemAvailable). A scene
+        /// estimated above it is refused (exit 2) before anything is allocated or written.
+        #[arg(long, value_name = "SIZE", value_parser = memory_size)]
+        memory: Option<f64>,
     },
     /// Validate a scene and print what would be computed (particles, neighbours, fields,
-    /// stable step, steps, memory) without running it.
+    /// stable step, steps, snapshots, memory and output estimates) without running it. The
+    /// estimates come first, from counts alone: a scene that cannot fit is refused (exit 2)
+    /// before anything is allocated.
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
+        /// Memory a run may use (8G, 512M, 1.5e9; default: MemAvailable).
+        #[arg(long, value_name = "SIZE", value_parser = memory_size)]
+        memory: Option<f64>,
     },
     /// Run the verification suite (cases and gates in verification/cases/*.toml): writes
     /// report.md, results.json and figures/*.svg, exits 1 on any unexpected result (a gate failing, or an
@@ -163,7 +172,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Command::Check { scene } => check(&scene),
+        Command::Check { scene, memory } => check(&scene, memory),
         Command::Bench {
             dim,
             n,
@@ -222,6 +231,7 @@ fn main() -> ExitCode {
             max_steps,
             max_wall,
             resume,
+            memory,
         } => {
             if let Some(n) = threads {
                 if n == 0 {
@@ -240,9 +250,14 @@ fn main() -> ExitCode {
                 max_steps,
                 max_wall,
                 resume.is_some(),
+                memory,
             )
         }
     }
+}
+
+fn memory_size(s: &str) -> Result<f64, String> {
+    sph_diffusion::plan::parse_bytes(s)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -512,16 +527,51 @@ fn load(path: &std::path::Path) -> Result<scene::Scene, ExitCode> {
     })
 }
 
-fn check(path: &std::path::Path) -> ExitCode {
+fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let sc = match load(path) {
         Ok(s) => s,
         Err(c) => return c,
     };
     let start = Instant::now();
+    // From counts alone, before any particle exists.
+    let est = sph_diffusion::plan::estimate(&sc);
+    let b = sph_diffusion::plan::bytes;
+    out!(
+        "estimate     {:.4e} particles, {:.1} neighbours each expected; memory ≈ {} ({:.0} bytes per particle: {}); output ≈ {} ({:.4e} snapshots of {})",
+        est.particles,
+        est.neighbours,
+        b(est.memory_bytes()),
+        est.bytes_per_particle(),
+        est.memory
+            .iter()
+            .map(|(w, x)| format!("{w} {}", b(*x)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        b(est.output_bytes),
+        est.snapshots,
+        b(est.snapshot_bytes)
+    );
+    let out_dir = PathBuf::from(&sc.output_dir);
+    match sph_diffusion::plan::admit(&sc, &out_dir, memory) {
+        Ok(a) => {
+            for w in a.warnings {
+                out!("warning      {w}");
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
     let p = match sph_diffusion::run::particles(&sc) {
         Ok(p) => p,
         Err(e) => {
-            eprintln!("error: {}: {e}", path.display());
+            eprintln!(
+                "error: {}",
+                sph_diffusion::run::setup_error(&sc, e)
+                    .to_string()
+                    .replace('\n', " ")
+            );
             return ExitCode::from(2);
         }
     };
@@ -628,10 +678,14 @@ fn check(path: &std::path::Path) -> ExitCode {
                 _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
             };
             out!(
-                "stepper      {} to t = {}: about {steps}",
+                "stepper      {} to t = {}: about {steps}, {:.4e} snapshots",
                 sc.stepper.as_str(),
-                sc.t_end
+                sc.t_end,
+                est.snapshots
             );
+            for w in sph_diffusion::plan::step_warnings(&sc, dt) {
+                out!("warning      {w}");
+            }
         }
         Err(e) => out!("spectrum     could not be estimated: {e}"),
     }
@@ -715,12 +769,18 @@ fn run_scene(
     max_steps: Option<usize>,
     max_wall: Option<f64>,
     resume: bool,
+    memory: Option<f64>,
 ) -> ExitCode {
     let sc = match load(path) {
         Ok(s) => s,
         Err(c) => return c,
     };
     let out_dir = out.unwrap_or_else(|| PathBuf::from(&sc.output_dir));
+    // Before --force removes anything: a refused scene leaves the directory as it was.
+    if let Err(e) = sph_diffusion::plan::admit(&sc, &out_dir, memory) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     if !resume
         && out_dir.exists()
         && std::fs::read_dir(&out_dir)
@@ -805,6 +865,7 @@ fn run_scene(
         progress: &mut progress,
         warn: &mut warn,
         resume,
+        memory_limit: memory,
     };
     let result = run(&sc, &mut opts);
     if let Some(b) = &bar {
@@ -842,6 +903,10 @@ fn run_scene(
                 out_dir.display()
             );
             ExitCode::SUCCESS
+        }
+        Err(sph_diffusion::Error::Scene(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
         }
         Err(e) => {
             eprintln!("error: {e}");

@@ -133,9 +133,32 @@ pub struct LatticeInfo {
     pub volume_per_particle: f64,
 }
 
+/// Where the sites of a lattice go: computed without generating them.
+struct Layout {
+    dx: f64,
+    period: [f64; 3],
+    sites: Vec<[f64; 3]>,
+    periods: [usize; 3],
+    lo: [f64; 3],
+    hi: [f64; 3],
+    adjusted: bool,
+}
+
+impl Layout {
+    /// Sites in all (as f64: a mistyped n can ask for more than usize holds).
+    fn count(&self) -> f64 {
+        self.periods.iter().map(|&p| p as f64).product::<f64>() * self.sites.len() as f64
+    }
+}
+
 impl LatticeSpec {
-    /// Generates the particles (mass set; ρ, h, Ω left for the density solver).
-    pub fn build(&self) -> Result<(ParticleSet, LatticeInfo)> {
+    /// How many particles [`LatticeSpec::build`] would make (after rounding the sides to
+    /// whole periods), without making them: what the memory estimate of a scene starts from.
+    pub fn count(&self) -> Result<f64> {
+        Ok(self.layout()?.count())
+    }
+
+    fn layout(&self) -> Result<Layout> {
         let dim = self.lattice.dim();
         if self.n == 0 {
             return Err(Error::Particles("n must be at least 1".into()));
@@ -181,6 +204,7 @@ impl LatticeSpec {
         let mut adjusted = false;
         for k in 1..dim {
             let want = self.hi[k] - self.lo[k];
+            // `as` saturates: an absurd side stays an absurd (refused) count, never a wrap.
             let p = ((want / period[k]).round() as usize).max(1);
             periods[k] = p;
             let got = p as f64 * period[k];
@@ -191,9 +215,43 @@ impl LatticeSpec {
                 hi[k] = mid + 0.5 * got;
             }
         }
+        Ok(Layout {
+            dx,
+            period,
+            sites,
+            periods,
+            lo,
+            hi,
+            adjusted,
+        })
+    }
+
+    /// Generates the particles (mass set; ρ, h, Ω left for the density solver). A count the
+    /// machine cannot hold is an error, never an allocation failure.
+    pub fn build(&self) -> Result<(ParticleSet, LatticeInfo)> {
+        let dim = self.lattice.dim();
+        let layout = self.layout()?;
+        let count = layout.count();
+        let Layout {
+            dx,
+            period,
+            sites,
+            periods,
+            lo,
+            hi,
+            adjusted,
+        } = layout;
+        let mut positions: Vec<[f64; 3]> = Vec::new();
+        if count > (isize::MAX as f64) / 24.0
+            || positions.try_reserve_exact(count as usize).is_err()
+        {
+            return Err(Error::Particles(format!(
+                "{count:.3e} particles ({:.3e} bytes of positions alone) cannot be allocated",
+                24.0 * count
+            )));
+        }
         let domain = PeriodicBox::new(dim, lo, hi);
         let mut rng = SplitMix64::new(self.seed);
-        let mut positions = Vec::with_capacity(periods.iter().product::<usize>() * sites.len());
         for k in 0..periods[2] {
             for j in 0..periods[1] {
                 for i in 0..periods[0] {

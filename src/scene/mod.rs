@@ -100,6 +100,16 @@ pub enum ConductivitySpec {
     TensorExpression(Vec<Vec<crate::expr::Expr>>),
 }
 
+/// Where a scene was read from, so that checks made after parsing (the memory and output
+/// estimates of [`crate::plan`]) can name the file and line of the key they refuse.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Origin {
+    /// The file name used in messages.
+    pub file: String,
+    /// Its text.
+    pub text: String,
+}
+
 /// A validated scene: everything a run needs, defaults filled.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -149,6 +159,19 @@ pub struct Scene {
     pub compress: bool,
     /// `custom`: particles read from a file instead of a lattice.
     pub particle_file: Option<ParticleFile>,
+    /// The file it came from.
+    pub origin: Origin,
+}
+
+impl Scene {
+    /// An error at `section.key` of the scene's file (its line when the key is written).
+    pub fn error(&self, section: &str, key: &str, message: impl Into<String>) -> SceneError {
+        Reporter {
+            file: &self.origin.file,
+            source: &self.origin.text,
+        }
+        .err(section, key, message)
+    }
 }
 
 /// Particles read from a file: one particle per line, columns x [y [z]] m [T], separated by
@@ -740,5 +763,9 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
         every,
         compress: o.compress.unwrap_or(false),
         particle_file,
+        origin: Origin {
+            file: r.file.to_string(),
+            text: r.source.to_string(),
+        },
     })
 }

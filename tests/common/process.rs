@@ -51,8 +51,13 @@ pub fn same_outputs(a: &Path, b: &Path) {
             let strip = |v: &[u8]| -> String {
                 String::from_utf8_lossy(v)
                     .lines()
-                    // The wall-clock fields (wall_seconds, seconds_per_step) differ by run.
-                    .filter(|l| !l.contains("wall_seconds") && !l.contains("seconds_per_step"))
+                    // The wall-clock and memory fields (wall_seconds, seconds_per_step,
+                    // peak_memory_bytes) differ by run.
+                    .filter(|l| {
+                        !l.contains("wall_seconds")
+                            && !l.contains("seconds_per_step")
+                            && !l.contains("peak_memory_bytes")
+                    })
                     .collect::<Vec<_>>()
                     .join("\n")
             };

@@ -1,0 +1,445 @@
+//! What a scene will cost, from counts alone, before anything is allocated or written: the
+//! particle count (from the lattice size), the expected neighbour number (from h_fact), the
+//! memory of the run and the bytes of its output. [`admit`] refuses a scene that cannot fit
+//! or cannot work as bad input naming the key that sets the size; `check` prints the same
+//! estimate without allocating it.
+//!
+//! The memory model is counted from the data structures and calibrated against measured peak
+//! resident memory (`tests/plan.rs` holds it within 1.5× on the fixtures): a process base,
+//! per particle the state, the neighbour list (kept by the density solve and the run) and the
+//! snapshot being encoded (each f64 field is held as values, bytes and base64 text), plus the
+//! limiter's pair fluxes and, for the implicit stepper, the assembled matrices and the factor
+//! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
+
+use crate::operator::OperatorName;
+use crate::scene::{Scene, SceneError, Stepper};
+use crate::step::implicit::Solver;
+use std::path::Path;
+
+/// Snapshots beyond which a scene is warned about.
+pub const MANY_SNAPSHOTS: f64 = 1e4;
+/// Steps beyond which `check` and `run` warn (a typo in t_end, dt or every).
+pub const MANY_STEPS: f64 = 1e6;
+
+/// Resident memory of the process before any particle: binary, allocator, thread pool.
+const BASE_BYTES: f64 = 8.5e6;
+
+/// The estimate of one scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    /// Particles (f64: a mistyped n can ask for more than usize holds).
+    pub particles: f64,
+    /// Mean particle spacing, (volume per particle)^(1/ν).
+    pub spacing: f64,
+    /// Expected neighbours per particle, self excluded.
+    pub neighbours: f64,
+    /// Memory by part, in bytes.
+    pub memory: Vec<(&'static str, f64)>,
+    /// Snapshots the run writes (t = 0 included).
+    pub snapshots: f64,
+    /// Bytes of one snapshot (uncompressed; zlib writes at most this).
+    pub snapshot_bytes: f64,
+    /// Bytes of everything the run writes: snapshots, checkpoint, `.pvd`, summary.
+    pub output_bytes: f64,
+}
+
+impl Estimate {
+    /// Total memory, bytes.
+    pub fn memory_bytes(&self) -> f64 {
+        self.memory.iter().map(|(_, b)| b).sum()
+    }
+
+    /// Bytes per particle of the run (without the process base).
+    pub fn bytes_per_particle(&self) -> f64 {
+        (self.memory_bytes() - BASE_BYTES) / self.particles.max(1.0)
+    }
+}
+
+/// Volume of the unit ball in ν dimensions.
+fn unit_ball(dim: usize) -> f64 {
+    match dim {
+        1 => 2.0,
+        2 => std::f64::consts::PI,
+        _ => 4.0 * std::f64::consts::PI / 3.0,
+    }
+}
+
+/// f64 per particle in a snapshot: points (3), T, ρ, h, m, Ω, id, du/dt, K (9), ∇T (3, 2FD)
+/// and T_exact, error where the problem has an exact solution.
+pub fn snapshot_fields(scene: &Scene) -> usize {
+    let mut f = 3 + 7 + 9;
+    if scene.operator == OperatorName::TwoFirstDerivatives {
+        f += 3;
+    }
+    let domain = crate::particles::PeriodicBox::new(scene.dim, scene.lattice.lo, scene.lattice.hi);
+    let rho_cv = scene.rho0 * scene.c_v;
+    if scene
+        .problem
+        .exact(scene.lattice.lo, 0.0, &domain, &scene.conductivity, rho_cv)
+        .is_some()
+    {
+        f += 2;
+    }
+    f
+}
+
+/// Fill of a sparse Cholesky factor (factor entries per entry of A's lower triangle) at N
+/// unknowns: power laws through the measured fill of the assembled operators (AMD ordering;
+/// 2D 1e3–1e6, 3D 1e3–6.4e4; BENCHMARKS.md's implicit tables).
+fn cholesky_fill(op: OperatorName, dim: usize, n: f64) -> f64 {
+    let two_fd = op == OperatorName::TwoFirstDerivatives;
+    let (c, p) = match (dim, two_fd) {
+        (1, _) => (2.0, 0.0),
+        (2, true) => (1.83, 0.244),
+        (2, false) => (2.5, 0.213),
+        (_, true) => (0.026, 0.749),
+        (_, false) => (0.196, 0.654),
+    };
+    (c * n.max(1.0).powf(p)).max(1.0)
+}
+
+/// The estimate of `scene`, from its counts alone (nothing proportional to its size is
+/// allocated).
+pub fn estimate(scene: &Scene) -> Estimate {
+    let dim = scene.dim;
+    let particles = match &scene.particle_file {
+        Some(f) => f.positions.len() as f64,
+        None => scene.lattice.count().unwrap_or(f64::NAN),
+    };
+    let volume: f64 = (0..dim)
+        .map(|k| scene.lattice.hi[k] - scene.lattice.lo[k])
+        .product();
+    let spacing = (volume / particles).powf(1.0 / dim as f64);
+    let support = scene.kernel.radius() * scene.hfact;
+    let neighbours = (unit_ball(dim) * support.powi(dim as i32) - 1.0).max(0.0);
+    let fields = snapshot_fields(scene) as f64;
+    let n = particles;
+    let mut memory = vec![
+        ("process", BASE_BYTES),
+        // ρ, h, Ω, m, id, positions, T and the stepper's work arrays, the density solve's
+        // per-particle state: counted 300 B; the neighbour list twice (u32) plus the h
+        // iteration's candidates.
+        (
+            "particles and neighbour lists",
+            n * (300.0 + 12.0 * neighbours),
+        ),
+        // Each field as values, as bytes, as base64 text and in the XML document while the
+        // .vtu is written (measured 60 B per f64 field and particle, 1e3 to 1e6 particles).
+        ("snapshot encoding", n * 60.0 * fields),
+    ];
+    if scene.monotone {
+        memory.push(("monotone limiter", n * (8.0 * neighbours + 112.0)));
+    }
+    if let Stepper::Implicit { solver, .. } = scene.stepper {
+        // 2FD's matrix couples neighbours of neighbours: twice the support.
+        let row = if scene.operator == OperatorName::TwoFirstDerivatives {
+            unit_ball(dim) * (2.0 * support).powi(dim as i32)
+        } else {
+            neighbours + 1.0
+        };
+        // L and A = C − θ dt L, values and indices.
+        memory.push(("assembled matrices", n * row * 2.0 * 16.0));
+        let lower = n * (row + 1.0) / 2.0;
+        let fill = cholesky_fill(scene.operator, dim, n);
+        let solver = solver.unwrap_or_else(|| {
+            let s = Solver::automatic(scene.operator);
+            // The run's automatic choice: CG where Cholesky would fill in more than 200×.
+            if s == Solver::Cholesky && fill > 200.0 {
+                Solver::Cg
+            } else {
+                s
+            }
+        });
+        let factor = match solver {
+            Solver::Cholesky => lower * fill * 16.0,
+            Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
+            Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
+        };
+        memory.push(("implicit solver", factor));
+    }
+    let snapshots = 1.0 + (scene.t_end / scene.every * (1.0 - 1e-12)).ceil();
+    let snapshot_bytes = n * fields * 8.0 * 4.0 / 3.0 + 4096.0;
+    // The checkpoint (field + header) and its atomic temporary, the .pvd, the summary.
+    let output_bytes = snapshots * (snapshot_bytes + 120.0) + 2.0 * (8.0 * n + 512.0) + 8192.0;
+    Estimate {
+        particles,
+        spacing,
+        neighbours,
+        memory,
+        snapshots,
+        snapshot_bytes,
+        output_bytes,
+    }
+}
+
+/// Bytes as a short text (B, kB, MB, GB, TB, PB; powers of 1000).
+pub fn bytes(b: f64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
+    let mut v = b;
+    let mut u = 0;
+    while v >= 1000.0 && u + 1 < units.len() {
+        v /= 1000.0;
+        u += 1;
+    }
+    if b.is_finite() {
+        format!("{v:.3} {}", units[u])
+    } else {
+        format!("{b}")
+    }
+}
+
+/// `/proc/meminfo`'s MemAvailable, bytes (None where it cannot be read).
+pub fn memory_available() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Free bytes (for an unprivileged user) on the file system that `dir` is or will be on,
+/// measured at its nearest existing ancestor.
+pub fn disk_available(dir: &Path) -> Option<f64> {
+    let mut d = if dir.is_relative() {
+        std::env::current_dir().ok()?.join(dir)
+    } else {
+        dir.to_path_buf()
+    };
+    loop {
+        if d.exists() {
+            return fs4::available_space(&d).ok().map(|b| b as f64);
+        }
+        if !d.pop() {
+            return None;
+        }
+    }
+}
+
+/// A size as a number of bytes: `123`, `1.5e9`, `512M`, `16G`, `16GiB`, `2T` (k, M, G, T
+/// powers of 1024 with or without `iB`, `B` alone for bytes).
+pub fn parse_bytes(s: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let split = t
+        .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
+        .unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a size (examples: 8G, 512M, 1.5e9)"))?;
+    let scale = match unit.trim().trim_end_matches("iB").trim_end_matches('B') {
+        "" => 1.0,
+        "k" | "K" => 1024.0,
+        "M" | "m" => 1024f64.powi(2),
+        "G" | "g" => 1024f64.powi(3),
+        "T" | "t" => 1024f64.powi(4),
+        _ => return Err(format!("`{s}`: unknown unit (use k, M, G or T)")),
+    };
+    let b = v * scale;
+    if b.is_finite() && b > 0.0 {
+        Ok(b)
+    } else {
+        Err(format!("`{s}` must be a positive size"))
+    }
+}
+
+/// The key whose value sets the particle count.
+fn size_key(scene: &Scene) -> (&'static str, &'static str) {
+    if scene.particle_file.is_some() {
+        ("particles", "file")
+    } else {
+        ("particles", "n")
+    }
+}
+
+/// What [`admit`] found: the estimate, and warnings for the user.
+#[derive(Clone, Debug)]
+pub struct Admission {
+    /// The estimate it judged.
+    pub estimate: Estimate,
+    /// Things that will run but probably not as meant.
+    pub warnings: Vec<String>,
+}
+
+/// Refuses, before anything is allocated or written, a scene that cannot fit or cannot work:
+/// more memory than `memory_limit` (default: MemAvailable), more output than the free space
+/// under `out_dir`, a kernel support wider than half the box or shorter than the spacing, a
+/// sine mode the particles cannot represent. Each refusal is a [`SceneError`] at the key to
+/// change, with the figures. Warns about fields the particles barely resolve and about very
+/// many snapshots.
+pub fn admit(
+    scene: &Scene,
+    out_dir: &Path,
+    memory_limit: Option<f64>,
+) -> Result<Admission, SceneError> {
+    let est = estimate(scene);
+    let (section, key) = size_key(scene);
+    let n = est.particles;
+    if !n.is_finite() || n < 1.0 {
+        return Err(scene.error(section, key, format!("gives {n} particles")));
+    }
+    let (limit, source) = match memory_limit {
+        Some(m) => (Some(m), "the --memory limit"),
+        None => (memory_available(), "MemAvailable in /proc/meminfo"),
+    };
+    let need = est.memory_bytes();
+    if let Some(limit) = limit {
+        if need > limit {
+            let parts: Vec<String> = est
+                .memory
+                .iter()
+                .map(|(what, b)| format!("{what} {}", bytes(*b)))
+                .collect();
+            return Err(scene.error(
+                section,
+                key,
+                format!(
+                    "{n:.4e} particles need about {} of memory ({}), but {} are available ({source}); use fewer particles{}",
+                    bytes(need),
+                    parts.join(", "),
+                    bytes(limit),
+                    if memory_limit.is_some() { " or a larger --memory" } else { "" }
+                ),
+            ));
+        }
+    }
+    let support = scene.kernel.radius() * scene.hfact * est.spacing;
+    for axis in 0..scene.dim {
+        let side = scene.lattice.hi[axis] - scene.lattice.lo[axis];
+        if 2.0 * support > side {
+            return Err(scene.error(
+                "kernel",
+                "hfact",
+                format!(
+                    "hfact {} gives a kernel support R·h ≈ {support:.4e}, more than half the box side {side:.4e} along axis {axis}: a particle would meet its own periodic image; lower hfact or use a larger box or more particles",
+                    scene.hfact
+                ),
+            ));
+        }
+    }
+    let reach = scene.kernel.radius() * scene.hfact * (1.0 - 2.0 * scene.lattice.jitter);
+    if reach <= 1.0 {
+        return Err(scene.error(
+            "kernel",
+            "hfact",
+            format!(
+                "hfact {} gives a kernel support R·h ≈ {support:.4e}, not beyond the particle spacing {:.4e}: particles would have no neighbour (M4 needs hfact > 0.5, and more for jittered particles)",
+                scene.hfact, est.spacing
+            ),
+        ));
+    }
+    let mut warnings = Vec::new();
+    let dx = est.spacing;
+    match &scene.problem {
+        crate::scene::Problem::Sine { wave, .. } => {
+            let k2: f64 = (0..scene.dim)
+                .map(|i| (wave[i] as f64 / (scene.lattice.hi[i] - scene.lattice.lo[i])).powi(2))
+                .sum();
+            let wavelength = 1.0 / k2.sqrt();
+            let per = wavelength / dx;
+            if per < 2.0 {
+                return Err(scene.error(
+                    "initial",
+                    "wave",
+                    format!(
+                        "{wave:?} waves per box side give a wavelength {wavelength:.4e}, {per:.3e} particle spacings: below the 2 spacings (Nyquist) the particles can represent; use fewer waves or more particles"
+                    ),
+                ));
+            }
+            if per < 6.0 {
+                warnings.push(format!(
+                    "initial.wave: the wavelength is {per:.2} particle spacings; SPH's smoothing error is large below about 6 (expect l1 near the amplitude)"
+                ));
+            }
+        }
+        crate::scene::Problem::GaussianPulse { sigma, .. }
+        | crate::scene::Problem::Loops { sigma, .. }
+            if *sigma < dx =>
+        {
+            warnings.push(format!(
+                "initial.sigma = {sigma:e} is narrower than the particle spacing {dx:.4e}: the particles cannot resolve the initial field"
+            ));
+        }
+        _ => {}
+    }
+    if let Some(free) = disk_available(out_dir) {
+        if est.output_bytes > free {
+            let (s, k) = if crate::scene::line_of(&scene.origin.text, "output", "every").is_some() {
+                ("output", "every")
+            } else {
+                ("time", "t_end")
+            };
+            return Err(scene.error(
+                s,
+                k,
+                format!(
+                    "t_end = {:e} with every = {:e} gives {:.4e} snapshots of {} each ({} with the checkpoint), which do not fit the {} free under {}; write fewer snapshots (output.every, time.t_end) or fewer particles",
+                    scene.t_end,
+                    scene.every,
+                    est.snapshots,
+                    bytes(est.snapshot_bytes),
+                    bytes(est.output_bytes),
+                    bytes(free),
+                    out_dir.display()
+                ),
+            ));
+        }
+    }
+    if est.snapshots > MANY_SNAPSHOTS {
+        warnings.push(format!(
+            "output.every = {:e} gives {:.4e} snapshots (more than {MANY_SNAPSHOTS:e}), {} in all",
+            scene.every,
+            est.snapshots,
+            bytes(est.output_bytes)
+        ));
+    }
+    Ok(Admission {
+        estimate: est,
+        warnings,
+    })
+}
+
+/// Warnings once the step is known: very many steps, or snapshots closer than the step (then
+/// every step is cut to land on one, and the run takes one step per snapshot).
+pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
+    let mut w = Vec::new();
+    let steps = (scene.t_end / dt).ceil();
+    let snapshots = (scene.t_end / scene.every).ceil();
+    if snapshots > steps {
+        w.push(format!(
+            "output.every = {:e} is shorter than the step {dt:.4e}: every step is cut to land on a snapshot, so the run takes {snapshots:.4e} steps instead of {steps:.4e}",
+            scene.every
+        ));
+    }
+    if steps.max(snapshots) > MANY_STEPS {
+        w.push(format!(
+            "about {:.4e} steps to t_end = {:e} (more than {MANY_STEPS:e}): check time.t_end, time.dt and output.every",
+            steps.max(snapshots),
+            scene.t_end
+        ));
+    }
+    w
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_with_and_without_units() {
+        assert_eq!(parse_bytes("123").unwrap(), 123.0);
+        assert_eq!(parse_bytes("1.5e9").unwrap(), 1.5e9);
+        assert_eq!(parse_bytes("512M").unwrap(), 512.0 * 1048576.0);
+        assert_eq!(parse_bytes("16GiB").unwrap(), 16.0 * 1073741824.0);
+        assert_eq!(parse_bytes("2 T").unwrap(), 2.0 * 1024f64.powi(4));
+        for bad in ["", "x", "-1G", "0", "1Q", "nan"] {
+            assert!(parse_bytes(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn bytes_print_in_powers_of_1000() {
+        assert_eq!(bytes(999.0), "999.000 B");
+        assert_eq!(bytes(1.5e9), "1.500 GB");
+        assert_eq!(bytes(2.4e16), "24.000 PB");
+    }
+}

@@ -1,0 +1,348 @@
+//! Scenes that cannot fit (issue 17): refused with exit 2 before anything is allocated or
+//! written, naming the key and the figures; warnings for what will run but not as meant; the
+//! estimates against what the runs measure.
+
+mod common;
+
+use common::process::{bin, temp};
+use std::path::{Path, PathBuf};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("fixtures/scenes/{name}.toml"))
+}
+
+/// The fixture with `key = value` lines replaced (the key must be in the file) or appended
+/// to their section.
+fn edited(name: &str, edits: &[(&str, &str, &str)]) -> String {
+    let mut text = std::fs::read_to_string(fixture(name)).unwrap();
+    for (section, key, value) in edits {
+        let mut out = Vec::new();
+        let mut current = String::new();
+        let mut done = false;
+        for line in text.lines() {
+            let t = line.trim_start();
+            if t.starts_with('[') {
+                if current == *section && !done {
+                    out.push(format!("{key} = {value}"));
+                    done = true;
+                }
+                current = t
+                    .trim_start_matches('[')
+                    .split(']')
+                    .next()
+                    .unwrap()
+                    .to_string();
+            }
+            let is_key = t
+                .strip_prefix(key)
+                .is_some_and(|r| r.trim_start().starts_with('='));
+            if current == *section && is_key && !done {
+                out.push(format!("{key} = {value}"));
+                done = true;
+            } else {
+                out.push(line.to_string());
+            }
+        }
+        if !done {
+            out.push(format!("[{section}]\n{key} = {value}"));
+        }
+        text = out.join("\n") + "\n";
+    }
+    text
+}
+
+/// Runs the binary under a 3 GB address-space limit: an attempt to allocate what a refused
+/// scene asks for would fail the run (abort), not pass quietly.
+fn limited(dir: &Path, args: &[&str]) -> (i32, String, String) {
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 3000000 && exec \"$0\" \"$@\"")
+        .arg(bin().get_program())
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// `(section, key, value)` lines to set in a fixture.
+type Edits = &'static [(&'static str, &'static str, &'static str)];
+
+struct Refusal {
+    what: &'static str,
+    fixture: &'static str,
+    edits: Edits,
+    key: &'static str,
+    figures: &'static [&'static str],
+}
+
+const REFUSED: &[Refusal] = &[
+    Refusal {
+        what: "3D n = 100000 (1e15 particles)",
+        fixture: "sine_3d",
+        edits: &[("particles", "n", "100000")],
+        key: "particles.n",
+        figures: &["1.0000e15 particles", "of memory", "available"],
+    },
+    Refusal {
+        what: "3D n = 3000 (2.7e10 particles)",
+        fixture: "sine_3d",
+        edits: &[("particles", "n", "3000")],
+        key: "particles.n",
+        figures: &["2.7000e10 particles", "TB of memory"],
+    },
+    Refusal {
+        what: "2D n = 10000000 (1e14 particles)",
+        fixture: "sine_2d",
+        edits: &[("particles", "n", "10000000")],
+        key: "particles.n",
+        figures: &["1.0000e14 particles"],
+    },
+    Refusal {
+        what: "1D n = 1e8 (the largest n a scene accepts)",
+        fixture: "sine_1d",
+        edits: &[("particles", "n", "100000000")],
+        key: "particles.n",
+        figures: &["1.0000e8 particles", "GB of memory"],
+    },
+    Refusal {
+        what: "1D n = the largest integer",
+        fixture: "sine_1d",
+        edits: &[("particles", "n", "9223372036854775807")],
+        key: "particles.n",
+        figures: &["from 1 to 1e8"],
+    },
+    Refusal {
+        what: "every = 1e-9 (1e7 snapshots)",
+        fixture: "sine_2d",
+        edits: &[("output", "every", "1e-9")],
+        key: "output.every",
+        figures: &["1.0000e7 snapshots", "free under"],
+    },
+    Refusal {
+        what: "t_end = 1e5 with every = 0.0025 (4e7 snapshots)",
+        fixture: "sine_2d",
+        edits: &[("time", "t_end", "1e5")],
+        key: "output.every",
+        figures: &["4.0000e7 snapshots", "t_end = 1e5"],
+    },
+    Refusal {
+        what: "hfact = 100 (support wider than the box)",
+        fixture: "sine_2d",
+        edits: &[("kernel", "hfact", "100")],
+        key: "kernel.hfact",
+        figures: &["more than half the box side"],
+    },
+    Refusal {
+        what: "hfact = 0.3 (no neighbours)",
+        fixture: "sine_2d",
+        edits: &[("kernel", "hfact", "0.3")],
+        key: "kernel.hfact",
+        figures: &["no neighbour"],
+    },
+    Refusal {
+        what: "wave = [1000000, 1] (below Nyquist)",
+        fixture: "sine_2d",
+        edits: &[("initial", "wave", "[1000000, 1]")],
+        key: "initial.wave",
+        figures: &["Nyquist", "particle spacings"],
+    },
+];
+
+/// Each refused scene: `check` and `run` exit 2 with one `error:` line naming FILE:LINE and
+/// the key with its figures, never panic or abort (under the address-space limit), and the
+/// run writes no output directory.
+#[test]
+fn scenes_that_cannot_fit_are_refused_before_allocating_or_writing() {
+    for r in REFUSED {
+        let dir = temp(&format!("refuse_{}", r.fixture));
+        std::fs::write(dir.join("scene.toml"), edited(r.fixture, r.edits)).unwrap();
+        for cmd in ["check", "run"] {
+            let args: Vec<&str> = if cmd == "run" {
+                vec!["run", "scene.toml", "--out", "out"]
+            } else {
+                vec!["check", "scene.toml"]
+            };
+            let (code, _, err) = limited(&dir, &args);
+            let tag = format!("{} ({cmd})", r.what);
+            assert_eq!(code, 2, "{tag}: exit {code}, stderr:\n{err}");
+            let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("warning")).collect();
+            assert_eq!(lines.len(), 1, "{tag}: one error line expected:\n{err}");
+            let line = lines[0];
+            assert!(line.starts_with("error: scene.toml:"), "{tag}: {line}");
+            assert!(
+                line.contains(&format!(": {}: ", r.key)),
+                "{tag}: key {}: {line}",
+                r.key
+            );
+            for f in r.figures {
+                assert!(line.contains(f), "{tag}: `{f}` missing: {line}");
+            }
+            assert!(
+                !err.contains("panicked") && !err.contains("memory allocation"),
+                "{tag}: {err}"
+            );
+        }
+        assert!(
+            !dir.join("out").exists(),
+            "{}: the refused run wrote its output directory",
+            r.what
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// `--memory` lowers the limit below what a small scene needs: refused; raised, it runs.
+#[test]
+fn the_memory_limit_can_be_given() {
+    let dir = temp("memory_flag");
+    std::fs::write(
+        dir.join("scene.toml"),
+        std::fs::read_to_string(fixture("sine_2d")).unwrap(),
+    )
+    .unwrap();
+    let (code, _, err) = limited(
+        &dir,
+        &["run", "scene.toml", "--out", "out", "--memory", "1M"],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("the --memory limit") && err.contains("particles.n"),
+        "{err}"
+    );
+    assert!(!dir.join("out").exists());
+    let (code, _, err) = limited(&dir, &["check", "scene.toml", "--memory", "lots"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a size"), "{err}");
+    let (code, _, err) = limited(
+        &dir,
+        &["run", "scene.toml", "--out", "out", "--memory", "2G"],
+    );
+    assert_eq!(code, 0, "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Fields the particles barely resolve, and step or snapshot counts that look like typos,
+/// are warnings: in `check`, in the run's stderr and in summary.json.
+#[test]
+fn poorly_resolved_fields_and_many_steps_are_warned_about() {
+    // (what, fixture, edits, the warning's words, also run it)
+    type Case = (&'static str, &'static str, Edits, &'static str, bool);
+    let cases: &[Case] = &[
+        (
+            "a wave of 5.3 spacings",
+            "sine_2d",
+            &[("initial", "wave", "[12, 0]")],
+            "initial.wave",
+            true,
+        ),
+        (
+            "a pulse narrower than a spacing",
+            "gaussian_pulse_2d",
+            &[("initial", "sigma", "0.01")],
+            "initial.sigma",
+            true,
+        ),
+        (
+            "4e6 steps",
+            "sine_2d",
+            &[("time", "t_end", "1000.0"), ("output", "every", "250.0")],
+            "steps to t_end",
+            false,
+        ),
+        (
+            "snapshots closer than the step",
+            "sine_2d",
+            &[("output", "every", "1e-5")],
+            "shorter than the step",
+            false,
+        ),
+    ];
+    for (what, fx, edits, needle, run) in cases {
+        let dir = temp("warned");
+        std::fs::write(dir.join("scene.toml"), edited(fx, edits)).unwrap();
+        let (code, out, err) = limited(&dir, &["check", "scene.toml"]);
+        assert_eq!(code, 0, "{what}: {err}");
+        assert!(
+            out.lines()
+                .any(|l| l.starts_with("warning") && l.contains(needle)),
+            "{what}: check says\n{out}"
+        );
+        assert!(
+            out.contains("snapshots"),
+            "{what}: check reports the snapshot count:\n{out}"
+        );
+        if *run {
+            let (code, _, err) = limited(&dir, &["run", "scene.toml", "--out", "out"]);
+            assert_eq!(code, 0, "{what}: {err}");
+            assert!(err.contains(needle), "{what}: run's stderr:\n{err}");
+            let summary = std::fs::read_to_string(dir.join("out/summary.json")).unwrap();
+            assert!(
+                summary.contains(needle),
+                "{what}: summary.json warnings:\n{summary}"
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+/// The estimates against the runs: peak resident memory (the summary's VmHWM) and the bytes
+/// written, each within 1.5× on every fixture (ring_n128's explicit runs share ring_n128_rkl2's
+/// particles and are left out for time).
+#[test]
+fn estimates_are_within_one_and_a_half_of_the_measured_memory_and_output() {
+    let mut names: Vec<String> =
+        std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path().file_stem().unwrap().to_string_lossy().to_string())
+            .filter(|n| n != "ring_n128")
+            .collect();
+    names.sort();
+    let mut table = Vec::new();
+    for name in &names {
+        let path = fixture(name);
+        let scene = sph_diffusion::scene::load(&path).unwrap();
+        let est = sph_diffusion::plan::estimate(&scene);
+        let dir = temp(&format!("estimate_{name}"));
+        let o = bin()
+            .args(["run", path.to_str().unwrap(), "--out"])
+            .arg(dir.join("out"))
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+                .unwrap();
+        let peak = summary["peak_memory_bytes"]
+            .as_f64()
+            .expect("Linux reports VmHWM");
+        let written: u64 = std::fs::read_dir(dir.join("out"))
+            .unwrap()
+            .flatten()
+            .map(|e| e.metadata().unwrap().len())
+            .sum();
+        let (m, w) = (est.memory_bytes() / peak, est.output_bytes / written as f64);
+        table.push(format!("{name}: memory {m:.2}, output {w:.2}"));
+        assert!(
+            (1.0 / 1.5..=1.5).contains(&m),
+            "{name}: memory estimate {:.3e} against peak {peak:.3e}",
+            est.memory_bytes()
+        );
+        assert!(
+            (1.0 / 1.5..=1.5).contains(&w),
+            "{name}: output estimate {:.3e} against {written}",
+            est.output_bytes
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    println!("{}", table.join("\n"));
+}
