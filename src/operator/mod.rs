@@ -293,10 +293,8 @@ pub fn check(op: OperatorName, ctx: &Context) -> Result<()> {
     Ok(())
 }
 
-/// du/dt of `t` with operator `op` on path `path`, plus the artificial-conductivity term
-/// when the context asks for it.
-pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Rates) -> Result<()> {
-    check(op, ctx)?;
+/// The particle count, when the field has one value per particle.
+fn check_field(ctx: &Context, t: &[f64]) -> Result<usize> {
     let n = ctx.set.len();
     if t.len() != n {
         return Err(Error::Invalid(format!(
@@ -304,6 +302,14 @@ pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Ra
             t.len()
         )));
     }
+    Ok(n)
+}
+
+/// du/dt of `t` with operator `op` on path `path`, plus the artificial-conductivity term
+/// when the context asks for it.
+pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Rates) -> Result<()> {
+    check(op, ctx)?;
+    let n = check_field(ctx, t)?;
     out.du_dt.resize(n, 0.0);
     let reference = path == Path::Reference;
     if reference {
@@ -381,13 +387,7 @@ pub fn limited_rate(
             "the limited rate needs the stage's step, a positive finite dt; got {dt}"
         )));
     }
-    let n = ctx.set.len();
-    if t.len() != n {
-        return Err(Error::Invalid(format!(
-            "field has {} values for {n} particles",
-            t.len()
-        )));
-    }
+    let n = check_field(ctx, t)?;
     out.du_dt.resize(n, 0.0);
     out.magnitude.clear();
     if path == Path::Reference {

@@ -232,15 +232,14 @@ impl LatticeSpec {
         let dim = self.lattice.dim();
         let layout = self.layout()?;
         let count = layout.count();
-        let Layout {
-            dx,
-            period,
-            sites,
-            periods,
-            lo,
-            hi,
-            adjusted,
-        } = layout;
+        let (dx, period, periods, lo, hi) = (
+            layout.dx,
+            layout.period,
+            layout.periods,
+            layout.lo,
+            layout.hi,
+        );
+        let (sites, adjusted) = (&layout.sites, layout.adjusted);
         let mut positions: Vec<[f64; 3]> = Vec::new();
         if count > (isize::MAX as f64) / 24.0
             || positions.try_reserve_exact(count as usize).is_err()
@@ -255,7 +254,7 @@ impl LatticeSpec {
         for k in 0..periods[2] {
             for j in 0..periods[1] {
                 for i in 0..periods[0] {
-                    for s in &sites {
+                    for s in sites {
                         let cell = [i as f64, j as f64, k as f64];
                         let mut p = [0.0; 3];
                         for ax in 0..dim {
