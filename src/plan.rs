@@ -322,8 +322,8 @@ pub fn admit(
             "kernel",
             "hfact",
             format!(
-                "hfact {} gives a kernel support R·h ≈ {support:.4e}, not beyond the particle spacing {:.4e}: particles would have no neighbour (M4 needs hfact > 0.5, and more for jittered particles)",
-                scene.hfact, est.spacing
+                "hfact {} gives a kernel support R·h ≈ {support:.4e}, not beyond the particle spacing {:.4e}: particles would have no neighbour ({} needs hfact > {:.3}, and more for jittered particles)",
+                scene.hfact, est.spacing, scene.kernel, 1.0 / (scene.kernel.radius() * (1.0 - 2.0 * scene.lattice.jitter))
             ),
         ));
     }
