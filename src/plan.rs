@@ -188,12 +188,67 @@ pub fn bytes(b: f64) -> String {
     }
 }
 
-/// `/proc/meminfo`'s MemAvailable, bytes (None where it cannot be read).
-pub fn memory_available() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024.0)
+/// The memory a run may take, bytes, and where the figure comes from: the smallest of
+/// `/proc/meminfo`'s MemAvailable, the cgroup's `memory.max` less its `memory.current` (a
+/// container's limit; MemAvailable there is often the host's) and the address-space limit
+/// (`ulimit -v`, from `/proc/self/limits`). None where none can be read.
+pub fn memory_available() -> Option<(f64, &'static str)> {
+    let read = |p: &str| std::fs::read_to_string(p).ok();
+    let mut best: Option<(f64, &'static str)> = None;
+    let mut take = |v: Option<f64>, what: &'static str| {
+        if let Some(v) = v.filter(|v| v.is_finite() && *v > 0.0) {
+            if best.is_none_or(|(b, _)| v < b) {
+                best = Some((v, what));
+            }
+        }
+    };
+    take(
+        read("/proc/meminfo").and_then(|t| {
+            let line = t
+                .lines()
+                .find(|l| l.starts_with("MemAvailable:"))?
+                .to_string();
+            Some(line.split_whitespace().nth(1)?.parse::<f64>().ok()? * 1024.0)
+        }),
+        "MemAvailable in /proc/meminfo",
+    );
+    let max = read("/sys/fs/cgroup/memory.max").and_then(|t| t.trim().parse::<f64>().ok());
+    let current = read("/sys/fs/cgroup/memory.current").and_then(|t| t.trim().parse::<f64>().ok());
+    take(
+        max.map(|m| m - current.unwrap_or(0.0)),
+        "the cgroup's memory.max",
+    );
+    take(
+        read("/proc/self/limits").and_then(|t| {
+            let line = t
+                .lines()
+                .find(|l| l.starts_with("Max address space"))?
+                .to_string();
+            line.split_whitespace().nth(3)?.parse::<f64>().ok()
+        }),
+        "the address-space limit (ulimit -v)",
+    );
+    best
+}
+
+/// Bytes this scene's earlier outputs take in `dir` (snapshots, `.pvd`, checkpoint,
+/// summary): `--force` removes them and a resumed run keeps them, so they count as room.
+fn earlier_outputs(scene: &Scene, dir: &Path) -> f64 {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0.0;
+    };
+    entries
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            name == "summary.json"
+                || name == format!("{}.checkpoint", scene.name)
+                || name == format!("{}.pvd", scene.name)
+                || (name.starts_with(&format!("{}_", scene.name)) && name.ends_with(".vtu"))
+        })
+        .filter_map(|e| e.metadata().ok())
+        .map(|m| m.len() as f64)
+        .sum()
 }
 
 /// Free bytes (for an unprivileged user) on the file system that `dir` is or will be on,
@@ -273,13 +328,53 @@ pub fn admit(
 ) -> Result<Admission, SceneError> {
     let est = estimate(scene);
     let (section, key) = size_key(scene);
+    if scene.particle_file.is_none() {
+        if let Err(e) = scene.lattice.count() {
+            return Err(scene.error(section, key, e.to_string()));
+        }
+    }
     let n = est.particles;
     if !n.is_finite() || n < 1.0 {
         return Err(scene.error(section, key, format!("gives {n} particles")));
     }
+    // The particles' geometry first (lattices; a particle file's own spacing is only known
+    // after its density solve): a wrong hfact also inflates the memory estimate.
+    if scene.particle_file.is_none() {
+        let support = scene.kernel.radius() * scene.hfact * est.spacing;
+        for axis in 0..scene.dim {
+            let side = scene.lattice.hi[axis] - scene.lattice.lo[axis];
+            if 2.0 * support > side {
+                return Err(scene.error(
+                    "kernel",
+                    "hfact",
+                    format!(
+                        "hfact {} gives a kernel support R·h ≈ {support:.4e}, more than half the box side {side:.4e} along axis {axis}: a particle would meet its own periodic image; lower hfact or use a larger box or more particles",
+                        scene.hfact
+                    ),
+                ));
+            }
+        }
+        // Certainly isolated: the support is shorter than the closest two jittered lattice
+        // particles can come, (1 − 2 jitter) spacings. Borderline cases are left to the density
+        // solve, whose failure is bad input at the same key.
+        let closest = 1.0 - 2.0 * scene.lattice.jitter;
+        if scene.kernel.radius() * scene.hfact <= closest {
+            return Err(scene.error(
+                "kernel",
+                "hfact",
+                format!(
+                    "hfact {} gives a kernel support R·h ≈ {support:.4e}, not beyond the particle spacing {:.4e}: particles would have no neighbour ({} needs hfact > {:.3} at jitter {})",
+                    scene.hfact, est.spacing, scene.kernel, closest / scene.kernel.radius(), scene.lattice.jitter
+                ),
+            ));
+        }
+    }
     let (limit, source) = match memory_limit {
         Some(m) => (Some(m), "the --memory limit"),
-        None => (memory_available(), "MemAvailable in /proc/meminfo"),
+        None => match memory_available() {
+            Some((m, what)) => (Some(m), what),
+            None => (None, ""),
+        },
     };
     let need = est.memory_bytes();
     if let Some(limit) = limit {
@@ -301,31 +396,6 @@ pub fn admit(
                 ),
             ));
         }
-    }
-    let support = scene.kernel.radius() * scene.hfact * est.spacing;
-    for axis in 0..scene.dim {
-        let side = scene.lattice.hi[axis] - scene.lattice.lo[axis];
-        if 2.0 * support > side {
-            return Err(scene.error(
-                "kernel",
-                "hfact",
-                format!(
-                    "hfact {} gives a kernel support R·h ≈ {support:.4e}, more than half the box side {side:.4e} along axis {axis}: a particle would meet its own periodic image; lower hfact or use a larger box or more particles",
-                    scene.hfact
-                ),
-            ));
-        }
-    }
-    let reach = scene.kernel.radius() * scene.hfact * (1.0 - 2.0 * scene.lattice.jitter);
-    if reach <= 1.0 {
-        return Err(scene.error(
-            "kernel",
-            "hfact",
-            format!(
-                "hfact {} gives a kernel support R·h ≈ {support:.4e}, not beyond the particle spacing {:.4e}: particles would have no neighbour ({} needs hfact > {:.3}, and more for jittered particles)",
-                scene.hfact, est.spacing, scene.kernel, 1.0 / (scene.kernel.radius() * (1.0 - 2.0 * scene.lattice.jitter))
-            ),
-        ));
     }
     let mut warnings = Vec::new();
     let dx = est.spacing;
@@ -362,6 +432,7 @@ pub fn admit(
         _ => {}
     }
     if let Some(free) = disk_available(out_dir) {
+        let free = free + earlier_outputs(scene, out_dir);
         if est.output_bytes > free {
             let (s, k) = if crate::scene::line_of(&scene.origin.text, "output", "every").is_some() {
                 ("output", "every")

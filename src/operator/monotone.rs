@@ -13,8 +13,8 @@
 //! 5. m_a du_a/dt = Σ_b α_ab F_ab.
 //!
 //! The inflow that reaches a is at most R_a^+ P_a^+ ≤ Q_a^+, and the outflow at least Q_a^−,
-//! so the stage ends inside [T_a^min, T_a^max] for any dt: a discrete maximum principle
-//! without a smaller step.
+//! so the stage ends inside [T_a^min, T_a^max] for any dt (to the round-off of the sums): a
+//! discrete maximum principle without a smaller step.
 //!
 //! Zalesak's bound is the worst case (every outflow cut while every inflow arrives). 2FD's
 //! pair fluxes are individually large and cancel in the sum, so on a smooth field one pass
@@ -88,8 +88,10 @@ impl LimiterCount {
 pub(crate) struct LimiterScratch {
     /// The share f_ab still held back, for every entry of the neighbour list, in its order.
     held: Vec<f64>,
-    /// Each particle's state, and the next pass's.
-    particles: [Vec<Particle>; 2],
+    /// Each particle's state.
+    particles: Vec<Particle>,
+    /// Each particle's [R^+, R^−], and the next pass's (its neighbours read the old ones).
+    ratios: [Vec<[f64; 2]>; 2],
 }
 
 /// A particle's side of the limiter.
@@ -99,8 +101,6 @@ struct Particle {
     bounds: [f64; 2],
     /// Rate let through so far.
     accepted: f64,
-    /// [R^+, R^−] for the next pass.
-    ratios: [f64; 2],
     /// The fast path's unlimited sum (2FD's rate bit for bit).
     unlimited: f64,
     /// Pairs of the row with a non-zero flux.
@@ -132,39 +132,52 @@ fn alpha(f: f64, ra: [f64; 2], rb: [f64; 2]) -> f64 {
     }
 }
 
-/// [R^+, R^−] of a particle at T_a = `t` once `accepted` of rate went through: its room
-/// [Q^+, Q^−] = c_v (bound − T_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
-/// where round-off in what was accepted would flip its sign) over the inflow and outflow
-/// [P^+, P^−] still held back in `row`.
+/// [P^+, P^−] of a row of shares.
 #[inline(always)]
-fn ratios(c_v: f64, dt: f64, t: f64, [lo, hi]: [f64; 2], accepted: f64, row: &[f64]) -> [f64; 2] {
+fn flows(row: &[f64]) -> [f64; 2] {
     let (mut inflow, mut outflow) = (0.0, 0.0);
     for &f in row {
         inflow += f.max(0.0);
         outflow += f.min(0.0);
     }
+    [inflow, outflow]
+}
+
+/// [R^+, R^−] of a particle at T_a = `t` once `accepted` of rate went through: its room
+/// [Q^+, Q^−] = c_v (bound − T_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
+/// where round-off in what was accepted would flip its sign) over the inflow and outflow
+/// [P^+, P^−] still held back.
+#[inline(always)]
+fn ratios(
+    c_v: f64,
+    dt: f64,
+    t: f64,
+    [lo, hi]: [f64; 2],
+    accepted: f64,
+    [inflow, outflow]: [f64; 2],
+) -> [f64; 2] {
     let room_up = (c_v * (hi - t) / dt - accepted).max(0.0);
     let room_down = (c_v * (lo - t) / dt - accepted).min(0.0);
     [ratio(room_up, inflow), ratio(room_down, outflow)]
 }
 
-/// Particle a before the first pass: its bounds, and its ratios with nothing accepted.
+/// Particle a before the first pass: its state, and its ratios with nothing accepted.
 #[inline(always)]
-fn start(c_v: f64, dt: f64, t: &[f64], nb: &[u32], a: usize, row: &[f64]) -> Particle {
+fn start(c_v: f64, dt: f64, t: &[f64], nb: &[u32], a: usize, row: &[f64]) -> (Particle, [f64; 2]) {
     let (mut lo, mut hi) = (t[a], t[a]);
     for &b in nb {
         let tb = at(t, b as usize);
         lo = lo.min(tb);
         hi = hi.max(tb);
     }
-    Particle {
+    let p = Particle {
         bounds: [lo, hi],
         accepted: 0.0,
-        ratios: ratios(c_v, dt, t[a], [lo, hi], 0.0, row),
         unlimited: 0.0,
         flowing: row.iter().map(|&f| (f != 0.0) as u32).sum(),
         cut: false,
-    }
+    };
+    (p, ratios(c_v, dt, t[a], [lo, hi], 0.0, flows(row)))
 }
 
 /// What one pass did over some rows.
@@ -186,7 +199,9 @@ impl Pass {
 }
 
 /// One limiter pass over particle a's row (`row`, the shares still held back, keeps what
-/// this pass holds back): α from a's and its neighbours' ratios in `old`, then a's new state.
+/// this pass holds back): α from a's and its neighbours' ratios in `old`; updates a's state
+/// `p` and returns a's ratios for the next pass.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn pass_particle(
     c_v: f64,
@@ -195,37 +210,39 @@ fn pass_particle(
     nb: &[u32],
     a: usize,
     row: &mut [f64],
-    old: &[Particle],
-) -> (Particle, Pass) {
-    let p = old[a];
-    let mut through = 0.0;
+    p: &mut Particle,
+    old: &[[f64; 2]],
+) -> ([f64; 2], Pass) {
+    let ra = old[a];
+    let (mut through, mut inflow, mut outflow) = (0.0, 0.0, 0.0);
     let mut pass = Pass::default();
     for (g, &b) in row.iter_mut().zip(nb) {
-        if *g == 0.0 {
+        let f = *g;
+        // Most shares are zero (settled, or nothing flows there): nothing to gather.
+        if f == 0.0 {
             continue;
         }
-        let al = alpha(*g, p.ratios, at(old, b as usize).ratios);
-        through += al * *g;
-        pass.moved |= al > 0.0;
-        *g -= al * *g;
-        pass.held += (*g != 0.0) as u64;
+        let moved = alpha(f, ra, at(old, b as usize)) * f;
+        through += moved;
+        pass.moved |= moved != 0.0;
+        let rest = f - moved;
+        *g = rest;
+        pass.held += (rest != 0.0) as u64;
+        inflow += rest.max(0.0);
+        outflow += rest.min(0.0);
     }
-    let accepted = p.accepted + through;
-    let next = Particle {
-        accepted,
-        ratios: ratios(c_v, dt, t[a], p.bounds, accepted, row),
-        cut: pass.held > 0,
-        ..p
-    };
+    p.accepted += through;
+    p.cut = pass.held > 0;
+    let next = ratios(c_v, dt, t[a], p.bounds, p.accepted, [inflow, outflow]);
     (next, pass)
 }
 
-/// The passes, over `rows` (the neighbour list's shares) and `state` (the particles, and room
-/// for the next pass's): `each_pass` runs one pass over every particle and reports it.
+/// The passes over `ratios` (the particles' ratios, and room for the next pass's):
+/// `each_pass` runs one pass over every particle and reports it.
 fn iterate(
     max_passes: usize,
-    state: &mut [Vec<Particle>; 2],
-    mut each_pass: impl FnMut(&[Particle], &mut [Particle]) -> Pass,
+    state: &mut [Vec<[f64; 2]>; 2],
+    mut each_pass: impl FnMut(&[[f64; 2]], &mut [[f64; 2]]) -> Pass,
 ) -> (u64, u64) {
     let mut held = 0;
     let mut passes = 0;
@@ -257,30 +274,33 @@ pub(crate) fn reference<F: Form>(
     let unlimited = out.du_dt.clone();
     let q = &out.flux;
     let mut held = vec![0.0; nl.pairs()];
-    let mut state = [Vec::with_capacity(n), vec![Particle::default(); n]];
+    let mut particles = Vec::with_capacity(n);
+    let mut ratios = [Vec::with_capacity(n), vec![[1.0; 2]; n]];
     for a in 0..n {
         let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
         for (g, &b) in row.iter_mut().zip(nl.of(a)) {
             let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, q, a, b as usize);
             *g = ta + tb;
         }
-        state[0].push(start(c_v, dt, t, nl.of(a), a, row));
+        let (p, r) = start(c_v, dt, t, nl.of(a), a, row);
+        particles.push(p);
+        ratios[0].push(r);
     }
-    let (limited, passes) = iterate(max_passes, &mut state, |old, new| {
+    let (limited, passes) = iterate(max_passes, &mut ratios, |old, new| {
         let mut total = Pass::default();
         for a in 0..n {
             let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
-            let (p, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, old);
-            new[a] = p;
+            let (r, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, &mut particles[a], old);
+            new[a] = r;
             total = total.join(pass);
         }
         total
     });
-    for ((d, p), u) in out.du_dt.iter_mut().zip(&state[0]).zip(unlimited) {
+    for ((d, p), u) in out.du_dt.iter_mut().zip(&particles).zip(unlimited) {
         *d = if p.cut { p.accepted } else { u };
     }
     LimiterCount {
-        pairs: state[0].iter().map(|p| p.flowing as u64).sum(),
+        pairs: particles.iter().map(|p| p.flowing as u64).sum(),
         limited,
         passes,
     }
@@ -315,26 +335,33 @@ pub(crate) fn fast<K: Kernel>(
     let mut scratch = std::mem::take(&mut out.limiter);
     let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
     scratch.held.resize(nl.pairs(), 0.0);
-    for s in &mut scratch.particles {
-        s.resize(n, Particle::default());
+    scratch.particles.resize(n, Particle::default());
+    for r in &mut scratch.ratios {
+        r.resize(n, [1.0; 2]);
     }
     {
         let (tab, q) = (&tables, &out.flux);
-        scratch.particles[0]
+        scratch
+            .particles
             .par_chunks_mut(CHUNK)
+            .zip(scratch.ratios[0].par_chunks_mut(CHUNK))
             .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
             .enumerate()
-            .for_each(|(c, (o, rows))| keep_chunk(form.0, ctx, tab, q, t, dt, c * CHUNK, o, rows));
+            .for_each(|(c, ((o, r), rows))| {
+                keep_chunk(form.0, ctx, tab, q, t, dt, c * CHUNK, o, r, rows)
+            });
     }
-    let held = &mut scratch.held;
-    let (limited, passes) = iterate(max_passes, &mut scratch.particles, |old, new| {
-        new.par_chunks_mut(CHUNK)
+    let (held, particles) = (&mut scratch.held, &mut scratch.particles);
+    let (limited, passes) = iterate(max_passes, &mut scratch.ratios, |old, new| {
+        particles
+            .par_chunks_mut(CHUNK)
+            .zip(new.par_chunks_mut(CHUNK))
             .zip(rows_by_chunk(held, &nl.offsets))
             .enumerate()
-            .map(|(c, (o, rows))| pass_chunk(c_v, dt, t, nl, old, c * CHUNK, o, rows))
+            .map(|(c, ((p, r), rows))| pass_chunk(c_v, dt, t, nl, old, c * CHUNK, p, r, rows))
             .reduce(Pass::default, Pass::join)
     });
-    let state = &scratch.particles[0];
+    let state = &scratch.particles;
     out.du_dt
         .par_iter_mut()
         .zip(state.par_iter())
@@ -372,6 +399,7 @@ fn keep_chunk<K: Kernel>(
     dt: f64,
     first: usize,
     out: &mut [Particle],
+    out_ratios: &mut [[f64; 2]],
     rows: &mut [f64],
 ) {
     let offsets = &ctx.neighbours.offsets;
@@ -383,10 +411,12 @@ fn keep_chunk<K: Kernel>(
         let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
         // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
         let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
+        let (p, r) = start(ctx.c_v, dt, t, nb, a, row);
         *o = Particle {
             unlimited: sa + sb,
-            ..start(ctx.c_v, dt, t, nb, a, row)
+            ..p
         };
+        out_ratios[i] = r;
     }
 }
 
@@ -397,18 +427,19 @@ fn pass_chunk(
     dt: f64,
     t: &[f64],
     nl: &crate::neighbours::NeighbourList,
-    old: &[Particle],
+    old: &[[f64; 2]],
     first: usize,
-    out: &mut [Particle],
+    particles: &mut [Particle],
+    new: &mut [[f64; 2]],
     rows: &mut [f64],
 ) -> Pass {
     let base = nl.offsets[first];
     let mut total = Pass::default();
-    for (i, o) in out.iter_mut().enumerate() {
+    for (i, (p, r)) in particles.iter_mut().zip(new.iter_mut()).enumerate() {
         let a = first + i;
         let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
-        let (p, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, old);
-        *o = p;
+        let (next, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, p, old);
+        *r = next;
         total = total.join(pass);
     }
     total

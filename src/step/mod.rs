@@ -119,7 +119,8 @@ impl<'a> Diffusion<'a> {
     }
 
     /// dT/dt = (du/dt)/c_v into `out`: the operator's own rate, never limited (the spectrum
-    /// estimate, the implicit stepper and the snapshots' du/dt read this).
+    /// estimate and the implicit stepper use it; an explicit run's snapshots carry the last
+    /// stage's rate instead, which is the limited one in a monotone run).
     pub fn dtdt(&mut self, t: &[f64], out: &mut [f64]) -> Result<()> {
         self.evaluate(t, None, out)
     }
