@@ -193,12 +193,12 @@ fn build<F: Form>(form: F, op: OperatorName, path: Path, ctx: &Context) -> Resul
 fn add(a: &Csc, b: &Csc) -> Result<Csc> {
     let mut t = Vec::with_capacity(a.nnz() + b.nnz());
     for m in [a, b] {
-        for j in 0..m.ncols {
+        for j in 0..m.ncols() {
             let (r, v) = m.column(j);
             t.extend(r.iter().zip(v).map(|(&i, &x)| (i, j, x)));
         }
     }
-    Csc::from_triplets(a.nrows, a.ncols, &t).map_err(sparse_error)
+    Csc::from_triplets(a.nrows(), a.ncols(), &t).map_err(sparse_error)
 }
 
 /// Index of K^{ij} in [xx, yy, zz, xy, xz, yz].

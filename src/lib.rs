@@ -11,6 +11,9 @@
 
 // Index loops over the three axes read like the formulae they implement.
 #![allow(clippy::needless_range_loop)]
+// No unsafe code in this crate (the one unchecked faer construction lives in crates/sparse).
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod assemble;
 pub mod bench;

@@ -162,12 +162,12 @@ fn entry_scale(m: &OperatorMatrix) -> Csc {
             let extra = m.l.abs();
             let mut t = Vec::new();
             for mm in [&s, &extra] {
-                for j in 0..mm.ncols {
+                for j in 0..mm.ncols() {
                     let (r, v) = mm.column(j);
                     t.extend(r.iter().zip(v).map(|(&i, &x)| (i, j, x)));
                 }
             }
-            Csc::from_triplets(s.nrows, s.ncols, &t).unwrap()
+            Csc::from_triplets(s.nrows(), s.ncols(), &t).unwrap()
         }
         None => m.l.abs(),
     }
@@ -175,8 +175,8 @@ fn entry_scale(m: &OperatorMatrix) -> Csc {
 
 /// Per-row Σ_b S_ab.
 fn row_sums(s: &Csc) -> Vec<f64> {
-    let mut out = vec![0.0; s.nrows];
-    s.abs_matvec(&vec![1.0; s.ncols], &mut out);
+    let mut out = vec![0.0; s.nrows()];
+    s.abs_matvec(&vec![1.0; s.ncols()], &mut out);
     out
 }
 
@@ -275,8 +275,8 @@ proptest! {
                 }
             }
             // Same triplet order on both paths: identical patterns.
-            prop_assert_eq!(&fast.l.col_ptr, &reference.l.col_ptr, "{} pattern", op);
-            prop_assert_eq!(&fast.l.row_idx, &reference.l.row_idx, "{} pattern", op);
+            prop_assert_eq!(&fast.l.col_ptr(), &reference.l.col_ptr(), "{} pattern", op);
+            prop_assert_eq!(&fast.l.row_idx(), &reference.l.row_idx(), "{} pattern", op);
             // Entries differ only by the kernel forms' round-off: bound per row by the row's
             // scale (the transpose's columns are the rows).
             let rows_scale = row_sums(&scale_matrix.transpose());
@@ -390,8 +390,8 @@ fn two_first_derivatives_matrix_is_the_product_of_its_factors() {
     let n = p.set.len();
     let m = operator_matrix(OperatorName::TwoFirstDerivatives, Path::Fast, &ctx).unwrap();
     let f = m.factors.as_ref().unwrap();
-    assert_eq!((f.gradient.nrows, f.gradient.ncols), (2 * n, n));
-    assert_eq!((f.divergence.nrows, f.divergence.ncols), (n, 2 * n));
+    assert_eq!((f.gradient.nrows(), f.gradient.ncols()), (2 * n, n));
+    assert_eq!((f.divergence.nrows(), f.divergence.ncols()), (n, 2 * n));
     let b = operator_matrix(OperatorName::Brookshaw, Path::Fast, &ctx).unwrap();
     let ratio = m.l.nnz() as f64 / b.l.nnz() as f64;
     println!(

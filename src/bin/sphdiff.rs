@@ -1,3 +1,4 @@
+#![forbid(unsafe_code)]
 //! `sphdiff`: run, check and create SPH diffusion scenes. Parsing and printing only; the work
 //! is in the library.
 

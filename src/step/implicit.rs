@@ -240,7 +240,7 @@ impl<'a> Implicit<'a> {
         if options.solver.is_none() && me.solver == Solver::Cholesky {
             // The analysis is kept: the first factorisation only adds the numeric part.
             let analysed = Cholesky::analyse(&me.a).map_err(|e| me.solve_error(e))?;
-            let lower = (me.a.nnz() + me.a.nrows) / 2;
+            let lower = (me.a.nnz() + me.a.nrows()) / 2;
             if analysed.factor_nnz() as f64 > options.max_fill * lower as f64 {
                 me.solver = Solver::Cg;
             } else {

@@ -73,21 +73,61 @@ fn sequential() {
 
 /// A sparse matrix in compressed-column form: row indices sorted within each column, no
 /// duplicates, explicit zeros kept (so a pattern stays fixed when values change).
-#[derive(Clone, Debug, Default, PartialEq)]
+///
+/// The fields are private so that the invariants the unchecked faer view relies on
+/// (`col_ptr` of length ncols + 1, monotone, ending at nnz; row indices sorted, unique and
+/// below nrows in every column) hold for every value of this type: only the constructors
+/// here make one, and they all keep them.
+#[derive(Clone, Debug, PartialEq)]
 pub struct Csc {
-    /// Number of rows.
-    pub nrows: usize,
-    /// Number of columns.
-    pub ncols: usize,
+    nrows: usize,
+    ncols: usize,
     /// `col_ptr[j]..col_ptr[j + 1]` indexes `row_idx` and `values` for column j.
-    pub col_ptr: Vec<usize>,
-    /// Row index of every stored entry.
-    pub row_idx: Vec<usize>,
-    /// Value of every stored entry.
-    pub values: Vec<f64>,
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Default for Csc {
+    /// The 0 × 0 matrix (its one column pointer keeps the invariants).
+    fn default() -> Self {
+        Csc {
+            nrows: 0,
+            ncols: 0,
+            col_ptr: vec![0],
+            row_idx: Vec::new(),
+            values: Vec::new(),
+        }
+    }
 }
 
 impl Csc {
+    /// Number of rows.
+    pub fn nrows(&self) -> usize {
+        self.nrows
+    }
+
+    /// Number of columns.
+    pub fn ncols(&self) -> usize {
+        self.ncols
+    }
+
+    /// `col_ptr()[j]..col_ptr()[j + 1]` indexes [`Csc::row_idx`] and [`Csc::values`] for
+    /// column j.
+    pub fn col_ptr(&self) -> &[usize] {
+        &self.col_ptr
+    }
+
+    /// Row index of every stored entry.
+    pub fn row_idx(&self) -> &[usize] {
+        &self.row_idx
+    }
+
+    /// Value of every stored entry.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
     /// From (row, column, value) triplets; duplicates are summed in the order given, so the
     /// same triplets in the same order always give the same bits.
     ///
@@ -351,8 +391,9 @@ impl Csc {
     }
 
     fn faer_ref(&self) -> SparseColMatRef<'_, usize, f64> {
-        // Safety: `Csc` keeps col_ptr monotone with col_ptr[ncols] = nnz and row indices
-        // sorted and in range in every column (every constructor here guarantees it).
+        // Safety: `Csc`'s fields are private and every constructor in this file keeps
+        // col_ptr of length ncols + 1, monotone with col_ptr[ncols] = nnz, and row indices
+        // sorted, unique and below nrows in every column; no method changes the pattern.
         let symbolic = unsafe {
             SymbolicSparseColMatRef::new_unchecked(
                 self.nrows,
