@@ -91,7 +91,6 @@ impl Checkpoint {
             self.linear_iterations,
             self.limiter.pairs,
             self.limiter.limited,
-            self.limiter.passes,
         ] {
             b.extend_from_slice(&x.to_le_bytes());
         }
@@ -147,7 +146,6 @@ impl Checkpoint {
         let limiter = crate::operator::LimiterCount {
             pairs: u()?,
             limited: u()?,
-            passes: u()?,
         };
         let mut f = [0.0; 7];
         for x in &mut f {

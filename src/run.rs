@@ -534,15 +534,7 @@ pub fn run_with_field(
         }
     };
     if resumed.is_none() && spectrum.radius > 0.0 {
-        let stable = scene.safety * 2.0 / spectrum.radius;
-        let dt = match scene.stepper {
-            Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
-            Stepper::Rkl2 => scene
-                .dt
-                .unwrap_or(scene.every)
-                .min(rkl2::max_super_step(stable)),
-            Stepper::Implicit { .. } => scene.dt.unwrap_or(stable),
-        };
+        let dt = crate::plan::wanted_step(scene, scene.safety * 2.0 / spectrum.radius, scene.every);
         for w in crate::plan::step_warnings(scene, dt) {
             warn(w, opts);
         }
@@ -681,14 +673,7 @@ pub fn run_with_field(
             spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
         }
         let stable = scene.safety * dt_fe(&spectrum);
-        let wanted = match scene.stepper {
-            Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
-            Stepper::Rkl2 => scene
-                .dt
-                .unwrap_or(next_output - time)
-                .min(rkl2::max_super_step(stable)),
-            Stepper::Implicit { .. } => scene.dt.expect("validated: implicit has dt"),
-        };
+        let wanted = crate::plan::wanted_step(scene, stable, next_output - time);
         let dt = wanted.min(next_output - time);
         let clamped = dt < wanted;
         let step_start = Instant::now();

@@ -646,7 +646,7 @@ fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         sc.c_v,
         sc.artificial,
     );
-    match sph_diffusion::step::timestep::estimate(
+    let stable = match sph_diffusion::step::timestep::estimate(
         &mut sys,
         &t,
         sph_diffusion::run::SPECTRUM_ITERATIONS,
@@ -664,15 +664,12 @@ fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                     s.lambda_max
                 );
             }
-            let dt = sc.dt.unwrap_or(sc.safety * dt_fe);
+            let stable = sc.safety * dt_fe;
+            let dt = sph_diffusion::plan::wanted_step(&sc, stable, sc.every);
             let steps = match sc.stepper {
                 scene::Stepper::Rkl2 => {
-                    let stable = sc.safety * dt_fe;
-                    let tau = sc
-                        .dt
-                        .unwrap_or(sc.every)
-                        .min(sc.every)
-                        .min(sph_diffusion::step::rkl2::max_super_step(stable));
+                    // A given super-step is still cut to land on each snapshot.
+                    let tau = dt.min(sc.every);
                     let s = sph_diffusion::step::rkl2::stages_for(tau, stable);
                     format!("{} super-steps of {s} stages", (sc.t_end / tau).ceil())
                 }
@@ -687,11 +684,17 @@ fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             for w in sph_diffusion::plan::step_warnings(&sc, dt) {
                 out!("warning      {w}");
             }
+            Some(stable)
         }
-        Err(e) => out!("spectrum     could not be estimated: {e}"),
-    }
+        Err(e) => {
+            out!("spectrum     could not be estimated: {e}");
+            None
+        }
+    };
     let limiter_bytes = if sc.monotone {
-        monotone_cost(&sc, &mut sys, &t)
+        // The stage length the limiter works with: the run's step (1 if none is known).
+        let dt = stable.map_or(1.0, |s| sph_diffusion::plan::wanted_step(&sc, s, sc.every));
+        monotone_cost(&mut sys, &t, dt)
     } else {
         out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");
         0.0
@@ -727,12 +730,8 @@ fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
 /// Prints what the monotone option costs on this scene: one limited rate evaluation against
 /// an unlimited one (medians of 5, this machine, the initial field at the stable step), and
 /// returns the limiter's bytes per particle (a pair flux per neighbour, two particle states).
-fn monotone_cost(sc: &scene::Scene, sys: &mut sph_diffusion::step::Diffusion, t: &[f64]) -> f64 {
+fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -> f64 {
     let bytes = 8.0 * sys.neighbours.mean_count() + 2.0 * 56.0;
-    let dt = match sph_diffusion::step::timestep::estimate(sys, t, 10) {
-        Ok(s) if s.radius > 0.0 => sc.safety * 2.0 / s.radius,
-        _ => 1.0,
-    };
     sys.monotone = true;
     let mut out = vec![0.0; t.len()];
     let mut median = |limited: bool| -> Option<f64> {

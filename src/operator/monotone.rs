@@ -61,8 +61,6 @@ pub struct LimiterCount {
     pub pairs: u64,
     /// Those whose flux the limiter reduced (held back in part after the last pass).
     pub limited: u64,
-    /// Limiter passes made.
-    pub passes: u64,
 }
 
 impl LimiterCount {
@@ -70,7 +68,6 @@ impl LimiterCount {
     pub fn add(&mut self, other: LimiterCount) {
         self.pairs += other.pairs;
         self.limited += other.limited;
-        self.passes += other.passes;
     }
 
     /// limited / pairs, or 0 when no pair had a flux.
@@ -238,25 +235,24 @@ fn pass_particle(
 }
 
 /// The passes over `ratios` (the particles' ratios, and room for the next pass's):
-/// `each_pass` runs one pass over every particle and reports it.
+/// `each_pass` runs one pass over every particle and reports it. Returns the pairs still held
+/// back after the last pass.
 fn iterate(
     max_passes: usize,
     state: &mut [Vec<[f64; 2]>; 2],
     mut each_pass: impl FnMut(&[[f64; 2]], &mut [[f64; 2]]) -> Pass,
-) -> (u64, u64) {
+) -> u64 {
     let mut held = 0;
-    let mut passes = 0;
     for _ in 0..max_passes.max(1) {
         let [old, new] = state;
         let pass = each_pass(old, new);
         state.swap(0, 1);
-        passes += 1;
         held = pass.held;
         if pass.held == 0 || !pass.moved {
             break;
         }
     }
-    (held, passes)
+    held
 }
 
 /// Reference path: 2FD's reference passes for Q, then the limiter one pair at a time, in list
@@ -286,7 +282,7 @@ pub(crate) fn reference<F: Form>(
         particles.push(p);
         ratios[0].push(r);
     }
-    let (limited, passes) = iterate(max_passes, &mut ratios, |old, new| {
+    let limited = iterate(max_passes, &mut ratios, |old, new| {
         let mut total = Pass::default();
         for a in 0..n {
             let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
@@ -302,7 +298,6 @@ pub(crate) fn reference<F: Form>(
     LimiterCount {
         pairs: particles.iter().map(|p| p.flowing as u64).sum(),
         limited,
-        passes,
     }
 }
 
@@ -352,7 +347,7 @@ pub(crate) fn fast<K: Kernel>(
             });
     }
     let (held, particles) = (&mut scratch.held, &mut scratch.particles);
-    let (limited, passes) = iterate(max_passes, &mut scratch.ratios, |old, new| {
+    let limited = iterate(max_passes, &mut scratch.ratios, |old, new| {
         particles
             .par_chunks_mut(CHUNK)
             .zip(new.par_chunks_mut(CHUNK))
@@ -369,11 +364,7 @@ pub(crate) fn fast<K: Kernel>(
     let pairs = state.iter().map(|p| p.flowing as u64).sum();
     out.tables = tables;
     out.limiter = scratch;
-    LimiterCount {
-        pairs,
-        limited,
-        passes,
-    }
+    LimiterCount { pairs, limited }
 }
 
 /// Keeps a's shares f_ab = ta + tb in its row.
