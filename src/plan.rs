@@ -64,12 +64,21 @@ fn unit_ball(dim: usize) -> f64 {
     }
 }
 
-/// f64 per particle in a snapshot: points (3), T, ρ, h, m, Ω, id, du/dt, K (9), ∇T (3, 2FD)
-/// and T_exact, error where the problem has an exact solution.
-pub fn snapshot_fields(scene: &Scene) -> usize {
-    let mut f = 3 + 7 + 9;
+/// The fields of a snapshot with their f64 per particle: T, ρ, h, m, Ω, id, du/dt, K (9),
+/// ∇T (3, 2FD) and T_exact, error where the problem has an exact solution.
+pub fn snapshot_field_names(scene: &Scene) -> Vec<(&'static str, usize)> {
+    let mut f = vec![
+        ("T", 1),
+        ("rho", 1),
+        ("h", 1),
+        ("m", 1),
+        ("omega", 1),
+        ("id", 1),
+        ("du_dt", 1),
+        ("K", 9),
+    ];
     if scene.operator == OperatorName::TwoFirstDerivatives {
-        f += 3;
+        f.push(("grad_T", 3));
     }
     let domain = crate::particles::PeriodicBox::new(scene.dim, scene.lattice.lo, scene.lattice.hi);
     let rho_cv = scene.rho0 * scene.c_v;
@@ -78,9 +87,17 @@ pub fn snapshot_fields(scene: &Scene) -> usize {
         .exact(scene.lattice.lo, 0.0, &domain, &scene.conductivity, rho_cv)
         .is_some()
     {
-        f += 2;
+        f.extend([("T_exact", 1), ("error", 1)]);
     }
     f
+}
+
+/// f64 per particle in a snapshot: the points (3) and [`snapshot_field_names`].
+pub fn snapshot_fields(scene: &Scene) -> usize {
+    3 + snapshot_field_names(scene)
+        .iter()
+        .map(|(_, c)| c)
+        .sum::<usize>()
 }
 
 /// Fill of a sparse Cholesky factor (factor entries per entry of A's lower triangle) at N

@@ -699,17 +699,10 @@ fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");
         0.0
     };
-    let mut fields = vec!["T", "rho", "h", "m", "omega", "id", "du_dt", "K"];
-    if sc.operator == sph_diffusion::operator::OperatorName::TwoFirstDerivatives {
-        fields.push("grad_T");
-    }
-    if sc
-        .problem
-        .exact(p.set.position(0), 0.0, &d, &sc.conductivity, rho_cv)
-        .is_some()
-    {
-        fields.extend(["T_exact", "error"]);
-    }
+    let fields: Vec<&str> = sph_diffusion::plan::snapshot_field_names(&sc)
+        .into_iter()
+        .map(|(name, _)| name)
+        .collect();
     out!(
         "output       {} every {} (fields {})",
         sc.output_dir,
