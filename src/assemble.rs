@@ -86,7 +86,7 @@ pub fn operator_matrix(op: OperatorName, path: Path, ctx: &Context) -> Result<Op
 }
 
 fn sparse_error(e: sph_sparse::SolveError) -> Error {
-    Error::Invalid(format!("matrix assembly: {e}"))
+    Error::Assembly(e)
 }
 
 /// Runs `body(a, out)` for a = 0..n, each pushing the triplets of its rows: serially on the

@@ -198,7 +198,7 @@ fn spec(dim: usize, n: usize, jitter: f64) -> Result<LatticeSpec> {
         2 => Lattice::Square,
         3 => Lattice::Cubic,
         _ => {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Parameter(format!(
                 "bench: dim must be 1, 2 or 3, got {dim}"
             )))
         }
@@ -371,9 +371,9 @@ fn stage_rows(
                     .fold(0.0, f64::max);
                 let a = l
                     .diagonal_plus_scaled(&cap, -100.0 * 2.0 / rho)
-                    .map_err(|e| Error::Invalid(e.to_string()))?;
+                    .map_err(Error::Solve)?;
                 let predicted = sph_sparse::Cholesky::analyse(&a)
-                    .map_err(|e| Error::Invalid(e.to_string()))?
+                    .map_err(Error::Solve)?
                     .factor_nnz();
                 if predicted > MAX_FACTOR_ENTRIES {
                     // 3D fill grows ~N^(4/3) and its cost ~N^2: say so instead of timing it.
@@ -387,10 +387,7 @@ fn stage_rows(
                 }
                 let mut factor = None;
                 let tf = time(opts.runs.min(3), || {
-                    factor = Some(
-                        sph_sparse::Cholesky::factor(&a)
-                            .map_err(|e| Error::Invalid(e.to_string()))?,
-                    );
+                    factor = Some(sph_sparse::Cholesky::factor(&a).map_err(Error::Solve)?);
                     Ok(())
                 })?;
                 let factor = factor.expect("timed at least once");

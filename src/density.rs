@@ -233,7 +233,7 @@ fn solve_with<K: Kernel>(
         return Err(Error::Particles("no particles".into()));
     }
     if !(opts.hfact > 0.0 && opts.hfact.is_finite()) {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Parameter(format!(
             "hfact must be positive, got {}",
             opts.hfact
         )));

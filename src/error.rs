@@ -81,9 +81,48 @@ pub enum Error {
     /// A file could not be written or read.
     #[error("{0}")]
     Io(String),
-    /// Invalid input to an operator or stepper.
+    /// Inputs to an operator that do not fit together (sizes, an isotropic-only operator
+    /// given a tensor, a limiter option the operator has no form for).
     #[error("{0}")]
-    Invalid(String),
+    Operator(String),
+    /// A numeric parameter of a library call outside its range (h_fact, dt, θ, a dimension).
+    #[error("{0}")]
+    Parameter(String),
+    /// A sparse matrix could not be assembled or combined.
+    #[error("matrix assembly: {0}")]
+    Assembly(#[source] sph_sparse::SolveError),
+    /// A linear solve outside a run's stepper (the bench, a matrix export) failed.
+    #[error(transparent)]
+    Solve(#[from] sph_sparse::SolveError),
+    /// An implicit step failed: its solver, or a check on its result.
+    #[error("implicit step {step} (dt = {dt:e}, θ = {theta}): {reason}")]
+    ImplicitStep {
+        /// The step that failed (1 = the first).
+        step: usize,
+        /// Its dt.
+        dt: f64,
+        /// θ of the θ-method.
+        theta: f64,
+        /// What went wrong (the solver's error, with a hint when the system is near singular).
+        reason: String,
+    },
+    /// A run stopped by `--max-steps` or `--max-wall` before its end time: an error, so the
+    /// run is not mistaken for a complete one.
+    #[error("stopped after {limit} at t = {time:e} of {t_end}")]
+    Stopped {
+        /// The limit that stopped it, as the flag reads (`--max-steps 10`).
+        limit: String,
+        /// Simulated time reached.
+        time: f64,
+        /// The scene's end time.
+        t_end: f64,
+    },
+    /// `--resume` found a checkpoint that another scene (or particle set) wrote.
+    #[error("the checkpoint {} was written by a different scene (or particle set); resume with the scene that wrote it", path.display())]
+    CheckpointMismatch {
+        /// The checkpoint file.
+        path: std::path::PathBuf,
+    },
     /// The scene asks for something that cannot work (too large for the memory or the disk,
     /// a support wider than the box, …): bad input, with the file, line and key.
     #[error(transparent)]

@@ -251,19 +251,9 @@ pub fn memory_available() -> Option<(f64, &'static str)> {
 /// Bytes this scene's earlier outputs take in `dir` (snapshots, `.pvd`, checkpoint,
 /// summary): `--force` removes them and a resumed run keeps them, so they count as room.
 fn earlier_outputs(scene: &Scene, dir: &Path) -> f64 {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return 0.0;
-    };
-    entries
-        .flatten()
-        .filter(|e| {
-            let name = e.file_name().to_string_lossy().to_string();
-            name == "summary.json"
-                || name == format!("{}.checkpoint", scene.name)
-                || name == format!("{}.pvd", scene.name)
-                || (name.starts_with(&format!("{}_", scene.name)) && name.ends_with(".vtu"))
-        })
-        .filter_map(|e| e.metadata().ok())
+    crate::run::earlier_outputs(scene, dir)
+        .iter()
+        .filter_map(|f| f.metadata().ok())
         .map(|m| m.len() as f64)
         .sum()
 }

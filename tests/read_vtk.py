@@ -11,12 +11,15 @@ parser agree.
 EXPECTED.json:
   {"snapshots": [{"time": 0.0, "file": "s0.vtu",
                   "points": [[x, y, z], ...],
-                  "fields": {"T": {"components": 1, "values": [v0, v1, ...]}, ...}}, ...]}
-where "values" is flat, point-major (point 0's components, then point 1's, ...).
+                  "fields": {"T": {"components": 1, "type": "Float64",
+                                   "values": [v0, v1, ...]}, ...}}, ...]}
+where "values" is flat, point-major (point 0's components, then point 1's, ...), and
+"type" is Float64 (the default) or Int64.
 
 Checks: number of snapshots, their times and file names, that VTK reports no error,
 number of points, one VTK_VERTEX cell per point, coordinates, and for every field its
-presence, Float64 type, number of components and values (relative tolerance 1e-12).
+presence, type, number of components and values (relative tolerance 1e-12 for Float64,
+exact for Int64), and the snapshot's time as the `TimeValue` field data (exact).
 Prints a one-line summary; exits 1 with a message on the first mismatch, 2 on a
 usage or installation problem.
 """
@@ -30,6 +33,8 @@ import xml.etree.ElementTree as ET
 RTOL = 1e-12
 VTK_VERTEX = 1
 VTK_DOUBLE = 11
+# vtkTypeInt64Array is VTK_LONG or VTK_LONG_LONG depending on the platform (or vtkIdType).
+VTK_INT64 = {8, 12, 16}
 
 
 class Mismatch(Exception):
@@ -109,12 +114,25 @@ def check_snapshot(index, grid, want, vtk_to_numpy):
                 f"{where}: {name!r} has {array.GetNumberOfComponents()} components, "
                 f"expected {field['components']}"
             )
-        if array.GetDataType() != VTK_DOUBLE:
+        kind = field.get("type", "Float64")
+        integer = kind == "Int64"
+        if integer and not (array.GetDataType() in VTK_INT64 and array.GetDataTypeSize() == 8):
+            raise Mismatch(f"{where}: {name!r} is {array.GetDataTypeAsString()}, not Int64")
+        if not integer and array.GetDataType() != VTK_DOUBLE:
             raise Mismatch(f"{where}: {name!r} is {array.GetDataTypeAsString()}, not Float64")
         if array.GetNumberOfTuples() != n:
             raise Mismatch(f"{where}: {name!r} has {array.GetNumberOfTuples()} tuples, expected {n}")
         got = vtk_to_numpy(array).reshape(-1).tolist() if n > 0 else []
-        compare_values(f"{where} {name!r}", got, field["values"])
+        if integer:
+            if [int(g) for g in got] != [int(w) for w in field["values"]]:
+                raise Mismatch(f"{where}: {name!r} integers differ from those written")
+        else:
+            compare_values(f"{where} {name!r}", got, field["values"])
+    time_value = grid.GetFieldData().GetArray("TimeValue")
+    if time_value is None or time_value.GetNumberOfTuples() != 1:
+        raise Mismatch(f"{where}: no one-value TimeValue field data")
+    if time_value.GetValue(0) != float(want["time"]):
+        raise Mismatch(f"{where}: TimeValue {time_value.GetValue(0)!r}, expected {want['time']!r}")
     extra = point_data.GetNumberOfArrays() - len(want["fields"])
     if extra != 0:
         raise Mismatch(f"{where}: {point_data.GetNumberOfArrays()} point-data arrays, "

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use sph_diffusion::output::pvd::Collection;
-use sph_diffusion::output::vtk::{write_vtu, Compression, Field, FieldData};
+use sph_diffusion::output::vtk::{write_vtu_at, Compression, Field, FieldData};
 
 /// One snapshot: what is written, and hence what VTK must read back.
 struct Snapshot {
@@ -71,13 +71,28 @@ fn make_snapshot(seed: u64, n: usize, time: f64, file: &str) -> Snapshot {
             Field::new("temperature", FieldData::Scalar(scalar)),
             Field::new("heat flux", FieldData::Vector(vector)),
             Field::new("D_ij", FieldData::Tensor(tensor)),
+            // Ids up to 2^53 and beyond, negative too: an integer array must stay exact.
+            Field::new(
+                "id",
+                FieldData::Integer(
+                    (0..n)
+                        .map(|i| (rng.next_u64() as i64) >> (i % 11))
+                        .collect(),
+                ),
+            ),
         ],
     }
 }
 
 fn write_snapshot(dir: &Path, s: &Snapshot, compression: Compression) {
-    write_vtu(&dir.join(&s.file), &s.points, &s.fields, compression)
-        .unwrap_or_else(|e| panic!("writing {}: {e}", s.file));
+    write_vtu_at(
+        &dir.join(&s.file),
+        &s.points,
+        &s.fields,
+        compression,
+        Some(s.time),
+    )
+    .unwrap_or_else(|e| panic!("writing {}: {e}", s.file));
 }
 
 fn json_string(s: &str) -> String {
@@ -91,13 +106,17 @@ fn json_numbers(values: impl IntoIterator<Item = f64>) -> String {
 }
 
 fn field_json(field: &Field) -> String {
-    let values = match &field.data {
-        FieldData::Scalar(v) => json_numbers(v.iter().copied()),
-        FieldData::Vector(v) => json_numbers(v.iter().flatten().copied()),
-        FieldData::Tensor(v) => json_numbers(v.iter().flatten().copied()),
+    let (kind, values) = match &field.data {
+        FieldData::Scalar(v) => ("Float64", json_numbers(v.iter().copied())),
+        FieldData::Vector(v) => ("Float64", json_numbers(v.iter().flatten().copied())),
+        FieldData::Tensor(v) => ("Float64", json_numbers(v.iter().flatten().copied())),
+        FieldData::Integer(v) => {
+            let items: Vec<String> = v.iter().map(|i| i.to_string()).collect();
+            ("Int64", format!("[{}]", items.join(",")))
+        }
     };
     format!(
-        "{}: {{\"components\": {}, \"values\": {values}}}",
+        "{}: {{\"components\": {}, \"type\": \"{kind}\", \"values\": {values}}}",
         json_string(&field.name),
         field.data.num_components()
     )

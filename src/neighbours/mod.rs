@@ -52,7 +52,7 @@ impl Criterion {
     pub fn check_box(&self, set: &ParticleSet) -> Result<f64> {
         let radius = self.max_radius(set);
         if !(radius > 0.0 && radius.is_finite()) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Parameter(format!(
                 "neighbour search radius must be positive and finite, got {radius}"
             )));
         }

@@ -279,14 +279,14 @@ impl Rates {
 pub fn check(op: OperatorName, ctx: &Context) -> Result<()> {
     let n = ctx.set.len();
     if ctx.neighbours.len() != n || ctx.conductivity.tensor.len() != n {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Operator(format!(
             "operator input sizes differ: {n} particles, {} neighbour rows, {} conductivities",
             ctx.neighbours.len(),
             ctx.conductivity.tensor.len()
         )));
     }
     if op == OperatorName::Brookshaw && ctx.conductivity.scalar.is_none() {
-        return Err(Error::Invalid(
+        return Err(Error::Operator(
             "brookshaw is isotropic only: give a scalar conductivity, or use two_first_derivatives for anisotropic K".into(),
         ));
     }
@@ -297,7 +297,7 @@ pub fn check(op: OperatorName, ctx: &Context) -> Result<()> {
 fn check_field(ctx: &Context, t: &[f64]) -> Result<usize> {
     let n = ctx.set.len();
     if t.len() != n {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Operator(format!(
             "field has {} values for {n} particles",
             t.len()
         )));
@@ -367,23 +367,23 @@ pub fn limited_rate(
 ) -> Result<LimiterCount> {
     check(op, ctx)?;
     if !has_monotone_form(op) {
-        return Err(Error::Invalid(format!(
-            "{op} has no monotone form; use two_first_derivatives (brookshaw is monotone at its own stable step)"
+        return Err(Error::Operator(format!(
+            "{op} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
         )));
     }
     if ctx.artificial.is_some() {
-        return Err(Error::Invalid(
+        return Err(Error::Operator(
             "the monotone limiter does not combine with artificial conductivity".into(),
         ));
     }
     if !(1..=monotone::MAX_PASSES).contains(&passes) {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Operator(format!(
             "the limiter makes 1 to {} passes; got {passes}",
             monotone::MAX_PASSES
         )));
     }
     if !(dt > 0.0 && dt.is_finite()) {
-        return Err(Error::Invalid(format!(
+        return Err(Error::Operator(format!(
             "the limited rate needs the stage's step, a positive finite dt; got {dt}"
         )));
     }

@@ -3,7 +3,9 @@
 //! Each particle is a point and a `VTK_VERTEX` cell of its own: ParaView shows a
 //! point set without cells in no representation but "Points", and filters such as
 //! "Glyph" or "Delaunay" expect cells. Every field is point data, stored as Float64
-//! so that values read back are bit-identical to the simulation's.
+//! so that values read back are bit-identical to the simulation's (integer fields, such
+//! as particle ids, as Int64). The snapshot's time goes in the dataset's field data as
+//! `TimeValue`, the array VTK's readers take as the time of a file opened on its own.
 //!
 //! The XML is produced by `vtkio` 0.7 with arrays inline, base64-encoded binary
 //! (`format="binary"`, UInt64 headers, little endian), optionally zlib-compressed
@@ -36,6 +38,8 @@ pub enum FieldData {
     /// One 3×3 tensor per particle in row-major order `xx, xy, xz, yx, …, zz`
     /// (VTK's order, e.g. the conductivity tensor).
     Tensor(Vec<[f64; 9]>),
+    /// One integer per particle (e.g. its id), written as Int64.
+    Integer(Vec<i64>),
 }
 
 impl FieldData {
@@ -45,6 +49,7 @@ impl FieldData {
             FieldData::Scalar(v) => v.len(),
             FieldData::Vector(v) => v.len(),
             FieldData::Tensor(v) => v.len(),
+            FieldData::Integer(v) => v.len(),
         }
     }
 
@@ -56,7 +61,7 @@ impl FieldData {
     /// Number of components per entry as written to VTK: 1, 3 or 9.
     pub fn num_components(&self) -> usize {
         match self {
-            FieldData::Scalar(_) => 1,
+            FieldData::Scalar(_) | FieldData::Integer(_) => 1,
             FieldData::Vector(_) => 3,
             FieldData::Tensor(_) => 9,
         }
@@ -109,7 +114,25 @@ pub fn write_vtu(
     fields: &[Field],
     compression: Compression,
 ) -> io::Result<()> {
+    write_vtu_at(path, points, fields, compression, None)
+}
+
+/// As [`write_vtu`], with the snapshot's simulated `time` (if given) written as the
+/// dataset's `TimeValue` field data, so a `.vtu` opened alone in ParaView has its time.
+///
+/// # Errors
+/// As [`write_vtu`]; also `InvalidInput` for a time that is not finite.
+pub fn write_vtu_at(
+    path: &Path,
+    points: &[[f64; 3]],
+    fields: &[Field],
+    compression: Compression,
+    time: Option<f64>,
+) -> io::Result<()> {
     validate(points.len(), fields)?;
+    if let Some(t) = time.filter(|t| !t.is_finite()) {
+        return Err(invalid_input(format!("snapshot time {t} is not finite")));
+    }
     let (compressor, level) = match compression {
         Compression::None => (Compressor::None, 0),
         Compression::Zlib => (Compressor::ZLib, ZLIB_LEVEL),
@@ -118,7 +141,7 @@ pub fn write_vtu(
         .try_into_xml_format(compressor, level)
         .map_err(vtkio_error)?;
     write_atomically(path, |out| {
-        let mut sink = Sink::new(out);
+        let mut sink = Sink::new(out, time.map(time_value_xml));
         let result = xml.write(&mut sink);
         sink.finish(result)
     })
@@ -200,8 +223,22 @@ fn attribute(field: &Field) -> Attribute {
         FieldData::Scalar(v) => Attribute::scalars(name, 1).with_data(v.clone()),
         FieldData::Vector(v) => Attribute::vectors(name).with_data(flat(v)),
         FieldData::Tensor(v) => Attribute::tensors(name).with_data(flat(v)),
+        FieldData::Integer(v) => Attribute::generic(name, 1).with_data(v.clone()),
     }
 }
+
+/// vtkio writes no dataset-level field data, so the sink puts this element right after the
+/// dataset's opening tag (where the VTK XML format has it). `{:?}` prints the shortest
+/// decimal that reads back as the same f64.
+fn time_value_xml(time: f64) -> Vec<u8> {
+    format!(
+        "<FieldData><DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{time:?}</DataArray></FieldData>"
+    )
+    .into_bytes()
+}
+
+/// The tag after which [`time_value_xml`] goes.
+const DATASET_TAG: &[u8] = b"<UnstructuredGrid>";
 
 fn flat<const N: usize>(values: &[[f64; N]]) -> Vec<f64> {
     values.iter().flatten().copied().collect()
@@ -211,14 +248,43 @@ fn flat<const N: usize>(values: &[[f64; N]]) -> Vec<f64> {
 /// ignores short writes, and it turns io errors into an opaque formatting error. The
 /// sink always writes everything and keeps the first io error, so the caller gets
 /// e.g. `StorageFull` instead of "fmt error", and a short write cannot truncate data.
+///
+/// With field data to insert, the sink holds back the first bytes until the dataset's
+/// opening tag has gone past (a few hundred bytes), then writes through.
 struct Sink<'a> {
     inner: &'a mut dyn Write,
     error: Option<io::Error>,
+    /// (bytes held back, the element to insert after [`DATASET_TAG`]) until it is inserted.
+    insert: Option<(Vec<u8>, Vec<u8>)>,
 }
 
 impl<'a> Sink<'a> {
-    fn new(inner: &'a mut dyn Write) -> Self {
-        Sink { inner, error: None }
+    fn new(inner: &'a mut dyn Write, insert: Option<Vec<u8>>) -> Self {
+        Sink {
+            inner,
+            error: None,
+            insert: insert.map(|x| (Vec::new(), x)),
+        }
+    }
+
+    /// Passes `buf` on, inserting the pending element once the tag is in the held bytes.
+    fn pass(&mut self, buf: &[u8]) -> io::Result<()> {
+        let Some((held, element)) = &mut self.insert else {
+            return self.inner.write_all(buf);
+        };
+        held.extend_from_slice(buf);
+        let Some(at) = held
+            .windows(DATASET_TAG.len())
+            .position(|w| w == DATASET_TAG)
+        else {
+            return Ok(());
+        };
+        let split = at + DATASET_TAG.len();
+        let (held, element) = (std::mem::take(held), std::mem::take(element));
+        self.insert = None;
+        self.inner.write_all(&held[..split])?;
+        self.inner.write_all(&element)?;
+        self.inner.write_all(&held[split..])
     }
 
     fn record(&mut self, err: io::Error) -> io::Error {
@@ -230,6 +296,11 @@ impl<'a> Sink<'a> {
     /// The first io error if there was one (even if vtkio reported success, as its
     /// final buffer flush on drop discards errors), else vtkio's own result.
     fn finish<E: std::fmt::Display>(self, result: Result<(), E>) -> io::Result<()> {
+        if self.error.is_none() && result.is_ok() && self.insert.is_some() {
+            return Err(io::Error::other(
+                "vtkio wrote no <UnstructuredGrid> tag to put the snapshot time after",
+            ));
+        }
         match self.error {
             Some(err) => Err(err),
             None => result.map_err(vtkio_error),
@@ -242,7 +313,7 @@ impl Write for Sink<'_> {
         if self.error.is_some() {
             return Err(io::Error::other("an earlier write failed"));
         }
-        match self.inner.write_all(buf) {
+        match self.pass(buf) {
             Ok(()) => Ok(buf.len()),
             Err(err) => Err(self.record(err)),
         }
@@ -386,7 +457,7 @@ mod tests {
             .try_into_xml_format(Compressor::None, 0)
             .unwrap();
         let mut full = Full;
-        let mut sink = Sink::new(&mut full);
+        let mut sink = Sink::new(&mut full, None);
         let result = xml.write(&mut sink);
         let err = sink.finish(result).unwrap_err();
         assert_eq!(err.kind(), io::ErrorKind::StorageFull);

@@ -716,7 +716,7 @@ fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene, SceneError> {
         let refuse = |why: String| Err(r.err("operator", "monotone", why));
         if !crate::operator::has_monotone_form(operator) {
             return refuse(format!(
-                "{operator} has no monotone form; use two_first_derivatives (brookshaw is monotone already at its stable step)"
+                "{operator} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
             ));
         }
         if artificial.is_some() {

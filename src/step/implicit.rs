@@ -22,7 +22,7 @@ use crate::neighbours::NeighbourList;
 use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use crate::particles::ParticleSet;
 use crate::Path;
-use sph_sparse::{conjugate_gradient, minres, Cholesky, Krylov, Lu, SolveError};
+use sph_sparse::{conjugate_gradient, minres, names, Cholesky, Krylov, Lu, SolveError};
 use std::cell::RefCell;
 use std::fmt;
 use std::str::FromStr;
@@ -195,12 +195,12 @@ impl<'a> Implicit<'a> {
         options: ImplicitOptions,
     ) -> Result<Implicit<'a>> {
         if !(dt > 0.0 && dt.is_finite()) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Parameter(format!(
                 "implicit step: dt = {dt} must be positive"
             )));
         }
         if !(0.5..=1.0).contains(&options.theta) {
-            return Err(Error::Invalid(format!(
+            return Err(Error::Parameter(format!(
                 "implicit step: θ = {} must be in [0.5, 1] (unconditionally stable range)",
                 options.theta
             )));
@@ -271,7 +271,7 @@ impl<'a> Implicit<'a> {
         self.a = self
             .l
             .diagonal_plus_scaled(&self.cap, -self.options.theta * self.dt)
-            .map_err(|e| Error::Invalid(format!("implicit step: {e}")))?;
+            .map_err(Error::Assembly)?;
         self.factor_valid = false;
         Ok(())
     }
@@ -322,12 +322,12 @@ impl<'a> Implicit<'a> {
     }
 
     fn fail(&self, what: impl fmt::Display) -> Error {
-        Error::Invalid(format!(
-            "implicit step {} (dt = {:e}, θ = {}): {what}",
-            self.steps + 1,
-            self.dt,
-            self.options.theta
-        ))
+        Error::ImplicitStep {
+            step: self.steps + 1,
+            dt: self.dt,
+            theta: self.options.theta,
+            reason: what.to_string(),
+        }
     }
 
     /// Factorises C − θ dt L if the current factor is stale, reusing the symbolic analysis.
@@ -389,10 +389,10 @@ impl<'a> Implicit<'a> {
             })
         };
         match (&self.factor, self.solver) {
-            (Factor::Cholesky(c), Solver::Cholesky) => direct(c.solve(b), Cholesky::name(), self),
+            (Factor::Cholesky(c), Solver::Cholesky) => direct(c.solve(b), names::CHOLESKY, self),
             (Factor::Lu(l), Solver::Lu) => {
                 let x = l.solve(b).map_err(|e| self.solve_error(e))?;
-                direct(x, Lu::name(), self)
+                direct(x, names::LU, self)
             }
             (_, solver) => {
                 // Jacobi preconditioner; |A_ii| keeps it positive for an indefinite A.

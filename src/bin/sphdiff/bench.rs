@@ -1,0 +1,136 @@
+//! `sphdiff bench`: parses the options and prints the tables.
+
+use std::io::IsTerminal;
+use std::process::ExitCode;
+
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn bench_options(
+    dim: usize,
+    n: &[String],
+    kernel: &str,
+    hfact: f64,
+    jitter: f64,
+    runs: usize,
+    operator: &[String],
+    stage: &[String],
+    reference: bool,
+) -> Result<sph_diffusion::bench::BenchOptions, String> {
+    use sph_diffusion::bench::{BenchOptions, Stage};
+    use sph_diffusion::operator::OperatorName;
+    if !(1..=3).contains(&dim) {
+        return Err(format!("--dim must be 1, 2 or 3, got {dim}"));
+    }
+    let mut sizes = Vec::new();
+    for s in n {
+        let x: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("--n: `{s}` is not a number"))?;
+        if !(8.0..=1e9).contains(&x) {
+            return Err(format!("--n: {s} must be between 8 and 1e9 particles"));
+        }
+        sizes.push(x.round() as usize);
+    }
+    if !(hfact > 0.0 && hfact.is_finite()) {
+        return Err(format!("--hfact must be positive, got {hfact}"));
+    }
+    if !(0.0..0.5).contains(&jitter) {
+        return Err(format!("--jitter must be in [0, 0.5), got {jitter}"));
+    }
+    if runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    let operators = if operator.iter().any(|o| o == "all") {
+        OperatorName::ALL.to_vec()
+    } else {
+        operator
+            .iter()
+            .map(|o| o.parse::<OperatorName>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("--operator: {e}"))?
+    };
+    let stages = if stage.iter().any(|s| s == "all") {
+        Stage::ALL.to_vec()
+    } else {
+        stage
+            .iter()
+            .map(|s| s.parse::<Stage>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("--stage: {e}"))?
+    };
+    Ok(BenchOptions {
+        dim,
+        sizes,
+        kernel: kernel.parse().map_err(|e| format!("--kernel: {e}"))?,
+        hfact,
+        jitter,
+        runs,
+        operators,
+        stages,
+        reference,
+    })
+}
+
+pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
+    use sph_diffusion::bench;
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    out!(
+        "sphdiff bench: {}D, {}, h_fact {}, jitter {}, K = I; {} threads on {cpu}; median of {} runs; release build: {}\n",
+        opts.dim,
+        opts.kernel,
+        opts.hfact,
+        opts.jitter,
+        rayon::current_num_threads(),
+        opts.runs,
+        !cfg!(debug_assertions)
+    );
+    let mut progress = |what: &str| {
+        if std::io::stderr().is_terminal() {
+            eprint!("\r\x1b[K  {what} …");
+        }
+    };
+    let rows = match bench::run(opts, &mut progress) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("\nerror: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if std::io::stderr().is_terminal() {
+        eprint!("\r\x1b[K");
+    }
+    out_raw!("{}", bench::table(&rows));
+    let exponents = bench::scaling_exponents(&rows);
+    if !exponents.is_empty() {
+        out!("\nScaling exponent p of the fast path's time ∝ N^p over the sizes timed:\n");
+        out!("| stage | what | p |\n|---|---|---|");
+        for (stage, what, p) in exponents {
+            out!("| {} | {what} | {p:.2} |", stage.as_str());
+        }
+    }
+    if let Some(last) = rows.last() {
+        let mean = last.pairs as f64 / last.n as f64;
+        out!("\nMemory of an explicit RK2 run, counted from the data structures ({mean:.1} neighbours):\n");
+        out!("| operator | bytes/particle | particles in 20 GiB |\n|---|---|---|");
+        for &op in &opts.operators {
+            let b = bench::bytes_per_particle(op, mean);
+            out!("| {op} | {b:.0} | {:.2e} |", 20.0 * 1024f64.powi(3) / b);
+        }
+        if let Some(peak) = bench::peak_rss() {
+            out!(
+                "\nPeak resident memory of this process: {:.0} MB ({:.0} bytes per particle at N = {}, including the benchmark's own copies).",
+                peak / 1e6,
+                peak / last.n as f64,
+                last.n
+            );
+        }
+    }
+    ExitCode::SUCCESS
+}

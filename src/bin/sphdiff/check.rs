@@ -1,0 +1,234 @@
+//! `sphdiff check`: what a scene would compute, from the run's own plan, without running it.
+
+use crate::load;
+use sph_diffusion::scene;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
+    let sc = match load(path) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let start = Instant::now();
+    // From counts alone, before any particle exists.
+    let est = sph_diffusion::plan::estimate(&sc);
+    let b = sph_diffusion::plan::bytes;
+    out!(
+        "estimate     {:.4e} particles, {:.1} neighbours each expected; memory ≈ {} ({:.0} bytes per particle: {}); output ≈ {} ({:.4e} snapshots of {})",
+        est.particles,
+        est.neighbours,
+        b(est.memory_bytes()),
+        est.bytes_per_particle(),
+        est.memory
+            .iter()
+            .map(|(w, x)| format!("{w} {}", b(*x)))
+            .collect::<Vec<_>>()
+            .join(", "),
+        b(est.output_bytes),
+        est.snapshots,
+        b(est.snapshot_bytes)
+    );
+    let out_dir = PathBuf::from(&sc.output_dir);
+    match sph_diffusion::plan::admit(&sc, &out_dir, memory) {
+        Ok(a) => {
+            for w in a.warnings {
+                out!("warning      {w}");
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    let p = match sph_diffusion::run::particles(&sc) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!(
+                "error: {}",
+                sph_diffusion::run::setup_error(&sc, e)
+                    .to_string()
+                    .replace('\n', " ")
+            );
+            return ExitCode::from(2);
+        }
+    };
+    let n = p.set.len();
+    out!(
+        "scene        {} ({}, {}D)",
+        sc.name,
+        sc.problem.name(),
+        sc.dim
+    );
+    match &sc.particle_file {
+        Some(f) => out!("particles    {n} from {}", f.path),
+        None => out!(
+            "particles    {n} on a {} lattice, n = {} along x, spacing {:.4e}, jitter {}",
+            sc.lattice.lattice,
+            sc.lattice.n,
+            p.lattice.spacing,
+            sc.lattice.jitter
+        ),
+    }
+    let d = p.set.domain;
+    let sides: Vec<String> = (0..sc.dim)
+        .map(|k| format!("[{:.6}, {:.6}]", d.lo[k], d.lo[k] + d.len[k]))
+        .collect();
+    out!(
+        "box          {}{}",
+        sides.join(" × "),
+        if p.lattice.box_adjusted {
+            "  (adjusted to whole lattice periods)"
+        } else {
+            ""
+        }
+    );
+    out!(
+        "kernel       {} at hfact {}: {:.1} neighbours on average (self excluded)",
+        sc.kernel,
+        sc.hfact,
+        p.neighbours.mean_count()
+    );
+    out!("operator     {} ({} path)", sc.operator, sc.path.as_str());
+    out!(
+        "conductivity {:?}{}",
+        sc.conductivity,
+        if sc.artificial.is_some() {
+            " + artificial conductivity"
+        } else {
+            ""
+        }
+    );
+    let source = match sph_diffusion::run::conductivity(&sc, &p) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let rho_cv = sc.rho0 * sc.c_v;
+    let t: Vec<f64> = (0..n)
+        .map(|a| {
+            sc.problem
+                .initial(p.set.position(a), &d, &sc.conductivity, rho_cv)
+        })
+        .collect();
+    let mut sys = sph_diffusion::step::Diffusion::new(
+        sc.operator,
+        sc.path,
+        &p.set,
+        &p.neighbours,
+        sc.kernel,
+        source,
+        sc.c_v,
+        sc.artificial,
+    );
+    let stable = match sph_diffusion::step::timestep::estimate(
+        &mut sys,
+        &t,
+        sph_diffusion::run::SPECTRUM_ITERATIONS,
+    ) {
+        Ok(s) => {
+            let dt_fe = 2.0 / s.radius;
+            out!(
+                "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = 2/ρ = {dt_fe:.4e}",
+                s.lambda_min,
+                s.lambda_max
+            );
+            if s.lambda_max > 1e-8 * s.radius {
+                out!(
+                    "warning      growing modes: largest eigenvalue {:+.3e}",
+                    s.lambda_max
+                );
+            }
+            let stable = sc.safety * dt_fe;
+            let dt = sph_diffusion::plan::wanted_step(&sc, stable, sc.every);
+            let steps = match sc.stepper {
+                scene::Stepper::Rkl2 => {
+                    // A given super-step is still cut to land on each snapshot.
+                    let tau = dt.min(sc.every);
+                    let s = sph_diffusion::step::rkl2::stages_for(tau, stable);
+                    format!("{} super-steps of {s} stages", (sc.t_end / tau).ceil())
+                }
+                _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
+            };
+            out!(
+                "stepper      {} to t = {}: about {steps}, {:.4e} snapshots",
+                sc.stepper.as_str(),
+                sc.t_end,
+                est.snapshots
+            );
+            for w in sph_diffusion::plan::step_warnings(&sc, dt) {
+                out!("warning      {w}");
+            }
+            Some(stable)
+        }
+        Err(e) => {
+            out!("spectrum     could not be estimated: {e}");
+            None
+        }
+    };
+    let limiter_bytes = if sc.monotone {
+        // The stage length the limiter works with: the run's step (1 if none is known).
+        let dt = stable.map_or(1.0, |s| sph_diffusion::plan::wanted_step(&sc, s, sc.every));
+        monotone_cost(&mut sys, &t, dt)
+    } else {
+        out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");
+        0.0
+    };
+    let fields: Vec<&str> = sph_diffusion::plan::snapshot_field_names(&sc)
+        .into_iter()
+        .map(|(name, _)| name)
+        .collect();
+    out!(
+        "output       {} every {} (fields {})",
+        sc.output_dir,
+        sc.every,
+        fields.join(", ")
+    );
+    // SoA state (pos 3, m, ρ, h, Ω, id) + neighbour list + T, K (6), rates and stepper work.
+    let per_particle =
+        8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0) + 4.0 * p.neighbours.mean_count() + 8.0 + limiter_bytes;
+    out!(
+        "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
+        per_particle * n as f64 / 1048576.0,
+        start.elapsed().as_secs_f64()
+    );
+    ExitCode::SUCCESS
+}
+
+/// Prints what the monotone option costs on this scene: one limited rate evaluation against
+/// an unlimited one (medians of 5, this machine, the initial field at the stable step), and
+/// returns the limiter's bytes per particle (a pair flux per neighbour, two particle states).
+fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -> f64 {
+    let bytes = 8.0 * sys.neighbours.mean_count() + 2.0 * 56.0;
+    sys.monotone = true;
+    let mut out = vec![0.0; t.len()];
+    let mut median = |limited: bool| -> Option<f64> {
+        let mut v = Vec::new();
+        for _ in 0..5 {
+            let start = Instant::now();
+            let r = if limited {
+                sys.dtdt_stage(t, dt, &mut out)
+            } else {
+                sys.dtdt(t, &mut out)
+            };
+            r.ok()?;
+            v.push(start.elapsed().as_secs_f64());
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[2])
+    };
+    match (median(false), median(true)) {
+        (Some(plain), Some(limited)) => out!(
+            "monotone     on: 2FD pair fluxes limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+            sys.limiter_passes,
+            1e3 * limited,
+            1e3 * plain,
+            limited / plain
+        ),
+        _ => out!("monotone     on (its cost could not be measured on the initial field)"),
+    }
+    bytes
+}

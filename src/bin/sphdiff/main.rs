@@ -1,0 +1,275 @@
+#![forbid(unsafe_code)]
+//! `sphdiff`: run, check and create SPH diffusion scenes. Parsing and printing only; the work
+//! is in the library.
+
+//!
+//! One file per verb: `check.rs`, `run.rs`, `verify.rs`, `bench.rs`; this one parses the
+//! command line and dispatches.
+
+use clap::{Parser, Subcommand};
+use sph_diffusion::scene::{self, presets};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Prints to stdout, ignoring a closed pipe (`sphdiff check … | head` must not panic).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// As [`out!`] without the newline.
+macro_rules! out_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+
+mod bench;
+mod check;
+mod run;
+mod verify;
+
+#[derive(Parser)]
+#[command(
+    name = "sphdiff",
+    version,
+    about = "Isotropic and anisotropic diffusion ρ du/dt = ∇·(K∇T) with SPH",
+    long_about = "Isotropic and anisotropic diffusion ρ du/dt = ∇·(K∇T) with smoothed particle \
+                  hydrodynamics (Biriukov & Price 2019).\n\n\
+                  A scene (TOML) names a problem preset, particles, kernel, operator, conductivity, \
+                  stepper and output; `sphdiff new PROBLEM` prints one with every default written out.\n\n\
+                  Exit status: 0 success, 1 the run failed (NaN, solver, I/O), 2 bad input (scene, flags)."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene: writes VTK snapshots (.vtu + .pvd) and summary.json to the output directory.
+    Run {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// Output directory (default: the scene's [output] dir).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Overwrite an existing, non-empty output directory.
+        #[arg(long)]
+        force: bool,
+        /// Stop with an error after this many steps.
+        #[arg(long)]
+        max_steps: Option<usize>,
+        /// Stop with an error after this many wall-clock seconds.
+        #[arg(long)]
+        max_wall: Option<f64>,
+        /// Continue an interrupted run from the last complete snapshot in DIR (its output
+        /// directory); the result equals an uninterrupted run bit for bit.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
+        resume: Option<PathBuf>,
+        /// Memory the run may use (8G, 512M, 1.5e9; default: MemAvailable). A scene
+        /// estimated above it is refused (exit 2) before anything is allocated or written.
+        #[arg(long, value_name = "SIZE", value_parser = memory_size)]
+        memory: Option<f64>,
+    },
+    /// Validate a scene and print what would be computed (particles, neighbours, fields,
+    /// stable step, steps, snapshots, memory and output estimates) without running it. The
+    /// estimates come first, from counts alone: a scene that cannot fit is refused (exit 2)
+    /// before anything is allocated.
+    Check {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// Memory a run may use (8G, 512M, 1.5e9; default: MemAvailable).
+        #[arg(long, value_name = "SIZE", value_parser = memory_size)]
+        memory: Option<f64>,
+    },
+    /// Run the verification suite (cases and gates in verification/cases/*.toml): writes
+    /// report.md, results.json and figures/*.svg, exits 1 on any unexpected result (a gate failing, or an
+    /// expected failure passing).
+    Verify {
+        /// Only the cases marked quick (what CI runs).
+        #[arg(long, conflicts_with = "full")]
+        quick: bool,
+        /// Every case.
+        #[arg(long)]
+        full: bool,
+        /// Only the named case(s).
+        #[arg(long)]
+        case: Vec<String>,
+        /// Where the cases are (default: verification/cases).
+        #[arg(long, default_value = "verification/cases")]
+        cases: PathBuf,
+        /// Where report.md and results.json go (default: verification/ for --full,
+        /// out/verify otherwise).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Time every stage (kernel, neighbours, density, rate, assembly, implicit, step) on a
+    /// lattice, the fast path against the reference in the same run; prints a markdown table
+    /// with particles/s, pairs/s, a GFLOP/s estimate, bytes per particle and, for two or more
+    /// sizes, the scaling exponent of each stage.
+    #[command(
+        long_about = "Time every stage of a run on a jittered lattice (M4, h_fact 1.2, K = I by default): \
+                      kernel batches, neighbour list, density/h, each operator's rate and matrix, \
+                      Cholesky factor and solve, and a whole explicit RK2 step. Each figure is the \
+                      median of --runs repetitions; the reference path is timed in the same process \
+                      so the fast/reference ratio is not skewed by a busy machine.\n\n\
+                      Example: sphdiff bench --dim 3 --n 1e4,1e5 --stage rate,step"
+    )]
+    Bench {
+        /// 1 (line), 2 (square) or 3 (cubic lattice).
+        #[arg(long, default_value_t = 3)]
+        dim: usize,
+        /// Particle counts, comma-separated (1e3,1e4,...); each is rounded to a whole lattice
+        /// side N^(1/dim).
+        #[arg(long, value_delimiter = ',', default_value = "1e5")]
+        n: Vec<String>,
+        /// Kernel: m4, m5, m6, wendland_c2, wendland_c4, wendland_c6, gaussian.
+        #[arg(long, default_value = "m4")]
+        kernel: String,
+        /// h_fact.
+        #[arg(long, default_value_t = 1.2)]
+        hfact: f64,
+        /// Lattice jitter as a fraction of the spacing.
+        #[arg(long, default_value_t = 0.05)]
+        jitter: f64,
+        /// Repetitions per measurement; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Operators, comma-separated, or `all`.
+        #[arg(long, value_delimiter = ',', default_value = "all")]
+        operator: Vec<String>,
+        /// Stages, comma-separated, or `all`.
+        #[arg(long, value_delimiter = ',', default_value = "all")]
+        stage: Vec<String>,
+        /// Skip the reference path (serial, and slow at large N).
+        #[arg(long)]
+        no_reference: bool,
+        /// Worker threads for the fast path (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt, custom.
+    New {
+        /// The preset.
+        problem: String,
+        /// Dimension (default: 2).
+        #[arg(long, default_value_t = 2)]
+        dim: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::New { problem, dim } => match presets::template(&problem, dim) {
+            Ok(t) => {
+                out_raw!("{t}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Check { scene, memory } => check::check(&scene, memory),
+        Command::Bench {
+            dim,
+            n,
+            kernel,
+            hfact,
+            jitter,
+            runs,
+            operator,
+            stage,
+            no_reference,
+            threads,
+        } => {
+            let parsed = bench::bench_options(
+                dim,
+                &n,
+                &kernel,
+                hfact,
+                jitter,
+                runs,
+                &operator,
+                &stage,
+                !no_reference,
+            );
+            match parsed {
+                Ok(opts) => {
+                    if let Some(t) = threads {
+                        if t == 0 {
+                            eprintln!("error: --threads must be at least 1");
+                            return ExitCode::from(2);
+                        }
+                        rayon::ThreadPoolBuilder::new()
+                            .num_threads(t)
+                            .build_global()
+                            .expect("thread pool");
+                    }
+                    bench::bench(&opts)
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Command::Verify {
+            quick,
+            full,
+            case,
+            cases,
+            out,
+        } => verify::verify(quick, full, &case, &cases, out),
+        Command::Run {
+            scene,
+            out,
+            threads,
+            force,
+            max_steps,
+            max_wall,
+            resume,
+            memory,
+        } => {
+            if let Some(n) = threads {
+                if n == 0 {
+                    eprintln!("error: --threads must be at least 1");
+                    return ExitCode::from(2);
+                }
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .expect("thread pool");
+            }
+            run::run_scene(
+                &scene,
+                out.or(resume.clone()),
+                force,
+                max_steps,
+                max_wall,
+                resume.is_some(),
+                memory,
+            )
+        }
+    }
+}
+
+fn memory_size(s: &str) -> Result<f64, String> {
+    sph_diffusion::plan::parse_bytes(s)
+}
+
+/// Loads a scene, printing its error (exit 2: bad input).
+pub(crate) fn load(path: &std::path::Path) -> Result<scene::Scene, ExitCode> {
+    scene::load(path).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(2)
+    })
+}

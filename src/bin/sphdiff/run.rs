@@ -1,0 +1,168 @@
+//! `sphdiff run`: the output directory, progress on the terminal or the log, the closing lines.
+
+use crate::load;
+use indicatif::{ProgressBar, ProgressStyle};
+use sph_diffusion::run::{run, Progress, RunOptions};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+pub(crate) fn run_scene(
+    path: &std::path::Path,
+    out: Option<PathBuf>,
+    force: bool,
+    max_steps: Option<usize>,
+    max_wall: Option<f64>,
+    resume: bool,
+    memory: Option<f64>,
+) -> ExitCode {
+    let sc = match load(path) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    let out_dir = out.unwrap_or_else(|| PathBuf::from(&sc.output_dir));
+    // Before --force removes anything: a refused scene leaves the directory as it was.
+    if let Err(e) = sph_diffusion::plan::admit(&sc, &out_dir, memory) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
+    if !resume
+        && out_dir.exists()
+        && std::fs::read_dir(&out_dir)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(true)
+        && !force
+    {
+        eprintln!(
+            "error: output directory {} exists and is not empty; pass --force to overwrite it",
+            out_dir.display()
+        );
+        return ExitCode::from(2);
+    }
+    if force && !resume {
+        // Remove this scene's earlier outputs (and nothing else), so the new .pvd never sits
+        // beside stale snapshots of a longer run.
+        for file in sph_diffusion::run::earlier_outputs(&sc, &out_dir) {
+            if let Err(err) = std::fs::remove_file(&file) {
+                eprintln!("error: cannot remove the earlier {}: {err}", file.display());
+                return ExitCode::from(1);
+            }
+        }
+    }
+    let terminal = std::io::stderr().is_terminal();
+    let bar = terminal.then(|| {
+        let b = ProgressBar::new(1000);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta_precise}]",
+            )
+            .expect("template"),
+        );
+        b
+    });
+    let mut last_log = Instant::now();
+    let mut last_fraction = 0.0;
+    let mut first = true;
+    let mut progress = |p: &Progress| {
+        let fraction = p.time / p.t_end;
+        if let Some(b) = &bar {
+            if first {
+                // The bar's clock (and its ETA) start with the first step, not with the setup.
+                b.reset();
+                first = false;
+            }
+            b.set_position((fraction * 1000.0) as u64);
+            b.set_message(format!("{:.4e} step {} dt {:.3e}", p.time, p.steps, p.dt));
+        } else if fraction - last_fraction >= 0.1
+            || last_log.elapsed().as_secs_f64() > 10.0
+            || fraction >= 1.0
+        {
+            // Setup (particles, density, spectrum) is not stepping: the rate is measured over
+            // the steps of this process alone, from the time they started at.
+            let done = p.time - p.time_start;
+            let eta = if done > 0.0 {
+                p.stepping_wall * (p.t_end - p.time) / done
+            } else {
+                0.0
+            };
+            eprintln!(
+                "t = {:.4e} / {:.4e} ({:.0}%), step {}, dt {:.3e}, wall {:.1} s, eta {:.1} s",
+                p.time,
+                p.t_end,
+                100.0 * fraction,
+                p.steps,
+                p.dt,
+                p.wall,
+                eta
+            );
+            last_log = Instant::now();
+            last_fraction = fraction;
+        }
+    };
+    let mut warn = |w: &str| eprintln!("warning: {w}");
+    let mut opts = RunOptions {
+        out_dir: out_dir.clone(),
+        max_steps,
+        max_wall,
+        progress: &mut progress,
+        warn: &mut warn,
+        resume,
+        memory_limit: memory,
+    };
+    let result = run(&sc, &mut opts);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    match result {
+        Ok(s) => {
+            out!(
+                "{}: {} particles, {} steps, t = {:.6e}, wall {:.2} s",
+                s.name,
+                s.n_particles,
+                s.steps,
+                s.t_end,
+                s.wall_seconds
+            );
+            let show = |x: Option<f64>| x.map_or("null".to_string(), |v| format!("{v:.4e}"));
+            out!(
+                "l1 {} l2 {} linf {} field_min {} field_max {} energy drift {}",
+                show(s.l1),
+                show(s.l2),
+                show(s.linf),
+                show(s.field_min),
+                show(s.field_max),
+                show(s.energy_rel_drift)
+            );
+            if let Some(e) = s.e_leak {
+                out!("e_leak {e:.4e}");
+            }
+            if let Some(k) = s.kappa_ratio {
+                out!("kappa_ratio {k:.4e}");
+            }
+            out!(
+                "wrote {} snapshots and summary.json to {}",
+                s.snapshots,
+                out_dir.display()
+            );
+            out!(
+                "series {} (open in ParaView); checkpoint {}",
+                sph_diffusion::run::pvd_path(&sc, &out_dir).display(),
+                sph_diffusion::run::checkpoint_path(&sc, &out_dir).display()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(sph_diffusion::Error::Scene(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            eprintln!(
+                "snapshots written before the failure are kept in {}",
+                out_dir.display()
+            );
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,132 @@
+//! `sphdiff verify`: runs the cases, writes the report, results and figures (and JUnit XML).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+pub(crate) fn verify(
+    quick: bool,
+    full: bool,
+    names: &[String],
+    dir: &std::path::Path,
+    out: Option<PathBuf>,
+) -> ExitCode {
+    use sph_diffusion::verify;
+    let all = match verify::load_cases(dir) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    for n in names {
+        if !all.iter().any(|c| &c.name == n) {
+            eprintln!("error: no case named `{n}` in {}", dir.display());
+            return ExitCode::from(2);
+        }
+    }
+    let selected: Vec<_> = all
+        .iter()
+        .filter(|c| {
+            if !names.is_empty() {
+                names.contains(&c.name)
+            } else {
+                full || c.quick || !quick
+            }
+        })
+        .collect();
+    let mode = if full {
+        "full"
+    } else if quick {
+        "quick"
+    } else if names.is_empty() {
+        "full"
+    } else {
+        "case"
+    };
+    // Scene paths in the cases are relative to the repository: the parent of verification/.
+    let root = dir
+        .parent()
+        .and_then(|p| p.parent())
+        .unwrap_or(std::path::Path::new("."));
+    let mut results = Vec::new();
+    for c in selected {
+        let r = verify::run_case(c, root);
+        let status = if verify::unexpected(&r) {
+            "UNEXPECTED"
+        } else {
+            "ok"
+        };
+        out!("{status:>10}  {} ({:.2} s)", r.name, r.seconds);
+        for g in r.gates.iter().filter(|g| g.unexpected) {
+            let value = g
+                .value
+                .map_or("missing".to_string(), |v| format!("{v:.6e}"));
+            eprintln!(
+                "  case {}: {} = {value} {} the gate (min {:?}, max {:?}, abs max {:?}): {}",
+                r.name,
+                g.gate.metric,
+                if g.passed {
+                    "unexpectedly passes"
+                } else {
+                    "fails"
+                },
+                g.gate.min,
+                g.gate.max,
+                g.gate.abs_max,
+                g.gate.reason
+            );
+        }
+        if let Some(e) = &r.error {
+            eprintln!("  case {}: error: {e}", r.name);
+        }
+        results.push(r);
+    }
+    let out_dir = out.unwrap_or_else(|| {
+        if mode == "full" {
+            dir.parent().unwrap_or(dir).to_path_buf()
+        } else {
+            PathBuf::from("out/verify")
+        }
+    });
+    if let Err(e) = std::fs::create_dir_all(&out_dir) {
+        eprintln!("error: cannot create {}: {e}", out_dir.display());
+        return ExitCode::from(1);
+    }
+    let figures = match verify::write_figures(&results, &out_dir) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let report = verify::report(&results, mode, &figures);
+    let json = serde_json::to_string_pretty(&results).expect("results serialise");
+    for (name, body) in [("report.md", report), ("results.json", json)] {
+        let path = out_dir.join(name);
+        if let Err(e) =
+            sph_diffusion::output::write_atomically(&path, |w| w.write_all(body.as_bytes()))
+        {
+            eprintln!("error: writing {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+    }
+    let bad = results.iter().filter(|r| verify::unexpected(r)).count();
+    let gates: usize = results.iter().map(|r| r.gates.len()).sum();
+    let expected: usize = results
+        .iter()
+        .flat_map(|r| &r.gates)
+        .filter(|g| g.gate.expected_failure)
+        .count();
+    out!(
+        "verify: {} passed, {} failed ({} cases, {gates} gates, {expected} expected failures); report in {}",
+        results.len() - bad,
+        bad,
+        results.len(),
+        out_dir.join("report.md").display()
+    );
+    if bad > 0 {
+        ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
+    }
+}

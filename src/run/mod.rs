@@ -1,0 +1,344 @@
+//! Runs a scene: particles → density → conductivity → stepper → snapshots and summary.
+//! Nothing here prints; progress goes to a callback and the CLI decides how to show it.
+//!
+//! The files follow the run's seams: `system.rs` (scene → particles, initial field,
+//! conductivity), `stepping.rs` (one step of the scene's stepper), `state.rs` (what a
+//! checkpoint keeps), `snapshot.rs` (the `.vtu` files and the `.pvd`), `summary.rs`
+//! (`summary.json`), and this file, the loop that ties them together.
+
+mod snapshot;
+mod state;
+mod stepping;
+mod summary;
+mod system;
+
+pub use snapshot::{checkpoint_path, earlier_outputs, pvd_path, snapshot_name};
+pub use summary::{errors, Summary};
+pub use system::{conductivity, initial_field, particles, setup_error};
+
+use snapshot::Writer;
+use state::RunState;
+use stepping::Stepping;
+use summary::{dt_forward_euler, paper_dt, summarise, Measured};
+
+use crate::checkpoint::{fingerprint, Checkpoint};
+use crate::error::{Error, Result};
+use crate::output::pvd::Collection;
+use crate::scene::Scene;
+use crate::setup::Prepared;
+use crate::step::timestep::estimate;
+use crate::step::{check_finite, ConductivitySource, Diffusion};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Lanczos iterations for the spectral radius (each one rate evaluation).
+pub const SPECTRUM_ITERATIONS: usize = 40;
+/// Steps between re-estimates of the spectrum when K depends on T.
+pub const RESTIMATE_EVERY: usize = 20;
+
+/// What the run reports as it goes.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// Simulated time.
+    pub time: f64,
+    /// End time.
+    pub t_end: f64,
+    /// Steps (super-steps for RKL2).
+    pub steps: usize,
+    /// Last step.
+    pub dt: f64,
+    /// Wall time so far, setup included.
+    pub wall: f64,
+    /// Wall time since the first step of this process began (setup excluded): with
+    /// `time_start`, what an estimate of the time left should use.
+    pub stepping_wall: f64,
+    /// Simulated time the stepping of this process started from (0, or a resumed run's).
+    pub time_start: f64,
+    /// Smallest T now (after this step).
+    pub field_min: f64,
+    /// Largest T now.
+    pub field_max: f64,
+}
+
+/// How to run.
+pub struct RunOptions<'a> {
+    /// Output directory (created).
+    pub out_dir: PathBuf,
+    /// Stop after this many steps (an error, so the run is not mistaken for complete).
+    pub max_steps: Option<usize>,
+    /// Stop after this many wall seconds.
+    pub max_wall: Option<f64>,
+    /// Called after every step.
+    pub progress: &'a mut dyn FnMut(&Progress),
+    /// Warnings for the user (an explicit dt above the stable limit, box adjusted, …).
+    pub warn: &'a mut dyn FnMut(&str),
+    /// Continue from the checkpoint in `out_dir` instead of starting at t = 0.
+    pub resume: bool,
+    /// Memory the run may use, bytes (None: MemAvailable); a scene estimated above it is
+    /// refused before anything is allocated ([`crate::plan::admit`]).
+    pub memory_limit: Option<f64>,
+}
+
+/// Runs `scene` to its end time and returns the summary (also written as `summary.json`).
+pub fn run(scene: &Scene, opts: &mut RunOptions) -> Result<Summary> {
+    run_with_field(scene, opts).map(|(s, _, _)| s)
+}
+
+/// Runs `scene` into a fresh scratch directory (the system's temporary directory, named by
+/// `tag` and the process id; removed afterwards, whatever happened), with warnings told to
+/// `warn` and no progress: for callers that want the numbers, not the files (the
+/// verification suite, the tests).
+pub fn run_in_scratch(
+    scene: &Scene,
+    tag: &str,
+    warn: &mut dyn FnMut(&str),
+) -> Result<(Summary, Prepared, Vec<f64>)> {
+    run_in_scratch_watched(scene, tag, warn, &mut |_| {})
+}
+
+/// As [`run_in_scratch`], also calling `progress` after every step.
+pub fn run_in_scratch_watched(
+    scene: &Scene,
+    tag: &str,
+    warn: &mut dyn FnMut(&str),
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<(Summary, Prepared, Vec<f64>)> {
+    let dir = std::env::temp_dir().join(format!("sphdiff_{tag}_{}", std::process::id()));
+    let mut opts = RunOptions {
+        out_dir: dir.clone(),
+        max_steps: None,
+        max_wall: None,
+        progress,
+        warn,
+        resume: false,
+        memory_limit: None,
+    };
+    let result = run_with_field(scene, &mut opts);
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+
+/// As [`run`], also returning the particles and the final field.
+pub fn run_with_field(
+    scene: &Scene,
+    opts: &mut RunOptions,
+) -> Result<(Summary, Prepared, Vec<f64>)> {
+    let start = Instant::now();
+    let mut warnings = Vec::new();
+    let mut warn = |w: String, opts: &mut RunOptions| {
+        (opts.warn)(&w);
+        warnings.push(w);
+    };
+    // Refused scenes allocate nothing and write nothing (not even the output directory).
+    let admission = crate::plan::admit(scene, &opts.out_dir, opts.memory_limit)?;
+    for w in admission.warnings {
+        warn(w, opts);
+    }
+    let p = particles(scene).map_err(|e| setup_error(scene, e))?;
+    std::fs::create_dir_all(&opts.out_dir)
+        .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
+    if p.lattice.box_adjusted {
+        warn(
+            format!(
+                "box adjusted to whole lattice periods: lengths {:?}",
+                &p.set.domain.len[..scene.dim]
+            ),
+            opts,
+        );
+    }
+    let source = conductivity(scene, &p)?;
+    let set = &p.set;
+    let n = set.len();
+    let mut t = initial_field(scene, &p);
+    check_finite(&t, 0.0, set, "initial T")?;
+    let mut sys = Diffusion::new(
+        scene.operator,
+        scene.path,
+        set,
+        &p.neighbours,
+        scene.kernel,
+        source,
+        scene.c_v,
+        scene.artificial,
+    );
+    sys.monotone = scene.monotone;
+    sys.limiter_passes = scene.limiter_passes;
+    let fingerprint = fingerprint(scene);
+    let state_path = checkpoint_path(scene, &opts.out_dir);
+    let out_dir = opts.out_dir.clone();
+    let pvd_path = pvd_path(scene, &out_dir);
+    let mut writer = Writer {
+        scene,
+        dir: &out_dir,
+        pvd: Collection::new(),
+        count: 0,
+    };
+    let mut state = if opts.resume {
+        let cp = Checkpoint::read(&state_path)?;
+        if cp.fingerprint != fingerprint || cp.field.len() != n {
+            return Err(Error::CheckpointMismatch { path: state_path });
+        }
+        t.copy_from_slice(&cp.field);
+        // Snapshots the interrupted run wrote after its last checkpoint are dropped.
+        writer.pvd = Collection::read(&pvd_path)
+            .map_err(|e| Error::Io(format!("cannot read {}: {e}", pvd_path.display())))?;
+        writer.pvd.truncate_after(cp.time);
+        // The saved spectrum, so the resumed run takes exactly the uninterrupted run's steps.
+        RunState::resume(&cp, &mut sys)
+    } else {
+        let energy_abs: f64 = set
+            .mass
+            .iter()
+            .zip(&t)
+            .map(|(m, x)| m * scene.c_v * x.abs())
+            .sum();
+        let spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+        let energy = (sys.energy(&t), energy_abs);
+        RunState::start(scene.every.min(scene.t_end), energy, &t, spectrum)
+    };
+    writer.count = state.snapshots;
+    let fresh = !opts.resume;
+    let spectrum = state.spectrum;
+    if fresh && spectrum.radius > 0.0 {
+        let dt = crate::plan::wanted_step(scene, scene.safety * 2.0 / spectrum.radius, scene.every);
+        for w in crate::plan::step_warnings(scene, dt) {
+            warn(w, opts);
+        }
+    }
+    if fresh && spectrum.lambda_max > 1e-8 * spectrum.radius {
+        warn(format!(
+            "{} has growing modes on these particles: largest eigenvalue {:+.3e} (e-folding time {:.3e}) against a decay rate scale {:.3e}",
+            scene.operator, spectrum.lambda_max, 1.0 / spectrum.lambda_max, spectrum.radius
+        ), opts);
+    }
+    let dt_paper = paper_dt(scene, &p, &sys, &t);
+    if fresh {
+        sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
+        writer.write(&p, &sys, &t, 0.0)?;
+        state.snapshots = writer.count;
+        state.checkpoint(fingerprint, &sys, &t).write(&state_path)?;
+    }
+    let mut stepping = Stepping::new(scene, &mut sys, &t)?;
+    let mut prev_variance = variance(set, &t);
+    let mut growth_reported = false;
+    // Time inside the steps of this process (a resumed run reports its own part).
+    let mut stepping_seconds = 0.0;
+    let (steps_before, time_before) = (state.steps, state.time);
+    let nonlinear = matches!(sys.conductivity, ConductivitySource::Nonlinear(_));
+    if let (Some(dt), true) = (scene.dt, stepping.is_explicit()) {
+        let limit = dt_forward_euler(state.spectrum.radius);
+        if dt > limit {
+            warn(
+                format!("dt = {dt:e} is above the stable explicit step {limit:.3e}: expect growth"),
+                opts,
+            );
+        }
+    }
+    let stepping_start = Instant::now();
+    let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
+    while unfinished(state.time) {
+        if nonlinear && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
+            state.spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+        }
+        let limit = dt_forward_euler(state.spectrum.radius);
+        let stable = scene.safety * limit;
+        let to_output = state.next_output - state.time;
+        let wanted = crate::plan::wanted_step(scene, stable, to_output);
+        let dt = wanted.min(to_output);
+        let lands_on_output = state.time + dt >= state.next_output * (1.0 - 1e-14);
+        let step_start = Instant::now();
+        let stepped = stepping.step(&mut sys, &mut t, dt, stable, lands_on_output)?;
+        stepping_seconds += step_start.elapsed().as_secs_f64();
+        state.linear_iterations += stepped.linear_iterations;
+        if let Some(w) = stepped.warning {
+            warn(w, opts);
+        }
+        state.time = if dt < wanted {
+            state.next_output
+        } else {
+            state.time + dt
+        };
+        state.record_step(dt, &t);
+        let time = state.time;
+        check_finite(&t, time, set, "T")?;
+        // A diffusion operator never increases Σ m (T − mean)²; if it does, a growing mode is
+        // at work: say so once, with the measured growth rate.
+        let now = variance(set, &t);
+        if !growth_reported && now > prev_variance * (1.0 + 1e-10) && prev_variance > 0.0 {
+            let rate = (now / prev_variance).ln() / (2.0 * dt);
+            // An explicit step above its stable limit grows every operator's top mode: say
+            // which of the two is unstable.
+            let cause = if stepping.is_explicit() && dt > limit {
+                format!("the explicit step dt = {dt:.3e} is above its stable limit {limit:.3e}")
+            } else {
+                format!("{} is not stable here", scene.operator)
+            };
+            warn(format!(
+                "the field's variance grew by a factor {:.6} in one step at t = {time:.4e}: a growing mode with rate ≈ {rate:.3e} is active ({cause})",
+                now / prev_variance
+            ), opts);
+            growth_reported = true;
+        }
+        prev_variance = now;
+        let (lo, hi) = state::minmax(&t);
+        (opts.progress)(&Progress {
+            time,
+            t_end: scene.t_end,
+            steps: state.steps,
+            dt,
+            wall: start.elapsed().as_secs_f64(),
+            stepping_wall: stepping_start.elapsed().as_secs_f64(),
+            time_start: time_before,
+            field_min: lo,
+            field_max: hi,
+        });
+        if time >= state.next_output * (1.0 - 1e-14) {
+            writer.write(&p, &sys, &t, time)?;
+            state.snapshots = writer.count;
+            state.next_output = (state.next_output + scene.every).min(scene.t_end);
+            state.checkpoint(fingerprint, &sys, &t).write(&state_path)?;
+        }
+        let stop = |limit: String| Error::Stopped {
+            limit,
+            time,
+            t_end: scene.t_end,
+        };
+        if let Some(max) = opts.max_steps {
+            if state.steps >= max && unfinished(time) {
+                return Err(stop(format!("--max-steps {max}")));
+            }
+        }
+        if let Some(max) = opts.max_wall {
+            if start.elapsed().as_secs_f64() > max {
+                return Err(stop(format!("--max-wall {max} s")));
+            }
+        }
+    }
+    let measured = Measured {
+        wall_seconds: start.elapsed().as_secs_f64(),
+        stepping_seconds,
+        steps_here: state.steps - steps_before,
+        dt_paper,
+        warnings,
+    };
+    let summary = summarise(scene, &p, &sys, &stepping, &state, &t, measured);
+    let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
+    crate::output::write_atomically(&opts.out_dir.join("summary.json"), |w| {
+        w.write_all(json.as_bytes())
+    })
+    .map_err(|e| Error::Io(format!("writing summary.json: {e}")))?;
+    drop(stepping);
+    drop(sys);
+    Ok((summary, p, t))
+}
+
+/// Σ m (T − T̄)² with T̄ the mass-weighted mean.
+fn variance(set: &crate::particles::ParticleSet, t: &[f64]) -> f64 {
+    let m: f64 = set.mass.iter().sum();
+    let mean = set.mass.iter().zip(t).map(|(m, x)| m * x).sum::<f64>() / m;
+    set.mass
+        .iter()
+        .zip(t)
+        .map(|(m, x)| m * (x - mean) * (x - mean))
+        .sum()
+}

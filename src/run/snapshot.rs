@@ -1,0 +1,130 @@
+//! Snapshot writing: one `.vtu` per output time and the `.pvd` series that lists them.
+
+use crate::error::{Error, Result};
+use crate::output::pvd::Collection;
+use crate::output::vtk::{write_vtu_at, Compression, Field, FieldData};
+use crate::scene::Scene;
+use crate::setup::Prepared;
+use crate::step::Diffusion;
+use std::path::{Path, PathBuf};
+
+/// The output paths of snapshot `index`.
+pub fn snapshot_name(scene: &Scene, index: usize) -> String {
+    format!("{}_{index:05}.vtu", scene.name)
+}
+
+/// The `.pvd` series of a scene's snapshots in `dir`.
+pub fn pvd_path(scene: &Scene, dir: &Path) -> PathBuf {
+    dir.join(format!("{}.pvd", scene.name))
+}
+
+/// The checkpoint a run keeps in `dir` (for `--resume`).
+pub fn checkpoint_path(scene: &Scene, dir: &Path) -> PathBuf {
+    dir.join(format!("{}.checkpoint", scene.name))
+}
+
+/// The files in `dir` that a run of `scene` writes (its snapshots, `.pvd`, checkpoint and
+/// `summary.json`) and nothing else: what `--force` removes and what the disk check counts
+/// as room.
+pub fn earlier_outputs(scene: &Scene, dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let prefix = format!("{}_", scene.name);
+    let mut files: Vec<PathBuf> = entries
+        .flatten()
+        .filter(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            name == "summary.json"
+                || e.path() == checkpoint_path(scene, dir)
+                || e.path() == pvd_path(scene, dir)
+                || (name.starts_with(&prefix) && name.ends_with(".vtu"))
+        })
+        .map(|e| e.path())
+        .collect();
+    files.sort();
+    files
+}
+
+/// Writes a run's snapshots and keeps its `.pvd` current after each one, so an interrupted
+/// run leaves a series ParaView opens.
+pub(super) struct Writer<'a> {
+    pub scene: &'a Scene,
+    pub dir: &'a Path,
+    pub pvd: Collection,
+    /// Snapshots written (the next one's index).
+    pub count: usize,
+}
+
+impl Writer<'_> {
+    /// Writes the snapshot of `t` at `time`: the particles' own fields, the last rates, the
+    /// exact solution and error where the problem has one, and K.
+    pub fn write(&mut self, p: &Prepared, sys: &Diffusion, t: &[f64], time: f64) -> Result<()> {
+        let set = &p.set;
+        let n = set.len();
+        let points: Vec<[f64; 3]> = (0..n).map(|a| set.position(a)).collect();
+        let scalar = |name: &str, v: &[f64]| Field::new(name, FieldData::Scalar(v.to_vec()));
+        let mut fields = vec![
+            scalar("T", t),
+            scalar("rho", &set.rho),
+            scalar("h", &set.h),
+            scalar("m", &set.mass),
+            scalar("omega", &set.omega),
+            // An integer array, so ParaView's selections and meshio/pyvista read it as an id.
+            Field::new(
+                "id",
+                FieldData::Integer(set.id.iter().map(|&i| i as i64).collect()),
+            ),
+        ];
+        let rho_cv = self.scene.rho0 * self.scene.c_v;
+        let exact: Option<Vec<f64>> = (0..n)
+            .map(|a| {
+                self.scene.problem.exact(
+                    set.position(a),
+                    time,
+                    &set.domain,
+                    &self.scene.conductivity,
+                    rho_cv,
+                )
+            })
+            .collect();
+        if let Some(ex) = exact {
+            let err: Vec<f64> = t.iter().zip(&ex).map(|(a, b)| a - b).collect();
+            fields.push(scalar("T_exact", &ex));
+            fields.push(scalar("error", &err));
+        }
+        if sys.rates.du_dt.len() == n {
+            fields.push(scalar("du_dt", &sys.rates.du_dt));
+        }
+        if sys.rates.gradient.len() == n {
+            fields.push(Field::new(
+                "grad_T",
+                FieldData::Vector(sys.rates.gradient.clone()),
+            ));
+        }
+        if let Ok(k) = sys.conductivity_at(t) {
+            let full = k
+                .tensor
+                .iter()
+                .map(|s| [s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2]])
+                .collect();
+            fields.push(Field::new("K", FieldData::Tensor(full)));
+        }
+        let name = snapshot_name(self.scene, self.count);
+        let compression = if self.scene.compress {
+            Compression::Zlib
+        } else {
+            Compression::None
+        };
+        let path = self.dir.join(&name);
+        write_vtu_at(&path, &points, &fields, compression, Some(time))
+            .map_err(|e| Error::Io(format!("writing {}: {e}", path.display())))?;
+        self.pvd.push(time, name);
+        let pvd = pvd_path(self.scene, self.dir);
+        self.pvd
+            .write(&pvd)
+            .map_err(|e| Error::Io(format!("writing {}: {e}", pvd.display())))?;
+        self.count += 1;
+        Ok(())
+    }
+}

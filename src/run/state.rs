@@ -1,0 +1,111 @@
+//! The counters and figures a run carries from step to step: exactly what a checkpoint keeps,
+//! so that a resumed run continues as the uninterrupted one would have.
+
+use crate::checkpoint::Checkpoint;
+use crate::step::timestep::Spectrum;
+use crate::step::Diffusion;
+
+/// The state of a run between steps (the field itself and the rate counters in the system
+/// aside).
+#[derive(Clone, Debug)]
+pub(super) struct RunState {
+    /// Simulated time.
+    pub time: f64,
+    /// Steps taken (super-steps for RKL2).
+    pub steps: usize,
+    /// Snapshots written.
+    pub snapshots: usize,
+    /// Implicit stepper: Krylov and Picard iterations so far.
+    pub linear_iterations: usize,
+    /// The next output time.
+    pub next_output: f64,
+    /// Smallest and largest step taken.
+    pub dt_range: (f64, f64),
+    /// Smallest and largest T over every particle and step so far.
+    pub field_range: (f64, f64),
+    /// Σ m c_v T at t = 0.
+    pub energy_initial: f64,
+    /// Σ m c_v |T| at t = 0 (the scale of the drift).
+    pub energy_abs: f64,
+    /// The spectrum estimate in use.
+    pub spectrum: Spectrum,
+    /// The spectrum at t = 0 (for the summary).
+    pub first_spectrum: Spectrum,
+}
+
+impl RunState {
+    /// The state of a run about to take its first step.
+    pub fn start(next_output: f64, energy: (f64, f64), t: &[f64], spectrum: Spectrum) -> Self {
+        RunState {
+            time: 0.0,
+            steps: 0,
+            snapshots: 0,
+            linear_iterations: 0,
+            next_output,
+            dt_range: (f64::INFINITY, 0.0),
+            field_range: minmax(t),
+            energy_initial: energy.0,
+            energy_abs: energy.1,
+            spectrum,
+            first_spectrum: spectrum,
+        }
+    }
+
+    /// The state a checkpoint saved; the system gets back its rate and limiter counts.
+    pub fn resume(cp: &Checkpoint, sys: &mut Diffusion) -> Self {
+        sys.evaluations = cp.evaluations as usize;
+        sys.limiter = cp.limiter;
+        RunState {
+            time: cp.time,
+            steps: cp.steps as usize,
+            snapshots: cp.snapshots as usize,
+            linear_iterations: cp.linear_iterations as usize,
+            next_output: cp.next_output,
+            dt_range: (cp.dt_min, cp.dt_max),
+            field_range: (cp.field_min, cp.field_max),
+            energy_initial: cp.energy_initial,
+            energy_abs: cp.energy_abs,
+            spectrum: cp.spectrum,
+            first_spectrum: cp.first_spectrum,
+        }
+    }
+
+    /// The checkpoint of this state with field `t`.
+    pub fn checkpoint(&self, fingerprint: u64, sys: &Diffusion, t: &[f64]) -> Checkpoint {
+        Checkpoint {
+            fingerprint,
+            time: self.time,
+            steps: self.steps as u64,
+            snapshots: self.snapshots as u64,
+            evaluations: sys.evaluations as u64,
+            linear_iterations: self.linear_iterations as u64,
+            limiter: sys.limiter,
+            next_output: self.next_output,
+            dt_min: self.dt_range.0,
+            dt_max: self.dt_range.1,
+            field_min: self.field_range.0,
+            field_max: self.field_range.1,
+            energy_initial: self.energy_initial,
+            energy_abs: self.energy_abs,
+            spectrum: self.spectrum,
+            first_spectrum: self.first_spectrum,
+            field: t.to_vec(),
+        }
+    }
+
+    /// Records a step of `dt` that ended with field `t`.
+    pub fn record_step(&mut self, dt: f64, t: &[f64]) {
+        self.steps += 1;
+        self.dt_range = (self.dt_range.0.min(dt), self.dt_range.1.max(dt));
+        let (lo, hi) = minmax(t);
+        self.field_range = (self.field_range.0.min(lo), self.field_range.1.max(hi));
+    }
+}
+
+/// (min, max) of `t`.
+pub(super) fn minmax(t: &[f64]) -> (f64, f64) {
+    t.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        })
+}

@@ -1,0 +1,257 @@
+//! `summary.json`: what a run measured, and the figures computed from the final field.
+
+use super::state::RunState;
+use super::stepping::Stepping;
+use crate::particles::ParticleSet;
+use crate::scene::{ConductivitySpec, Problem, Scene, Stepper};
+use crate::setup::Prepared;
+use crate::step::explicit::Integrator;
+use crate::step::timestep::paper_coefficient;
+use crate::step::Diffusion;
+use serde::Serialize;
+
+/// The `summary.json` contract (field names are relied on outside the repository: add, never
+/// rename). Non-finite numbers are written as null.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Bumped when a field changes meaning.
+    pub schema_version: u32,
+    /// Scene name.
+    pub name: String,
+    /// Problem preset.
+    pub problem: String,
+    /// Dimension.
+    pub dim: usize,
+    /// Particle count.
+    pub n_particles: usize,
+    /// Mean neighbours, self excluded.
+    pub neighbours_mean: f64,
+    /// Operator.
+    pub operator: String,
+    /// Kernel.
+    pub kernel: String,
+    /// h_fact.
+    pub hfact: f64,
+    /// Path (fast | reference).
+    pub path: String,
+    /// Stepper.
+    pub stepper: String,
+    /// Steps taken (super-steps for RKL2).
+    pub steps: usize,
+    /// Rate evaluations, the spectrum estimates included.
+    pub rate_evaluations: usize,
+    /// Smallest step taken (steps shortened to land on an output time included).
+    pub dt_min: Option<f64>,
+    /// Largest step taken.
+    pub dt_max: Option<f64>,
+    /// Time reached.
+    pub t_end: f64,
+    /// Wall-clock seconds of the whole run.
+    pub wall_seconds: f64,
+    /// Σ m c_v T at the start.
+    pub energy_initial: Option<f64>,
+    /// Σ m c_v T at the end.
+    pub energy_final: Option<f64>,
+    /// (final − initial) / Σ m c_v |T₀|.
+    pub energy_rel_drift: Option<f64>,
+    /// Smallest value of T over all particles and every step (not only the snapshots).
+    pub field_min: Option<f64>,
+    /// Largest value of T over all particles and every step.
+    pub field_max: Option<f64>,
+    /// Σ V|e| / Σ V at t_end, e = T − T_ref.
+    pub l1: Option<f64>,
+    /// (Σ V e² / Σ V)^½.
+    pub l2: Option<f64>,
+    /// max |e|.
+    pub linf: Option<f64>,
+    /// Ring: Σ_{r ∉ (0.5, 0.7)} V (T − 10).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e_leak: Option<f64>,
+    /// Ring: Σ_{r ∉ (0.5, 0.7)} V |T − 10| (undershoots no longer cancel leaked heat).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e_leak_abs: Option<f64>,
+    /// Loops: κ_∥ / κ_⊥,eff.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kappa_ratio: Option<f64>,
+    /// Spectral radius estimate of dT/dt = A T at the start.
+    pub spectral_radius: Option<f64>,
+    /// Largest eigenvalue estimate (> 0: growing modes).
+    pub lambda_max: Option<f64>,
+    /// The stable explicit step 2/ρ(A) (forward Euler and RK2).
+    pub dt_stable: Option<f64>,
+    /// The paper's C h²/κ_max for comparison (SPEC §5).
+    pub dt_paper: Option<f64>,
+    /// RKL2 stages per super-step (last one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rkl2_stages: Option<usize>,
+    /// Implicit: the linear solver used.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<String>,
+    /// Implicit: Krylov and Picard iterations, summed over steps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub linear_iterations: Option<usize>,
+    /// Implicit, direct solvers: entries of the factor (the fill-in).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub factor_nnz: Option<usize>,
+    /// Monotone runs: the mean fraction of pair fluxes (with a non-zero flux) that the
+    /// limiter reduced, over every limited rate evaluation; null when the option is off.
+    pub limited_fraction: Option<f64>,
+    /// Mean wall seconds inside one step (the stepper alone: no setup, snapshots or
+    /// checkpoints), over the steps this process took.
+    pub seconds_per_step: Option<f64>,
+    /// Peak resident memory of the process (VmHWM, Linux), bytes: what `check`'s memory
+    /// estimate is measured against.
+    pub peak_memory_bytes: Option<f64>,
+    /// Snapshots written.
+    pub snapshots: usize,
+    /// Warnings raised.
+    pub warnings: Vec<String>,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// The stable forward-Euler (and RK2) step 2/ρ(A) of a spectral radius.
+pub(super) fn dt_forward_euler(radius: f64) -> f64 {
+    if radius > 0.0 {
+        2.0 / radius
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// What the loop measured besides its state.
+pub(super) struct Measured {
+    /// Wall seconds of the whole run.
+    pub wall_seconds: f64,
+    /// Wall seconds inside steps in this process.
+    pub stepping_seconds: f64,
+    /// Steps this process took (a resumed run counts its own).
+    pub steps_here: usize,
+    /// The paper's step at t = 0 (K of the initial field).
+    pub dt_paper: Option<f64>,
+    /// Warnings raised.
+    pub warnings: Vec<String>,
+}
+
+/// The summary of a run that ended in `state` with field `t`.
+pub(super) fn summarise(
+    scene: &Scene,
+    p: &Prepared,
+    sys: &Diffusion,
+    stepping: &Stepping,
+    state: &RunState,
+    t: &[f64],
+    measured: Measured,
+) -> Summary {
+    let set = &p.set;
+    let time = state.time;
+    let energy_final = sys.energy(t);
+    let errs = errors(scene, set, t, time);
+    let leak = matches!(scene.problem, Problem::Ring).then(|| crate::problem::ring::leak(set, t));
+    let implicit = stepping.implicit();
+    let first = &state.first_spectrum;
+    Summary {
+        schema_version: 1,
+        name: scene.name.clone(),
+        problem: scene.problem.name().into(),
+        dim: scene.dim,
+        n_particles: set.len(),
+        neighbours_mean: p.neighbours.mean_count(),
+        operator: scene.operator.to_string(),
+        kernel: scene.kernel.to_string(),
+        hfact: scene.hfact,
+        path: scene.path.as_str().into(),
+        stepper: match scene.stepper {
+            Stepper::Explicit(Integrator::Euler) => "explicit(euler)".to_string(),
+            Stepper::Explicit(Integrator::Rk2) => "explicit(rk2)".to_string(),
+            s => s.as_str().to_string(),
+        },
+        steps: state.steps,
+        rate_evaluations: sys.evaluations,
+        dt_min: finite(state.dt_range.0),
+        dt_max: finite(state.dt_range.1).filter(|&d| d > 0.0),
+        t_end: time,
+        wall_seconds: measured.wall_seconds,
+        energy_initial: finite(state.energy_initial),
+        energy_final: finite(energy_final),
+        energy_rel_drift: finite((energy_final - state.energy_initial) / state.energy_abs),
+        field_min: finite(state.field_range.0),
+        field_max: finite(state.field_range.1),
+        l1: errs.and_then(|e| finite(e.0)),
+        l2: errs.and_then(|e| finite(e.1)),
+        linf: errs.and_then(|e| finite(e.2)),
+        e_leak: leak.map(|l| l.0).and_then(finite),
+        e_leak_abs: leak.map(|l| l.1).and_then(finite),
+        kappa_ratio: loops_ratio(scene, set, t, time).and_then(finite),
+        spectral_radius: finite(first.radius),
+        lambda_max: finite(first.lambda_max),
+        dt_stable: finite(dt_forward_euler(first.radius)),
+        dt_paper: measured.dt_paper.and_then(finite),
+        rkl2_stages: stepping.rkl2_stages(),
+        solver: implicit.map(|i| i.solver().as_str().to_string()),
+        linear_iterations: implicit.map(|_| state.linear_iterations),
+        factor_nnz: implicit.and_then(|i| i.factor_nnz()),
+        limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
+        seconds_per_step: finite(measured.stepping_seconds / measured.steps_here.max(1) as f64),
+        peak_memory_bytes: crate::bench::peak_rss(),
+        snapshots: state.snapshots,
+        warnings: measured.warnings,
+    }
+}
+
+/// Error norms of `t` against the scene's reference at `time`.
+pub fn errors(scene: &Scene, set: &ParticleSet, t: &[f64], time: f64) -> Option<(f64, f64, f64)> {
+    let rho_cv = scene.rho0 * scene.c_v;
+    let (mut s1, mut s2, mut vol, mut linf) = (0.0, 0.0, 0.0, 0.0f64);
+    for a in 0..set.len() {
+        let x = set.position(a);
+        let r = scene
+            .problem
+            .error_reference(x, time, &set.domain, &scene.conductivity, rho_cv)?;
+        let e = t[a] - r;
+        let v = set.volume(a);
+        s1 += v * e.abs();
+        s2 += v * e * e;
+        vol += v;
+        linf = linf.max(e.abs());
+    }
+    Some((s1 / vol, (s2 / vol).sqrt(), linf))
+}
+
+/// The paper's explicit step C h²/κ_max with κ_max the largest eigenvalue of K/(ρ c_v).
+pub(super) fn paper_dt(scene: &Scene, p: &Prepared, sys: &Diffusion, t: &[f64]) -> Option<f64> {
+    let k = sys.conductivity_at(t).ok()?;
+    let set = &p.set;
+    let mut worst = f64::INFINITY;
+    for a in 0..set.len() {
+        let kmax = crate::conductivity::eigenvalues(&k.tensor[a])[2] / (set.rho[a] * scene.c_v);
+        if kmax > 0.0 {
+            worst = worst.min(set.h[a] * set.h[a] / kmax);
+        }
+    }
+    Some(paper_coefficient(scene.operator, scene.dim) * worst)
+}
+
+fn loops_ratio(scene: &Scene, set: &ParticleSet, t: &[f64], time: f64) -> Option<f64> {
+    let (r0, sigma) = match scene.problem {
+        Problem::Loops { r0, sigma } => (r0, sigma),
+        _ => return None,
+    };
+    let kappa_par = match scene.conductivity {
+        ConductivitySpec::Azimuthal { kappa_parallel, .. } => kappa_parallel,
+        _ => return None,
+    };
+    let r: Vec<f64> = (0..set.len())
+        .map(|a| (set.pos[0][a].powi(2) + set.pos[1][a].powi(2)).sqrt())
+        .collect();
+    let v: Vec<f64> = (0..set.len()).map(|a| set.volume(a)).collect();
+    let t0: Vec<f64> = (0..set.len())
+        .map(|a| crate::problem::loops::initial(set.position(a), r0, sigma))
+        .collect();
+    let s2 = crate::problem::loops::second_moment(&r, &v, t, r0);
+    let s2_0 = crate::problem::loops::second_moment(&r, &v, &t0, r0);
+    let k_eff = crate::problem::loops::kappa_perp_eff(s2, s2_0, time);
+    Some(crate::problem::loops::kappa_ratio(kappa_par, k_eff))
+}

@@ -1,0 +1,124 @@
+//! From a scene to the system it runs: the particles, the initial field and the conductivity.
+
+use crate::conductivity::{Conductivity, NonlinearK};
+use crate::error::{Error, Result};
+use crate::scene::{ConductivitySpec, Scene};
+use crate::setup::{prepare, Prepared};
+use crate::step::ConductivitySource;
+
+/// The particles of a scene: its lattice, or its particle file (with the file's T column,
+/// if any, as the field `T0`).
+pub fn particles(scene: &Scene) -> Result<Prepared> {
+    let Some(file) = &scene.particle_file else {
+        return prepare(&scene.lattice, scene.kernel, scene.hfact, scene.path);
+    };
+    let spec = &scene.lattice;
+    let domain = crate::particles::PeriodicBox::new(scene.dim, spec.lo, spec.hi);
+    let mut set =
+        crate::particles::ParticleSet::from_positions(domain, &file.positions, file.mass.clone());
+    if let Some(t) = &file.temperature {
+        set.set_field("T0", t.clone());
+    }
+    let volume_per_particle = domain.volume() / set.len() as f64;
+    let info = crate::particles::LatticeInfo {
+        spacing: volume_per_particle.powf(1.0 / scene.dim as f64),
+        periods: [0; 3],
+        domain,
+        box_adjusted: false,
+        volume_per_particle,
+    };
+    crate::setup::prepare_set(set, info, scene.kernel, scene.hfact, scene.path)
+}
+
+/// Setup failures that come from the scene's numbers (the support against the box, a
+/// particle left without neighbours, h that does not converge) are bad input at the key that
+/// sets them; anything else stays as it is.
+pub fn setup_error(scene: &Scene, e: Error) -> Error {
+    match e {
+        Error::BoxTooNarrow { .. }
+        | Error::SupportExceedsBox { .. }
+        | Error::IsolatedParticle { .. }
+        | Error::DensityNotConverged { .. } => {
+            Error::Scene(scene.error("kernel", "hfact", e.to_string()))
+        }
+        Error::Particles(m) if m.contains("cannot be allocated") => {
+            Error::Scene(scene.error("particles", "n", m))
+        }
+        e => e,
+    }
+}
+
+/// T at t = 0 on the prepared particles.
+pub fn initial_field(scene: &Scene, p: &Prepared) -> Vec<f64> {
+    if let Some(t0) = p.set.field("T0") {
+        return t0.to_vec();
+    }
+    let rho_cv = scene.rho0 * scene.c_v;
+    (0..p.set.len())
+        .map(|a| {
+            scene.problem.initial(
+                p.set.position(a),
+                &p.set.domain,
+                &scene.conductivity,
+                rho_cv,
+            )
+        })
+        .collect()
+}
+
+/// Builds the conductivity of a scene on its particles.
+pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
+    let set = &p.set;
+    let n = set.len();
+    let dim = scene.dim;
+    Ok(match scene.conductivity {
+        ConductivitySpec::PorousMedium { eta } => {
+            ConductivitySource::Nonlinear(NonlinearK::PorousMedium { eta })
+        }
+        ConductivitySpec::Azimuthal {
+            kappa_parallel,
+            kappa_perp,
+        } => ConductivitySource::Fixed(Conductivity::azimuthal(
+            set,
+            kappa_parallel,
+            kappa_perp,
+            [0.0, 0.0],
+        )?),
+        ConductivitySpec::Isotropic(k) => {
+            ConductivitySource::Fixed(Conductivity::isotropic(n, dim, k)?)
+        }
+        ConductivitySpec::Expression(ref e) => {
+            ConductivitySource::Fixed(Conductivity::isotropic_field(
+                (0..n).map(|a| e.eval(set.position(a), 0.0)).collect(),
+                dim,
+                scene.mean,
+            )?)
+        }
+        ConductivitySpec::TensorExpression(ref m) => {
+            let tensors = (0..n)
+                .map(|a| {
+                    let x = set.position(a);
+                    let rows: Vec<Vec<f64>> = m
+                        .iter()
+                        .map(|row| row.iter().map(|e| e.eval(x, 0.0)).collect())
+                        .collect();
+                    crate::conductivity::validated(
+                        &rows,
+                        dim,
+                        &format!("K at particle {a} (position {:?})", &x[..dim]),
+                    )
+                })
+                .collect::<Result<Vec<_>>>()?;
+            ConductivitySource::Fixed(Conductivity::tensor_field(tensors)?)
+        }
+        ref spec => {
+            let t = spec.tensor(dim);
+            let iso = t[3] == 0.0 && t[4] == 0.0 && t[5] == 0.0 && (0..dim).all(|i| t[i] == t[0]);
+            if iso {
+                ConductivitySource::Fixed(Conductivity::isotropic(n, dim, t[0])?)
+            } else {
+                ConductivitySource::Fixed(Conductivity::constant_tensor(n, t)?)
+            }
+        }
+    })
+}
