@@ -26,7 +26,7 @@ use crate::operator::{
     brookshaw, check, direct, espanol_revenga, rate, two_first_derivatives as tfd, Context,
     FastForm, Form, OperatorName, Pair, Rates, ReferenceForm,
 };
-use crate::Path;
+use crate::CodePath;
 pub use sph_sparse::Csc;
 
 /// A (row, column, value) triplet.
@@ -66,7 +66,7 @@ pub fn apply(
     rates: &mut Rates,
     out: &mut [f64],
 ) -> Result<()> {
-    rate(op, Path::Fast, ctx, t, rates)?;
+    rate(op, CodePath::Fast, ctx, t, rates)?;
     for ((o, d), m) in out.iter_mut().zip(&rates.du_dt).zip(&ctx.set.mass) {
         *o = m * d;
     }
@@ -74,13 +74,13 @@ pub fn apply(
 }
 
 /// L for operator `op` on `path` (see the module notes for each operator's entries).
-pub fn operator_matrix(op: OperatorName, path: Path, ctx: &Context) -> Result<OperatorMatrix> {
+pub fn operator_matrix(op: OperatorName, path: CodePath, ctx: &Context) -> Result<OperatorMatrix> {
     check(op, ctx)?;
     crate::kernel::with_kernel!(ctx.kernel, K => {
         let kern = Normalised::<K>::new(ctx.set.dim());
         match path {
-            Path::Reference => build(ReferenceForm(kern), op, path, ctx),
-            Path::Fast => build(FastForm(kern), op, path, ctx),
+            CodePath::Reference => build(ReferenceForm(kern), op, path, ctx),
+            CodePath::Fast => build(FastForm(kern), op, path, ctx),
         }
     })
 }
@@ -91,16 +91,16 @@ fn sparse_error(e: sph_sparse::SolveError) -> Error {
 
 /// Runs `body(a, out)` for a = 0..n, each pushing the triplets of its rows: serially on the
 /// reference path, in rayon chunks concatenated in order on the fast path (same order).
-fn rows(n: usize, path: Path, body: impl Fn(usize, &mut Vec<Triplet>) + Sync) -> Vec<Triplet> {
+fn rows(n: usize, path: CodePath, body: impl Fn(usize, &mut Vec<Triplet>) + Sync) -> Vec<Triplet> {
     match path {
-        Path::Reference => {
+        CodePath::Reference => {
             let mut out = Vec::new();
             for a in 0..n {
                 body(a, &mut out);
             }
             out
         }
-        Path::Fast => {
+        CodePath::Fast => {
             use rayon::prelude::*;
             const CHUNK: usize = 256;
             let parts: Vec<Vec<Triplet>> = (0..n.div_ceil(CHUNK))
@@ -118,7 +118,12 @@ fn rows(n: usize, path: Path, body: impl Fn(usize, &mut Vec<Triplet>) + Sync) ->
     }
 }
 
-fn build<F: Form>(form: F, op: OperatorName, path: Path, ctx: &Context) -> Result<OperatorMatrix> {
+fn build<F: Form>(
+    form: F,
+    op: OperatorName,
+    path: CodePath,
+    ctx: &Context,
+) -> Result<OperatorMatrix> {
     let n = ctx.set.len();
     let set = ctx.set;
     // The pairwise artificial conductivity, c_ab in du_a/dt += Σ_b c_ab (T_a − T_b).
@@ -214,7 +219,7 @@ fn sym_index(i: usize, j: usize) -> usize {
 }
 
 /// G, K and M D of the 2FD operator from its pair functions with unit differences.
-fn two_first_factors<F: Form>(form: F, path: Path, ctx: &Context) -> Result<TwoFirstFactors> {
+fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<TwoFirstFactors> {
     let set = ctx.set;
     let n = set.len();
     let nu = set.dim();

@@ -20,7 +20,7 @@ use crate::particles::{Lattice, LatticeSpec, ParticleSet};
 use crate::setup::{prepare, Prepared};
 use crate::step::explicit::{step, Integrator, Workspace};
 use crate::step::Diffusion;
-use crate::Path;
+use crate::CodePath;
 use std::time::Instant;
 
 /// The stages `sphdiff bench` can time.
@@ -221,7 +221,7 @@ pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<Vec<Ro
     for &n in &opts.sizes {
         progress(&format!("preparing {n} particles"));
         let spec = spec(opts.dim, n, opts.jitter)?;
-        let p = prepare(&spec, opts.kernel, opts.hfact, Path::Fast)?;
+        let p = prepare(&spec, opts.kernel, opts.hfact, CodePath::Fast)?;
         for &stage in &opts.stages {
             progress(&format!("{} at N = {}", stage.as_str(), p.set.len()));
             stage_rows(opts, stage, &spec, &p, &mut rows)?;
@@ -303,14 +303,14 @@ fn stage_rows(
             let (fresh, _) = spec.build()?;
             let mut order: ParticleSet = fresh;
             order.sort_by_cell(opts.kernel.radius() * p.set.h[0]);
-            let solve = |path: Path| {
+            let solve = |path: CodePath| {
                 let mut s = order.clone();
                 solve_density(&mut s, opts.kernel, &DensityOptions::new(opts.hfact), path)
                     .map(|_| ())
             };
-            let fast = time(opts.runs, || solve(Path::Fast))?;
+            let fast = time(opts.runs, || solve(CodePath::Fast))?;
             let reference = if opts.reference {
-                Some(time(opts.runs.min(3), || solve(Path::Reference))?)
+                Some(time(opts.runs.min(3), || solve(CodePath::Reference))?)
             } else {
                 None
             };
@@ -324,10 +324,10 @@ fn stage_rows(
         Stage::Rate => {
             for &op in &opts.operators {
                 let mut out = Rates::new(n);
-                let fast = time(opts.runs, || rate(op, Path::Fast, &ctx, &t, &mut out))?;
+                let fast = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
                 let reference = if opts.reference {
                     Some(time(opts.runs, || {
-                        rate(op, Path::Reference, &ctx, &t, &mut out)
+                        rate(op, CodePath::Reference, &ctx, &t, &mut out)
                     })?)
                 } else {
                     None
@@ -343,11 +343,11 @@ fn stage_rows(
         Stage::Assembly => {
             for &op in &opts.operators {
                 let fast = time(opts.runs, || {
-                    operator_matrix(op, Path::Fast, &ctx).map(|_| ())
+                    operator_matrix(op, CodePath::Fast, &ctx).map(|_| ())
                 })?;
                 let reference = if opts.reference {
                     Some(time(opts.runs.min(3), || {
-                        operator_matrix(op, Path::Reference, &ctx).map(|_| ())
+                        operator_matrix(op, CodePath::Reference, &ctx).map(|_| ())
                     })?)
                 } else {
                     None
@@ -360,7 +360,7 @@ fn stage_rows(
                 if !op.properties().negative_semidefinite {
                     continue; // Cholesky needs C − dt L SPD: Brookshaw and 2FD
                 }
-                let l = operator_matrix(op, Path::Fast, &ctx)?.l;
+                let l = operator_matrix(op, CodePath::Fast, &ctx)?.l;
                 let cap = capacity(&ctx);
                 // dt = 100 × a forward-Euler limit estimated from the diagonal (Gershgorin).
                 let diag = l.diagonal();
@@ -408,7 +408,7 @@ fn stage_rows(
             for &op in &opts.operators {
                 let mut sys = Diffusion::fixed(
                     op,
-                    Path::Fast,
+                    CodePath::Fast,
                     &p.set,
                     &p.neighbours,
                     opts.kernel,
@@ -452,7 +452,7 @@ fn monotone_rows(
         .collect();
     let mut sys = Diffusion::fixed(
         op,
-        Path::Fast,
+        CodePath::Fast,
         &p.set,
         &p.neighbours,
         opts.kernel,
@@ -462,13 +462,22 @@ fn monotone_rows(
     let dt = 0.9 * 2.0 / spectrum.radius;
     let mut out = Rates::new(n);
     let fast = time(opts.runs, || {
-        limited_rate(op, Path::Fast, &ctx, &t, dt, sys.limiter_passes, &mut out).map(|_| ())
+        limited_rate(
+            op,
+            CodePath::Fast,
+            &ctx,
+            &t,
+            dt,
+            sys.limiter_passes,
+            &mut out,
+        )
+        .map(|_| ())
     })?;
     let reference = if opts.reference {
         Some(time(opts.runs, || {
             limited_rate(
                 op,
-                Path::Reference,
+                CodePath::Reference,
                 &ctx,
                 &t,
                 dt,
@@ -480,7 +489,7 @@ fn monotone_rows(
     } else {
         None
     };
-    let unlimited = time(opts.runs, || rate(op, Path::Fast, &ctx, &t, &mut out))?;
+    let unlimited = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
     rows.push(row(
         format!("{op} rate, monotone ({:.2}× unlimited)", fast / unlimited),
         fast,

@@ -19,7 +19,7 @@ use crate::kernel::{with_kernel, Kernel, KernelName, Normalised};
 use crate::lanes::sum_lanes;
 use crate::neighbours::{cell_list, distance2, Criterion, NeighbourList};
 use crate::particles::ParticleSet;
-use crate::Path;
+use crate::CodePath;
 use multiversion::multiversion;
 use rayon::prelude::*;
 
@@ -217,7 +217,7 @@ pub fn solve_density(
     set: &mut ParticleSet,
     kernel: KernelName,
     opts: &DensityOptions,
-    path: Path,
+    path: CodePath,
 ) -> Result<DensityReport> {
     with_kernel!(kernel, K => solve_with::<K>(set, opts, path))
 }
@@ -225,7 +225,7 @@ pub fn solve_density(
 fn solve_with<K: Kernel>(
     set: &mut ParticleSet,
     opts: &DensityOptions,
-    path: Path,
+    path: CodePath,
 ) -> Result<DensityReport> {
     let dim = set.dim();
     let n = set.len();
@@ -260,7 +260,7 @@ fn solve_with<K: Kernel>(
             let solve_one = |a: usize| -> (usize, Solved) {
                 let cand = candidates.of(a);
                 let solved = match path {
-                    Path::Reference => iterate(
+                    CodePath::Reference => iterate(
                         |h| sums_reference(&kern, set_ref, a, cand, h),
                         set_ref.mass[a],
                         set_ref.h[a],
@@ -269,7 +269,7 @@ fn solve_with<K: Kernel>(
                         search,
                         opts,
                     ),
-                    Path::Fast => {
+                    CodePath::Fast => {
                         let (mass, r) = gather(set_ref, a, cand);
                         iterate(
                             |h| sums_fast_dispatch(&kern, set_ref.mass[a], &mass, &r, h),
@@ -285,8 +285,8 @@ fn solve_with<K: Kernel>(
                 (a, solved)
             };
             match path {
-                Path::Reference => pending.iter().map(|&a| solve_one(a)).collect(),
-                Path::Fast => pending.par_iter().map(|&a| solve_one(a)).collect(),
+                CodePath::Reference => pending.iter().map(|&a| solve_one(a)).collect(),
+                CodePath::Fast => pending.par_iter().map(|&a| solve_one(a)).collect(),
             }
         };
         let mut again = Vec::new();

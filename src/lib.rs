@@ -41,29 +41,29 @@ pub use error::{Error, Result};
 
 /// Which implementation to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Path {
+pub enum CodePath {
     /// Serial, one pair at a time, reference kernel forms: the definition.
     Reference,
     /// Rayon over particles, SIMD lanes over neighbours: what users run.
     Fast,
 }
 
-impl Path {
+impl CodePath {
     /// The scene-file spelling.
     pub fn as_str(self) -> &'static str {
         match self {
-            Path::Reference => "reference",
-            Path::Fast => "fast",
+            CodePath::Reference => "reference",
+            CodePath::Fast => "fast",
         }
     }
 }
 
-impl std::str::FromStr for Path {
+impl std::str::FromStr for CodePath {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
         match s {
-            "reference" => Ok(Path::Reference),
-            "fast" => Ok(Path::Fast),
+            "reference" => Ok(CodePath::Reference),
+            "fast" => Ok(CodePath::Fast),
             _ => Err(format!("unknown path `{s}`; expected fast or reference")),
         }
     }

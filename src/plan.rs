@@ -407,7 +407,7 @@ pub fn admit(
     let mut warnings = Vec::new();
     let dx = est.spacing;
     match &scene.problem {
-        crate::scene::Problem::Sine { wave, .. } => {
+        crate::scene::ProblemSpec::Sine { wave, .. } => {
             let k2: f64 = (0..scene.dim)
                 .map(|i| (wave[i] as f64 / (scene.lattice.hi[i] - scene.lattice.lo[i])).powi(2))
                 .sum();
@@ -428,8 +428,8 @@ pub fn admit(
                 ));
             }
         }
-        crate::scene::Problem::GaussianPulse { sigma, .. }
-        | crate::scene::Problem::Loops { sigma, .. }
+        crate::scene::ProblemSpec::GaussianPulse { sigma, .. }
+        | crate::scene::ProblemSpec::Loops { sigma, .. }
             if *sigma < dx =>
         {
             warnings.push(format!(

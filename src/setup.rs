@@ -6,7 +6,7 @@ use crate::error::Result;
 use crate::kernel::KernelName;
 use crate::neighbours::NeighbourList;
 use crate::particles::{LatticeInfo, LatticeSpec, ParticleSet};
-use crate::Path;
+use crate::CodePath;
 
 /// Particles with density solved and their neighbour list.
 #[derive(Clone, Debug)]
@@ -23,7 +23,12 @@ pub struct Prepared {
 
 /// Builds the lattice, reorders it by cells of the kernel support (neighbours close in
 /// memory), and solves the density on `path`.
-pub fn prepare(spec: &LatticeSpec, kernel: KernelName, hfact: f64, path: Path) -> Result<Prepared> {
+pub fn prepare(
+    spec: &LatticeSpec,
+    kernel: KernelName,
+    hfact: f64,
+    path: CodePath,
+) -> Result<Prepared> {
     let (set, lattice) = spec.build()?;
     prepare_set(set, lattice, kernel, hfact, path)
 }
@@ -35,7 +40,7 @@ pub fn prepare_set(
     lattice: LatticeInfo,
     kernel: KernelName,
     hfact: f64,
-    path: Path,
+    path: CodePath,
 ) -> Result<Prepared> {
     let h0 = hfact * lattice.volume_per_particle.powf(1.0 / set.dim() as f64);
     set.sort_by_cell(kernel.radius() * h0);

@@ -17,7 +17,7 @@ use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::Diffusion;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 
 fn config(cases: u32) -> Config {
@@ -49,7 +49,7 @@ fn system<'a>(
     kernel: KernelName,
     k: Conductivity,
 ) -> Diffusion<'a> {
-    Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, kernel, k)
+    Diffusion::fixed(op, CodePath::Fast, &p.set, &p.neighbours, kernel, k)
 }
 
 fn psd(a: &[[i32; 3]; 3], dim: usize) -> Sym3 {
@@ -182,7 +182,7 @@ proptest! {
         let spec = sph_diffusion::particles::LatticeSpec {
             lattice: Lattice::Square, n, lo: [-1.0, -0.4, 0.0], hi: [1.0, 0.4, 0.0], jitter: 0.0, seed: 0, rho0: 1.0,
         };
-        let p = sph_diffusion::setup::prepare(&spec, kernel, hfact, Path::Fast).unwrap();
+        let p = sph_diffusion::setup::prepare(&spec, kernel, hfact, CodePath::Fast).unwrap();
         let kt = field_aligned(kappa, 0.0, [theta.cos(), theta.sin(), 0.0], 2);
         let mut sys = system(&p, OperatorName::TwoFirstDerivatives, kernel, Conductivity::constant_tensor(p.set.len(), kt).unwrap());
         let x: Vec<f64> = p.set.pos[0].clone();

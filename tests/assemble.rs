@@ -20,7 +20,7 @@ use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::setup::Prepared;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::sync::Mutex;
 
 const EPS: f64 = f64::EPSILON;
@@ -243,10 +243,10 @@ proptest! {
             .collect();
         let cap = capacity(&ctx);
         for op in operators_for(&s.k) {
-            let reference = operator_matrix(op, Path::Reference, &ctx).unwrap();
-            let fast = operator_matrix(op, Path::Fast, &ctx).unwrap();
+            let reference = operator_matrix(op, CodePath::Reference, &ctx).unwrap();
+            let fast = operator_matrix(op, CodePath::Fast, &ctx).unwrap();
             let mut r = Rates::new(n);
-            rate(op, Path::Reference, &ctx, &t, &mut r).unwrap();
+            rate(op, CodePath::Reference, &ctx, &t, &mut r).unwrap();
             let scale_matrix = entry_scale(&reference);
             let mut lt = vec![0.0; n];
             let mut lt_scale = vec![0.0; n];
@@ -306,7 +306,7 @@ proptest! {
         let n = s.p.set.len();
         for op in operators_for(&s.k) {
             let props = op.properties();
-            let m = operator_matrix(op, Path::Fast, &ctx).unwrap();
+            let m = operator_matrix(op, CodePath::Fast, &ctx).unwrap();
             let scale = entry_scale(&m);
             let levels = if m.factors.is_some() { 2.0 } else { 1.0 };
             let cr = levels * s.c_round();
@@ -388,11 +388,11 @@ fn two_first_derivatives_matrix_is_the_product_of_its_factors() {
     let k = Conductivity::isotropic(p.set.len(), 2, 1.0).unwrap();
     let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
     let n = p.set.len();
-    let m = operator_matrix(OperatorName::TwoFirstDerivatives, Path::Fast, &ctx).unwrap();
+    let m = operator_matrix(OperatorName::TwoFirstDerivatives, CodePath::Fast, &ctx).unwrap();
     let f = m.factors.as_ref().unwrap();
     assert_eq!((f.gradient.nrows(), f.gradient.ncols()), (2 * n, n));
     assert_eq!((f.divergence.nrows(), f.divergence.ncols()), (n, 2 * n));
-    let b = operator_matrix(OperatorName::Brookshaw, Path::Fast, &ctx).unwrap();
+    let b = operator_matrix(OperatorName::Brookshaw, CodePath::Fast, &ctx).unwrap();
     let ratio = m.l.nnz() as f64 / b.l.nnz() as f64;
     println!(
         "N = {n}: nnz(L) 2FD {} vs Brookshaw {} (ratio {ratio:.2}), mean neighbours {:.1}",

@@ -7,7 +7,7 @@ use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::{rate, Context, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, LatticeSpec};
 use sph_diffusion::setup::prepare;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 use std::process::Command;
 
@@ -56,7 +56,7 @@ fn error_2fd(n: usize) -> f64 {
         seed: 1,
         rho0: 1.0,
     };
-    let pr = prepare(&spec, KernelName::M4, 1.2, Path::Reference).unwrap();
+    let pr = prepare(&spec, KernelName::M4, 1.2, CodePath::Reference).unwrap();
     let set = &pr.set;
     let k = 2.0 * PI;
     let t: Vec<f64> = (0..set.len()).map(|a| (k * set.pos[0][a]).sin()).collect();
@@ -72,7 +72,7 @@ fn error_2fd(n: usize) -> f64 {
     let mut out = Rates::new(set.len());
     rate(
         OperatorName::TwoFirstDerivatives,
-        Path::Reference,
+        CodePath::Reference,
         &ctx,
         &t,
         &mut out,

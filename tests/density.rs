@@ -4,7 +4,7 @@ use sph_diffusion::density::{solve_density, sums_fast, sums_reference, DensityOp
 use sph_diffusion::kernel::{with_kernel, Kernel, KernelName, Normalised};
 use sph_diffusion::neighbours::{cell_list, Criterion};
 use sph_diffusion::particles::{Lattice, LatticeSpec, ParticleSet, PeriodicBox};
-use sph_diffusion::{Error, Path};
+use sph_diffusion::{CodePath, Error};
 
 fn lattice(lattice: Lattice, n: usize, jitter: f64) -> ParticleSet {
     let dim = lattice.dim();
@@ -46,7 +46,7 @@ fn perfect_lattices_match_independent_lattice_sums_and_spec() {
             &mut set,
             KernelName::M4,
             &DensityOptions::new(1.2),
-            Path::Fast,
+            CodePath::Fast,
         )
         .unwrap();
         let st = sph_diffusion::lattice_sum::lattice_state(KernelName::M4, l, dx, 1.2);
@@ -84,7 +84,7 @@ fn jittered_sets_converge_everywhere_on_every_kernel() {
         ] {
             let mut set = lattice(l, n, 0.4);
             let opts = DensityOptions::new(1.2);
-            let rep = solve_density(&mut set, k, &opts, Path::Fast)
+            let rep = solve_density(&mut set, k, &opts, CodePath::Fast)
                 .unwrap_or_else(|e| panic!("{k} {l}: {e}"));
             let dim = set.dim() as i32;
             let c_nu = k.normalisation(set.dim());
@@ -138,7 +138,7 @@ fn dw_dh_and_omega_match_finite_differences() {
         &mut set,
         KernelName::M4,
         &DensityOptions::new(1.2),
-        Path::Reference,
+        CodePath::Reference,
     )
     .unwrap();
     let cand = cell_list(&set, Criterion::Fixed(0.9)).unwrap();
@@ -169,8 +169,8 @@ fn reference_and_fast_agree() {
             let mut r = base.clone();
             let mut f = base.clone();
             let opts = DensityOptions::new(1.3);
-            solve_density(&mut r, k, &opts, Path::Reference).unwrap();
-            let rep = solve_density(&mut f, k, &opts, Path::Fast).unwrap();
+            solve_density(&mut r, k, &opts, CodePath::Reference).unwrap();
+            let rep = solve_density(&mut f, k, &opts, CodePath::Fast).unwrap();
             let dim = f.dim() as f64;
             for a in 0..f.len() {
                 // Both stop within 1e-12 of the same root in h; ρ ∝ h^−ν then differs by
@@ -210,7 +210,7 @@ fn support_wider_than_the_box_is_a_clear_error() {
         &mut set,
         KernelName::M6,
         &DensityOptions::new(1.3),
-        Path::Fast,
+        CodePath::Fast,
     )
     .unwrap_err();
     assert!(matches!(err, Error::SupportExceedsBox { .. }), "{err}");
@@ -225,7 +225,7 @@ fn isolated_particle_is_a_clear_error() {
         &mut set,
         KernelName::M4,
         &DensityOptions::new(1.2),
-        Path::Fast,
+        CodePath::Fast,
     )
     .unwrap_err();
     assert!(matches!(err, Error::IsolatedParticle { .. }), "{err}");
@@ -236,7 +236,7 @@ fn isolated_particle_is_a_clear_error() {
             &mut one,
             KernelName::M4,
             &DensityOptions::new(1.2),
-            Path::Reference
+            CodePath::Reference
         ),
         Err(Error::IsolatedParticle { index: 0, .. })
     ));

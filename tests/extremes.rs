@@ -15,7 +15,7 @@ use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::Diffusion;
-use sph_diffusion::{Error, Path};
+use sph_diffusion::{CodePath, Error};
 
 fn l2(p: &Prepared, t: &[f64]) -> f64 {
     (0..t.len()).map(|a| p.set.mass[a] * t[a] * t[a]).sum()
@@ -30,7 +30,7 @@ fn evolve(
     t0: Vec<f64>,
     steps: usize,
 ) -> (f64, bool, Vec<f64>) {
-    let mut sys = Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, KernelName::M4, k);
+    let mut sys = Diffusion::fixed(op, CodePath::Fast, &p.set, &p.neighbours, KernelName::M4, k);
     let dt = 0.9 * 2.0 / estimate(&mut sys, &t0, 40).unwrap().radius;
     let e0 = sys.energy(&t0);
     let scale: f64 = (0..t0.len()).map(|a| p.set.mass[a] * t0[a].abs()).sum();
@@ -89,7 +89,7 @@ fn conductivity_contrast_of_1e8_across_an_interface() {
     let dt = 1.0 / diag.iter().map(|x| x.abs()).fold(0.0, f64::max);
     let mut sys = Diffusion::fixed(
         OperatorName::Brookshaw,
-        Path::Fast,
+        CodePath::Fast,
         &p.set,
         &p.neighbours,
         KernelName::M4,
@@ -177,12 +177,12 @@ fn scaling_t_by_powers_of_two_scales_every_rate_exactly() {
         };
         let ctx = Context::new(&p.set, &p.neighbours, KernelName::WendlandC4, kk);
         let mut base = Rates::new(t.len());
-        rate(op, Path::Fast, &ctx, &t, &mut base).unwrap();
+        rate(op, CodePath::Fast, &ctx, &t, &mut base).unwrap();
         for e in [500, -500] {
             let s = 2f64.powi(e);
             let ts: Vec<f64> = t.iter().map(|x| x * s).collect();
             let mut out = Rates::new(t.len());
-            rate(op, Path::Fast, &ctx, &ts, &mut out).unwrap();
+            rate(op, CodePath::Fast, &ctx, &ts, &mut out).unwrap();
             for a in 0..t.len() {
                 assert_eq!(out.du_dt[a], base.du_dt[a] * s, "{op} 2^{e} particle {a}");
             }

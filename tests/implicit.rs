@@ -16,11 +16,11 @@ use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::implicit::{Implicit, ImplicitOptions, Solver};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::{ConductivitySource, Diffusion};
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 
 fn system(p: &Prepared, op: OperatorName, k: Conductivity) -> Diffusion<'_> {
-    Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, KernelName::M4, k)
+    Diffusion::fixed(op, CodePath::Fast, &p.set, &p.neighbours, KernelName::M4, k)
 }
 
 fn iso(p: &Prepared) -> Conductivity {
@@ -425,7 +425,7 @@ fn porous_medium_steps_converge_by_picard() {
     let p = prepared(Lattice::Square, 20, 0.0, 0, KernelName::M4, 1.2);
     let mut sys = Diffusion::new(
         OperatorName::Brookshaw,
-        Path::Fast,
+        CodePath::Fast,
         &p.set,
         &p.neighbours,
         KernelName::M4,

@@ -14,7 +14,7 @@ use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::Diffusion;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 
 const EPS: f64 = f64::EPSILON;
 const OP: OperatorName = OperatorName::TwoFirstDerivatives;
@@ -82,7 +82,7 @@ fn rough_field(p: &Prepared, data: u8, seed: u64) -> Vec<f64> {
 }
 
 fn stable_dt(p: &Prepared, k: &Conductivity, kernel: KernelName, t: &[f64]) -> f64 {
-    let mut sys = Diffusion::fixed(OP, Path::Fast, &p.set, &p.neighbours, kernel, k.clone());
+    let mut sys = Diffusion::fixed(OP, CodePath::Fast, &p.set, &p.neighbours, kernel, k.clone());
     let s = estimate(&mut sys, t, 40).unwrap();
     if s.radius > 0.0 {
         2.0 / s.radius
@@ -111,8 +111,8 @@ proptest! {
         let dt = c.dt_factor * stable_dt(&p, &k, c.kernel, &t);
         let mut r = Rates::new(t.len());
         let mut f = Rates::new(t.len());
-        limited_rate(OP, Path::Reference, &ctx, &t, dt, c.passes, &mut r).unwrap();
-        limited_rate(OP, Path::Fast, &ctx, &t, dt, c.passes, &mut f).unwrap();
+        limited_rate(OP, CodePath::Reference, &ctx, &t, dt, c.passes, &mut r).unwrap();
+        limited_rate(OP, CodePath::Fast, &ctx, &t, dt, c.passes, &mut f).unwrap();
         let nb = &p.neighbours;
         let n_ngb = (0..t.len()).map(|a| nb.of(a).len()).max().unwrap() as f64;
         // 2FD's own fast/reference bound (tests/operators.rs: reordering plus term evaluation).
@@ -181,7 +181,7 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
             .collect();
         for (name, t, reach) in [("sine", &sine, 0.0), ("linear", &linear, 5.0 * support)] {
             let dt = stable_dt(&p, &k, KernelName::M4, t) * 0.9;
-            for path in [Path::Reference, Path::Fast] {
+            for path in [CodePath::Reference, CodePath::Fast] {
                 let mut plain = Rates::new(t.len());
                 let mut limited = Rates::new(t.len());
                 rate(OP, path, &ctx, t, &mut plain).unwrap();
@@ -228,7 +228,7 @@ fn the_limited_rate_is_the_same_for_any_thread_count() {
             .unwrap();
         pool.install(|| {
             let mut r = Rates::new(t.len());
-            let count = limited_rate(OP, Path::Fast, &ctx, &t, dt, PASSES, &mut r).unwrap();
+            let count = limited_rate(OP, CodePath::Fast, &ctx, &t, dt, PASSES, &mut r).unwrap();
             (r.du_dt, count)
         })
     };
@@ -256,19 +256,19 @@ fn limited_rate_refuses_what_it_cannot_bound() {
         OperatorName::EspanolRevenga,
         OperatorName::DirectSecondDerivative,
     ] {
-        let e = limited_rate(op, Path::Fast, &ctx, &t, 1e-3, PASSES, &mut r)
+        let e = limited_rate(op, CodePath::Fast, &ctx, &t, 1e-3, PASSES, &mut r)
             .unwrap_err()
             .to_string();
         assert!(e.contains("no monotone form"), "{op}: {e}");
     }
     for passes in [0, sph_diffusion::operator::MAX_LIMITER_PASSES + 1] {
-        let e = limited_rate(OP, Path::Fast, &ctx, &t, 1e-3, passes, &mut r)
+        let e = limited_rate(OP, CodePath::Fast, &ctx, &t, 1e-3, passes, &mut r)
             .unwrap_err()
             .to_string();
         assert!(e.contains("passes"), "passes {passes}: {e}");
     }
     for dt in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        let e = limited_rate(OP, Path::Fast, &ctx, &t, dt, PASSES, &mut r)
+        let e = limited_rate(OP, CodePath::Fast, &ctx, &t, dt, PASSES, &mut r)
             .unwrap_err()
             .to_string();
         assert!(e.contains("positive finite dt"), "dt {dt}: {e}");
@@ -278,7 +278,7 @@ fn limited_rate_refuses_what_it_cannot_bound() {
         alpha: 1.0,
         v_sig: 1.0,
     });
-    let e = limited_rate(OP, Path::Fast, &with_ac, &t, 1e-3, PASSES, &mut r)
+    let e = limited_rate(OP, CodePath::Fast, &with_ac, &t, 1e-3, PASSES, &mut r)
         .unwrap_err()
         .to_string();
     assert!(e.contains("artificial conductivity"), "{e}");

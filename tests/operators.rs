@@ -14,7 +14,7 @@ use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
 use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 
 const EPS: f64 = f64::EPSILON;
@@ -111,8 +111,8 @@ fn operators_for(k: &Conductivity) -> Vec<OperatorName> {
 fn both_paths(op: OperatorName, ctx: &Context, t: &[f64]) -> (Rates, Rates) {
     let mut r = Rates::new(t.len());
     let mut f = Rates::new(t.len());
-    rate(op, Path::Reference, ctx, t, &mut r).unwrap();
-    rate(op, Path::Fast, ctx, t, &mut f).unwrap();
+    rate(op, CodePath::Reference, ctx, t, &mut r).unwrap();
+    rate(op, CodePath::Fast, ctx, t, &mut f).unwrap();
     (r, f)
 }
 
@@ -202,7 +202,7 @@ proptest! {
             let b = spike % p.set.len();
             let mut t = vec![0.0; p.set.len()];
             t[b] = 1.0;
-            for path in [Path::Reference, Path::Fast] {
+            for path in [CodePath::Reference, CodePath::Fast] {
                 let mut out = Rates::new(t.len());
                 rate(OperatorName::Brookshaw, path, &ctx, &t, &mut out).unwrap();
                 prop_assert!(out.du_dt[b] <= 0.0);
@@ -442,7 +442,7 @@ fn azimuthal_tensor_conducts_along_phi_not_r() {
             let mut out = Rates::new(set.len());
             rate(
                 OperatorName::TwoFirstDerivatives,
-                Path::Fast,
+                CodePath::Fast,
                 &ctx,
                 &t,
                 &mut out,

@@ -15,7 +15,7 @@ use sph_diffusion::kernel::KernelName;
 use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
 use sph_diffusion::operator::{rate, Context, OperatorName, Rates};
 use sph_diffusion::particles::Lattice;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 
 #[test]
@@ -64,7 +64,7 @@ fn radiation_with_lambda_one_third_decays_a_sine_mode() {
     let mut out = Rates::new(e.len());
     rate(
         OperatorName::TwoFirstDerivatives,
-        Path::Fast,
+        CodePath::Fast,
         &ctx,
         &e,
         &mut out,
@@ -127,7 +127,7 @@ fn dust_fraction_at_constant_density_is_porous_medium_diffusion() {
     .conductivity(&eps, 2)
     .unwrap();
     for op in [OperatorName::TwoFirstDerivatives, OperatorName::Brookshaw] {
-        for path in [Path::Reference, Path::Fast] {
+        for path in [CodePath::Reference, CodePath::Fast] {
             let mut dust = Rates::new(eps.len());
             let mut pm = Rates::new(eps.len());
             let ctx = |k| Context::new(&p.set, &p.neighbours, KernelName::M5, k);

@@ -14,12 +14,12 @@ use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::explicit::{self, Integrator};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::{rkl2, Diffusion};
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 
 fn system(p: &Prepared, op: OperatorName) -> Diffusion<'_> {
     let k = Conductivity::isotropic(p.set.len(), p.set.dim(), 1.0).unwrap();
-    Diffusion::fixed(op, Path::Fast, &p.set, &p.neighbours, KernelName::M4, k)
+    Diffusion::fixed(op, CodePath::Fast, &p.set, &p.neighbours, KernelName::M4, k)
 }
 
 fn state(p: &Prepared) -> LatticeState {

@@ -26,7 +26,7 @@ use crate::error::{Error, Result};
 use crate::kernel::{with_kernel, Kernel, KernelName, Normalised};
 use crate::neighbours::NeighbourList;
 use crate::particles::{ParticleSet, PeriodicBox};
-use crate::Path;
+use crate::CodePath;
 use std::fmt;
 use std::str::FromStr;
 
@@ -307,11 +307,17 @@ fn check_field(ctx: &Context, t: &[f64]) -> Result<usize> {
 
 /// du/dt of `t` with operator `op` on path `path`, plus the artificial-conductivity term
 /// when the context asks for it.
-pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Rates) -> Result<()> {
+pub fn rate(
+    op: OperatorName,
+    path: CodePath,
+    ctx: &Context,
+    t: &[f64],
+    out: &mut Rates,
+) -> Result<()> {
     check(op, ctx)?;
     let n = check_field(ctx, t)?;
     out.du_dt.resize(n, 0.0);
-    let reference = path == Path::Reference;
+    let reference = path == CodePath::Reference;
     if reference {
         out.magnitude.clear();
         out.magnitude.resize(n, 0.0);
@@ -321,26 +327,26 @@ pub fn rate(op: OperatorName, path: Path, ctx: &Context, t: &[f64], out: &mut Ra
     with_kernel!(ctx.kernel, K => {
         let kern = Normalised::<K>::new(ctx.set.dim());
         match (op, path) {
-            (OperatorName::Brookshaw, Path::Reference) =>
+            (OperatorName::Brookshaw, CodePath::Reference) =>
                 pairwise::reference(brookshaw::Brookshaw, ReferenceForm(kern), ctx, t, out),
-            (OperatorName::Brookshaw, Path::Fast) => brookshaw::fast(FastForm(kern), ctx, t, out),
-            (OperatorName::EspanolRevenga, Path::Reference) =>
+            (OperatorName::Brookshaw, CodePath::Fast) => brookshaw::fast(FastForm(kern), ctx, t, out),
+            (OperatorName::EspanolRevenga, CodePath::Reference) =>
                 pairwise::reference(espanol_revenga::EspanolRevenga, ReferenceForm(kern), ctx, t, out),
-            (OperatorName::EspanolRevenga, Path::Fast) =>
+            (OperatorName::EspanolRevenga, CodePath::Fast) =>
                 espanol_revenga::fast(FastForm(kern), ctx, t, out),
-            (OperatorName::DirectSecondDerivative, Path::Reference) =>
+            (OperatorName::DirectSecondDerivative, CodePath::Reference) =>
                 direct::reference(ReferenceForm(kern), ctx, t, out),
-            (OperatorName::DirectSecondDerivative, Path::Fast) =>
+            (OperatorName::DirectSecondDerivative, CodePath::Fast) =>
                 direct::fast(FastForm(kern), ctx, t, out),
-            (OperatorName::TwoFirstDerivatives, Path::Reference) =>
+            (OperatorName::TwoFirstDerivatives, CodePath::Reference) =>
                 two_first_derivatives::reference(ReferenceForm(kern), ctx, t, out),
-            (OperatorName::TwoFirstDerivatives, Path::Fast) =>
+            (OperatorName::TwoFirstDerivatives, CodePath::Fast) =>
                 two_first_derivatives::fast(FastForm(kern), ctx, t, out),
         }
         if let Some(ac) = ctx.artificial {
             match path {
-                Path::Reference => ac.add_reference(ReferenceForm(kern), ctx, t, out),
-                Path::Fast => ac.add_fast(FastForm(kern), ctx, t, out),
+                CodePath::Reference => ac.add_reference(ReferenceForm(kern), ctx, t, out),
+                CodePath::Fast => ac.add_fast(FastForm(kern), ctx, t, out),
             }
         }
     });
@@ -358,7 +364,7 @@ pub fn has_monotone_form(op: OperatorName) -> bool {
 /// itself; equals [`rate`] wherever every flux went through.
 pub fn limited_rate(
     op: OperatorName,
-    path: Path,
+    path: CodePath,
     ctx: &Context,
     t: &[f64],
     dt: f64,
@@ -390,14 +396,14 @@ pub fn limited_rate(
     let n = check_field(ctx, t)?;
     out.du_dt.resize(n, 0.0);
     out.magnitude.clear();
-    if path == Path::Reference {
+    if path == CodePath::Reference {
         out.magnitude.resize(n, 0.0);
     }
     Ok(with_kernel!(ctx.kernel, K => {
         let kern = Normalised::<K>::new(ctx.set.dim());
         match path {
-            Path::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, passes, out),
-            Path::Fast => monotone::fast(FastForm(kern), ctx, t, dt, passes, out),
+            CodePath::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, passes, out),
+            CodePath::Fast => monotone::fast(FastForm(kern), ctx, t, dt, passes, out),
         }
     }))
 }

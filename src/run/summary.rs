@@ -3,7 +3,7 @@
 use super::state::RunState;
 use super::stepping::Stepping;
 use crate::particles::ParticleSet;
-use crate::scene::{ConductivitySpec, Problem, Scene, Stepper};
+use crate::scene::{ConductivitySpec, ProblemSpec, Scene, Stepper};
 use crate::setup::Prepared;
 use crate::step::explicit::Integrator;
 use crate::step::timestep::paper_coefficient;
@@ -149,7 +149,8 @@ pub(super) fn summarise(
     let time = state.time;
     let energy_final = sys.energy(t);
     let errs = errors(scene, set, t, time);
-    let leak = matches!(scene.problem, Problem::Ring).then(|| crate::problem::ring::leak(set, t));
+    let leak =
+        matches!(scene.problem, ProblemSpec::Ring).then(|| crate::problem::ring::leak(set, t));
     let implicit = stepping.implicit();
     let first = &state.first_spectrum;
     Summary {
@@ -236,7 +237,7 @@ pub(super) fn paper_dt(scene: &Scene, p: &Prepared, sys: &Diffusion, t: &[f64]) 
 
 fn loops_ratio(scene: &Scene, set: &ParticleSet, t: &[f64], time: f64) -> Option<f64> {
     let (r0, sigma) = match scene.problem {
-        Problem::Loops { r0, sigma } => (r0, sigma),
+        ProblemSpec::Loops { r0, sigma } => (r0, sigma),
         _ => return None,
     };
     let kappa_par = match scene.conductivity {

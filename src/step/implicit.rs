@@ -21,7 +21,7 @@ use crate::kernel::KernelName;
 use crate::neighbours::NeighbourList;
 use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use crate::particles::ParticleSet;
-use crate::Path;
+use crate::CodePath;
 use sph_sparse::{conjugate_gradient, minres, names, Cholesky, Krylov, Lu, SolveError};
 use std::cell::RefCell;
 use std::fmt;
@@ -159,7 +159,7 @@ enum Factor {
 /// The θ-method stepper for one system; holds the assembled L, C − θ dt L and its factor.
 pub struct Implicit<'a> {
     op: OperatorName,
-    path: Path,
+    path: CodePath,
     set: &'a ParticleSet,
     neighbours: &'a NeighbourList,
     kernel: KernelName,
@@ -402,7 +402,7 @@ impl<'a> Implicit<'a> {
                 let ctx = self.ctx(&self.k);
                 let matrix_free = |x: &[f64], y: &mut [f64]| {
                     let mut r = rates.borrow_mut();
-                    rate(self.op, Path::Fast, &ctx, x, &mut r).expect("checked at assembly");
+                    rate(self.op, CodePath::Fast, &ctx, x, &mut r).expect("checked at assembly");
                     for a in 0..n {
                         y[a] = self.cap[a] * x[a] - theta_dt * self.set.mass[a] * r.du_dt[a];
                     }

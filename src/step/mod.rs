@@ -15,7 +15,7 @@ use crate::operator::{
     limited_rate, rate, ArtificialConductivity, Context, LimiterCount, OperatorName, Rates,
 };
 use crate::particles::ParticleSet;
-use crate::Path;
+use crate::CodePath;
 
 /// Where K comes from.
 #[derive(Clone, Debug)]
@@ -32,7 +32,7 @@ pub struct Diffusion<'a> {
     /// The operator.
     pub op: OperatorName,
     /// Reference or fast path.
-    pub path: Path,
+    pub path: CodePath,
     /// Particles with density solved.
     pub set: &'a ParticleSet,
     /// Their neighbour list.
@@ -63,7 +63,7 @@ impl<'a> Diffusion<'a> {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         op: OperatorName,
-        path: Path,
+        path: CodePath,
         set: &'a ParticleSet,
         neighbours: &'a NeighbourList,
         kernel: KernelName,
@@ -92,7 +92,7 @@ impl<'a> Diffusion<'a> {
     /// The common system: a fixed K, c_v = 1, no artificial conductivity.
     pub fn fixed(
         op: OperatorName,
-        path: Path,
+        path: CodePath,
         set: &'a ParticleSet,
         neighbours: &'a NeighbourList,
         kernel: KernelName,

@@ -18,7 +18,7 @@ use crate::kernel::KernelName;
 use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use crate::particles::{Lattice, LatticeSpec};
 use crate::setup::prepare;
-use crate::Path;
+use crate::CodePath;
 
 /// Evaluates the checkerboard's decay for the case.
 pub fn run(case: &Case) -> Result<Output, String> {
@@ -69,7 +69,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
         seed: 1,
         rho0: 1.0,
     };
-    let p = prepare(&spec, kernel, hfact, Path::Fast).map_err(|e| bad(&e.to_string()))?;
+    let p = prepare(&spec, kernel, hfact, CodePath::Fast).map_err(|e| bad(&e.to_string()))?;
     let np = p.set.len();
     let dx = 1.0 / n;
     // The lattice cell of each particle decides its sign, (−1)^(i+j[+k]) = cos(π Σ x/dx) at
@@ -96,7 +96,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
         artificial,
     };
     let mut out = Rates::new(np);
-    rate(op, Path::Fast, &ctx, &t, &mut out).map_err(|e| bad(&e.to_string()))?;
+    rate(op, CodePath::Fast, &ctx, &t, &mut out).map_err(|e| bad(&e.to_string()))?;
     let tt: f64 = t.iter().map(|x| x * x).sum();
     let tr: f64 = t.iter().zip(&out.du_dt).map(|(x, r)| x * r).sum();
     let decay = -tr / tt;

@@ -46,7 +46,7 @@ use crate::lattice_sum::{lattice_state, sine_rate};
 use crate::operator::{rate, Context, OperatorName, Rates};
 use crate::particles::LatticeSpec;
 use crate::setup::prepare;
-use crate::Path;
+use crate::CodePath;
 use std::f64::consts::PI;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -181,7 +181,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
             rho0: 1.0,
         };
         let fail = |e: crate::Error| format!("case `{}`: n = {n}: {e}", case.name);
-        let pr = prepare(&spec, kernel, hfact, Path::Fast).map_err(fail)?;
+        let pr = prepare(&spec, kernel, hfact, CodePath::Fast).map_err(fail)?;
         let set = &pr.set;
         let np = set.len();
         let pos = |a: usize| set.position(a);
@@ -226,7 +226,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
             artificial: None,
         };
         let mut rates = Rates::new(np);
-        rate(op, Path::Fast, &ctx, &t, &mut rates).map_err(fail)?;
+        rate(op, CodePath::Fast, &ctx, &t, &mut rates).map_err(fail)?;
         let (mut num, mut den, mut dot) = (0.0, 0.0, 0.0);
         for a in 0..np {
             let v = set.volume(a);

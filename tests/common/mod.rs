@@ -6,7 +6,7 @@ pub mod process;
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::particles::{Lattice, LatticeSpec};
 use sph_diffusion::setup::{prepare, Prepared};
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 
 /// A lattice in [−1, 1]^ν (other sides rounded to whole periods), density solved.
 pub fn prepared(
@@ -33,7 +33,7 @@ pub fn prepared(
         seed,
         rho0: 1.0,
     };
-    prepare(&spec, kernel, hfact, Path::Fast)
+    prepare(&spec, kernel, hfact, CodePath::Fast)
         .unwrap_or_else(|e| panic!("{l} n={n} {kernel} {hfact}: {e}"))
 }
 

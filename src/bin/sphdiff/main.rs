@@ -7,7 +7,7 @@
 //! command line and dispatches.
 
 use clap::{Parser, Subcommand};
-use sph_diffusion::scene::{self, presets};
+use sph_diffusion::scene;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -168,7 +168,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::New { problem, dim } => match presets::template(&problem, dim) {
+        Command::New { problem, dim } => match scene::template::template(&problem, dim) {
             Ok(t) => {
                 out_raw!("{t}");
                 ExitCode::SUCCESS

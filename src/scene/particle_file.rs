@@ -1,0 +1,114 @@
+//! Particle files: positions, masses and optionally T, one particle per line.
+
+/// Particles read from a file: one particle per line, columns x [y [z]] m [T], separated by
+/// spaces, tabs or commas; blank lines and lines starting with `#` are skipped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParticleFile {
+    /// Where it was read from.
+    pub path: String,
+    /// Positions.
+    pub positions: Vec<[f64; 3]>,
+    /// Masses.
+    pub mass: Vec<f64>,
+    /// T, when the file has that column.
+    pub temperature: Option<Vec<f64>>,
+}
+
+impl ParticleFile {
+    /// Reads and validates a particle file (a first row of column names is skipped) for a `dim`-dimensional `domain` (lo, hi per axis).
+    pub fn read(
+        path: &std::path::Path,
+        dim: usize,
+        domain: &[[f64; 2]],
+    ) -> Result<ParticleFile, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let name = path.display().to_string();
+        let (mut positions, mut mass, mut temps) = (Vec::new(), Vec::new(), Vec::new());
+        let mut columns = None;
+        let mut lines = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line
+                .split(|c: char| c == ',' || c.is_whitespace())
+                .filter(|f| !f.is_empty())
+                .collect();
+            // A first row of names (`x y m T`) is a header.
+            if columns.is_none() && fields[0].parse::<f64>().is_err() {
+                continue;
+            }
+            let n = *columns.get_or_insert(fields.len());
+            if n != dim + 1 && n != dim + 2 {
+                return Err(format!(
+                    "{name}:{}: expected {} columns (x{} m [T]), found {n}",
+                    i + 1,
+                    dim + 1,
+                    [" y", " y z"][..dim - 1].concat()
+                ));
+            }
+            if fields.len() != n {
+                return Err(format!("{name}:{}: {} columns where the file's first row has {n} (truncated or malformed line)", i + 1, fields.len()));
+            }
+            let mut v = Vec::with_capacity(n);
+            for f in &fields {
+                let x: f64 = f
+                    .parse()
+                    .map_err(|_| format!("{name}:{}: `{f}` is not a number", i + 1))?;
+                if !x.is_finite() {
+                    return Err(format!("{name}:{}: `{f}` is not finite", i + 1));
+                }
+                v.push(x);
+            }
+            let mut p = [0.0; 3];
+            for k in 0..dim {
+                let [lo, hi] = domain[k];
+                if v[k] < lo || v[k] >= hi {
+                    return Err(format!(
+                        "{name}:{}: coordinate {k} = {} is outside the box [{lo}, {hi})",
+                        i + 1,
+                        v[k]
+                    ));
+                }
+                p[k] = v[k];
+            }
+            if v[dim] <= 0.0 {
+                return Err(format!(
+                    "{name}:{}: mass {} must be positive",
+                    i + 1,
+                    v[dim]
+                ));
+            }
+            positions.push(p);
+            mass.push(v[dim]);
+            if n == dim + 2 {
+                temps.push(v[dim + 1]);
+            }
+            lines.push(i + 1);
+        }
+        if positions.is_empty() {
+            return Err(format!("{name}: no particles"));
+        }
+        let mut order: Vec<usize> = (0..positions.len()).collect();
+        order.sort_by(|&a, &b| positions[a].partial_cmp(&positions[b]).expect("finite"));
+        for w in order.windows(2) {
+            if positions[w[0]] == positions[w[1]] {
+                return Err(format!(
+                    "{name}: lines {} and {} have the same position {:?}",
+                    lines[w[0]],
+                    lines[w[1]],
+                    &positions[w[0]][..dim]
+                ));
+            }
+        }
+        let temperature = (!temps.is_empty()).then_some(temps);
+        Ok(ParticleFile {
+            path: name,
+            positions,
+            mass,
+            temperature,
+        })
+    }
+}

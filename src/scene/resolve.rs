@@ -1,0 +1,459 @@
+//! From the parsed file to a validated [`Scene`], one section at a time; each function
+//! fills its section's defaults and refuses values that cannot work, naming the key.
+
+use super::file::{OperatorSection, ParticlesSection, SceneFile, TimeSection};
+use super::presets::Preset;
+use super::{
+    ConductivitySpec, Origin, ParticleFile, ProblemSpec, Reporter, Scene, SceneError, Stepper,
+};
+use crate::conductivity::{validated, Mean};
+use crate::kernel::KernelName;
+use crate::operator::{ArtificialConductivity, OperatorName};
+use crate::particles::{Lattice, LatticeSpec};
+use crate::step::explicit::Integrator;
+use crate::CodePath;
+
+type Result<T> = std::result::Result<T, SceneError>;
+
+/// Validates `raw` into a scene; `r` points errors into its file.
+pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
+    let dim = raw.dim;
+    if !(1..=3).contains(&dim) {
+        return Err(r.err("", "dim", format!("must be 1, 2 or 3, got {dim}")));
+    }
+    let preset = Preset::for_problem(&raw.problem, dim).map_err(|m| r.err("", "problem", m))?;
+    if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
+        return Err(r.err("", "name", "must be a non-empty file-name-safe string"));
+    }
+    let rho0 = positive(r, "physics", "rho0", raw.physics.rho0.unwrap_or(1.0))?;
+    let c_v = positive(r, "physics", "c_v", raw.physics.c_v.unwrap_or(1.0))?;
+    let (lattice, domain) = particles(&raw.particles, r, preset, dim, rho0)?;
+    let (kernel, hfact, operator, path) = kernel_and_operator(raw, r)?;
+    let (conductivity, mean, artificial) = conductivity(raw, r, preset, dim)?;
+    let isotropic = is_isotropic(&conductivity, dim);
+    if operator == OperatorName::Brookshaw && !isotropic {
+        return Err(r.err(
+            "operator",
+            "name",
+            "brookshaw is isotropic only but this scene's K is anisotropic; use two_first_derivatives, espanol_revenga or direct_second_derivative",
+        ));
+    }
+    let (problem, particle_file) = initial(raw, r, preset, &conductivity, dim, &domain)?;
+    let stepper = stepper(&raw.time, r, operator, isotropic)?;
+    let (monotone, limiter_passes) =
+        monotone(&raw.operator, r, operator, artificial.is_some(), stepper)?;
+    let t = &raw.time;
+    let t_end = positive(r, "time", "t_end", t.t_end.unwrap_or(preset.t_end(dim)))?;
+    let safety = t.safety.unwrap_or(0.9);
+    if !(safety > 0.0 && safety <= 1.0) {
+        return Err(r.err("time", "safety", format!("must be in (0, 1], got {safety}")));
+    }
+    let dt = match t.dt {
+        Some(v) => Some(positive(r, "time", "dt", v)?),
+        None => None,
+    };
+    let o = &raw.output;
+    let every = positive(r, "output", "every", o.every.unwrap_or(t_end / 4.0))?;
+    Ok(Scene {
+        name: raw.name.clone(),
+        dim,
+        problem,
+        lattice,
+        kernel,
+        hfact,
+        operator,
+        path,
+        monotone,
+        limiter_passes,
+        conductivity,
+        mean,
+        artificial,
+        rho0,
+        c_v,
+        stepper,
+        t_end,
+        safety,
+        dt,
+        output_dir: o.dir.clone().unwrap_or_else(|| format!("out/{}", raw.name)),
+        every,
+        compress: o.compress.unwrap_or(false),
+        particle_file,
+        origin: Origin {
+            file: r.file.to_string(),
+            text: r.source.to_string(),
+        },
+    })
+}
+
+/// `[particles]`: the lattice and the box (lo, hi per axis).
+fn particles(
+    p: &ParticlesSection,
+    r: &Reporter,
+    preset: Preset,
+    dim: usize,
+    rho0: f64,
+) -> Result<(LatticeSpec, Vec<[f64; 2]>)> {
+    let lattice: Lattice = match &p.lattice {
+        Some(s) => parse_name(r, "particles", "lattice", s)?,
+        None => preset.lattice(dim),
+    };
+    if lattice.dim() != dim {
+        return Err(r.err(
+            "particles",
+            "lattice",
+            format!(
+                "`{lattice}` is a {}D lattice but dim = {dim}",
+                lattice.dim()
+            ),
+        ));
+    }
+    let n = p.n.unwrap_or(preset.n(dim) as i64);
+    if !(1..=100_000_000).contains(&n) {
+        return Err(r.err(
+            "particles",
+            "n",
+            format!("must be a whole number from 1 to 1e8, got {n}"),
+        ));
+    }
+    let jitter = p.jitter.unwrap_or(0.0);
+    if !(0.0..0.5).contains(&jitter) {
+        return Err(r.err(
+            "particles",
+            "jitter",
+            format!("must be in [0, 0.5) of the spacing, got {jitter}"),
+        ));
+    }
+    let domain = match &p.domain {
+        Some(b) => {
+            if b.len() != dim {
+                return Err(r.err(
+                    "particles",
+                    "box",
+                    format!("needs {dim} [lo, hi] pairs, got {}", b.len()),
+                ));
+            }
+            for (k, [lo, hi]) in b.iter().enumerate() {
+                if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+                    return Err(r.err(
+                        "particles",
+                        "box",
+                        format!("axis {k}: need lo < hi, got [{lo}, {hi}]"),
+                    ));
+                }
+            }
+            b.clone()
+        }
+        None => preset.domain(dim),
+    };
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for k in 0..dim {
+        lo[k] = domain[k][0];
+        hi[k] = domain[k][1];
+    }
+    Ok((
+        LatticeSpec {
+            lattice,
+            n: n as usize,
+            lo,
+            hi,
+            jitter,
+            seed: p.seed.unwrap_or(1),
+            rho0,
+        },
+        domain,
+    ))
+}
+
+/// `[kernel]` and `[operator]`'s name and path.
+fn kernel_and_operator(
+    raw: &SceneFile,
+    r: &Reporter,
+) -> Result<(KernelName, f64, OperatorName, CodePath)> {
+    let kernel: KernelName = match &raw.kernel.name {
+        Some(s) => parse_name(r, "kernel", "name", s)?,
+        None => KernelName::M4,
+    };
+    let hfact = positive(r, "kernel", "hfact", raw.kernel.hfact.unwrap_or(1.2))?;
+    let operator: OperatorName = match &raw.operator.name {
+        Some(s) => parse_name(r, "operator", "name", s)?,
+        None => OperatorName::TwoFirstDerivatives,
+    };
+    let path: CodePath = match &raw.operator.path {
+        Some(s) => parse_name(r, "operator", "path", s)?,
+        None => CodePath::Fast,
+    };
+
+    Ok((kernel, hfact, operator, path))
+}
+
+/// `[conductivity]`: K, the pair mean and artificial conductivity.
+fn conductivity(
+    raw: &SceneFile,
+    r: &Reporter,
+    preset: Preset,
+    dim: usize,
+) -> Result<(ConductivitySpec, Mean, Option<ArtificialConductivity>)> {
+    let c = &raw.conductivity;
+    if dim == 1 && c.angle_deg.is_some() {
+        return Err(r.err(
+            "conductivity",
+            "angle_deg",
+            "has no meaning in 1D (the field direction is x)",
+        ));
+    }
+    let conductivity = if let Some(m) = &c.tensor {
+        let t = validated(m, dim, "K").map_err(|e| {
+            let msg = match e {
+                crate::Error::Conductivity(m) => m,
+                other => other.to_string(),
+            };
+            r.err("conductivity", "tensor", msg)
+        })?;
+        ConductivitySpec::Tensor(t)
+    } else if let Some(k) = c.k {
+        ConductivitySpec::Isotropic(non_negative(r, "conductivity", "k", k)?)
+    } else {
+        preset.conductivity(c, r)?
+    };
+    if let Some(eta) = c.eta {
+        non_negative(r, "conductivity", "eta", eta)?;
+    }
+    let mean = match c.mean.as_deref() {
+        None | Some("harmonic") => Mean::Harmonic,
+        Some("arithmetic") => Mean::Arithmetic,
+        Some(o) => {
+            return Err(r.err(
+                "conductivity",
+                "mean",
+                format!("unknown mean `{o}`; expected harmonic or arithmetic"),
+            ))
+        }
+    };
+    let mean = if matches!(conductivity, ConductivitySpec::PorousMedium { .. }) && c.mean.is_none()
+    {
+        Mean::Arithmetic // the harmonic mean freezes a porous-medium front (SPEC §6.6)
+    } else {
+        mean
+    };
+    let artificial = match c.artificial_conductivity {
+        Some(a) => Some(ArtificialConductivity {
+            alpha: non_negative(r, "conductivity", "artificial_conductivity", a.alpha)?,
+            v_sig: non_negative(r, "conductivity", "artificial_conductivity", a.v_sig)?,
+        }),
+        None => None,
+    };
+
+    Ok((conductivity, mean, artificial))
+}
+
+/// Whether K is isotropic (a scalar times the identity at every particle).
+fn is_isotropic(conductivity: &ConductivitySpec, dim: usize) -> bool {
+    match conductivity {
+        ConductivitySpec::Isotropic(_)
+        | ConductivitySpec::PorousMedium { .. }
+        | ConductivitySpec::Expression(_) => true,
+        ConductivitySpec::TensorExpression(_) => false,
+        ConductivitySpec::Tensor(t) => {
+            let d = t[0];
+            t[3] == 0.0 && t[4] == 0.0 && t[5] == 0.0 && (0..dim).all(|i| t[i] == d)
+        }
+        ConductivitySpec::FieldAligned {
+            kappa_parallel,
+            kappa_perp,
+            ..
+        }
+        | ConductivitySpec::Azimuthal {
+            kappa_parallel,
+            kappa_perp,
+        } => kappa_parallel == kappa_perp || dim == 1,
+    }
+}
+
+/// `[initial]` and, for `custom` scenes, `[particles] file`.
+fn initial(
+    raw: &SceneFile,
+    r: &Reporter,
+    preset: Preset,
+    conductivity: &ConductivitySpec,
+    dim: usize,
+    domain: &[[f64; 2]],
+) -> Result<(ProblemSpec, Option<ParticleFile>)> {
+    let p = &raw.particles;
+    let problem = preset.problem(&raw.initial, conductivity, dim, r)?;
+    let particle_file = match &p.file {
+        None => None,
+        Some(_) if preset != Preset::Custom => {
+            return Err(r.err(
+                "particles",
+                "file",
+                "particle files are for `custom` scenes",
+            ));
+        }
+        Some(f) => {
+            if p.domain.is_none() {
+                return Err(r.err(
+                    "particles",
+                    "box",
+                    "a particle file needs the box it lives in",
+                ));
+            }
+            let base = std::path::Path::new(r.file)
+                .parent()
+                .unwrap_or(std::path::Path::new("."));
+            Some(
+                ParticleFile::read(&base.join(f), dim, domain)
+                    .map_err(|m| r.err("particles", "file", m))?,
+            )
+        }
+    };
+    if let ProblemSpec::Custom { initial, .. } = &problem {
+        let from_file = particle_file
+            .as_ref()
+            .is_some_and(|f| f.temperature.is_some());
+        if initial.is_none() && !from_file {
+            return Err(r.err("initial", "expression", "a custom scene needs an initial field: `expression`, or a T column in the particle file"));
+        }
+        if raw.time.t_end.is_none() {
+            return Err(r.err("time", "t_end", "a custom scene needs t_end"));
+        }
+    }
+
+    Ok((problem, particle_file))
+}
+
+/// `[time]`: the stepper and its options.
+fn stepper(
+    t: &TimeSection,
+    r: &Reporter,
+    operator: OperatorName,
+    isotropic: bool,
+) -> Result<Stepper> {
+    let stepper = match t.stepper.as_deref().unwrap_or("explicit") {
+        "explicit" => {
+            let integ: Integrator = match &t.integrator {
+                Some(s) => parse_name(r, "time", "integrator", s)?,
+                None => Integrator::Rk2,
+            };
+            Stepper::Explicit(integ)
+        }
+        "rkl2" => {
+            let real_spectrum = operator.properties().negative_semidefinite
+                || (operator == OperatorName::EspanolRevenga && isotropic);
+            if !real_spectrum {
+                return Err(r.err(
+                    "time",
+                    "stepper",
+                    format!("rkl2 needs a real, non-positive spectrum; {operator} has growing modes with this K. Use explicit or implicit"),
+                ));
+            }
+            Stepper::Rkl2
+        }
+        "implicit" => {
+            let theta = t.theta.unwrap_or(1.0);
+            if !(0.5..=1.0).contains(&theta) {
+                return Err(r.err("time", "theta", format!("must be in [0.5, 1] (1 = backward Euler, 0.5 = Crank–Nicolson), got {theta}")));
+            }
+            if t.dt.is_none() {
+                return Err(r.err("time", "dt", "the implicit stepper needs a fixed dt"));
+            }
+            let solver = match t.solver.as_deref() {
+                None | Some("auto") => None,
+                Some(s) => Some(
+                    s.parse()
+                        .map_err(|e: String| r.err("time", "solver", format!("{e} (or auto)")))?,
+                ),
+            };
+            Stepper::Implicit { theta, solver }
+        }
+        o => {
+            return Err(r.err(
+                "time",
+                "stepper",
+                format!("unknown stepper `{o}`; expected explicit, rkl2 or implicit"),
+            ))
+        }
+    };
+    if t.solver.is_some() && !matches!(stepper, Stepper::Implicit { .. }) {
+        return Err(r.err("time", "solver", "applies to the implicit stepper only"));
+    }
+    if t.theta.is_some() && !matches!(stepper, Stepper::Implicit { .. }) {
+        return Err(r.err("time", "theta", "applies to the implicit stepper only"));
+    }
+    if t.integrator.is_some() && !matches!(stepper, Stepper::Explicit(_)) {
+        return Err(r.err("time", "integrator", "applies to the explicit stepper only"));
+    }
+    Ok(stepper)
+}
+
+/// `[operator] monotone` and `limiter_passes`, and the steppers they combine with.
+fn monotone(
+    o: &OperatorSection,
+    r: &Reporter,
+    operator: OperatorName,
+    artificial: bool,
+    stepper: Stepper,
+) -> Result<(bool, usize)> {
+    let monotone = o.monotone.unwrap_or(false);
+    let max = crate::operator::MAX_LIMITER_PASSES;
+    let limiter_passes = match o.limiter_passes {
+        None => crate::operator::DEFAULT_LIMITER_PASSES,
+        Some(_) if !monotone => {
+            return Err(r.err("operator", "limiter_passes", "applies with operator.monotone = true only"))
+        }
+        Some(p) if p >= 1 && p <= max as i64 => p as usize,
+        Some(p) => {
+            return Err(r.err(
+                "operator",
+                "limiter_passes",
+                format!("must be 1 to {max} (2, the default, leaves smooth fields as 2FD computes them; 1 clips more disorder noise); got {p}"),
+            ))
+        }
+    };
+    if monotone {
+        let refuse = |why: String| Err(r.err("operator", "monotone", why));
+        if !crate::operator::has_monotone_form(operator) {
+            return refuse(format!(
+                "{operator} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
+            ));
+        }
+        if artificial {
+            return refuse("does not combine with conductivity.artificial_conductivity (the limiter bounds 2FD's pair fluxes only)".into());
+        }
+        match stepper {
+            Stepper::Explicit(_) => {}
+            Stepper::Rkl2 => return refuse("needs the explicit stepper (euler or rk2): RKL2's stages are not convex combinations of forward-Euler steps, so no per-stage limit bounds them".into()),
+            Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler or rk2): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages".into()),
+        }
+    }
+    Ok((monotone, limiter_passes))
+}
+
+fn positive(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(r.err(
+            section,
+            key,
+            format!("must be a positive finite number, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(r.err(section, key, format!("must be finite and ≥ 0, got {v}")))
+    }
+}
+
+fn parse_name<T: std::str::FromStr<Err = String>>(
+    r: &Reporter,
+    section: &str,
+    key: &str,
+    v: &str,
+) -> Result<T> {
+    v.parse::<T>().map_err(|e| r.err(section, key, e))
+}

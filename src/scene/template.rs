@@ -1,0 +1,222 @@
+//! The commented scene `sphdiff new` prints. It is written from the scene a minimal file
+//! (name, dim and problem only) resolves to, so every value it shows is the default the
+//! parser fills in, never a second copy of it; a test parses each template back and checks
+//! it gives the same scene.
+
+use super::presets::Preset;
+use super::{ConductivitySpec, ProblemSpec, Scene, Stepper};
+use crate::conductivity::Mean;
+use crate::step::explicit::Integrator;
+use std::fmt::Write as _;
+
+/// The smallest scene file for `problem` in `dim` dimensions: what the template's defaults
+/// are those of. A `custom` scene has no default initial field or end time, so it gets an
+/// example of each.
+pub fn minimal(problem: &str, dim: usize) -> Result<String, String> {
+    let p = Preset::for_problem(problem, dim)?;
+    let mut s = format!(
+        "name = \"{name}_{dim}d\"\ndim = {dim}\nproblem = \"{name}\"\n",
+        name = p.as_str()
+    );
+    if p == Preset::Custom {
+        s.push_str("[initial]\nexpression = \"1 + exp(-r^2 / 0.02)\"\n[time]\nt_end = 1.0\n");
+    }
+    Ok(s)
+}
+
+/// A commented scene for `problem` in `dim` dimensions with every default written out
+/// (what `sphdiff new` prints).
+pub fn template(problem: &str, dim: usize) -> Result<String, String> {
+    let p = Preset::for_problem(problem, dim)?;
+    let sc = super::parse("(defaults)", &minimal(problem, dim)?).map_err(|e| e.to_string())?;
+    let mut out = String::new();
+    let w = &mut out;
+    let name = p.as_str();
+    // Writing to a String cannot fail.
+    let _ = writeln!(
+        w,
+        "# sphdiff scene: {name} in {dim}D. Every key but name, dim and problem is optional;\n\
+         # the values below are the preset's defaults.\n\
+         name = \"{}\"\ndim = {dim}\nproblem = \"{name}\"\n",
+        sc.name
+    );
+    particles(w, &sc);
+    let _ = writeln!(
+        w,
+        "[physics]\n\
+         rho0 = {:?}                    # target density; masses follow from it and the lattice\n\
+         c_v = {:?}                     # u = c_v T\n\n\
+         [kernel]\n\
+         name = \"{}\"                   # m4 | m5 | m6 | wendland_c2 | wendland_c4 | wendland_c6 | gaussian\n\
+         hfact = {:?}\n\n\
+         [operator]\n\
+         name = \"{}\"  # brookshaw | espanol_revenga | direct_second_derivative | two_first_derivatives\n\
+         path = \"{}\"                 # fast | reference\n\
+         monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\
+         # limiter_passes = {}          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n",
+        sc.rho0,
+        sc.c_v,
+        sc.kernel,
+        sc.hfact,
+        sc.operator,
+        sc.path.as_str(),
+        sc.monotone,
+        sc.limiter_passes,
+    );
+    conductivity(w, &sc, p);
+    initial(w, &sc);
+    time(w, &sc);
+    let _ = write!(
+        w,
+        "[output]\n\
+         dir = \"{}\"\n\
+         every = {:?}                # simulated time between snapshots\n\
+         compress = {}              # true: zlib-compressed VTK arrays (about 3.5× smaller, 5× slower to write)\n",
+        sc.output_dir, sc.every, sc.compress
+    );
+    Ok(out)
+}
+
+fn particles(w: &mut String, sc: &Scene) {
+    let l = &sc.lattice;
+    let boxes: Vec<String> = (0..sc.dim)
+        .map(|k| format!("[{:?}, {:?}]", l.lo[k], l.hi[k]))
+        .collect();
+    let _ = writeln!(
+        w,
+        "[particles]\n\
+         lattice = \"{}\"            # line | square | hexagonal | cubic | close_packed\n\
+         n = {}                        # particles along the first axis\n\
+         jitter = {:?}                  # fraction of the spacing, seeded\n\
+         seed = {}\n\
+         box = [{}]\n",
+        l.lattice,
+        l.n,
+        l.jitter,
+        l.seed,
+        boxes.join(", ")
+    );
+}
+
+fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
+    let _ = writeln!(w, "[conductivity]");
+    match &sc.conductivity {
+        ConductivitySpec::FieldAligned {
+            kappa_parallel,
+            kappa_perp,
+            angle_deg,
+        } => {
+            let _ = writeln!(
+                w,
+                "kappa_parallel = {kappa_parallel:?}\nkappa_perp = {kappa_perp:?}"
+            );
+            if sc.dim > 1 {
+                let _ = writeln!(
+                    w,
+                    "angle_deg = {angle_deg:?}               # field direction in the x–y plane"
+                );
+            }
+            if p == Preset::Sine {
+                let _ = writeln!(
+                    w,
+                    "# tensor = [[1.0, 0.2], [0.2, 0.5]]   # a general constant K instead"
+                );
+            }
+        }
+        ConductivitySpec::Azimuthal {
+            kappa_parallel,
+            kappa_perp,
+        } => {
+            let _ = writeln!(
+                w,
+                "kappa_parallel = {kappa_parallel:?}         # along b = φ̂\nkappa_perp = {kappa_perp:?}"
+            );
+        }
+        ConductivitySpec::PorousMedium { eta } => {
+            let _ = writeln!(
+                w,
+                "eta = {eta:?}                     # K = eta * max(T, 0) (porous medium)"
+            );
+        }
+        ConductivitySpec::Isotropic(k) => {
+            let _ = writeln!(
+                w,
+                "k = {k:?}                       # or one of:\n\
+                 # k_expression = \"1 + 0.5 * sin(2 * pi * x)\"        # isotropic k(x, y, z, r)\n\
+                 # tensor_expression = [[\"1\", \"0\"], [\"0\", \"0.1\"]]  # K(x, y, z, r), symmetric PSD everywhere"
+            );
+        }
+        // No preset defaults to these; they come from keys a minimal file does not have.
+        ConductivitySpec::Tensor(_)
+        | ConductivitySpec::Expression(_)
+        | ConductivitySpec::TensorExpression(_) => {}
+    }
+    let mean = match sc.mean {
+        Mean::Harmonic => "harmonic",
+        Mean::Arithmetic => "arithmetic",
+    };
+    let _ = writeln!(
+        w,
+        "mean = \"{mean}\"             # pair mean of a varying k: harmonic | arithmetic\n\
+         # artificial_conductivity = {{ alpha = 1.0, v_sig = 1.0 }}   # off unless given\n"
+    );
+}
+
+fn initial(w: &mut String, sc: &Scene) {
+    let _ = writeln!(w, "[initial]");
+    let _ = match &sc.problem {
+        ProblemSpec::Sine {
+            mean,
+            amplitude,
+            wave,
+            product,
+        } => writeln!(
+            w,
+            "mean = {mean:?}\namplitude = {amplitude:?}\n\
+             wave = {:?}                # whole waves per box length along each axis\n\
+             form = \"{}\"               # plane: sin(k·x) (exact for any K) | product (diagonal K)",
+            &wave[..sc.dim],
+            if *product { "product" } else { "plane" }
+        ),
+        ProblemSpec::GaussianPulse {
+            mean,
+            amplitude,
+            sigma,
+        } => writeln!(w, "mean = {mean:?}\namplitude = {amplitude:?}\nsigma = {sigma:?}"),
+        ProblemSpec::Loops { r0, sigma } => writeln!(w, "r0 = {r0:?}\nsigma = {sigma:?}"),
+        ProblemSpec::Barenblatt { a, b } => writeln!(
+            w,
+            "a = {a:?}\nb = {b:?}    # s(0): the initial front is at r = sqrt(a) b^(1/(dim+2))"
+        ),
+        ProblemSpec::Slab | ProblemSpec::Ring => {
+            writeln!(w, "# this preset has no initial-field parameters")
+        }
+        ProblemSpec::Custom { .. } => writeln!(
+            w,
+            "expression = \"1 + exp(-r^2 / 0.02)\"   # T(x, y, z, r) at t = 0; functions: sin cos tan asin acos atan\n\
+             # sinh cosh tanh exp log sqrt abs floor step atan2 min max pow; constants pi, e\n\
+             # exact = \"...\"                       # T(x, y, z, r, t), if known: errors are then reported\n\
+             # (or [particles] file = \"particles.txt\" with columns x [y [z]] m [T], and a box)"
+        ),
+    };
+    let _ = writeln!(w);
+}
+
+fn time(w: &mut String, sc: &Scene) {
+    let (stepper, integrator) = match sc.stepper {
+        Stepper::Explicit(Integrator::Euler) => ("explicit", "euler"),
+        Stepper::Explicit(Integrator::Rk2) => ("explicit", "rk2"),
+        // A minimal file always resolves to the explicit stepper.
+        _ => (sc.stepper.as_str(), "rk2"),
+    };
+    let _ = writeln!(
+        w,
+        "[time]\n\
+         stepper = \"{stepper}\"          # explicit | rkl2 | implicit\n\
+         integrator = \"{integrator}\"            # euler | rk2 (explicit stepper)\n\
+         t_end = {:?}\n\
+         safety = {:?}                  # fraction of the stable step\n\
+         # dt = 1e-3                   # fixed step (explicit), super-step (rkl2); required for implicit\n",
+        sc.t_end, sc.safety
+    );
+}

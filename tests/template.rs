@@ -1,0 +1,63 @@
+//! `sphdiff new`'s template is written from the defaults the parser fills in: parsing it must
+//! give the scene a minimal file gives, for every preset and dimension. A default changed in
+//! one place and not the other (or a key the template leaves out) fails here.
+
+use sph_diffusion::scene::{self, template};
+
+const PRESETS: [&str; 7] = [
+    "sine",
+    "slab",
+    "gaussian_pulse",
+    "ring",
+    "loops",
+    "barenblatt",
+    "custom",
+];
+
+/// The scene as its Debug text with where it was read from left out: the two sources
+/// differ in text by construction.
+fn resolved(source: &str) -> String {
+    let mut s = scene::parse("scene.toml", source).unwrap_or_else(|e| panic!("{e}\n{source}"));
+    s.origin = Default::default();
+    format!("{s:?}")
+}
+
+#[test]
+fn template_parses_to_the_defaults_of_a_minimal_file() {
+    let mut checked = 0;
+    for p in PRESETS {
+        for dim in 1..=3 {
+            let Ok(minimal) = template::minimal(p, dim) else {
+                continue; // ring and loops are 2D only
+            };
+            let t = template::template(p, dim).unwrap();
+            assert_eq!(resolved(&t), resolved(&minimal), "{p} in {dim}D:\n{t}");
+            checked += 1;
+        }
+    }
+    // 5 presets in 3 dimensions, ring and loops in 2D.
+    assert_eq!(checked, 17);
+}
+
+/// The keys a user looks for (compress was once missing) are written as assignments, not
+/// comments, and the parser reads them: flipping one changes the scene.
+#[test]
+fn every_template_key_is_read_by_the_parser() {
+    let t = template::template("sine", 2).unwrap();
+    let keys: Vec<&str> = t
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#') && l.contains(" = "))
+        .map(|l| l.split(" = ").next().unwrap().trim())
+        .collect();
+    for required in [
+        "jitter", "seed", "compress", "mean", "safety", "monotone", "path",
+    ] {
+        assert!(
+            keys.contains(&required),
+            "template lacks `{required}`:\n{t}"
+        );
+    }
+    // Flipping compress must change the scene: the key is read, not ignored.
+    let flipped = t.replace("compress = false", "compress = true");
+    assert_ne!(resolved(&flipped), resolved(&t));
+}
