@@ -17,7 +17,7 @@ use sph_diffusion::particles::{Lattice, LatticeSpec};
 use sph_diffusion::setup::{prepare, Prepared};
 use sph_diffusion::step::explicit::{step, Integrator, Workspace};
 use sph_diffusion::step::Diffusion;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -65,7 +65,7 @@ fn lattice(dim: usize, n: usize) -> Arc<Prepared> {
                 seed: 1,
                 rho0: 1.0,
             };
-            Arc::new(prepare(&spec, KernelName::M4, 1.2, Path::Fast).unwrap())
+            Arc::new(prepare(&spec, KernelName::M4, 1.2, CodePath::Fast).unwrap())
         })
         .clone()
 }
@@ -76,7 +76,7 @@ fn field(p: &Prepared) -> Vec<f64> {
         .collect()
 }
 
-fn time_rate(b: Bencher, dim: usize, n: usize, op: OperatorName, path: Path) {
+fn time_rate(b: Bencher, dim: usize, n: usize, op: OperatorName, path: CodePath) {
     let p = lattice(dim, n);
     let k = Conductivity::isotropic(p.set.len(), dim, 1.0).unwrap();
     let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
@@ -95,16 +95,16 @@ macro_rules! rate_benches {
 }
 
 rate_benches! {
-    rate_3d_brookshaw_fast: 3, sizes_3d, OperatorName::Brookshaw, Path::Fast;
-    rate_3d_brookshaw_reference: 3, sizes_3d, OperatorName::Brookshaw, Path::Reference;
-    rate_3d_espanol_revenga_fast: 3, sizes_3d, OperatorName::EspanolRevenga, Path::Fast;
-    rate_3d_espanol_revenga_reference: 3, sizes_3d, OperatorName::EspanolRevenga, Path::Reference;
-    rate_3d_direct_fast: 3, sizes_3d, OperatorName::DirectSecondDerivative, Path::Fast;
-    rate_3d_direct_reference: 3, sizes_3d, OperatorName::DirectSecondDerivative, Path::Reference;
-    rate_3d_2fd_fast: 3, sizes_3d, OperatorName::TwoFirstDerivatives, Path::Fast;
-    rate_3d_2fd_reference: 3, sizes_3d, OperatorName::TwoFirstDerivatives, Path::Reference;
-    rate_2d_brookshaw_fast: 2, sizes_2d, OperatorName::Brookshaw, Path::Fast;
-    rate_2d_2fd_fast: 2, sizes_2d, OperatorName::TwoFirstDerivatives, Path::Fast;
+    rate_3d_brookshaw_fast: 3, sizes_3d, OperatorName::Brookshaw, CodePath::Fast;
+    rate_3d_brookshaw_reference: 3, sizes_3d, OperatorName::Brookshaw, CodePath::Reference;
+    rate_3d_espanol_revenga_fast: 3, sizes_3d, OperatorName::EspanolRevenga, CodePath::Fast;
+    rate_3d_espanol_revenga_reference: 3, sizes_3d, OperatorName::EspanolRevenga, CodePath::Reference;
+    rate_3d_direct_fast: 3, sizes_3d, OperatorName::DirectSecondDerivative, CodePath::Fast;
+    rate_3d_direct_reference: 3, sizes_3d, OperatorName::DirectSecondDerivative, CodePath::Reference;
+    rate_3d_2fd_fast: 3, sizes_3d, OperatorName::TwoFirstDerivatives, CodePath::Fast;
+    rate_3d_2fd_reference: 3, sizes_3d, OperatorName::TwoFirstDerivatives, CodePath::Reference;
+    rate_2d_brookshaw_fast: 2, sizes_2d, OperatorName::Brookshaw, CodePath::Fast;
+    rate_2d_2fd_fast: 2, sizes_2d, OperatorName::TwoFirstDerivatives, CodePath::Fast;
 }
 
 #[divan::bench(args = sizes_3d(), sample_count = 5, sample_size = 1)]
@@ -147,7 +147,7 @@ fn density_3d(b: Bencher, n: usize) {
         seed: 1,
         rho0: 1.0,
     };
-    b.bench_local(|| prepare(&spec, KernelName::M4, 1.2, Path::Fast).unwrap());
+    b.bench_local(|| prepare(&spec, KernelName::M4, 1.2, CodePath::Fast).unwrap());
 }
 
 #[divan::bench(args = sizes_3d(), sample_count = 3, sample_size = 1)]
@@ -155,7 +155,9 @@ fn assembly_3d_2fd(b: Bencher, n: usize) {
     let p = lattice(3, n);
     let k = Conductivity::isotropic(p.set.len(), 3, 1.0).unwrap();
     let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
-    b.bench_local(|| operator_matrix(OperatorName::TwoFirstDerivatives, Path::Fast, &ctx).unwrap());
+    b.bench_local(|| {
+        operator_matrix(OperatorName::TwoFirstDerivatives, CodePath::Fast, &ctx).unwrap()
+    });
 }
 
 #[divan::bench(args = [1_000, 10_000, 50_000], sample_count = 3, sample_size = 1)]
@@ -163,7 +165,7 @@ fn cholesky_factor_and_solve_2d_brookshaw(b: Bencher, n: usize) {
     let p = lattice(2, n);
     let k = Conductivity::isotropic(p.set.len(), 2, 1.0).unwrap();
     let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
-    let l = operator_matrix(OperatorName::Brookshaw, Path::Fast, &ctx)
+    let l = operator_matrix(OperatorName::Brookshaw, CodePath::Fast, &ctx)
         .unwrap()
         .l;
     let a = l.diagonal_plus_scaled(&p.set.mass, -1e-3).unwrap();
@@ -180,7 +182,7 @@ fn explicit_rk2_step_3d_2fd(b: Bencher, n: usize) {
     let k = Conductivity::isotropic(p.set.len(), 3, 1.0).unwrap();
     let mut sys = Diffusion::fixed(
         OperatorName::TwoFirstDerivatives,
-        Path::Fast,
+        CodePath::Fast,
         &p.set,
         &p.neighbours,
         KernelName::M4,

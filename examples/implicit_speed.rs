@@ -25,7 +25,7 @@ use sph_diffusion::step::explicit::{step as explicit_step, Integrator, Workspace
 use sph_diffusion::step::implicit::{Implicit, ImplicitOptions, Solver};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::Diffusion;
-use sph_diffusion::Path;
+use sph_diffusion::CodePath;
 use sph_sparse::Cholesky;
 use std::time::Instant;
 
@@ -84,7 +84,7 @@ fn main() {
             seed: 1,
             rho0: 1.0,
         };
-        let p = prepare(&spec, KernelName::M4, 1.2, Path::Fast).expect("lattice");
+        let p = prepare(&spec, KernelName::M4, 1.2, CodePath::Fast).expect("lattice");
         let n = p.set.len();
         if n > max_n {
             break;
@@ -105,7 +105,7 @@ fn main() {
             }
             let mut sys = Diffusion::fixed(
                 op,
-                Path::Fast,
+                CodePath::Fast,
                 &p.set,
                 &p.neighbours,
                 KernelName::M4,

@@ -129,7 +129,7 @@ fn build<F: Form>(
     // The pairwise artificial conductivity, c_ab in du_a/dt += Σ_b c_ab (T_a − T_b).
     let artificial = |a: usize, b: usize| -> f64 {
         ctx.artificial
-            .map_or(0.0, |ac| ac.term_with(form, ctx, a, b, 1.0))
+            .map_or(0.0, |ac| ac.conduction_term(form, ctx, a, b, 1.0))
     };
     let pairwise = |coefficient: fn(F, &Context, usize, usize, &Pair) -> f64| {
         rows(n, path, |a, out| {
@@ -145,14 +145,14 @@ fn build<F: Form>(
         })
     };
     let triplets = match op {
-        OperatorName::Brookshaw => pairwise(brookshaw::coefficient::<F>),
-        OperatorName::EspanolRevenga => pairwise(espanol_revenga::coefficient::<F>),
+        OperatorName::Brookshaw => pairwise(brookshaw::coefficient_term::<F>),
+        OperatorName::EspanolRevenga => pairwise(espanol_revenga::coefficient_term::<F>),
         OperatorName::DirectSecondDerivative => rows(n, path, |a, out| {
             let nb = ctx.neighbours.of(a);
             // Pass 1: g_a = Σ_b V_b (K_b − K_a)∇_a W_ab, independent of T.
             let mut g = [0.0; 3];
             for &b in nb {
-                let p = direct::pair_terms_with(form, ctx, a, b as usize, 1.0);
+                let p = direct::contributions_term(form, ctx, a, b as usize, 1.0);
                 for i in 0..3 {
                     g[i] += p[i];
                 }
@@ -162,7 +162,7 @@ fn build<F: Form>(
             let mut diagonal = 0.0;
             for &b in nb {
                 let b = b as usize;
-                let p = direct::pair_terms_with(form, ctx, a, b, 1.0);
+                let p = direct::contributions_term(form, ctx, a, b, 1.0);
                 let e = scale * (g[0] * p[3] + g[1] * p[4] + g[2] * p[5] + p[6])
                     - set.mass[a] * artificial(a, b);
                 out.push((a, b, e));
@@ -229,7 +229,7 @@ fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<
         for &b in ctx.neighbours.of(a) {
             let b = b as usize;
             // m_b (T_b − T_a) ∇_a W_ab(h_a) with T_b − T_a = 1.
-            let g = tfd::gradient_term_with(form, ctx, a, b, 1.0);
+            let g = tfd::gradient_term(form, ctx, a, b, 1.0);
             for d in 0..nu {
                 out.push((a * nu + d, b, g[d] * s));
                 diagonal[d] -= g[d] * s;
@@ -242,7 +242,7 @@ fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<
     let gradient = Csc::from_triplets(nu * n, n, &gradient).map_err(sparse_error)?;
     let mut kt = Vec::with_capacity(n * nu * nu);
     for a in 0..n {
-        let k = &ctx.conductivity.tensor[a];
+        let k = &ctx.conductivity.tensor()[a];
         for i in 0..nu {
             for j in 0..nu {
                 kt.push((a * nu + i, a * nu + j, k[sym_index(i, j)]));
@@ -258,7 +258,7 @@ fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<
             for d in 0..nu {
                 let mut e = [0.0; 3];
                 e[d] = 1.0;
-                let [ta, tb] = tfd::divergence_pair(form, ctx, &e, &e, a, b);
+                let [ta, tb] = tfd::divergence_term(form, ctx, &e, &e, a, b);
                 own[d] += ma * ta;
                 out.push((a, b * nu + d, ma * tb));
             }

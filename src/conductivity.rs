@@ -8,8 +8,51 @@
 use crate::error::{Error, Result};
 use crate::particles::ParticleSet;
 
-/// A symmetric tensor [xx, yy, zz, xy, xz, yz].
-pub type Sym3 = [f64; 6];
+/// A symmetric 3×3 tensor, its six components in the order [xx, yy, zz, xy, xz, yz]
+/// (indexed as `k[Sym3::XY]`, or by number in formulas that read better so).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sym3(pub [f64; 6]);
+
+impl Sym3 {
+    /// Index of the xx component.
+    pub const XX: usize = 0;
+    /// Index of the yy component.
+    pub const YY: usize = 1;
+    /// Index of the zz component.
+    pub const ZZ: usize = 2;
+    /// Index of the xy (= yx) component.
+    pub const XY: usize = 3;
+    /// Index of the xz (= zx) component.
+    pub const XZ: usize = 4;
+    /// Index of the yz (= zy) component.
+    pub const YZ: usize = 5;
+
+    /// The six components.
+    pub fn components(&self) -> &[f64; 6] {
+        &self.0
+    }
+
+    /// The full matrix, row-major (VTK's order for tensors).
+    pub fn to_matrix(&self) -> [f64; 9] {
+        let s = &self.0;
+        [s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2]]
+    }
+}
+
+impl std::ops::Index<usize> for Sym3 {
+    type Output = f64;
+    #[inline(always)]
+    fn index(&self, i: usize) -> &f64 {
+        &self.0[i]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Sym3 {
+    #[inline(always)]
+    fn index_mut(&mut self, i: usize) -> &mut f64 {
+        &mut self.0[i]
+    }
+}
 
 /// v·K·v.
 #[inline(always)]
@@ -38,7 +81,7 @@ pub fn trace(k: &Sym3) -> f64 {
 
 /// K = k I on the first `dim` axes.
 pub fn isotropic_tensor(k: f64, dim: usize) -> Sym3 {
-    let mut t = [0.0; 6];
+    let mut t = Sym3::default();
     for d in 0..dim {
         t[d] = k;
     }
@@ -75,9 +118,9 @@ pub fn validated(m: &[Vec<f64>], dim: usize, what: &str) -> Result<Sym3> {
             full[i][j] = m[i][j];
         }
     }
-    let t = [
+    let t = Sym3([
         full[0][0], full[1][1], full[2][2], full[0][1], full[0][2], full[1][2],
-    ];
+    ]);
     let scale = full.iter().flatten().map(|x| x.abs()).fold(0.0, f64::max);
     for i in 0..3 {
         for j in 0..3 {
@@ -100,11 +143,11 @@ pub fn validated(m: &[Vec<f64>], dim: usize, what: &str) -> Result<Sym3> {
 
 /// Refuses a tensor with an eigenvalue below −1e-12·‖K‖ or a non-finite entry.
 pub fn check_psd(t: &Sym3, what: &str) -> Result<()> {
-    if t.iter().any(|x| !x.is_finite()) {
+    if t.0.iter().any(|x| !x.is_finite()) {
         return Err(Error::Conductivity(format!("{what}: not finite: {t:?}")));
     }
     let lmin = min_eigenvalue(t);
-    let scale = t.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let scale = t.0.iter().map(|x| x.abs()).fold(0.0, f64::max);
     if lmin < -1e-12 * scale {
         return Err(Error::Conductivity(format!(
             "{what}: not positive semi-definite (smallest eigenvalue {lmin:e}); heat would flow from cold to hot"
@@ -185,17 +228,36 @@ impl Mean {
 }
 
 /// The conductivity of every particle, materialised.
+///
+/// The fields are private: the fast paths trust `uniform` (they skip the ∇K terms and the
+/// gather of K_b), so it must describe `tensor`, and only the constructors here, which
+/// derive it from the tensors they store, can make a value.
 #[derive(Clone, Debug)]
 pub struct Conductivity {
     /// K_a for every particle.
-    pub tensor: Vec<Sym3>,
+    tensor: Vec<Sym3>,
     /// k_a when K = k_a I (Brookshaw needs it), with the pair mean.
-    pub scalar: Option<(Vec<f64>, Mean)>,
+    scalar: Option<(Vec<f64>, Mean)>,
     /// True when every particle has the same K (∇·K vanishes).
-    pub uniform: bool,
+    uniform: bool,
 }
 
 impl Conductivity {
+    /// K_a for every particle.
+    pub fn tensor(&self) -> &[Sym3] {
+        &self.tensor
+    }
+
+    /// k_a for every particle and the pair mean, when K = k_a I (Brookshaw needs it).
+    pub fn scalar(&self) -> Option<(&[f64], Mean)> {
+        self.scalar.as_ref().map(|(k, m)| (k.as_slice(), *m))
+    }
+
+    /// Whether every particle has the same K (so ∇·K vanishes).
+    pub fn is_uniform(&self) -> bool {
+        self.uniform
+    }
+
     /// K = k I, the same everywhere.
     pub fn isotropic(n: usize, dim: usize, k: f64) -> Result<Self> {
         if !(k >= 0.0 && k.is_finite()) {
@@ -270,7 +332,7 @@ impl Conductivity {
         let tensor = (0..set.len())
             .map(|a| match direction(set.position(a)) {
                 Some(b) => field_aligned(kappa_par, kappa_perp, b, dim),
-                None => [0.0; 6],
+                None => Sym3::default(),
             })
             .collect();
         Conductivity::tensor_field(tensor)

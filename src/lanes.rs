@@ -49,6 +49,17 @@ pub trait PairLanes<const G: usize, const M: usize> {
     fn term(&self, g: &[f64; G]) -> [f64; M];
 }
 
+/// A gather of `G` numbers of neighbour b with its position in slots 0–2, where
+/// `Pair::from_lanes` reads it, and zeros in the slots the caller fills by name.
+#[inline(always)]
+pub fn gather_position<const G: usize>(set: &crate::particles::ParticleSet, b: usize) -> [f64; G] {
+    let mut g = [0.0; G];
+    g[0] = at(&set.pos[0], b);
+    g[1] = at(&set.pos[1], b);
+    g[2] = at(&set.pos[2], b);
+    g
+}
+
 /// `field[b]`, or 0 when b is out of range: a load the compiler can turn into a (masked)
 /// vector gather, where an indexing panic would be a branch per lane. The neighbour lists are
 /// built in range, so the 0 is never read in practice; an out-of-range list gives wrong

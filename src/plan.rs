@@ -6,7 +6,7 @@
 //!
 //! The memory model is counted from the data structures and calibrated against measured peak
 //! resident memory (`tests/plan.rs` holds it within 1.5× on the fixtures): a process base,
-//! per particle the state, the neighbour list (kept by the density solve and the run) and the
+//! per particle the state, the neighbour list (one, moved from the density solve to the run) and the
 //! snapshot being encoded (each f64 field is held as values, bytes and base64 text), plus the
 //! limiter's pair fluxes and, for the implicit stepper, the assembled matrices and the factor
 //! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
@@ -134,11 +134,11 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let mut memory = vec![
         ("process", BASE_BYTES),
         // ρ, h, Ω, m, id, positions, T and the stepper's work arrays, the density solve's
-        // per-particle state: counted 300 B; the neighbour list twice (u32) plus the h
+        // per-particle state: counted 300 B; the neighbour list (u32, kept once) plus the h
         // iteration's candidates.
         (
             "particles and neighbour lists",
-            n * (300.0 + 12.0 * neighbours),
+            n * (300.0 + 8.0 * neighbours),
         ),
         // Each field as values, as bytes, as base64 text and in the XML document while the
         // .vtu is written (measured 60 B per f64 field and particle, 1e3 to 1e6 particles).

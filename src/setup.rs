@@ -17,7 +17,8 @@ pub struct Prepared {
     pub neighbours: NeighbourList,
     /// What the lattice generator did.
     pub lattice: LatticeInfo,
-    /// What the density solve did.
+    /// What the density solve did; its neighbour list has moved to [`Prepared::neighbours`]
+    /// and is empty here.
     pub density: DensityReport,
 }
 
@@ -44,9 +45,11 @@ pub fn prepare_set(
 ) -> Result<Prepared> {
     let h0 = hfact * lattice.volume_per_particle.powf(1.0 / set.dim() as f64);
     set.sort_by_cell(kernel.radius() * h0);
-    let density = solve_density(&mut set, kernel, &DensityOptions::new(hfact), path)?;
+    let mut density = solve_density(&mut set, kernel, &DensityOptions::new(hfact), path)?;
+    // One list: the density solve's moves here (a clone kept a second ~240 B per particle).
+    let neighbours = std::mem::take(&mut density.neighbours);
     Ok(Prepared {
-        neighbours: density.neighbours.clone(),
+        neighbours,
         set,
         lattice,
         density,

@@ -124,7 +124,7 @@ fn conductivity(c: &Case, p: &Prepared) -> Conductivity {
                 .map(|_| {
                     let s = 1.0 + rng.next_f64();
                     let mut k = base;
-                    k.iter_mut().for_each(|x| *x *= s);
+                    k.0.iter_mut().for_each(|x| *x *= s);
                     for d in 0..dim {
                         k[d] += 0.1 * rng.next_f64(); // + a small isotropic part: still PSD
                     }
@@ -144,7 +144,7 @@ fn random(n: usize, seed: u64) -> Vec<f64> {
 fn operators_for(k: &Conductivity) -> Vec<OperatorName> {
     OperatorName::ALL
         .into_iter()
-        .filter(|op| op.anisotropic() || k.scalar.is_some())
+        .filter(|op| op.anisotropic() || k.scalar().is_some())
         .collect()
 }
 

@@ -8,7 +8,7 @@ mod common;
 use common::{lattices, n_for, prepared, psd_from};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence};
-use sph_diffusion::conductivity::{apply, field_aligned, Conductivity, Mean};
+use sph_diffusion::conductivity::{apply, field_aligned, Conductivity, Mean, Sym3};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
 use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
@@ -104,7 +104,7 @@ fn operators_for(k: &Conductivity) -> Vec<OperatorName> {
     OperatorName::ALL
         .iter()
         .copied()
-        .filter(|op| op.anisotropic() || k.scalar.is_some())
+        .filter(|op| op.anisotropic() || k.scalar().is_some())
         .collect()
 }
 
@@ -168,7 +168,7 @@ proptest! {
                     let mut rhs_scale = 0.0;
                     for a in 0..t.len() {
                         let g = rates.gradient[a];
-                        let kg = apply(&k.tensor[a], g);
+                        let kg = apply(&k.tensor()[a], g);
                         let v = p.set.volume(a);
                         rhs -= v * (g[0] * kg[0] + g[1] * kg[1] + g[2] * kg[2]);
                         rhs_scale += v * g.iter().map(|x| x.abs()).sum::<f64>()
@@ -198,7 +198,7 @@ proptest! {
             let (r, f) = both_paths(op, &ctx, &t);
             prop_assert!(r.du_dt.iter().chain(f.du_dt.iter()).all(|&x| x == 0.0), "{op}: constant T moved");
         }
-        if k.scalar.is_some() {
+        if k.scalar().is_some() {
             let b = spike % p.set.len();
             let mut t = vec![0.0; p.set.len()];
             t[b] = 1.0;
@@ -305,7 +305,7 @@ fn sine_modes_are_eigenvectors_with_the_lattice_sum_rate() {
                 .unwrap(),
             ];
             for k in &fields {
-                let kt = &k.tensor[0];
+                let kt = &k.tensor()[0];
                 let ctx = Context {
                     set: &p.set,
                     neighbours: &p.neighbours,
@@ -501,7 +501,7 @@ fn conductivity_validation() {
     assert!(err.to_string().contains("not finite"), "{err}");
     // Per particle: the message names the particle.
     let mut field = vec![field_aligned(1.0, 0.0, [1.0, 0.0, 0.0], 2); 5];
-    field[3] = [1.0, 1.0, 0.0, 2.0, 0.0, 0.0];
+    field[3] = Sym3([1.0, 1.0, 0.0, 2.0, 0.0, 0.0]);
     let err = Conductivity::tensor_field(field).unwrap_err();
     assert!(err.to_string().contains("particle 3"), "{err}");
     assert!(Conductivity::isotropic(3, 2, -1.0).is_err());

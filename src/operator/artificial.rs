@@ -2,7 +2,7 @@
 //! du_a/dt += Σ_b m_b α v_sig (u_a − u_b) F̄_ab / ρ̄_ab, u = c_v T, ρ̄ = (ρ_a + ρ_b)/2.
 //! It damps the 2FD checkerboard null mode, and adds a κ_⊥ of its own.
 
-use super::{parallel, serial, Context, Form, Pair, Rates};
+use super::{parallel, sum_pairs_reference, Context, Form, Pair, Rates};
 use crate::lanes::sum_lanes;
 use multiversion::multiversion;
 
@@ -16,15 +16,10 @@ pub struct ArtificialConductivity {
 }
 
 impl ArtificialConductivity {
+    /// Pair term: the pair's share of du_a/dt with T_a − T_b given; 1 gives its coefficient
+    /// c_ab exactly (du_a/dt += Σ_b c_ab (T_a − T_b)), which the matrix assembly reads.
     #[inline(always)]
-    fn term<F: Form>(&self, form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> f64 {
-        self.term_with(form, ctx, a, b, t[a] - t[b])
-    }
-
-    /// The pair's term with T_a − T_b given; 1 gives its coefficient c_ab exactly
-    /// (du_a/dt += Σ_b c_ab (T_a − T_b)), which the matrix assembly reads.
-    #[inline(always)]
-    pub(crate) fn term_with<F: Form>(
+    pub(crate) fn conduction_term<F: Form>(
         &self,
         form: F,
         ctx: &Context,
@@ -47,14 +42,8 @@ impl ArtificialConductivity {
         out: &mut Rates,
     ) {
         let mut extra = vec![0.0; t.len()];
-        serial(&mut extra, |a| {
-            let mut s = 0.0;
-            for &b in ctx.neighbours.of(a) {
-                let term = self.term(form, ctx, t, a, b as usize);
-                s += term;
-                out.magnitude[a] += term.abs();
-            }
-            s
+        sum_pairs_reference(ctx, &mut extra, &mut out.magnitude, |a, b| {
+            self.conduction_term(form, ctx, a, b, t[a] - t[b])
         });
         for (d, e) in out.du_dt.iter_mut().zip(extra) {
             *d += e;
@@ -80,7 +69,10 @@ fn ac_chunk<F: Form>(
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
         let nb = ctx.neighbours.of(a);
-        let [s] = sum_lanes(nb.len(), |j| [ac.term(form, ctx, t, a, nb[j] as usize)]);
+        let [s] = sum_lanes(nb.len(), |j| {
+            let b = nb[j] as usize;
+            [ac.conduction_term(form, ctx, a, b, t[a] - t[b])]
+        });
         *o += s;
     }
 }

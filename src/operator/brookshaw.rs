@@ -2,17 +2,16 @@
 //! du_a/dt = Σ_b m_b/(ρ_a ρ_b) · 2 k̄_ab (T_a − T_b) F̄_ab / r.
 //! Every pair coefficient is ≤ 0 (F ≤ 0): heat flows from hot to cold pair by pair.
 
-use super::pairwise::PairCoefficient;
-use super::{parallel, Context, FastForm, Form, KernelTables, Pair, Rates};
+use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::Mean;
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_sum, PairLanes};
+use crate::lanes::{at, gather_position, gather_sum, PairLanes};
 use multiversion::multiversion;
 
-/// c_ab from the pair's numbers (F_a, F_b = ∂W/∂r at h_a, h_b): the one definition that the
-/// reference, the fast lanes and the matrix assembly all evaluate.
+/// Pair numbers: c_ab from the pair's numbers (F_a, F_b = ∂W/∂r at h_a, h_b), the one
+/// definition that the reference, the fast lanes and the matrix assembly all evaluate.
 #[inline(always)]
-fn pair_coefficient(
+fn coefficient_numbers(
     m_b: f64,
     rho_a: f64,
     rho_b: f64,
@@ -25,16 +24,18 @@ fn pair_coefficient(
     m_b / (rho_a * rho_b) * 2.0 * kbar * fbar / r
 }
 
-/// c_ab in du_a/dt = Σ_b c_ab (T_a − T_b); c_ab ≤ 0.
+/// Pair term: c_ab in du_a/dt = Σ_b c_ab (T_a − T_b), read from particles a and b; c_ab ≤ 0.
 #[inline(always)]
-pub(crate) fn coefficient<F: Form>(form: F, ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
+pub(crate) fn coefficient_term<F: Form>(
+    form: F,
+    ctx: &Context,
+    a: usize,
+    b: usize,
+    pair: &Pair,
+) -> f64 {
     let set = ctx.set;
-    let (k, mean) = ctx
-        .conductivity
-        .scalar
-        .as_ref()
-        .expect("checked: isotropic");
-    pair_coefficient(
+    let (k, mean) = ctx.conductivity.scalar().expect("checked: isotropic");
+    coefficient_numbers(
         set.mass[b],
         set.rho[a],
         set.rho[b],
@@ -45,15 +46,11 @@ pub(crate) fn coefficient<F: Form>(form: F, ctx: &Context, a: usize, b: usize, p
     )
 }
 
-/// The operator as a [`PairCoefficient`], for the shared reference loop in [`super::pairwise`].
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Brookshaw;
-
-impl PairCoefficient for Brookshaw {
-    #[inline(always)]
-    fn coefficient<F: Form>(self, form: F, ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
-        coefficient(form, ctx, a, b, pair)
-    }
+/// Reference path: serial, one pair at a time.
+pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
+    sum_pairs_reference(ctx, &mut out.du_dt, &mut out.magnitude, |a, b| {
+        coefficient_term(form, ctx, a, b, &Pair::new(ctx.set, a, b)) * (t[a] - t[b])
+    });
 }
 
 /// The pair mean as a type, so the lanes carry no branch on it.
@@ -82,27 +79,23 @@ impl MeanRule for Harmonic {
 
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes.
 pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
-    let (k, mean) = ctx
-        .conductivity
-        .scalar
-        .as_ref()
-        .expect("checked: isotropic");
+    let (k, mean) = ctx.conductivity.scalar().expect("checked: isotropic");
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
     let tab = &tables;
     match mean {
         Mean::Arithmetic => parallel(&mut out.du_dt, |s, o| {
-            chunk(form.0, Arithmetic, ctx, k, tab, t, s, o)
+            rate_chunk(form.0, Arithmetic, ctx, k, tab, t, s, o)
         }),
         Mean::Harmonic => parallel(&mut out.du_dt, |s, o| {
-            chunk(form.0, Harmonic, ctx, k, tab, t, s, o)
+            rate_chunk(form.0, Harmonic, ctx, k, tab, t, s, o)
         }),
     }
     out.tables = tables;
 }
 
 /// Particle a's side of its pairs, and where the neighbours' numbers are.
-struct Lanes<'a, K: Kernel, M: MeanRule> {
+struct RateLanes<'a, K: Kernel, M: MeanRule> {
     kern: Normalised<K>,
     ctx: &'a Context<'a>,
     k: &'a [f64],
@@ -117,44 +110,52 @@ struct Lanes<'a, K: Kernel, M: MeanRule> {
     _mean: M,
 }
 
-impl<K: Kernel, M: MeanRule> PairLanes<9, 1> for Lanes<'_, K, M> {
+/// The gathered slots of neighbour b, after its position in slots 0–2.
+mod slot {
+    pub const INV_H: usize = 3;
+    pub const DW_SCALE: usize = 4;
+    pub const MASS: usize = 5;
+    pub const RHO: usize = 6;
+    pub const K: usize = 7;
+    pub const T: usize = 8;
+    pub const COUNT: usize = 9;
+}
+
+impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, M> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 9] {
+    fn gather(&self, b: usize) -> [f64; slot::COUNT] {
         let set = self.ctx.set;
-        [
-            at(&set.pos[0], b),
-            at(&set.pos[1], b),
-            at(&set.pos[2], b),
-            at(&self.tab.inv_h, b),
-            at(&self.tab.dw_scale, b),
-            at(&set.mass, b),
-            at(&set.rho, b),
-            at(self.k, b),
-            at(self.t, b),
-        ]
+        let mut g = gather_position(set, b);
+        g[slot::INV_H] = at(&self.tab.inv_h, b);
+        g[slot::DW_SCALE] = at(&self.tab.dw_scale, b);
+        g[slot::MASS] = at(&set.mass, b);
+        g[slot::RHO] = at(&set.rho, b);
+        g[slot::K] = at(self.k, b);
+        g[slot::T] = at(self.t, b);
+        g
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 9]) -> [f64; 1] {
+    fn term(&self, g: &[f64; slot::COUNT]) -> [f64; 1] {
         let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        let f_b = self.kern.dw_from(pair.r, g[3], g[4]);
-        let c = pair_coefficient(
-            g[5],
+        let f_b = self.kern.dw_from(pair.r, g[slot::INV_H], g[slot::DW_SCALE]);
+        let c = coefficient_numbers(
+            g[slot::MASS],
             self.rho_a,
-            g[6],
-            M::of(self.ka, g[7]),
+            g[slot::RHO],
+            M::of(self.ka, g[slot::K]),
             f_a,
             f_b,
             pair.r,
         );
-        [c * (self.ta - g[8])]
+        [c * (self.ta - g[slot::T])]
     }
 }
 
 #[allow(clippy::too_many_arguments)]
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn chunk<K: Kernel, M: MeanRule>(
+fn rate_chunk<K: Kernel, M: MeanRule>(
     kern: Normalised<K>,
     mean: M,
     ctx: &Context,
@@ -167,7 +168,7 @@ fn chunk<K: Kernel, M: MeanRule>(
     let set = ctx.set;
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
-        let lanes = Lanes {
+        let lanes = RateLanes {
             kern,
             ctx,
             k,

@@ -7,61 +7,57 @@
 use super::{parallel, serial, Context, FastForm, Form, Pair, Rates};
 use crate::conductivity::{apply, quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_sum, PairLanes};
+use crate::lanes::{at, gather_position, gather_sum, PairLanes};
 use multiversion::multiversion;
 
-/// One pair's contributions: [∇K·∇W (3), (T_b − T_a)∇W (3), (T_b − T_a) K_a:∇∇W], each × V_b.
-#[inline(always)]
-fn pair_terms<F: Form>(form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> [f64; 7] {
-    pair_terms_with(form, ctx, a, b, t[b] - t[a])
-}
-
-/// [`pair_terms`] with the difference T_b − T_a given: with `dt = 1` (exact in every product)
+/// Pair term: one pair's contributions [∇K·∇W (3), (T_b − T_a)∇W (3), (T_b − T_a) K_a:∇∇W],
+/// each × V_b, with the difference `diff` = T_b − T_a given: with 1 (exact in every product)
 /// the last four are the pair's coefficients, which the matrix assembly reads.
 #[inline(always)]
-pub(crate) fn pair_terms_with<F: Form>(
+pub(crate) fn contributions_term<F: Form>(
     form: F,
     ctx: &Context,
     a: usize,
     b: usize,
-    dt: f64,
+    diff: f64,
 ) -> [f64; 7] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
     let h = set.h[a];
-    pair_terms_from(
+    contributions_numbers(
         &pair,
         form.dw(pair.r, h),
         form.d2w(pair.r, h),
         set.mass[b] / set.rho[b],
-        &ctx.conductivity.tensor[a],
-        &ctx.conductivity.tensor[b],
-        dt,
+        &ctx.conductivity.tensor()[a],
+        &ctx.conductivity.tensor()[b],
+        diff,
     )
 }
 
-/// The pair's seven numbers from F, W'' (at h_a), V_b, K_a, K_b and T_b − T_a: the one
-/// definition both paths and the assembly evaluate (the ∇K part, then the T part).
+/// Pair numbers: the pair's seven numbers from F, W'' (at h_a), V_b, K_a, K_b and
+/// T_b − T_a, the one definition both paths and the assembly evaluate (the ∇K part, then
+/// the T part).
 #[inline(always)]
-fn pair_terms_from(
+fn contributions_numbers(
     pair: &Pair,
     f: f64,
     d2: f64,
     vb: f64,
     ka: &Sym3,
     kb: &Sym3,
-    dt: f64,
+    diff: f64,
 ) -> [f64; 7] {
-    let [g0, g1, g2] = conductivity_terms(pair, f, vb, ka, kb);
-    let [t0, t1, t2, t3] = field_terms(pair, f, d2, vb, ka, dt);
+    let [g0, g1, g2] = conductivity_numbers(pair, f, vb, ka, kb);
+    let [t0, t1, t2, t3] = field_numbers(pair, f, d2, vb, ka, diff);
     [g0, g1, g2, t0, t1, t2, t3]
 }
 
-/// V_b (K_b − K_a)·∇_a W_ab: zero when K is uniform.
+/// Pair numbers of the ∇K part: V_b (K_b − K_a)·∇_a W_ab, zero when K is uniform.
 #[inline(always)]
-fn conductivity_terms(pair: &Pair, f: f64, vb: f64, ka: &Sym3, kb: &Sym3) -> [f64; 3] {
+fn conductivity_numbers(pair: &Pair, f: f64, vb: f64, ka: &Sym3, kb: &Sym3) -> [f64; 3] {
     let grad = [pair.rhat[0] * f, pair.rhat[1] * f, pair.rhat[2] * f];
-    let mut dk = [0.0; 6];
+    let mut dk = Sym3::default();
     for i in 0..6 {
         dk[i] = kb[i] - ka[i];
     }
@@ -69,17 +65,17 @@ fn conductivity_terms(pair: &Pair, f: f64, vb: f64, ka: &Sym3, kb: &Sym3) -> [f6
     [vb * gk[0], vb * gk[1], vb * gk[2]]
 }
 
-/// V_b (T_b − T_a) ∇_a W_ab and V_b (T_b − T_a) K_a:∇∇W_ab.
+/// Pair numbers of the T part: V_b (T_b − T_a) ∇_a W_ab and V_b (T_b − T_a) K_a:∇∇W_ab.
 #[inline(always)]
-fn field_terms(pair: &Pair, f: f64, d2: f64, vb: f64, ka: &Sym3, dt: f64) -> [f64; 4] {
+fn field_numbers(pair: &Pair, f: f64, d2: f64, vb: f64, ka: &Sym3, diff: f64) -> [f64; 4] {
     let grad = [pair.rhat[0] * f, pair.rhat[1] * f, pair.rhat[2] * f];
     let rkr = quad(ka, pair.rhat);
     let hess = d2 * rkr + f / pair.r * (trace(ka) - rkr);
     [
-        vb * dt * grad[0],
-        vb * dt * grad[1],
-        vb * dt * grad[2],
-        vb * dt * hess,
+        vb * diff * grad[0],
+        vb * diff * grad[1],
+        vb * diff * grad[2],
+        vb * diff * hess,
     ]
 }
 
@@ -95,7 +91,8 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
         let mut s = [0.0; 7];
         let mut abs = [0.0; 3]; // Σ|∇K term|, Σ|∇T term|, Σ|Hessian term|
         for &b in ctx.neighbours.of(a) {
-            let p = pair_terms(form, ctx, t, a, b as usize);
+            let b = b as usize;
+            let p = contributions_term(form, ctx, a, b, t[b] - t[a]);
             for i in 0..7 {
                 s[i] += p[i];
             }
@@ -112,14 +109,16 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes.
 /// Every kernel value is at h_a, so the factors of h are per particle, not per pair.
 pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
-    parallel(&mut out.du_dt, |start, o| chunk(form.0, ctx, t, start, o));
+    parallel(&mut out.du_dt, |start, o| {
+        rate_chunk(form.0, ctx, t, start, o)
+    });
 }
 
 /// Particle a's side of its pairs (every kernel value is at h_a), and where the
 /// neighbours' numbers are. The ∇K sums and the T sums are two passes over the neighbours:
 /// each alone vectorises (one pass of all seven did not), and the first is skipped when K is
 /// uniform, where every one of its terms is exactly zero.
-struct Lanes<'a, K: Kernel> {
+struct FieldLanes<'a, K: Kernel> {
     kern: Normalised<K>,
     ctx: &'a Context<'a>,
     t: &'a [f64],
@@ -131,70 +130,78 @@ struct Lanes<'a, K: Kernel> {
     ta: f64,
 }
 
-/// The ∇K pass.
-struct ConductivityLanes<'a, K: Kernel>(Lanes<'a, K>);
+/// The gathered slots of neighbour b, after its position in slots 0–2: mass and density
+/// (its volume), then T_b for the T pass or K_b's six components for the ∇K pass.
+mod slot {
+    pub const MASS: usize = 3;
+    pub const RHO: usize = 4;
+    pub const T: usize = 5;
+    pub const FIELD_COUNT: usize = 6;
+    pub const K: usize = 5;
+    pub const CONDUCTIVITY_COUNT: usize = K + 6;
+}
 
-impl<K: Kernel> PairLanes<11, 3> for ConductivityLanes<'_, K> {
+/// The ∇K pass.
+struct ConductivityLanes<'a, K: Kernel>(FieldLanes<'a, K>);
+
+impl<K: Kernel> PairLanes<{ slot::CONDUCTIVITY_COUNT }, 3> for ConductivityLanes<'_, K> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 11] {
+    fn gather(&self, b: usize) -> [f64; slot::CONDUCTIVITY_COUNT] {
         let set = self.0.ctx.set;
-        let kb = at(&self.0.ctx.conductivity.tensor, b);
-        [
-            at(&set.pos[0], b),
-            at(&set.pos[1], b),
-            at(&set.pos[2], b),
-            at(&set.mass, b),
-            at(&set.rho, b),
-            kb[0],
-            kb[1],
-            kb[2],
-            kb[3],
-            kb[4],
-            kb[5],
-        ]
+        let mut g = gather_position(set, b);
+        g[slot::MASS] = at(&set.mass, b);
+        g[slot::RHO] = at(&set.rho, b);
+        let kb = at(self.0.ctx.conductivity.tensor(), b);
+        g[slot::K..slot::K + 6].copy_from_slice(&kb.0);
+        g
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 11]) -> [f64; 3] {
+    fn term(&self, g: &[f64; slot::CONDUCTIVITY_COUNT]) -> [f64; 3] {
         let l = &self.0;
         let pair = Pair::from_lanes(&l.ctx.set.domain, &l.xa, g);
         let f = l.kern.dw_from(pair.r, l.inv_h, l.dw_scale);
-        let kb = [g[5], g[6], g[7], g[8], g[9], g[10]];
-        conductivity_terms(&pair, f, g[3] / g[4], &l.ka, &kb)
+        let mut kb = Sym3::default();
+        kb.0.copy_from_slice(&g[slot::K..slot::K + 6]);
+        conductivity_numbers(&pair, f, g[slot::MASS] / g[slot::RHO], &l.ka, &kb)
     }
 }
 
-impl<K: Kernel> PairLanes<6, 4> for Lanes<'_, K> {
+impl<K: Kernel> PairLanes<{ slot::FIELD_COUNT }, 4> for FieldLanes<'_, K> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 6] {
+    fn gather(&self, b: usize) -> [f64; slot::FIELD_COUNT] {
         let set = self.ctx.set;
-        [
-            at(&set.pos[0], b),
-            at(&set.pos[1], b),
-            at(&set.pos[2], b),
-            at(&set.mass, b),
-            at(&set.rho, b),
-            at(self.t, b),
-        ]
+        let mut g = gather_position(set, b);
+        g[slot::MASS] = at(&set.mass, b);
+        g[slot::RHO] = at(&set.rho, b);
+        g[slot::T] = at(self.t, b);
+        g
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 6]) -> [f64; 4] {
+    fn term(&self, g: &[f64; slot::FIELD_COUNT]) -> [f64; 4] {
         let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f = self.kern.dw_from(pair.r, self.inv_h, self.dw_scale);
         let d2 = self.kern.d2w_from(pair.r, self.inv_h, self.d2w_scale);
-        field_terms(&pair, f, d2, g[3] / g[4], &self.ka, g[5] - self.ta)
+        let vb = g[slot::MASS] / g[slot::RHO];
+        field_numbers(&pair, f, d2, vb, &self.ka, g[slot::T] - self.ta)
     }
 }
 
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn chunk<K: Kernel>(kern: Normalised<K>, ctx: &Context, t: &[f64], start: usize, out: &mut [f64]) {
+fn rate_chunk<K: Kernel>(
+    kern: Normalised<K>,
+    ctx: &Context,
+    t: &[f64],
+    start: usize,
+    out: &mut [f64],
+) {
     let set = ctx.set;
-    let uniform = ctx.conductivity.uniform;
+    let uniform = ctx.conductivity.is_uniform();
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
         let h = set.h[a];
-        let lanes = Lanes {
+        let lanes = FieldLanes {
             kern,
             ctx,
             t,
@@ -202,7 +209,7 @@ fn chunk<K: Kernel>(kern: Normalised<K>, ctx: &Context, t: &[f64], start: usize,
             inv_h: 1.0 / h,
             dw_scale: kern.dw_scale(h),
             d2w_scale: kern.scale(h) / (h * h),
-            ka: ctx.conductivity.tensor[a],
+            ka: ctx.conductivity.tensor()[a],
             ta: t[a],
         };
         let nb = ctx.neighbours.of(a);

@@ -3,17 +3,17 @@
 //! For K = kI it is Brookshaw's operator; for strong anisotropy the bracket changes sign for
 //! pairs far from the field direction, which conduct from cold to hot.
 
-use super::pairwise::PairCoefficient;
-use super::{parallel, Context, FastForm, Form, KernelTables, Pair, Rates};
+use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::{quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_sum, PairLanes};
+use crate::lanes::{at, gather_position, gather_sum, PairLanes};
 use multiversion::multiversion;
 
-/// c_ab from the pair's numbers: the one definition both paths and the assembly evaluate.
+/// Pair numbers: c_ab from the pair's numbers, the one definition both paths and the
+/// assembly evaluate.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn pair_coefficient(
+fn coefficient_numbers(
     nu: f64,
     m_b: f64,
     rho_a: f64,
@@ -24,7 +24,7 @@ fn pair_coefficient(
     f_b: f64,
     pair: &Pair,
 ) -> f64 {
-    let mut kbar = [0.0; 6];
+    let mut kbar = Sym3::default();
     for i in 0..6 {
         kbar[i] = 0.5 * (ka[i] + kb[i]);
     }
@@ -33,32 +33,34 @@ fn pair_coefficient(
     m_b / (rho_a * rho_b) * bracket * fbar / pair.r
 }
 
-/// c_ab in du_a/dt = Σ_b c_ab (T_a − T_b).
+/// Pair term: c_ab in du_a/dt = Σ_b c_ab (T_a − T_b), read from particles a and b.
 #[inline(always)]
-pub(crate) fn coefficient<F: Form>(form: F, ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
+pub(crate) fn coefficient_term<F: Form>(
+    form: F,
+    ctx: &Context,
+    a: usize,
+    b: usize,
+    pair: &Pair,
+) -> f64 {
     let set = ctx.set;
-    pair_coefficient(
+    coefficient_numbers(
         form.dim() as f64,
         set.mass[b],
         set.rho[a],
         set.rho[b],
-        &ctx.conductivity.tensor[a],
-        &ctx.conductivity.tensor[b],
+        &ctx.conductivity.tensor()[a],
+        &ctx.conductivity.tensor()[b],
         form.dw(pair.r, set.h[a]),
         form.dw(pair.r, set.h[b]),
         pair,
     )
 }
 
-/// The operator as a [`PairCoefficient`], for the shared reference loop in [`super::pairwise`].
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct EspanolRevenga;
-
-impl PairCoefficient for EspanolRevenga {
-    #[inline(always)]
-    fn coefficient<F: Form>(self, form: F, ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
-        coefficient(form, ctx, a, b, pair)
-    }
+/// Reference path: serial, one pair at a time.
+pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Rates) {
+    sum_pairs_reference(ctx, &mut out.du_dt, &mut out.magnitude, |a, b| {
+        coefficient_term(form, ctx, a, b, &Pair::new(ctx.set, a, b)) * (t[a] - t[b])
+    });
 }
 
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes.
@@ -66,12 +68,12 @@ pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: 
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
     let tab = &tables;
-    parallel(&mut out.du_dt, |s, o| chunk(form.0, ctx, tab, t, s, o));
+    parallel(&mut out.du_dt, |s, o| rate_chunk(form.0, ctx, tab, t, s, o));
     out.tables = tables;
 }
 
 /// Particle a's side of its pairs, and where the neighbours' numbers are.
-struct Lanes<'a, K: Kernel> {
+struct RateLanes<'a, K: Kernel> {
     kern: Normalised<K>,
     ctx: &'a Context<'a>,
     tab: &'a KernelTables,
@@ -85,70 +87,87 @@ struct Lanes<'a, K: Kernel> {
     ta: f64,
 }
 
-impl<K: Kernel> Lanes<'_, K> {
-    /// Position, 1/h, C_ν/h^(ν+1), m, ρ and T of neighbour b.
+/// The gathered slots of neighbour b, after its position in slots 0–2; K_b's six
+/// components follow the common ones when K varies.
+mod slot {
+    pub const INV_H: usize = 3;
+    pub const DW_SCALE: usize = 4;
+    pub const MASS: usize = 5;
+    pub const RHO: usize = 6;
+    pub const T: usize = 7;
+    pub const COMMON: usize = 8;
+    pub const K: usize = 8;
+    pub const COUNT: usize = K + 6;
+}
+
+impl<K: Kernel> RateLanes<'_, K> {
+    /// Position, 1/h, C_ν/h^(ν+1), m, ρ and T of neighbour b, in the first `G` slots.
     #[inline(always)]
-    fn gather_common(&self, b: usize) -> [f64; 8] {
+    fn gather_common<const G: usize>(&self, b: usize) -> [f64; G] {
         let set = self.ctx.set;
-        [
-            at(&set.pos[0], b),
-            at(&set.pos[1], b),
-            at(&set.pos[2], b),
-            at(&self.tab.inv_h, b),
-            at(&self.tab.dw_scale, b),
-            at(&set.mass, b),
-            at(&set.rho, b),
-            at(self.t, b),
-        ]
+        let mut g = gather_position(set, b);
+        g[slot::INV_H] = at(&self.tab.inv_h, b);
+        g[slot::DW_SCALE] = at(&self.tab.dw_scale, b);
+        g[slot::MASS] = at(&set.mass, b);
+        g[slot::RHO] = at(&set.rho, b);
+        g[slot::T] = at(self.t, b);
+        g
     }
 
     #[inline(always)]
     fn term_with(&self, g: &[f64], kb: &Sym3) -> [f64; 1] {
         let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        let f_b = self.kern.dw_from(pair.r, g[3], g[4]);
-        let c = pair_coefficient(
-            self.nu, g[5], self.rho_a, g[6], &self.ka, kb, f_a, f_b, &pair,
+        let f_b = self.kern.dw_from(pair.r, g[slot::INV_H], g[slot::DW_SCALE]);
+        let c = coefficient_numbers(
+            self.nu,
+            g[slot::MASS],
+            self.rho_a,
+            g[slot::RHO],
+            &self.ka,
+            kb,
+            f_a,
+            f_b,
+            &pair,
         );
-        [c * (self.ta - g[7])]
+        [c * (self.ta - g[slot::T])]
     }
 }
 
-impl<K: Kernel> PairLanes<14, 1> for Lanes<'_, K> {
+impl<K: Kernel> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 14] {
-        let c = self.gather_common(b);
-        let kb = at(&self.ctx.conductivity.tensor, b);
-        [
-            c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], kb[0], kb[1], kb[2], kb[3], kb[4],
-            kb[5],
-        ]
+    fn gather(&self, b: usize) -> [f64; slot::COUNT] {
+        let mut g = self.gather_common(b);
+        let kb = at(self.ctx.conductivity.tensor(), b);
+        g[slot::K..slot::K + 6].copy_from_slice(&kb.0);
+        g
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 14]) -> [f64; 1] {
-        self.term_with(g, &[g[8], g[9], g[10], g[11], g[12], g[13]])
+    fn term(&self, g: &[f64; slot::COUNT]) -> [f64; 1] {
+        let mut kb = Sym3::default();
+        kb.0.copy_from_slice(&g[slot::K..slot::K + 6]);
+        self.term_with(g, &kb)
     }
 }
 
 /// Uniform K: K̄ = (K_a + K_a)/2 = K_a exactly, so K_b is not gathered (same numbers).
-struct UniformLanes<'a, K: Kernel>(Lanes<'a, K>);
+struct UniformLanes<'a, K: Kernel>(RateLanes<'a, K>);
 
-impl<K: Kernel> PairLanes<8, 1> for UniformLanes<'_, K> {
+impl<K: Kernel> PairLanes<{ slot::COMMON }, 1> for UniformLanes<'_, K> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 8] {
-        let g = self.0.gather_common(b);
-        [g[0], g[1], g[2], g[3], g[4], g[5], g[6], g[7]]
+    fn gather(&self, b: usize) -> [f64; slot::COMMON] {
+        self.0.gather_common(b)
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 8]) -> [f64; 1] {
+    fn term(&self, g: &[f64; slot::COMMON]) -> [f64; 1] {
         self.0.term_with(g, &self.0.ka)
     }
 }
 
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn chunk<K: Kernel>(
+fn rate_chunk<K: Kernel>(
     kern: Normalised<K>,
     ctx: &Context,
     tab: &KernelTables,
@@ -159,7 +178,7 @@ fn chunk<K: Kernel>(
     let set = ctx.set;
     for (i, o) in out.iter_mut().enumerate() {
         let a = start + i;
-        let lanes = Lanes {
+        let lanes = RateLanes {
             kern,
             ctx,
             tab,
@@ -169,11 +188,11 @@ fn chunk<K: Kernel>(
             inv_ha: tab.inv_h[a],
             scale_a: tab.dw_scale[a],
             rho_a: set.rho[a],
-            ka: ctx.conductivity.tensor[a],
+            ka: ctx.conductivity.tensor()[a],
             ta: t[a],
         };
         let nb = ctx.neighbours.of(a);
-        let [s] = if ctx.conductivity.uniform {
+        let [s] = if ctx.conductivity.is_uniform() {
             gather_sum(nb, &UniformLanes(lanes))
         } else {
             gather_sum(nb, &lanes)

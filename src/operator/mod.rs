@@ -1,16 +1,46 @@
-//! The diffusion operators for ρ du/dt = ∇·(K∇T) (SPEC §3), each returning du/dt.
+//! The diffusion operators for ρ du/dt = ∇·(K∇T) (docs/theory.md §3), each returning du/dt.
 //!
-//! Every operator file holds its pair interaction once, generic over a [`Form`] (the reference
-//! or the fast kernel forms), a serial reference loop and a parallel lane loop over it. The
-//! [`OperatorName::properties`] table is what the property tests read: they never assume a
-//! property an operator does not declare.
+//! Every operator file holds its pair interaction once, a serial reference loop and a
+//! parallel lane loop over it, in three layers named the same way in every file:
+//!
+//! | layer | name | what it takes | who calls it |
+//! |---|---|---|---|
+//! | pair numbers | `<quantity>_numbers` | plain numbers (r̂, r, F, m, ρ, K, ΔT) | the pair term and the fast lanes |
+//! | pair term | `<quantity>_term` | a [`Form`], the [`Context`], particles a and b | the reference loop, the matrix assembly |
+//! | loops | `reference`, `fast` (with `<quantity>_chunk` and `<Quantity>Lanes`) | the field | [`rate`] |
+//!
+//! The quantities are: Brookshaw and Español–Revenga `coefficient` (c_ab); the direct second
+//! derivative `contributions` (its seven sums, with `conductivity_numbers` and
+//! `field_numbers` for its two passes); 2FD `gradient` and `divergence`; artificial
+//! conductivity `conduction`. A lane impl names its gathered slots in a `slot` module
+//! (position first, in slots 0–2, where [`Pair::from_lanes`] reads it). Fast loops run rayon
+//! over chunks of [`CHUNK`] particles ([`parallel`]) and sum each particle's neighbours in
+//! list order ([`crate::lanes`]), so results do not depend on the thread count.
+//!
+//! The [`OperatorName::properties`] table is what the property tests read: they never assume
+//! a property an operator does not declare.
+//!
+//! ## Adding a fifth operator
+//! 1. `src/operator/<name>.rs`: its pair numbers, pair term, `reference` and `fast`, the
+//!    three layers above; the fast path gathers through [`crate::lanes::PairLanes`].
+//! 2. Here: a variant of [`OperatorName`] (with `as_str`, the scene spelling, and its row of
+//!    [`OperatorName::properties`]), and its two arms in [`rate`]; [`has_monotone_form`]
+//!    and [`pair_diagonal`] if they apply.
+//! 3. `src/assemble.rs`: its matrix, from the same pair term, for the implicit stepper.
+//! 4. `src/step/timestep.rs` (`paper_coefficient`) and, if its spectrum is complex, the
+//!    checks that refuse RKL2 (`src/scene/resolve.rs`) and pick the implicit solver
+//!    (`src/step/implicit.rs`).
+//! 5. Tests: `tests/operators.rs` and `tests/assemble.rs` iterate [`OperatorName::ALL`], so
+//!    the new operator is compared reference against fast, and matrix against rate, once it
+//!    is listed; add its lattice symbol to `src/lattice_sum.rs` and a verification case in
+//!    `verification/cases/`.
+//! 6. docs/theory.md §3: its pair form.
 
 pub(crate) mod artificial;
 pub(crate) mod brookshaw;
 pub(crate) mod direct;
 pub(crate) mod espanol_revenga;
 pub(crate) mod monotone;
-mod pairwise;
 mod tables;
 pub(crate) mod two_first_derivatives;
 
@@ -278,14 +308,14 @@ impl Rates {
 /// Refuses combinations that have no meaning, before any work is done.
 pub fn check(op: OperatorName, ctx: &Context) -> Result<()> {
     let n = ctx.set.len();
-    if ctx.neighbours.len() != n || ctx.conductivity.tensor.len() != n {
+    if ctx.neighbours.len() != n || ctx.conductivity.tensor().len() != n {
         return Err(Error::Operator(format!(
             "operator input sizes differ: {n} particles, {} neighbour rows, {} conductivities",
             ctx.neighbours.len(),
-            ctx.conductivity.tensor.len()
+            ctx.conductivity.tensor().len()
         )));
     }
-    if op == OperatorName::Brookshaw && ctx.conductivity.scalar.is_none() {
+    if op == OperatorName::Brookshaw && ctx.conductivity.scalar().is_none() {
         return Err(Error::Operator(
             "brookshaw is isotropic only: give a scalar conductivity, or use two_first_derivatives for anisotropic K".into(),
         ));
@@ -328,10 +358,10 @@ pub fn rate(
         let kern = Normalised::<K>::new(ctx.set.dim());
         match (op, path) {
             (OperatorName::Brookshaw, CodePath::Reference) =>
-                pairwise::reference(brookshaw::Brookshaw, ReferenceForm(kern), ctx, t, out),
+                brookshaw::reference(ReferenceForm(kern), ctx, t, out),
             (OperatorName::Brookshaw, CodePath::Fast) => brookshaw::fast(FastForm(kern), ctx, t, out),
             (OperatorName::EspanolRevenga, CodePath::Reference) =>
-                pairwise::reference(espanol_revenga::EspanolRevenga, ReferenceForm(kern), ctx, t, out),
+                espanol_revenga::reference(ReferenceForm(kern), ctx, t, out),
             (OperatorName::EspanolRevenga, CodePath::Fast) =>
                 espanol_revenga::fast(FastForm(kern), ctx, t, out),
             (OperatorName::DirectSecondDerivative, CodePath::Reference) =>
@@ -415,6 +445,26 @@ pub(crate) fn serial<T>(out: &mut [T], mut body: impl FnMut(usize) -> T) {
     }
 }
 
+/// The reference loop of a rate that is a sum of pair terms, du_a/dt = Σ_b term(a, b):
+/// serial, one pair at a time in neighbour-list order, with Σ_b |term(a, b)| (the scale of
+/// the round-off) added into `magnitude`.
+pub(crate) fn sum_pairs_reference(
+    ctx: &Context,
+    out: &mut [f64],
+    magnitude: &mut [f64],
+    mut term: impl FnMut(usize, usize) -> f64,
+) {
+    serial(out, |a| {
+        let mut s = 0.0;
+        for &b in ctx.neighbours.of(a) {
+            let x = term(a, b as usize);
+            s += x;
+            magnitude[a] += x.abs();
+        }
+        s
+    });
+}
+
 /// Particles per rayon task on the fast paths: large enough to amortise the task, small
 /// enough to balance two to a few dozen threads.
 pub(crate) const CHUNK: usize = 256;
@@ -436,8 +486,8 @@ pub fn pair_diagonal(op: OperatorName, ctx: &Context) -> Result<Option<Vec<f64>>
     Ok(with_kernel!(ctx.kernel, K => {
         let form = ReferenceForm(Normalised::<K>::new(ctx.set.dim()));
         let coefficient = match op {
-            OperatorName::Brookshaw => brookshaw::coefficient::<ReferenceForm<K>>,
-            OperatorName::EspanolRevenga => espanol_revenga::coefficient::<ReferenceForm<K>>,
+            OperatorName::Brookshaw => brookshaw::coefficient_term::<ReferenceForm<K>>,
+            OperatorName::EspanolRevenga => espanol_revenga::coefficient_term::<ReferenceForm<K>>,
             _ => return Ok(None),
         };
         Some(

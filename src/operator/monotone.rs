@@ -275,7 +275,8 @@ pub(crate) fn reference<F: Form>(
     for a in 0..n {
         let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
         for (g, &b) in row.iter_mut().zip(nl.of(a)) {
-            let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, q, a, b as usize);
+            let b = b as usize;
+            let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, &q[a], &q[b], a, b);
             *g = ta + tb;
         }
         let (p, r) = start(c_v, dt, t, nl.of(a), a, row);

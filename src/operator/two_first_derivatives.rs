@@ -9,18 +9,13 @@
 use super::{parallel, serial, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::apply;
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_sum, PairLanes};
+use crate::lanes::{at, gather_position, gather_sum, PairLanes};
 use multiversion::multiversion;
 
-/// m_b (T_b − T_a) ∇_a W_ab(h_a), before the 1/(Ω_a ρ_a) factor.
+/// Pair term of the gradient: m_b (T_b − T_a) ∇_a W_ab(h_a) before the 1/(Ω_a ρ_a) factor,
+/// with `diff` = T_b − T_a given (1 gives the gradient matrix's entries exactly).
 #[inline(always)]
-fn gradient_term<F: Form>(form: F, ctx: &Context, t: &[f64], a: usize, b: usize) -> [f64; 3] {
-    gradient_term_with(form, ctx, a, b, t[b] - t[a])
-}
-
-/// [`gradient_term`] with T_b − T_a given (1 gives the gradient matrix's entries exactly).
-#[inline(always)]
-pub(crate) fn gradient_term_with<F: Form>(
+pub(crate) fn gradient_term<F: Form>(
     form: F,
     ctx: &Context,
     a: usize,
@@ -29,34 +24,23 @@ pub(crate) fn gradient_term_with<F: Form>(
 ) -> [f64; 3] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
-    gradient_from(&pair, set.mass[b], diff, form.dw(pair.r, set.h[a]))
+    gradient_numbers(&pair, set.mass[b], diff, form.dw(pair.r, set.h[a]))
 }
 
-/// m_b (T_b − T_a) F_a r̂ from the pair's numbers: the one definition both paths and the
-/// assembly evaluate.
+/// Pair numbers of the gradient: m_b (T_b − T_a) F_a r̂, the one definition both paths and
+/// the assembly evaluate.
 #[inline(always)]
-fn gradient_from(pair: &Pair, m_b: f64, diff: f64, f_a: f64) -> [f64; 3] {
+fn gradient_numbers(pair: &Pair, m_b: f64, diff: f64, f_a: f64) -> [f64; 3] {
     let c = m_b * diff * f_a;
     [c * pair.rhat[0], c * pair.rhat[1], c * pair.rhat[2]]
 }
 
-/// m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)], as its two halves:
-/// their sum is particle a's share of the pair flux (the monotone limiter's F_ab / m_a).
-#[inline(always)]
-pub(crate) fn divergence_term<F: Form>(
-    form: F,
-    ctx: &Context,
-    q: &[[f64; 3]],
-    a: usize,
-    b: usize,
-) -> [f64; 2] {
-    divergence_pair(form, ctx, &q[a], &q[b], a, b)
-}
-
-/// [`divergence_term`] with the two fluxes given: unit vectors give the divergence matrix's
+/// Pair term of the divergence: m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)]
+/// as its two halves, with the two fluxes given. Their sum is particle a's share of the pair
+/// flux (the monotone limiter's F_ab / m_a); unit vectors give the divergence matrix's
 /// entries exactly (the dot product with a unit axis is exact).
 #[inline(always)]
-pub(crate) fn divergence_pair<F: Form>(
+pub(crate) fn divergence_term<F: Form>(
     form: F,
     ctx: &Context,
     qa: &[f64; 3],
@@ -66,7 +50,7 @@ pub(crate) fn divergence_pair<F: Form>(
 ) -> [f64; 2] {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
-    divergence_from(
+    divergence_numbers(
         &pair,
         qa,
         qb,
@@ -78,11 +62,11 @@ pub(crate) fn divergence_pair<F: Form>(
     )
 }
 
-/// The two halves of the divergence term from the pair's numbers (`ob` = [Ω, ρ] of each
-/// side): the one definition both paths and the assembly evaluate.
+/// Pair numbers of the divergence: its two halves from the pair's numbers (`oa`, `ob` =
+/// [Ω, ρ] of each side), the one definition both paths and the assembly evaluate.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn divergence_from(
+fn divergence_numbers(
     pair: &Pair,
     qa: &[f64; 3],
     qb: &[f64; 3],
@@ -112,7 +96,8 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
     serial(&mut out.gradient, |a| {
         let mut g = [0.0; 3];
         for &b in ctx.neighbours.of(a) {
-            let term = gradient_term(form, ctx, t, a, b as usize);
+            let b = b as usize;
+            let term = gradient_term(form, ctx, a, b, t[b] - t[a]);
             for k in 0..3 {
                 g[k] += term[k];
                 grad_abs[a] += term[k].abs();
@@ -123,13 +108,13 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
         [g[0] * s, g[1] * s, g[2] * s]
     });
     for a in 0..n {
-        out.flux[a] = apply(&ctx.conductivity.tensor[a], out.gradient[a]);
+        out.flux[a] = apply(&ctx.conductivity.tensor()[a], out.gradient[a]);
     }
     let q = &out.flux;
     // Round-off of Q_a is bounded by ε ‖K_a‖ Σ|gradient terms|; carry it into the scale.
     let q_abs: Vec<f64> = (0..n)
         .map(|a| {
-            let kn: f64 = ctx.conductivity.tensor[a].iter().map(|x| x.abs()).sum();
+            let kn: f64 = ctx.conductivity.tensor()[a].0.iter().map(|x| x.abs()).sum();
             q[a].iter().map(|x| x.abs()).sum::<f64>() + kn * grad_abs[a]
         })
         .collect();
@@ -138,7 +123,7 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
         let mut s = 0.0;
         for &b in ctx.neighbours.of(a) {
             let b = b as usize;
-            let [ta, tb] = divergence_term(form, ctx, q, a, b);
+            let [ta, tb] = divergence_term(form, ctx, &q[a], &q[b], a, b);
             s += ta + tb;
             let pair = Pair::new(set, a, b);
             mag[a] += set.mass[b]
@@ -183,7 +168,7 @@ pub(crate) fn gradient_and_flux_fast<K: Kernel>(
     let g = &out.gradient;
     parallel(&mut out.flux, |start, o| {
         for (i, qa) in o.iter_mut().enumerate() {
-            *qa = apply(&ctx.conductivity.tensor[start + i], g[start + i]);
+            *qa = apply(&ctx.conductivity.tensor()[start + i], g[start + i]);
         }
     });
     tables
@@ -200,24 +185,29 @@ struct GradientLanes<'a, K: Kernel> {
     ta: f64,
 }
 
-impl<K: Kernel> PairLanes<5, 3> for GradientLanes<'_, K> {
+/// The gathered slots of neighbour b for the gradient pass, after its position in 0–2.
+mod gradient_slot {
+    pub const MASS: usize = 3;
+    pub const T: usize = 4;
+    pub const COUNT: usize = 5;
+}
+
+impl<K: Kernel> PairLanes<{ gradient_slot::COUNT }, 3> for GradientLanes<'_, K> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 5] {
+    fn gather(&self, b: usize) -> [f64; gradient_slot::COUNT] {
         let set = self.ctx.set;
-        [
-            at(&set.pos[0], b),
-            at(&set.pos[1], b),
-            at(&set.pos[2], b),
-            at(&set.mass, b),
-            at(self.t, b),
-        ]
+        let mut g = gather_position(set, b);
+        g[gradient_slot::MASS] = at(&set.mass, b);
+        g[gradient_slot::T] = at(self.t, b);
+        g
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 5]) -> [f64; 3] {
+    fn term(&self, g: &[f64; gradient_slot::COUNT]) -> [f64; 3] {
         let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        gradient_from(&pair, g[3], g[4] - self.ta, f_a)
+        let diff = g[gradient_slot::T] - self.ta;
+        gradient_numbers(&pair, g[gradient_slot::MASS], diff, f_a)
     }
 }
 
@@ -259,33 +249,41 @@ impl<'a, K: Kernel> DivergenceLanes<'a, K> {
     }
 }
 
-impl<K: Kernel> PairLanes<11, 2> for DivergenceLanes<'_, K> {
+/// The gathered slots of neighbour b for the divergence pass, after its position in 0–2.
+mod divergence_slot {
+    pub const INV_H: usize = 3;
+    pub const DW_SCALE: usize = 4;
+    pub const OMEGA: usize = 5;
+    pub const RHO: usize = 6;
+    pub const MASS: usize = 7;
+    pub const Q: usize = 8;
+    pub const COUNT: usize = Q + 3;
+}
+
+impl<K: Kernel> PairLanes<{ divergence_slot::COUNT }, 2> for DivergenceLanes<'_, K> {
     #[inline(always)]
-    fn gather(&self, b: usize) -> [f64; 11] {
+    fn gather(&self, b: usize) -> [f64; divergence_slot::COUNT] {
+        use divergence_slot::*;
         let set = self.ctx.set;
-        let qb = at(self.q, b);
-        [
-            at(&set.pos[0], b),
-            at(&set.pos[1], b),
-            at(&set.pos[2], b),
-            at(&self.tab.inv_h, b),
-            at(&self.tab.dw_scale, b),
-            at(&set.omega, b),
-            at(&set.rho, b),
-            at(&set.mass, b),
-            qb[0],
-            qb[1],
-            qb[2],
-        ]
+        let mut g = gather_position(set, b);
+        g[INV_H] = at(&self.tab.inv_h, b);
+        g[DW_SCALE] = at(&self.tab.dw_scale, b);
+        g[OMEGA] = at(&set.omega, b);
+        g[RHO] = at(&set.rho, b);
+        g[MASS] = at(&set.mass, b);
+        g[Q..Q + 3].copy_from_slice(&at(self.q, b));
+        g
     }
 
     #[inline(always)]
-    fn term(&self, g: &[f64; 11]) -> [f64; 2] {
+    fn term(&self, g: &[f64; divergence_slot::COUNT]) -> [f64; 2] {
+        use divergence_slot::*;
         let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
         let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        let f_b = self.kern.dw_from(pair.r, g[3], g[4]);
-        let qb = [g[8], g[9], g[10]];
-        divergence_from(&pair, &self.qa, &qb, f_a, f_b, self.oa, [g[5], g[6]], g[7])
+        let f_b = self.kern.dw_from(pair.r, g[INV_H], g[DW_SCALE]);
+        let qb = [g[Q], g[Q + 1], g[Q + 2]];
+        let ob = [g[OMEGA], g[RHO]];
+        divergence_numbers(&pair, &self.qa, &qb, f_a, f_b, self.oa, ob, g[MASS])
     }
 }
 

@@ -10,16 +10,18 @@
 //! K is stored in Voigt order `[xx, yy, zz, xy, xz, yz]`, so
 //! k·K·k = K_xx k_x² + K_yy k_y² + K_zz k_z² + 2 K_xy k_x k_y + 2 K_xz k_x k_z + 2 K_yz k_y k_z.
 
+use crate::conductivity::Sym3;
+
 /// k·K·k for K stored as `[xx, yy, zz, xy, xz, yz]`.
-pub fn k_dot_k_k(k: [f64; 3], k_tensor: &[f64; 6]) -> f64 {
-    let [xx, yy, zz, xy, xz, yz] = *k_tensor;
+pub fn k_dot_k_k(k: [f64; 3], k_tensor: &Sym3) -> f64 {
+    let [xx, yy, zz, xy, xz, yz] = k_tensor.0;
     let diag = xx * k[0] * k[0] + yy * k[1] * k[1] + zz * k[2] * k[2];
     let off = xy * k[0] * k[1] + xz * k[0] * k[2] + yz * k[1] * k[2];
     diag + 2.0 * off
 }
 
 /// Decay rate λ = k·K·k / (ρ c_v) of the mode: T − T₀ ∝ exp(−λ t).
-pub fn decay_rate(k: [f64; 3], k_tensor: &[f64; 6], rho_cv: f64) -> f64 {
+pub fn decay_rate(k: [f64; 3], k_tensor: &Sym3, rho_cv: f64) -> f64 {
     k_dot_k_k(k, k_tensor) / rho_cv
 }
 
@@ -32,7 +34,7 @@ pub fn exact(
     mean: f64,
     amplitude: f64,
     k: [f64; 3],
-    k_tensor: &[f64; 6],
+    k_tensor: &Sym3,
     rho_cv: f64,
 ) -> f64 {
     let phase = k[0] * x[0] + k[1] * x[1] + k[2] * x[2];
@@ -76,7 +78,7 @@ mod tests {
     const EPS: f64 = f64::EPSILON;
 
     /// FD residual of ρc_v T_t − Σ_ij K_ij ∂_i∂_j T at (x, t), steps h (space) and tau (time).
-    fn residual(f: &dyn Fn([f64; 3], f64) -> f64, x: [f64; 3], t: f64, kt: &[f64; 6]) -> f64 {
+    fn residual(f: &dyn Fn([f64; 3], f64) -> f64, x: [f64; 3], t: f64, kt: &Sym3) -> f64 {
         let (h, tau) = (1e-3, 1e-3);
         let rho_cv = 2.5;
         let tt = (f(x, t + tau) - f(x, t - tau)) / (2.0 * tau);
@@ -98,14 +100,14 @@ mod tests {
                 (pp - pm - mp + mm) / (4.0 * h * h)
             }
         };
-        let [xx, yy, zz, xy, xz, yz] = *kt;
+        let [xx, yy, zz, xy, xz, yz] = kt.0;
         let div = xx * second(0, 0) + yy * second(1, 1) + zz * second(2, 2);
         let div = div + 2.0 * (xy * second(0, 1) + xz * second(0, 2) + yz * second(1, 2));
         rho_cv * tt - div
     }
 
     /// A general symmetric positive-definite K with all off-diagonal terms non-zero.
-    const KT: [f64; 6] = [1.3, 0.7, 0.9, 0.4, -0.25, 0.3];
+    const KT: Sym3 = Sym3([1.3, 0.7, 0.9, 0.4, -0.25, 0.3]);
     const K: [f64; 3] = [2.0 * PI, -4.0 * PI, 2.0 * PI];
 
     #[test]
@@ -124,8 +126,8 @@ mod tests {
         let f = |x: [f64; 3], t: f64| exact(x, t, mean, amp, K, &KT, rho_cv);
         let lambda = decay_rate(K, &KT, rho_cv);
         let k_inf: f64 = 4.0 * PI;
-        let sum_k: f64 = KT[..3].iter().map(|v| v.abs()).sum::<f64>()
-            + 2.0 * KT[3..].iter().map(|v| v.abs()).sum::<f64>();
+        let sum_k: f64 = KT.0[..3].iter().map(|v| v.abs()).sum::<f64>()
+            + 2.0 * KT.0[3..].iter().map(|v| v.abs()).sum::<f64>();
         let h: f64 = 1e-3;
         let delta = 8.0 * EPS * (mean + amp);
         let tol = amp
@@ -169,14 +171,14 @@ mod tests {
             }
         }
         let kij = |i: usize, j: usize| (0..3).map(|m| r[i][m] * e[m] * r[j][m]).sum::<f64>();
-        let kt = [
+        let kt = Sym3([
             kij(0, 0),
             kij(1, 1),
             kij(2, 2),
             kij(0, 1),
             kij(0, 2),
             kij(1, 2),
-        ];
+        ]);
         let rtk: Vec<f64> = (0..3)
             .map(|m| (0..3).map(|i| r[i][m] * K[i]).sum())
             .collect();
@@ -196,7 +198,7 @@ mod tests {
     fn initial_value_and_mean() {
         // t = 0 is the plain sine; the mode averages to `mean` over a period (midpoint rule on
         // a periodic trigonometric polynomial is exact to round-off).
-        let kt = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+        let kt = Sym3([1.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
         let k = [PI, 0.0, 0.0];
         assert_eq!(exact([0.5, 0.0, 0.0], 0.0, 2.0, 3.0, k, &kt, 1.0), 5.0);
         let n = 64;
@@ -222,7 +224,7 @@ mod tests {
         // Diagonal K: same truncation bound as the full-tensor test with only the diagonal
         // terms (cross differences unused): A Σ K_ii k∞⁴ h²/12 + ρc_v A λ³ τ²/6 + round-off.
         let kd = [0.8, 1.5, 0.6];
-        let kt = [kd[0], kd[1], kd[2], 0.0, 0.0, 0.0];
+        let kt = Sym3([kd[0], kd[1], kd[2], 0.0, 0.0, 0.0]);
         let k = [2.0 * PI, 2.0 * PI, 4.0 * PI];
         let (mean, amp, rho_cv) = (1.0, 2.0, 2.5);
         let h: f64 = 1e-3;

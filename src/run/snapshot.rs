@@ -104,9 +104,9 @@ impl Writer<'_> {
         }
         if let Ok(k) = sys.conductivity_at(t) {
             let full = k
-                .tensor
+                .tensor()
                 .iter()
-                .map(|s| [s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2]])
+                .map(crate::conductivity::Sym3::to_matrix)
                 .collect();
             fields.push(Field::new("K", FieldData::Tensor(full)));
         }

@@ -227,7 +227,7 @@ pub(super) fn paper_dt(scene: &Scene, p: &Prepared, sys: &Diffusion, t: &[f64]) 
     let set = &p.set;
     let mut worst = f64::INFINITY;
     for a in 0..set.len() {
-        let kmax = crate::conductivity::eigenvalues(&k.tensor[a])[2] / (set.rho[a] * scene.c_v);
+        let kmax = crate::conductivity::eigenvalues(&k.tensor()[a])[2] / (set.rho[a] * scene.c_v);
         if kmax > 0.0 {
             worst = worst.min(set.h[a] * set.h[a] / kmax);
         }

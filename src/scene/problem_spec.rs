@@ -35,7 +35,14 @@ impl ConductivitySpec {
                         0.0
                     }
                 };
-                [at(0, 0), at(1, 1), at(2, 2), at(0, 1), at(0, 2), at(1, 2)]
+                crate::conductivity::Sym3([
+                    at(0, 0),
+                    at(1, 1),
+                    at(2, 2),
+                    at(0, 1),
+                    at(0, 2),
+                    at(1, 2),
+                ])
             }
         }
     }

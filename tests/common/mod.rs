@@ -75,7 +75,7 @@ pub fn psd_from(a: &[[i32; 3]; 3], dim: usize) -> sph_diffusion::conductivity::S
             m[i][j] = (0..dim).map(|k| (a[i][k] * a[j][k]) as f64).sum::<f64>() / 16.0;
         }
     }
-    [m[0][0], m[1][1], m[2][2], m[0][1], m[0][2], m[1][2]]
+    sph_diffusion::conductivity::Sym3([m[0][0], m[1][1], m[2][2], m[0][1], m[0][2], m[1][2]])
 }
 
 /// Runs a scene into a fresh temporary directory (removed afterwards) and returns the
