@@ -8,9 +8,10 @@
 
 use std::fmt::Write as _;
 use std::fs;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+mod common;
 
 use sph_diffusion::output::pvd::Collection;
 use sph_diffusion::output::vtk::{write_vtu_at, Compression, Field, FieldData};
@@ -148,39 +149,10 @@ fn fresh_dir(name: &str) -> PathBuf {
     dir
 }
 
-/// The Python with VTK, or `None` (after printing why) when the check is skipped.
-fn reader_python() -> Option<PathBuf> {
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let from_env = std::env::var_os("SPHDIFF_PYTHON").map(PathBuf::from);
-    let candidates: Vec<PathBuf> = from_env
-        .into_iter()
-        .chain([repo.join(".venv/bin/python")])
-        .collect();
-    if let Some(found) = candidates.iter().find(|p| p.exists()) {
-        return Some(found.clone());
-    }
-    let tried: Vec<String> = candidates.iter().map(|p| p.display().to_string()).collect();
-    if std::env::var_os("CI").is_some() {
-        panic!(
-            "no Python VTK reader (tried {}); CI must install it: \
-             python3 -m venv .venv && .venv/bin/pip install vtk numpy",
-            tried.join(", ")
-        );
-    }
-    // Straight to stderr, not `eprintln!`: the test harness captures the latter for
-    // passing tests, and a skip must be seen.
-    let _ = writeln!(
-        std::io::stderr(),
-        "\n######## skipped: no Python VTK reader; run .ci/run (tried {}) ########\n",
-        tried.join(", ")
-    );
-    None
-}
-
 /// Runs `tests/read_vtk.py` on `pvd` against `snapshots`; panics with its message on
 /// any mismatch.
 fn check_with_vtk(pvd: &Path, snapshots: &[Snapshot]) {
-    let Some(python) = reader_python() else {
+    let Some(python) = common::python::ci_python("VTK and numpy") else {
         return;
     };
     let expected = pvd.with_extension("expected.json");

@@ -10,7 +10,7 @@
 //! ρ and h the means) and `eigen_residual` = ‖du/dt + decay T‖/‖du/dt‖ (0 when the checkerboard
 //! is an eigenmode; undefined, reported as 0, when du/dt = 0).
 
-use super::output::Output;
+use super::measured::Output;
 use super::params::{number, number_or, text};
 use super::Case;
 use crate::conductivity::Conductivity;

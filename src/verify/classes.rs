@@ -11,7 +11,7 @@
 //! count, 0 when both agree) and `state_minus_direct_hfact_X` (the count the lattice-sum state
 //! reports minus the direct one). Params: lattice, kernel, hfact = [start, stop, step], at.
 
-use super::output::{Output, Series, Style, Table};
+use super::measured::{Output, Series, Style, Table};
 use super::params::{self, grid, numbers};
 use super::Case;
 use crate::lattice_sum::{lattice_density, lattice_state, lattice_vectors, volume_per_particle};

@@ -38,7 +38,7 @@
 //! ([`crate::lattice_sum::sine_rate`]) — an independent check of the particle run. Series: `error` against the spacing dx = 1/n
 //! (line with points), `projected` (|projected| against dx) and `order2`, a dashed slope-2 guide through the coarsest point.
 
-use super::output::{Output, Series, Style};
+use super::measured::{Output, Series, Style};
 use super::params::{self, number, number_or, numbers, text};
 use super::Case;
 use crate::conductivity::{Conductivity, Mean};

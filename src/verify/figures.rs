@@ -5,7 +5,7 @@
 //! A figure's title, axis labels and log axes may be given by any of its cases; two cases that
 //! give different values for one field are an error, as is a figure without axis labels.
 
-use super::output::{Output, Series};
+use super::measured::{Output, Series};
 use serde::{Deserialize, Serialize};
 
 pub use super::svg::write_svg;

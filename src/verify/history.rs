@@ -6,7 +6,7 @@
 //! `field_min.LABEL` is the smallest T of any particle at any step). Series: `field_min` and
 //! `field_max` against time, one curve per label (at most [`POINTS`] points each).
 
-use super::output::{Output, Series, Style};
+use super::measured::{Output, Series, Style};
 use super::variants::{base_scene, scene_variant};
 use super::Case;
 use std::path::Path;

@@ -16,7 +16,7 @@
 //!   operator (|e| against the kernel's index, a labelled scatter per matching). Params:
 //!   lattice, hfact, wavelength, reference (default m4), kernels, operators.
 
-use super::output::{Output, Series, Style, Table};
+use super::measured::{Output, Series, Style, Table};
 use super::params::{self, number, number_or};
 use super::Case;
 use crate::conductivity::isotropic_tensor;

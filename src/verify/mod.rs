@@ -13,22 +13,24 @@ mod checkerboard;
 mod classes;
 mod convergence;
 pub mod figures;
+mod hfact_sweep;
 mod history;
+mod junit;
 mod kernels_study;
-pub mod output;
+pub mod measured;
 mod params;
 mod report;
 mod scene_sweep;
 mod studies;
 mod svg;
-mod sweep;
 mod tradeoff;
 mod variants;
 
+pub use junit::junit;
 pub use report::{report, write_figures};
 
 use figures::FigureRef;
-use output::{Series, Table};
+use measured::{Series, Table};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -181,7 +183,7 @@ pub fn run_case(case: &Case, root: &Path) -> CaseResult {
             let bad = figures::check_series(&case.name, &case.kind, &case.figures, &out).err();
             (out, bad)
         }
-        Err(e) => (output::Output::default(), Some(e)),
+        Err(e) => (measured::Output::default(), Some(e)),
     };
     let metrics = out.metrics;
     let gates = case.gates.iter().map(|g| judge(g, &metrics)).collect();

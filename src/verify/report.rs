@@ -1,7 +1,7 @@
 //! The markdown report (per study: gates, then tables and figures) and the figure files.
 
 use super::figures::{self, Figure};
-use super::output::Table;
+use super::measured::Table;
 use super::{unexpected, CaseResult};
 use std::path::Path;
 

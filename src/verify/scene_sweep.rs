@@ -11,7 +11,7 @@
 //! `METRIC.LABEL.at_VALUE` (the value's `.` written `_`). Series: group METRIC, one curve per
 //! label.
 
-use super::output::{Output, Series, Style};
+use super::measured::{Output, Series, Style};
 use super::params::{numbers, text};
 use super::variants::{base_scene, scene_variant};
 use super::Case;

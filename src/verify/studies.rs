@@ -17,7 +17,7 @@
 //!   `growth_ratio` = λ_max/|λ_min| and the forward-Euler coefficient
 //!   `c_dt` = 2/|λ_min| · κ/(ρ c_v h²) (SPEC §5). Params as for sine_accuracy, plus `n`.
 
-use super::output::{Output, Series, Style};
+use super::measured::{Output, Series, Style};
 use super::params::{self, number, text};
 use super::Case;
 use crate::conductivity::{field_aligned, isotropic_tensor, Sym3};
@@ -37,7 +37,7 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         "spectrum" => spectrum(case).map(Output::from_metrics),
         "kernel_shapes" => super::kernels_study::shapes(case),
         "kernel_errors" => super::kernels_study::errors(case),
-        "hfact_sweep" => super::sweep::run(case),
+        "hfact_sweep" => super::hfact_sweep::run(case),
         "neighbour_classes" => super::classes::run(case),
         "tradeoff" => super::tradeoff::run(case, root),
         "checkerboard" => super::checkerboard::run(case),

@@ -2,7 +2,7 @@
 //! its own on the right (it never covers data), the caption across both.
 
 use super::figures::{selected, Figure};
-use super::output::{Series, Style};
+use super::measured::{Series, Style};
 use super::CaseResult;
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::types::RangedCoordf64;

@@ -11,7 +11,7 @@
 //! Metrics, per variant label: `error.LABEL`, `wall.LABEL` (seconds of the whole run: setup,
 //! steps and output) and `front.LABEL` (1 on the Pareto front, else 0); and `front_size`.
 
-use super::output::{Output, Series, Style, Table};
+use super::measured::{Output, Series, Style, Table};
 use super::params::text;
 use super::variants::{base_scene, scene_variant};
 use super::Case;

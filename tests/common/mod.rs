@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod process;
+pub mod python;
 
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::particles::{Lattice, LatticeSpec};

@@ -109,6 +109,11 @@ enum Command {
         /// out/verify otherwise).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also write the results as JUnit XML to FILE, for CI test reporters (GitLab,
+        /// Jenkins, GitHub): a test case per gate, failures with the metric, value,
+        /// threshold and reason, expected failures as skipped.
+        #[arg(long, value_name = "FILE")]
+        junit: Option<PathBuf>,
     },
     /// Time every stage (kernel, neighbours, density, rate, assembly, implicit, step) on a
     /// lattice, the fast path against the reference in the same run; prints a markdown table
@@ -228,7 +233,8 @@ fn main() -> ExitCode {
             case,
             cases,
             out,
-        } => verify::verify(quick, full, &case, &cases, out),
+            junit,
+        } => verify::verify(quick, full, &case, &cases, out, junit),
         Command::Run {
             scene,
             out,

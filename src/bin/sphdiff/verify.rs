@@ -9,6 +9,7 @@ pub(crate) fn verify(
     names: &[String],
     dir: &std::path::Path,
     out: Option<PathBuf>,
+    junit: Option<PathBuf>,
 ) -> ExitCode {
     use sph_diffusion::verify;
     let all = match verify::load_cases(dir) {
@@ -101,8 +102,23 @@ pub(crate) fn verify(
     };
     let report = verify::report(&results, mode, &figures);
     let json = serde_json::to_string_pretty(&results).expect("results serialise");
-    for (name, body) in [("report.md", report), ("results.json", json)] {
-        let path = out_dir.join(name);
+    let mut files = vec![
+        (out_dir.join("report.md"), report),
+        (out_dir.join("results.json"), json),
+    ];
+    if let Some(path) = junit {
+        if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+            if let Err(e) = std::fs::create_dir_all(parent) {
+                eprintln!("error: cannot create {}: {e}", parent.display());
+                return ExitCode::from(1);
+            }
+        }
+        files.push((
+            path,
+            verify::junit(&results, &format!("sphdiff verify ({mode})")),
+        ));
+    }
+    for (path, body) in files {
         if let Err(e) =
             sph_diffusion::output::write_atomically(&path, |w| w.write_all(body.as_bytes()))
         {

@@ -17,7 +17,7 @@
 //! operators at X (below 1: 2FD is the most accurate there). Params: lattice, kernel, hfact, wavelength, n, operators (default all four),
 //! at (default none), x, stability, angle_deg.
 
-use super::output::{Output, Series, Style};
+use super::measured::{Output, Series, Style};
 use super::params::{self, grid, number, numbers};
 use super::studies::{spectrum_bounds, tensor};
 use super::Case;

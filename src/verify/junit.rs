@@ -1,0 +1,160 @@
+//! The suite's results as JUnit XML, the format CI systems read test results in (GitLab's
+//! and Jenkins' JUnit reports, GitHub test reporters): a `testsuites` document with one
+//! `testsuite` per case and one `testcase` per gate. A gate that fails, or an expected
+//! failure that passes, is a `failure` with the metric, value, threshold and reason; an
+//! expected failure that fails as expected is `skipped` with its reason; a case that stopped
+//! with an error has an `error` test case of its own.
+
+use super::{CaseResult, GateResult};
+use std::fmt::Write as _;
+
+/// The JUnit XML of `results`, under the suite name `name` (e.g. `sphdiff verify --quick`).
+pub fn junit(results: &[CaseResult], name: &str) -> String {
+    let count = |f: &dyn Fn(&GateResult) -> bool| -> usize {
+        results
+            .iter()
+            .flat_map(|r| &r.gates)
+            .filter(|g| f(g))
+            .count()
+    };
+    let errors = results.iter().filter(|r| r.error.is_some()).count();
+    let tests = count(&|_| true) + errors;
+    let failures = count(&|g| g.unexpected);
+    let skipped = count(&|g| g.gate.expected_failure && !g.passed);
+    let seconds: f64 = results.iter().map(|r| r.seconds).sum();
+    let mut x = String::from("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    // Writing to a String cannot fail.
+    let _ = writeln!(
+        x,
+        "<testsuites name=\"{}\" tests=\"{tests}\" failures=\"{failures}\" errors=\"{errors}\" skipped=\"{skipped}\" time=\"{seconds:.3}\">",
+        escape(name)
+    );
+    for r in results {
+        suite(&mut x, r);
+    }
+    x.push_str("</testsuites>\n");
+    x
+}
+
+fn suite(x: &mut String, r: &CaseResult) {
+    let failures = r.gates.iter().filter(|g| g.unexpected).count();
+    let skipped = r
+        .gates
+        .iter()
+        .filter(|g| g.gate.expected_failure && !g.passed)
+        .count();
+    let errors = usize::from(r.error.is_some());
+    let _ = writeln!(
+        x,
+        "  <testsuite name=\"{}\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" skipped=\"{skipped}\" time=\"{:.3}\">",
+        escape(&r.name),
+        r.gates.len() + errors,
+        r.seconds
+    );
+    let _ = writeln!(
+        x,
+        "    <properties><property name=\"study\" value=\"{}\"/></properties>",
+        escape(&r.study)
+    );
+    let class = escape(&format!("{}.{}", r.study, r.name));
+    if let Some(e) = &r.error {
+        let _ = writeln!(
+            x,
+            "    <testcase name=\"(case runs)\" classname=\"{class}\" time=\"{:.3}\">\n      <error message=\"{}\" type=\"case error\"/>\n    </testcase>",
+            r.seconds,
+            escape(e)
+        );
+    }
+    for g in &r.gates {
+        let _ = write!(
+            x,
+            "    <testcase name=\"{}\" classname=\"{class}\" time=\"0\"",
+            escape(&g.gate.metric)
+        );
+        match verdict(g) {
+            None => x.push_str("/>\n"),
+            Some(body) => {
+                let _ = writeln!(x, ">\n      {body}\n    </testcase>");
+            }
+        }
+    }
+    x.push_str("  </testsuite>\n");
+}
+
+/// The child element of a gate's test case: none when it passes as it should.
+fn verdict(g: &GateResult) -> Option<String> {
+    let gate = &g.gate;
+    let value = g
+        .value
+        .map_or("missing".to_string(), |v| format!("{v:.6e}"));
+    let bounds: Vec<String> = [
+        ("min", gate.min),
+        ("max", gate.max),
+        ("abs_max", gate.abs_max),
+    ]
+    .iter()
+    .filter_map(|(k, v)| v.map(|v| format!("{k} {v:e}")))
+    .collect();
+    let what = format!(
+        "{} = {value} against {}",
+        gate.metric,
+        if bounds.is_empty() {
+            "no bound".to_string()
+        } else {
+            bounds.join(", ")
+        }
+    );
+    if g.unexpected {
+        let (kind, message) = if g.passed {
+            (
+                "unexpected pass",
+                format!("{what}: an expected failure passes ({})", gate.reason),
+            )
+        } else {
+            ("gate", format!("{what}: fails the gate ({})", gate.reason))
+        };
+        Some(format!(
+            "<failure message=\"{}\" type=\"{kind}\">{}</failure>",
+            escape(&message),
+            escape(&gate.reason)
+        ))
+    } else if gate.expected_failure {
+        Some(format!(
+            "<skipped message=\"{}\"/>",
+            escape(&format!("expected failure ({what}): {}", gate.reason))
+        ))
+    } else {
+        None
+    }
+}
+
+/// Text safe in an XML attribute or element; characters XML 1.0 cannot hold at all (control
+/// characters other than tab, newline, carriage return) become U+FFFD.
+fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            '\n' => out.push_str("&#10;"),
+            '\t' | '\r' => out.push(c),
+            c if (c as u32) < 0x20 => out.push('\u{FFFD}'),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escape_leaves_no_markup_and_no_forbidden_characters() {
+        let e = escape("a<b & \"c\" 'd'\u{1}\n");
+        assert_eq!(e, "a&lt;b &amp; &quot;c&quot; &apos;d&apos;\u{FFFD}&#10;");
+    }
+}
