@@ -1,4 +1,4 @@
-//! The operators as sparse matrices (SPEC §5): C dT/dt = L T with C = diag(m_a c_v) and
+//! The operators as sparse matrices (docs/theory.md §5): C dT/dt = L T with C = diag(m_a c_v) and
 //! L_ab the coefficient of T_b in m_a du_a/dt, for K independent of T (a K(T) is frozen by the
 //! caller at the current field).
 //!
@@ -12,7 +12,7 @@
 //! - 2FD: L = (M D) K G, a product of the gradient matrix G (νN × N), the block-diagonal
 //!   K (νN × νN) and the divergence matrix D (N × νN) scaled by M = diag(m). It is formed with
 //!   sparse products, never from per-pair triplets of the product, which would need
-//!   N (N_ngb + 1)² entries (SPEC §5).
+//!   N (N_ngb + 1)² entries (docs/theory.md §5).
 //! - The artificial conductivity, when the context has it, is pairwise and adds like
 //!   Brookshaw's term.
 //!
@@ -45,7 +45,7 @@ pub struct OperatorMatrix {
 /// a ν + d.
 #[derive(Clone, Debug)]
 pub struct TwoFirstFactors {
-    /// G (νN × N): G T is the differenced gradient of SPEC §3.4 step 1.
+    /// G (νN × N): G T is the differenced gradient of docs/theory.md §3.4 step 1.
     pub gradient: Csc,
     /// Block-diagonal K (νN × νN).
     pub conductivity: Csc,

@@ -627,8 +627,8 @@ mod tests {
 
     #[test]
     fn counted_bytes_fit_the_issue_budget() {
-        // 2FD in 3D (≈ 58 neighbours): the counted footprint, and the 1e7-particle budget of
-        // 20 GiB that issue 7 sets.
+        // 2FD in 3D (≈ 58 neighbours): the counted footprint, and the budget of 20 GiB for a
+        // 3D 2FD run of 1e7 particles.
         let b = bytes_per_particle(OperatorName::TwoFirstDerivatives, 58.0);
         assert!(b > 300.0 && b < 600.0, "{b}");
         assert!(1e7 * b < 20.0 * 1024f64.powi(3));

@@ -1,6 +1,6 @@
 //! Conductivity fields K: isotropic, constant tensor, field-aligned, azimuthal (ring), from a
 //! function, or depending on T; and the physics layers that map heat conduction, flux-limited
-//! radiation diffusion and dust fraction onto K and the diffused variable (SPEC §4).
+//! radiation diffusion and dust fraction onto K and the diffused variable (docs/theory.md §4).
 //!
 //! Tensors are symmetric 3×3 stored as [xx, yy, zz, xy, xz, yz] ([`Sym3`]); components on axes
 //! beyond the problem's dimension are zero, so traces are over the ν axes in use.
@@ -382,7 +382,7 @@ impl NonlinearK {
     }
 
     /// The conductivity of the field `t` (arithmetic pair mean: the harmonic one vanishes next
-    /// to T = 0 and would freeze a front, SPEC §6.6).
+    /// to T = 0 and would freeze a front, docs/theory.md §6.6).
     pub fn conductivity(&self, t: &[f64], dim: usize) -> Result<Conductivity> {
         Conductivity::isotropic_field(
             t.iter().map(|&x| self.k(x)).collect(),

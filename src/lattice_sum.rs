@@ -1,4 +1,4 @@
-//! Linear analysis on perfect Bravais lattices (SPEC §8): uniform ρ, h, Ω, so a sine mode
+//! Linear analysis on perfect Bravais lattices (docs/theory.md §8): uniform ρ, h, Ω, so a sine mode
 //! T = sin(k·x) is an eigenvector of every operator, with a decay rate given by a sum over the
 //! lattice vectors s = r_a − r_b. These sums are independent of the neighbour search and of
 //! the operator code, which the tests compare against them.
@@ -215,7 +215,7 @@ fn rate<K: Kernel>(
     }
 }
 
-/// A least-squares fit of a signed error e(kh) = floor + c (kh)² + d (kh)⁴ (SPEC §8).
+/// A least-squares fit of a signed error e(kh) = floor + c (kh)² + d (kh)⁴ (docs/theory.md §8).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ErrorFit {
     /// The k → 0 limit: the error that refinement at fixed h_fact does not remove.
@@ -284,7 +284,7 @@ pub fn fit_error(points: &[(f64, f64)]) -> ErrorFit {
 }
 
 /// The relative error of the sine-mode rate along x at a wavelength of `wavelength` spacings,
-/// against the exact −k·K·k/ρ with ρ the summation density (SPEC §8), on the lattice of unit
+/// against the exact −k·K·k/ρ with ρ the summation density (docs/theory.md §8), on the lattice of unit
 /// x-spacing that `st` was solved for; returns (kh, error).
 pub fn sine_error(
     op: OperatorName,

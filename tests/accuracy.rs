@@ -1,4 +1,4 @@
-//! Sine-mode accuracy of each operator on perfect lattices (SPEC §8): the relative error of the
+//! Sine-mode accuracy of each operator on perfect lattices (docs/theory.md §8): the relative error of the
 //! decay rate against −k·K·k/ρ is a signed floor + c (kh)² at fixed h_fact. The floor and c
 //! are fitted from a resolution sweep and checked against what the mathematics says:
 //! - 2FD: no floor on lattices with an isotropic second moment (rate built on the summation

@@ -1,6 +1,6 @@
-//! Property tests of the anisotropic cases (issue 4): sine modes with random PSD K, the angled
+//! Property tests of the anisotropic cases: sine modes with random PSD K, the angled
 //! slab, and the ring. Each bound is derived from the operator's rate error on the lattice
-//! (SPEC §8) and the integrator's exact amplification factor, so nothing here is a guess.
+//! (docs/theory.md §8) and the integrator's exact amplification factor, so nothing here is a guess.
 #![allow(clippy::needless_range_loop)]
 
 mod common;
@@ -234,7 +234,7 @@ proptest! {
 #[test]
 fn slab_with_field_perpendicular_to_the_gradient_does_not_change() {
     // θ = 90°: K = κ ŷŷ, ∂T/∂y = 0. 2FD on a perfect mirror-symmetric lattice gives G_y = 0
-    // to round-off, so nothing moves (SPEC §6.2).
+    // to round-off, so nothing moves (docs/theory.md §6.2).
     for kernel in [KernelName::M4, KernelName::WendlandC4] {
         let p = prepared(Lattice::Square, 48, 0.0, 0, kernel, 1.2);
         let kt = field_aligned(0.01, 0.0, [0.0, 1.0, 0.0], 2);
@@ -266,7 +266,7 @@ fn slab_with_field_perpendicular_to_the_gradient_does_not_change() {
 
 #[test]
 fn brookshaw_keeps_the_extremes_below_its_monotone_step() {
-    // SPEC §3.1: forward Euler with dt ≤ 1/max|A_aa| is monotone on any particle set.
+    // docs/theory.md §3.1: forward Euler with dt ≤ 1/max|A_aa| is monotone on any particle set.
     for jitter in [0.0, 0.2, 0.4] {
         let p = prepared(Lattice::Square, 32, jitter, 5, KernelName::M4, 1.2);
         let k = Conductivity::isotropic(p.set.len(), 2, 0.01).unwrap();

@@ -263,7 +263,7 @@ proptest! {
                     "{op} particle {a}: (L T) = {:e}, C du/dt = {want:e} (tol {tol:e})", lt[a]);
             }
             // A constant field: every rate is exactly 0 on the rate path (tests/operators.rs);
-            // the rows of L cancel, so L·1 is zero to the round-off of its entries (issue 8).
+            // the rows of L cancel, so L·1 is zero to the round-off of its entries.
             let scale_rows = row_sums(&scale_matrix);
             for m in [&reference, &fast] {
                 let mut l1 = vec![0.0; n];

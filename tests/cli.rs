@@ -1288,7 +1288,7 @@ const MUTATED_FIXTURES: [&str; 6] = [
     "ring_rkl2",
 ];
 
-/// Damaged values, the numeric extremes among them (issue 17): every one must give exit 0 or
+/// Damaged values, the numeric extremes among them: every one must give exit 0 or
 /// a clear exit 2 from `check`, never a panic, an abort or a hang.
 const TOKENS: [&str; 15] = [
     "-1",

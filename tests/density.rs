@@ -1,4 +1,4 @@
-//! Summation density, smoothing length and Ω (SPEC §1, §8).
+//! Summation density, smoothing length and Ω (docs/theory.md §1, §8).
 
 use sph_diffusion::density::{solve_density, sums_fast, sums_reference, DensityOptions};
 use sph_diffusion::kernel::{with_kernel, Kernel, KernelName, Normalised};
@@ -30,7 +30,7 @@ fn lattice(lattice: Lattice, n: usize, jitter: f64) -> ParticleSet {
 
 #[test]
 fn perfect_lattices_match_independent_lattice_sums_and_spec() {
-    // SPEC §8, M4 at h_fact 1.2: ρ/ρ₀ − 1 and neighbours excluding self (two significant digits).
+    // docs/theory.md §8, M4 at h_fact 1.2: ρ/ρ₀ − 1 and neighbours excluding self (two significant digits).
     let cases = [
         (Lattice::Line, 32, 1.8e-3, 4),
         (Lattice::Square, 32, -2.4e-4, 20),

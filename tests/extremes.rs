@@ -1,4 +1,4 @@
-//! The extremes (issue 8): anisotropy ratios, conductivity contrast, disorder and neighbour
+//! The extremes: anisotropy ratios, conductivity contrast, disorder and neighbour
 //! number, tiny particle counts, field scaling, and the tool's detection of growing modes.
 #![allow(clippy::needless_range_loop)]
 
@@ -207,8 +207,8 @@ fn a_step_of_1e8_in_t_stays_bounded() {
 
 #[test]
 fn growing_modes_are_detected_and_reported() {
-    // Español–Revenga with K = x̂x̂ on a square lattice (SPEC §3.2, §8) and the direct operator
-    // even with K = I on a perfect cubic lattice at h_fact 1.2 (λ_max ≈ +0.22 k/h², SPEC §3.3)
+    // Español–Revenga with K = x̂x̂ on a square lattice (docs/theory.md §3.2, §8) and the direct operator
+    // even with K = I on a perfect cubic lattice at h_fact 1.2 (λ_max ≈ +0.22 k/h², docs/theory.md §3.3)
     // have growing modes: a run must say so with the growth figure. 2FD must not warn.
     let cases = [
         ("espanol_revenga", 2, "[[1.0, 0.0], [0.0, 0.0]]", true),

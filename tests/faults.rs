@@ -1,4 +1,4 @@
-//! Faults (issue 8): a SIGKILL that lands inside a snapshot write, an output file system that
+//! Faults: a SIGKILL that lands inside a snapshot write, an output file system that
 //! refuses to grow (disk full), and a field that overflows to Inf mid-run. Each must leave every
 //! earlier snapshot readable, stop with a clear message and a non-zero status, and (for the
 //! kill) resume to the same files as an uninterrupted run.

@@ -171,7 +171,7 @@ fn steps_of_1e3_and_1e4_times_the_limit_conserve_energy_and_never_grow_l2() {
         let mut rng = SplitMix64::new(4);
         let t: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
         let limit = 2.0 / estimate(&mut sys, &t, 80).unwrap().radius;
-        // Issue 8 asks for 1e4× the explicit limit; 1e3× is the issue 5 figure.
+        // No growth up to 1e4× the explicit limit; 1e3× is where the Jacobi-CG figures were taken.
         for (factor, theta) in [(1e3, 1.0), (1e3, 0.5), (1e4, 1.0), (1e4, 0.5)] {
             let dt = factor * limit;
             let opts = ImplicitOptions {
@@ -250,7 +250,7 @@ fn backward_euler_with_brookshaw_has_a_maximum_principle() {
         }
         println!("Brookshaw backward Euler at dt = {factor} × explicit limit: after 20 steps T ∈ [{lo:.3e}, {hi:.3e}]");
     }
-    // 2FD is not monotone (SPEC §3.4): the same spike undershoots, which the test shows is
+    // 2FD is not monotone (docs/theory.md §3.4): the same spike undershoots, which the test shows is
     // specific to Brookshaw's M-matrix.
     let mut sys = system(&p, OperatorName::TwoFirstDerivatives, iso(&p));
     let mut tt = vec![0.0; p.set.len()];
@@ -369,7 +369,7 @@ fn automatic_choice_falls_back_to_cg_when_the_factor_would_fill_in() {
 
 #[test]
 fn espanol_revenga_growth_is_flagged_and_failures_name_the_solver() {
-    // Strongly anisotropic ER has growing modes (SPEC §3.2): on the square lattice with
+    // Strongly anisotropic ER has growing modes (docs/theory.md §3.2): on the square lattice with
     // K = x̂x̂ᵀ, λ₊ ≈ +20 against λ_min ≈ −370 (measured with 200 Lanczos steps).
     let p = prepared(Lattice::Square, 20, 0.0, 0, KernelName::M4, 1.2);
     let k = Conductivity::constant_tensor(p.set.len(), field_aligned(1.0, 0.0, [1.0, 0.0, 0.0], 2))

@@ -1,4 +1,4 @@
-//! Kernel invariants (SPEC §2), in every dimension and for every kernel.
+//! Kernel invariants (docs/theory.md §2), in every dimension and for every kernel.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, FileFailurePersistence};
@@ -10,7 +10,7 @@ use std::f64::consts::PI;
 
 const EPS: f64 = f64::EPSILON;
 
-/// C_ν from SPEC §2 (closed forms), an independent check of the quadrature.
+/// C_ν from docs/theory.md §2 (closed forms), an independent check of the quadrature.
 fn table(k: KernelName, dim: usize) -> f64 {
     use KernelName::*;
     let e9 = (-9.0f64).exp();
@@ -107,7 +107,7 @@ fn moments<K: Kernel>(dim: usize) {
     });
     let (tol_w, want_xdw, tol_xdw) = if K::NAME == KernelName::Gaussian {
         // The truncated Gaussian is renormalised (∫W = 1 exactly) but jumps at q = 3, so the
-        // integration by parts behind ∫ x ∂W/∂x = −1 misses the boundary term (SPEC §2).
+        // integration by parts behind ∫ x ∂W/∂x = −1 misses the boundary term (docs/theory.md §2).
         (1e-13, [-0.9996, -0.9989, -0.9975][dim - 1], 1e-4)
     } else {
         (1e-13, -1.0, 1e-12)

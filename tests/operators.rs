@@ -1,4 +1,4 @@
-//! Property tests of the four operators (issue 3): fast vs reference, conservation, 2FD
+//! Property tests of the four operators: fast vs reference, conservation, 2FD
 //! stability, signs, exactness on constant and linear fields, sine-mode eigenvalues.
 // Index loops over particles read like the sums they check.
 #![allow(clippy::needless_range_loop)]
@@ -414,7 +414,7 @@ fn field_across_the_gradient_does_not_conduct_with_2fd() {
 
 #[test]
 fn azimuthal_tensor_conducts_along_phi_not_r() {
-    // SPEC §9: the ring needs φ̂φ̂ᵀ. With T = T(r), 2FD's rate away from the axis is small
+    // docs/theory.md §9: the ring needs φ̂φ̂ᵀ. With T = T(r), 2FD's rate away from the axis is small
     // against the isotropic rate of the same κ and falls as the lattice is refined.
     let kernel = KernelName::M4;
     let mut previous = f64::INFINITY;

@@ -1,4 +1,4 @@
-//! The physics layers (SPEC §4) against exact cases: flux-limited radiation diffusion with
+//! The physics layers (docs/theory.md §4) against exact cases: flux-limited radiation diffusion with
 //! λ = 1/3 and constant opacity is a linear sine decay; the dust fraction at constant ρ and
 //! t_s is porous-medium diffusion.
 
@@ -49,7 +49,7 @@ fn levermore_pomraning_limits() {
 fn radiation_with_lambda_one_third_decays_a_sine_mode() {
     // de/dt = ρ⁻¹∇·(D∇E), E = ρe, D = c/(3κρ): with constant ρ and κ a sine E decays at
     // D k²/ρ. The layer's D fed to 2FD must reproduce 2FD's own lattice rate for that mode
-    // (SPEC §8) to round-off, and the continuum rate to 2FD's c (kh)² error.
+    // (docs/theory.md §8) to round-off, and the continuum rate to 2FD's c (kh)² error.
     let p = prepared(Lattice::Square, 64, 0.0, 0, KernelName::M4, 1.2);
     let (c, kappa) = (1.0, 50.0);
     let rho = p.set.rho[0];

@@ -1,4 +1,4 @@
-//! Scenes that cannot fit (issue 17): refused with exit 2 before anything is allocated or
+//! Scenes that cannot fit: refused with exit 2 before anything is allocated or
 //! written, naming the key and the figures; warnings for what will run but not as meant; the
 //! estimates against what the runs measure.
 

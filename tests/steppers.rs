@@ -1,4 +1,4 @@
-//! Time integration (issue 4): orders of the explicit integrators and RKL2 against the
+//! Time integration: orders of the explicit integrators and RKL2 against the
 //! semi-discrete exact solution of a lattice eigenmode (which separates time error from space
 //! error), and the spectral-radius estimate against the exact spectrum of a perfect lattice.
 
@@ -145,7 +145,7 @@ fn spectral_radius_estimate_is_close_below_the_exact_one() {
                 "{l} {op}: estimate above the spectrum ({ratio})"
             );
             assert!(ratio > 0.97, "{l} {op}: estimate too low ({ratio})");
-            // 2FD and Brookshaw have no positive eigenvalue (SPEC §8).
+            // 2FD and Brookshaw have no positive eigenvalue (docs/theory.md §8).
             if op != OperatorName::EspanolRevenga {
                 assert!(
                     est.lambda_max <= 1e-10 * exact,

@@ -1,5 +1,5 @@
 //! Gaussian exp(−q²) truncated at q = 3. It does not vanish at the cut
-//! (W(3)/W(0) = e⁻⁹ ≈ 1.2e-4), so its invariants hold only to ~1e-3 (SPEC §2).
+//! (W(3)/W(0) = e⁻⁹ ≈ 1.2e-4), so its invariants hold only to ~1e-3 (docs/theory.md §2).
 
 use super::{Kernel, KernelName};
 

@@ -2,7 +2,7 @@
 //!
 //! Every kernel gives its shape f, f', f'' in two forms:
 //! - the **reference** form ([`Kernel::f`], [`Kernel::df`], [`Kernel::d2f`]): the piecewise
-//!   formula as written in SPEC §2, one `q` at a time, with branches;
+//!   formula as written in docs/theory.md §2, one `q` at a time, with branches;
 //! - the **fast** form ([`Kernel::f_fast`], …): branch-free (selects and `max` only), so that a
 //!   loop over a fixed-size lane array of `q` values compiles to SIMD instructions
 //!   (see [`batch`]).

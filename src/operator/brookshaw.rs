@@ -1,4 +1,4 @@
-//! Brookshaw (1985) / Cleary & Monaghan (1999), isotropic K = k I (SPEC §3.1):
+//! Brookshaw (1985) / Cleary & Monaghan (1999), isotropic K = k I (docs/theory.md §3.1):
 //! du_a/dt = Σ_b m_b/(ρ_a ρ_b) · 2 k̄_ab (T_a − T_b) F̄_ab / r.
 //! Every pair coefficient is ≤ 0 (F ≤ 0): heat flows from hot to cold pair by pair.
 

@@ -1,4 +1,4 @@
-//! Direct second derivative with the kernel Hessian (SPEC §3.3), W_ab = W(r_ab, h_a):
+//! Direct second derivative with the kernel Hessian (docs/theory.md §3.3), W_ab = W(r_ab, h_a):
 //! ρ_a du_a/dt = (Σ_b V_b (K_b − K_a)·∇_a W_ab)·(Σ_b V_b (T_b − T_a) ∇_a W_ab)
 //!             + Σ_b V_b (T_b − T_a) K_a : ∇∇W_ab,
 //! with K:∇∇W = W'' r̂·K·r̂ + (F/r)(tr K − r̂·K·r̂). Not pairwise antisymmetric (energy is not

@@ -1,4 +1,4 @@
-//! Español & Revenga (2003) anisotropic second derivative (SPEC §3.2):
+//! Español & Revenga (2003) anisotropic second derivative (docs/theory.md §3.2):
 //! du_a/dt = Σ_b m_b/(ρ_a ρ_b) [(ν+2) r̂·K̄·r̂ − tr K̄] (T_a − T_b) F̄_ab / r, K̄ = (K_a + K_b)/2.
 //! For K = kI it is Brookshaw's operator; for strong anisotropy the bracket changes sign for
 //! pairs far from the field direction, which conduct from cold to hot.

@@ -63,13 +63,13 @@ use std::str::FromStr;
 /// The operators a scene can name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum OperatorName {
-    /// Brookshaw / Cleary–Monaghan, isotropic K only (SPEC §3.1).
+    /// Brookshaw / Cleary–Monaghan, isotropic K only (docs/theory.md §3.1).
     Brookshaw,
-    /// Español–Revenga anisotropic second derivative (SPEC §3.2).
+    /// Español–Revenga anisotropic second derivative (docs/theory.md §3.2).
     EspanolRevenga,
-    /// Direct second derivative with the kernel Hessian (SPEC §3.3).
+    /// Direct second derivative with the kernel Hessian (docs/theory.md §3.3).
     DirectSecondDerivative,
-    /// Two first derivatives, the paper's method (SPEC §3.4).
+    /// Two first derivatives, the paper's method (docs/theory.md §3.4).
     TwoFirstDerivatives,
 }
 
@@ -108,7 +108,7 @@ impl OperatorName {
         }
     }
 
-    /// The property table (SPEC §3).
+    /// The property table (docs/theory.md §3).
     pub fn properties(self) -> Properties {
         use OperatorName::*;
         Properties {
@@ -478,7 +478,7 @@ pub(crate) fn parallel<T: Send>(out: &mut [T], chunk: impl Fn(usize, &mut [T]) +
 }
 
 /// The diagonal A_aa = Σ_b c_ab of the pairwise operators (du_a/dt = Σ_b c_ab (T_a − T_b)),
-/// reference kernel forms: the monotone forward-Euler step is dt ≤ 1/max_a |A_aa| (SPEC §3.1).
+/// reference kernel forms: the monotone forward-Euler step is dt ≤ 1/max_a |A_aa| (docs/theory.md §3.1).
 /// `None` for the operators that are not a sum of pair coefficients (direct, 2FD).
 pub fn pair_diagonal(op: OperatorName, ctx: &Context) -> Result<Option<Vec<f64>>> {
     check(op, ctx)?;

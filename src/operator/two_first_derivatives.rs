@@ -1,10 +1,10 @@
-//! Two first derivatives (SPEC §3.4), the paper's recommended method:
+//! Two first derivatives (docs/theory.md §3.4), the paper's recommended method:
 //! 1. G_a = 1/(Ω_a ρ_a) Σ_b m_b (T_b − T_a) ∇_a W_ab(h_a);
 //! 2. Q_a = K_a G_a;
 //! 3. du_a/dt = Σ_b m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)].
 //!
 //! Steps 1 and 3 are negative adjoints in ⟨f, g⟩ = Σ V f g, so Σ m T du/dt = −Σ V G·K·G ≤ 0.
-//! (The poster writes ∇_b W_ab in the second term; it must be ∇_a W_ab(h_b), SPEC §9.)
+//! (The poster writes ∇_b W_ab in the second term; it must be ∇_a W_ab(h_b), docs/theory.md §9.)
 
 use super::{parallel, serial, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::apply;

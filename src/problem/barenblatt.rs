@@ -1,17 +1,17 @@
-//! Porous-medium (nonlinear) diffusion: the Barenblatt solution (SPEC §6.6).
+//! Porous-medium (nonlinear) diffusion: the Barenblatt solution (docs/theory.md §6.6).
 //!
 //! ∂T/∂t = ∇·(η T ∇T) (K = η max(T, 0), ρ c_v = 1) in ν = `dim` dimensions, r = |x|:
 //!
 //! T = max(0, A s^{−ν/(ν+2)} − r²/s),  s = 2(ν+2) η t + B.
 //!
-//! **Derivation** (re-done here, as the SPEC asks). Try T = a(t) − b(t) r². Then
+//! **Derivation** (re-done here; docs/theory.md §6.6). Try T = a(t) − b(t) r². Then
 //! T∇T = −2b r (a − b r²) r̂ and, with ∇·(f r̂) = r^{1−ν} d(r^{ν−1} f)/dr,
 //! ∇·(η T ∇T) = η [−2νab + 2(ν+2) b² r²]. Matching ∂T/∂t = a' − b' r²:
 //! - r²: b' = −2(ν+2)η b², so 1/b = 2(ν+2)η t + B = s, i.e. b = 1/s;
 //! - r⁰: a' = −2νη a/s; with ds = 2(ν+2)η dt this is d ln a = −(ν/(ν+2)) d ln s, so
 //!   a = A s^{−ν/(ν+2)}.
 //!
-//! The SPEC's form is therefore right (3D: A (10ηt + B)^{−3/5} − r²/(10ηt + B)). Where the
+//! The closed form of docs/theory.md §6.6 is therefore right (3D: A (10ηt + B)^{−3/5} − r²/(10ηt + B)). Where the
 //! parabola is negative T = 0, and the kink at the front carries zero flux (T∇T = 0 there), so
 //! the clipped profile is the weak solution.
 //!
@@ -123,7 +123,7 @@ mod tests {
 
     #[test]
     fn three_d_form_of_the_spec() {
-        // SPEC's explicit 3D form A (10ηt + B)^{−3/5} − r²/(10ηt + B): same up to round-off of
+        // The explicit 3D form of docs/theory.md §6.6, A (10ηt + B)^{−3/5} − r²/(10ηt + B): same up to round-off of
         // powf (a few ulps of values ≤ 2).
         let (eta, a, b): (f64, f64, f64) = (0.3, 2.0, 0.5);
         for &t in &[0.0, 0.2, 4.0] {

@@ -1,4 +1,4 @@
-//! Perpendicular numerical diffusion on circular field lines, "loops" (SPEC §6.5).
+//! Perpendicular numerical diffusion on circular field lines, "loops" (docs/theory.md §6.5).
 //!
 //! Box [−1, 1]², b = φ̂, κ_∥ = 1, κ_⊥ = 0, T = 1 + 0.1 exp(−(r − r₀)²/(2σ²)) (r in the x–y
 //! plane; standard r₀ = 0.5, σ = 0.1). T is constant along every field line, so the exact

@@ -1,4 +1,4 @@
-//! Test problems with exact solutions (SPEC §6).
+//! Test problems with exact solutions (docs/theory.md §6).
 //!
 //! Every function here is a pure function of position and time: no particles, no crate state.
 //! Positions are `[f64; 3]` with the unused components zero; where the dimension matters it is

@@ -1,4 +1,4 @@
-//! Gaussian pulse diffusing only along a fixed field direction (SPEC §6.3).
+//! Gaussian pulse diffusing only along a fixed field direction (docs/theory.md §6.3).
 //!
 //! T = T₀ + A exp(−|x − c|²/σ²) at t = 0, centred at the box centre c, with K = κ b bᵀ
 //! (κ_⊥ = 0). Writing x − c = ξ b + p with p ⊥ b (b a unit vector), only ξ diffuses:

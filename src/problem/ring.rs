@@ -1,5 +1,5 @@
 //! Diffusion along circular field lines: the ring of Parrish & Stone (2005) and Sharma &
-//! Hammett (2007), AthenaPK convention (SPEC §6.4).
+//! Hammett (2007), AthenaPK convention (docs/theory.md §6.4).
 //!
 //! Periodic box [−1, 1]², b = φ̂, κ_∥ = 0.01, κ_⊥ = 0. Initially T = 12 in the patch
 //! 0.5 < r < 0.7, |φ| < π/12 (φ = atan2(y, x)), T = 10 elsewhere. With K = κ φ̂φ̂ᵀ,

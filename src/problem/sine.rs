@@ -1,4 +1,4 @@
-//! Sine mode under a constant conductivity tensor (SPEC §6.1).
+//! Sine mode under a constant conductivity tensor (docs/theory.md §6.1).
 //!
 //! For ρ c_v ∂T/∂t = ∇·(K∇T) with constant K, the mode T = T₀ + A sin(k·x) is an eigenfunction:
 //! ∇·(K∇ sin(k·x)) = −(k·K·k) sin(k·x), so

@@ -1,4 +1,4 @@
-//! Angled slab on the periodic line (SPEC §6.2, AthenaPK `aniso_therm_cond_step` convention).
+//! Angled slab on the periodic line (docs/theory.md §6.2, AthenaPK `aniso_therm_cond_step` convention).
 //!
 //! Periodic x ∈ [−1, 1), T = 12 for 0 < x ≤ 1 and 10 otherwise, K = κ b bᵀ with b at angle θ to
 //! x. T depends on x only, so ∇·(K∇T) = κ b_x² ∂²T/∂x² = κ cos²θ ∂²T/∂x²: the step diffuses
@@ -63,7 +63,7 @@ fn erf_diff(hi: f64, lo: f64) -> f64 {
 /// Initial step: 12 for 0 < x ≤ 1, 10 for −1 < x ≤ 0, extended with period 2.
 ///
 /// On the periodic line x = −1 and x = 1 are the same point; this function wraps x into
-/// (−1, 1] so that the hot interval is the half-open (0, 1] of the SPEC, and x = −1 (≡ 1)
+/// (−1, 1] so that the hot interval is the half-open (0, 1] of docs/theory.md §6.2, and x = −1 (≡ 1)
 /// is hot. (A lattice of 2N evenly spaced points then has exactly N hot ones.)
 pub fn initial(x: f64) -> f64 {
     if wrap_upper(x) > 0.0 {
@@ -102,7 +102,7 @@ pub fn exact(x: f64, t: f64, kappa: f64, theta_rad: f64) -> f64 {
 }
 
 /// AthenaPK's three-term form 11 + erf(x/w) − erf((x−1)/w) − erf((x+1)/w) (not periodic;
-/// kept for the comparison in the SPEC). w = 0 returns [`initial`].
+/// kept for the comparison in docs/theory.md §6.2). w = 0 returns [`initial`].
 pub fn athena_three_term(x: f64, t: f64, kappa: f64, theta_rad: f64) -> f64 {
     let c = theta_rad.cos();
     let cos2 = if c.abs() < COS_ZERO { 0.0 } else { c * c };

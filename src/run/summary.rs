@@ -79,7 +79,7 @@ pub struct Summary {
     pub lambda_max: Option<f64>,
     /// The stable explicit step 2/ρ(A) (forward Euler and RK2).
     pub dt_stable: Option<f64>,
-    /// The paper's C h²/κ_max for comparison (SPEC §5).
+    /// The paper's C h²/κ_max for comparison (docs/theory.md §5).
     pub dt_paper: Option<f64>,
     /// RKL2 stages per super-step (last one).
     #[serde(skip_serializing_if = "Option::is_none")]

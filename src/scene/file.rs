@@ -1,4 +1,4 @@
-//! The TOML scene contract (issue 4), exactly as a user writes it. Every key is optional
+//! The TOML scene contract, exactly as a user writes it. Every key is optional
 //! except `name`, `dim` and `problem`: the problem preset fills what is missing.
 //! Unknown keys are refused (`deny_unknown_fields`), so a typo never silently does nothing.
 

@@ -1,4 +1,4 @@
-//! Problem presets (SPEC §6): each sets the default box, lattice, resolution, conductivity,
+//! Problem presets (docs/theory.md §6): each sets the default box, lattice, resolution, conductivity,
 //! end time and initial field, and knows its exact solution.
 //!
 //! | preset | dims | box | K | t_end |

@@ -248,7 +248,7 @@ impl ProblemSpec {
     }
 
     /// The field errors are measured against at `t`: the exact solution, except for the ring,
-    /// whose errors are against the grid studies' step reference (SPEC §6.4).
+    /// whose errors are against the grid studies' step reference (docs/theory.md §6.4).
     pub fn error_reference(
         &self,
         x: [f64; 3],

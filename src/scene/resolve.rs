@@ -232,7 +232,7 @@ fn conductivity(
     };
     let mean = if matches!(conductivity, ConductivitySpec::PorousMedium { .. }) && c.mean.is_none()
     {
-        Mean::Arithmetic // the harmonic mean freezes a porous-medium front (SPEC §6.6)
+        Mean::Arithmetic // the harmonic mean freezes a porous-medium front (docs/theory.md §6.6)
     } else {
         mean
     };

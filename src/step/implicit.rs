@@ -1,4 +1,4 @@
-//! The implicit θ-method (SPEC §5) on the assembled operator matrix:
+//! The implicit θ-method (docs/theory.md §5) on the assembled operator matrix:
 //! (C − θ dt L) T^{n+1} = (C + (1−θ) dt L) T^n, θ = 1 backward Euler, θ = ½ Crank–Nicolson,
 //! C = diag(m c_v), L from [`crate::assemble`].
 //!
@@ -146,7 +146,7 @@ pub struct StepReport {
     /// Whether the matrix was (re)factorised in this step.
     pub factorised: bool,
     /// θ dt is within 10% of 1/λ₊ (λ₊ > 0 the largest growing rate): C − θ dt L is nearly
-    /// singular there, and beyond it the step hides the growth (SPEC §5).
+    /// singular there, and beyond it the step hides the growth (docs/theory.md §5).
     pub near_singular: bool,
 }
 

@@ -1,4 +1,4 @@
-//! The stable explicit step from the operator itself (SPEC §5): its spectral radius on the
+//! The stable explicit step from the operator itself (docs/theory.md §5): its spectral radius on the
 //! actual particle set, estimated with a few dozen rate evaluations.
 //!
 //! For the symmetric operators (Brookshaw, Español–Revenga, 2FD) A = C⁻¹L is self-adjoint in
@@ -180,7 +180,7 @@ pub fn tridiagonal_extremes(a: &[f64], b: &[f64]) -> (f64, f64) {
     (bisect(0), bisect(n - 1))
 }
 
-/// The paper's explicit step coefficients C in dt = C h²/κ_max (SPEC §5), by operator and
+/// The paper's explicit step coefficients C in dt = C h²/κ_max (docs/theory.md §5), by operator and
 /// dimension, reported beside the measured step.
 pub fn paper_coefficient(op: crate::operator::OperatorName, dim: usize) -> f64 {
     use crate::operator::OperatorName::*;

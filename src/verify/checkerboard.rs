@@ -1,6 +1,6 @@
 //! Study 7, the checkerboard mode: T = cos(π (x + y [+ z]) / dx) at the cell centres, ±1 on alternate particles of a
 //! square or cubic lattice. 2FD differences T over 2 dx first, and sin(π n) = 0 on every lattice
-//! vector, so on a perfect lattice its gradient — and so its decay — is exactly zero (SPEC §8):
+//! vector, so on a perfect lattice its gradient — and so its decay — is exactly zero (docs/theory.md §8):
 //! a null mode that neither a larger h_fact nor time stepping removes. Artificial conductivity
 //! (Price 2008) damps it; particle disorder breaks the exact cancellation.
 //!

@@ -1,4 +1,4 @@
-//! `neighbour_classes` (study 3, SPEC §7): which neighbours of a perfect lattice lie inside the
+//! `neighbour_classes` (study 3, docs/theory.md §7): which neighbours of a perfect lattice lie inside the
 //! support R h as h_fact changes, split by class — the number of non-zero Cartesian components
 //! of r_ab (one: along an axis; two: in a coordinate plane; three: off every plane).
 //!

@@ -1,14 +1,14 @@
 //! Study 6, convergence on particle sets (kind `convergence`): unlike `sine_accuracy`, which
 //! uses exact lattice sums, this builds the particles at each resolution (perfect or jittered
 //! lattice), solves ρ, h, Ω, evaluates the operator's rate once and compares du/dt with the
-//! exact ∇·(K∇T)/ρ_a, ρ_a the summation density of each particle (SPEC §8: compared with ρ₀
+//! exact ∇·(K∇T)/ρ_a, ρ_a the summation density of each particle (docs/theory.md §8: compared with ρ₀
 //! the rate carries ρ₀/ρ − 1 on top).
 //!
 //! Problems (`params.problem`):
 //! - `sine` (default): T = sin(k·x), k = 2π (wave) on the unit periodic box (`wave` integer
 //!   wave numbers, default [1, 0, 0]); K = I, or K = b bᵀ with b at `angle_deg` in the x–y
 //!   plane. Exact du/dt = −(k·K·k) T/ρ_a.
-//! - `manufactured` (SPEC §6.8): K = k(x) I with k = 1 + A sin(2πx) (1D) or
+//! - `manufactured` (docs/theory.md §6.8): K = k(x) I with k = 1 + A sin(2πx) (1D) or
 //!   1 + A sin(2πx) cos(2πy) (2D, 3D), A = `amplitude` (default 0.5),
 //!   T = Σ_d sin(2π x_d) over the dimensions; ∇·(k∇T) = ∇k·∇T + k ΔT in closed form.
 //!   Brookshaw averages k over a pair with `mean` (harmonic, default, or arithmetic); 2FD uses

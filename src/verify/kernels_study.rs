@@ -1,7 +1,7 @@
 //! Study 1, kernels.
 //!
 //! - `kernel_shapes`: each kernel's dimensionless W h^ν = C_ν f(q), F h^(ν+1) = C_ν f′ and
-//!   W″ h^(ν+2) = C_ν f″ (SPEC §2) as series `f`, `df`, `d2f` against q, and the same as
+//!   W″ h^(ν+2) = C_ν f″ (docs/theory.md §2) as series `f`, `df`, `d2f` against q, and the same as
 //!   `f_r2`, `df_r2`, `d2f_r2` against r/s with s² = ⟨r²⟩ (ordinates scaled by s^ν, s^(ν+1),
 //!   s^(ν+2)), so that kernels are compared at equal width. Metrics: `r2_KERNEL_Nd` = ⟨q²⟩ in
 //!   N = 1, 2, 3 dimensions and `centre_KERNEL` = σ₀² = −f(0)/f″(0). Params: dim (default 3),

@@ -5,7 +5,7 @@
 //! - `scene`: runs a scene file (`params.scene`, relative to the repository) and yields every
 //!   number of its summary (l1, l2, linf, field_min, energy_rel_drift, e_leak, kappa_ratio, …).
 //! - `sine_accuracy`: the relative error of an operator's sine-mode rate on a perfect lattice
-//!   (lattice sums, SPEC §8) over wavelengths of 64…4096 spacings, fitted as
+//!   (lattice sums, docs/theory.md §8) over wavelengths of 64…4096 spacings, fitted as
 //!   floor + c (kh)² + d (kh)⁴; yields `floor`, `c`, `order` (from the two finest points) and
 //!   `floor_minus_omega` (floor − (Ω − 1)); for isotropic K also `c_continuum`, the
 //!   lattice-free value of c (−α⟨q²⟩/ν, α = 1/4, 1/2, 1 for Brookshaw/ER, direct, 2FD), and
@@ -15,7 +15,7 @@
 //! - `spectrum`: the exact spectrum of an operator on a perfect periodic lattice (every λ(k) on
 //!   the reciprocal grid of `n` cells a side); yields `lambda_min`, `lambda_max`,
 //!   `growth_ratio` = λ_max/|λ_min| and the forward-Euler coefficient
-//!   `c_dt` = 2/|λ_min| · κ/(ρ c_v h²) (SPEC §5). Params as for sine_accuracy, plus `n`.
+//!   `c_dt` = 2/|λ_min| · κ/(ρ c_v h²) (docs/theory.md §5). Params as for sine_accuracy, plus `n`.
 
 use super::measured::{Output, Series, Style};
 use super::params::{self, number, text};
@@ -205,7 +205,7 @@ pub struct Bounds {
     pub lambda_max: f64,
     /// λ_max/|λ_min|.
     pub growth_ratio: f64,
-    /// Forward-Euler C = 2/|λ_min| · κ/(ρ c_v h²) (SPEC §5).
+    /// Forward-Euler C = 2/|λ_min| · κ/(ρ c_v h²) (docs/theory.md §5).
     pub c_dt: f64,
 }
 
