@@ -1,0 +1,307 @@
+//! The timed stages: each builds what it measures once, then times the fast path and, when
+//! asked, the reference path in the same process.
+
+use super::{flops_per_pair, time, BenchOptions, Row, Stage, MAX_FACTOR_ENTRIES};
+use crate::assemble::{capacity, operator_matrix};
+use crate::conductivity::Conductivity;
+use crate::density::{solve_density, DensityOptions};
+use crate::error::{Error, Result};
+use crate::kernel::batch::{eval_fast, eval_reference, ShapeValues};
+use crate::kernel::with_kernel;
+use crate::neighbours::{brute_force, cell_list, distance2, Criterion};
+use crate::operator::{limited_rate, rate, Context, OperatorName, Rates};
+use crate::particles::{LatticeSpec, ParticleSet};
+use crate::setup::Prepared;
+use crate::step::explicit::{step, Integrator, Workspace};
+use crate::step::Diffusion;
+use crate::CodePath;
+
+/// The rows of one stage at one size.
+pub(super) fn stage_rows(
+    opts: &BenchOptions,
+    stage: Stage,
+    spec: &LatticeSpec,
+    p: &Prepared,
+    rows: &mut Vec<Row>,
+) -> Result<()> {
+    let n = p.set.len();
+    let pairs = p.neighbours.pairs();
+    let row = |what: String, fast: f64, reference: Option<f64>, flops: Option<f64>| Row {
+        stage,
+        what,
+        n,
+        pairs,
+        fast,
+        reference,
+        flops_per_pair: flops,
+    };
+    let dim = p.set.dim();
+    let k = Conductivity::isotropic(n, dim, 1.0)?;
+    let ctx = Context::new(&p.set, &p.neighbours, opts.kernel, &k);
+    let t: Vec<f64> = (0..n)
+        .map(|a| (std::f64::consts::TAU * p.set.pos[0][a]).sin())
+        .collect();
+    match stage {
+        Stage::Kernel => {
+            // The q of every pair, as the operators see them.
+            let q: Vec<f64> = (0..n)
+                .flat_map(|a| {
+                    let set = &p.set;
+                    p.neighbours
+                        .of(a)
+                        .iter()
+                        .map(move |&b| distance2(set, a, b as usize).sqrt() / set.h[a])
+                })
+                .collect();
+            let mut out = ShapeValues::zeros(q.len());
+            let (fast, reference) = with_kernel!(opts.kernel, K => (
+                time(opts.runs, || { eval_fast::<K>(std::hint::black_box(&q), &mut out); Ok(()) })?,
+                if opts.reference {
+                    Some(time(opts.runs, || { eval_reference::<K>(std::hint::black_box(&q), &mut out); Ok(()) })?)
+                } else { None },
+            ));
+            rows.push(row(
+                format!("{} f, f′, f″ (1 thread)", opts.kernel),
+                fast,
+                reference,
+                None,
+            ));
+        }
+        Stage::Neighbours => {
+            let c = Criterion::Symmetric {
+                kernel_radius: opts.kernel.radius(),
+            };
+            let fast = time(opts.runs, || cell_list(&p.set, c).map(|_| ()))?;
+            let reference = if opts.reference && n <= 20_000 {
+                Some(time(opts.runs.min(3), || {
+                    brute_force(&p.set, c).map(|_| ())
+                })?)
+            } else {
+                None
+            };
+            rows.push(row(
+                "cell list (reference: all pairs)".into(),
+                fast,
+                reference,
+                None,
+            ));
+        }
+        Stage::Density => {
+            let (fresh, _) = spec.build()?;
+            let mut order: ParticleSet = fresh;
+            order.sort_by_cell(opts.kernel.radius() * p.set.h[0]);
+            let solve = |path: CodePath| {
+                let mut s = order.clone();
+                solve_density(&mut s, opts.kernel, &DensityOptions::new(opts.hfact), path)
+                    .map(|_| ())
+            };
+            let fast = time(opts.runs, || solve(CodePath::Fast))?;
+            let reference = if opts.reference {
+                Some(time(opts.runs.min(3), || solve(CodePath::Reference))?)
+            } else {
+                None
+            };
+            rows.push(row(
+                "ρ, h, Ω and the final list".into(),
+                fast,
+                reference,
+                None,
+            ));
+        }
+        Stage::Rate => {
+            for &op in &opts.operators {
+                let mut out = Rates::new(n);
+                let fast = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
+                let reference = if opts.reference {
+                    Some(time(opts.runs, || {
+                        rate(op, CodePath::Reference, &ctx, &t, &mut out)
+                    })?)
+                } else {
+                    None
+                };
+                rows.push(row(
+                    op.to_string(),
+                    fast,
+                    reference,
+                    Some(flops_per_pair(op)),
+                ));
+            }
+        }
+        Stage::Assembly => {
+            for &op in &opts.operators {
+                let fast = time(opts.runs, || {
+                    operator_matrix(op, CodePath::Fast, &ctx).map(|_| ())
+                })?;
+                let reference = if opts.reference {
+                    Some(time(opts.runs.min(3), || {
+                        operator_matrix(op, CodePath::Reference, &ctx).map(|_| ())
+                    })?)
+                } else {
+                    None
+                };
+                rows.push(row(op.to_string(), fast, reference, None));
+            }
+        }
+        Stage::Implicit => {
+            for &op in &opts.operators {
+                if !op.properties().negative_semidefinite {
+                    continue; // Cholesky needs C − dt L SPD: Brookshaw and 2FD
+                }
+                let l = operator_matrix(op, CodePath::Fast, &ctx)?.l;
+                let cap = capacity(&ctx);
+                // dt = 100 × a forward-Euler limit estimated from the diagonal (Gershgorin).
+                let diag = l.diagonal();
+                let rho = diag
+                    .iter()
+                    .zip(&cap)
+                    .map(|(d, c)| 2.0 * d.abs() / c)
+                    .fold(0.0, f64::max);
+                let a = l
+                    .diagonal_plus_scaled(&cap, -100.0 * 2.0 / rho)
+                    .map_err(Error::Solve)?;
+                let predicted = sph_sparse::Cholesky::analyse(&a)
+                    .map_err(Error::Solve)?
+                    .factor_nnz();
+                if predicted > MAX_FACTOR_ENTRIES {
+                    // 3D fill grows ~N^(4/3) and its cost ~N^2: say so instead of timing it.
+                    rows.push(row(
+                        format!("{op} Cholesky factor (skipped: {predicted} entries predicted)"),
+                        f64::NAN,
+                        None,
+                        None,
+                    ));
+                    continue;
+                }
+                let mut factor = None;
+                let tf = time(opts.runs.min(3), || {
+                    factor = Some(sph_sparse::Cholesky::factor(&a).map_err(Error::Solve)?);
+                    Ok(())
+                })?;
+                let factor = factor.expect("timed at least once");
+                let ts = time(opts.runs, || {
+                    std::hint::black_box(factor.solve(&t));
+                    Ok(())
+                })?;
+                rows.push(row(
+                    format!("{op} Cholesky factor ({} entries)", factor.factor_nnz()),
+                    tf,
+                    None,
+                    None,
+                ));
+                rows.push(row(format!("{op} solve with the factor"), ts, None, None));
+            }
+        }
+        Stage::Step => {
+            for &op in &opts.operators {
+                let mut sys = Diffusion::fixed(
+                    op,
+                    CodePath::Fast,
+                    &p.set,
+                    &p.neighbours,
+                    opts.kernel,
+                    k.clone(),
+                );
+                let mut ws = Workspace::new(n);
+                let mut tt = t.clone();
+                let fast = time(opts.runs, || {
+                    step(&mut sys, Integrator::Rk2, &mut tt, 1e-9, &mut ws)
+                })?;
+                rows.push(row(
+                    format!("{op} RK2 step"),
+                    fast,
+                    None,
+                    Some(2.0 * flops_per_pair(op)),
+                ));
+            }
+        }
+        Stage::Monotone => monotone_rows(opts, p, &row, rows)?,
+    }
+    Ok(())
+}
+
+/// The monotone stage: a step T = 10 + 2 (x > 0) with K = b bᵀ at 30° (κ_⊥ = 0).
+fn monotone_rows(
+    opts: &BenchOptions,
+    p: &Prepared,
+    row: &dyn Fn(String, f64, Option<f64>, Option<f64>) -> Row,
+    rows: &mut Vec<Row>,
+) -> Result<()> {
+    let op = OperatorName::TwoFirstDerivatives;
+    let (n, dim) = (p.set.len(), p.set.dim());
+    let th = 30f64.to_radians();
+    let k = Conductivity::constant_tensor(
+        n,
+        crate::conductivity::field_aligned(1.0, 0.0, [th.cos(), th.sin(), 0.0], dim),
+    )?;
+    let ctx = Context::new(&p.set, &p.neighbours, opts.kernel, &k);
+    let t: Vec<f64> = (0..n)
+        .map(|a| 10.0 + 2.0 * ((p.set.pos[0][a] > 0.0) as u8 as f64))
+        .collect();
+    let mut sys = Diffusion::fixed(
+        op,
+        CodePath::Fast,
+        &p.set,
+        &p.neighbours,
+        opts.kernel,
+        k.clone(),
+    );
+    let spectrum = crate::step::timestep::estimate(&mut sys, &t, 40)?;
+    let dt = 0.9 * 2.0 / spectrum.radius;
+    let mut out = Rates::new(n);
+    let fast = time(opts.runs, || {
+        limited_rate(
+            op,
+            CodePath::Fast,
+            &ctx,
+            &t,
+            dt,
+            sys.limiter_passes,
+            &mut out,
+        )
+        .map(|_| ())
+    })?;
+    let reference = if opts.reference {
+        Some(time(opts.runs, || {
+            limited_rate(
+                op,
+                CodePath::Reference,
+                &ctx,
+                &t,
+                dt,
+                sys.limiter_passes,
+                &mut out,
+            )
+            .map(|_| ())
+        })?)
+    } else {
+        None
+    };
+    let unlimited = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
+    rows.push(row(
+        format!("{op} rate, monotone ({:.2}× unlimited)", fast / unlimited),
+        fast,
+        reference,
+        None,
+    ));
+    let mut ws = Workspace::new(n);
+    let mut step_time = |monotone: bool| {
+        sys.monotone = monotone;
+        let mut tt = t.clone();
+        time(opts.runs, || {
+            tt.copy_from_slice(&t);
+            step(&mut sys, Integrator::Rk2, &mut tt, dt, &mut ws)
+        })
+    };
+    let plain = step_time(false)?;
+    let limited = step_time(true)?;
+    rows.push(row(
+        format!(
+            "{op} RK2 step, monotone ({:.2}× unlimited)",
+            limited / plain
+        ),
+        limited,
+        None,
+        None,
+    ));
+    Ok(())
+}

@@ -1,0 +1,466 @@
+//! Bad input through the built binary: every bad scene gives exit 2 with one line
+//! `error: FILE:LINE: section.key: message`, and damaged values (the numeric extremes among
+//! them) never crash or hang `check`.
+
+mod common;
+
+use common::cli::*;
+use proptest::prelude::*;
+use proptest::sample::Index;
+use proptest::test_runner::{Config, FileFailurePersistence};
+use std::time::Duration;
+#[allow(unused_imports)]
+use std::{
+    fs,
+    path::{Path, PathBuf},
+    process::Command,
+};
+
+// ---------------------------------------------------------------------------------------
+// 3. Bad scenes
+// ---------------------------------------------------------------------------------------
+
+/// One invalid scene: a fixture with some lines replaced (or inserted after the section
+/// header), the key whose line the error must point at, the `section.key` it must name
+/// (`None` where a dedicated test below checks the key) and a fragment of the
+/// message that shows it is the right error.
+struct BadCase {
+    what: &'static str,
+    fixture: &'static str,
+    edits: &'static [(&'static str, &'static str, &'static str)],
+    at: (&'static str, &'static str),
+    key: Option<&'static str>,
+    says: &'static str,
+}
+
+const BAD_CASES: &[BadCase] = &[
+    BadCase {
+        what: "syntax error",
+        fixture: "sine_1d",
+        edits: &[("kernel", "hfact", "hfact = = 1.2")],
+        at: ("kernel", "hfact"),
+        // A syntax error on a key's line names that key.
+        key: Some("kernel.hfact"),
+        says: "expected",
+    },
+    BadCase {
+        what: "unknown key",
+        fixture: "sine_1d",
+        edits: &[("kernel", "name", "nmae = \"m4\"")],
+        at: ("kernel", "nmae"),
+        key: None, // names `nmae`, not `kernel.nmae`: see unknown_key_error_names_section_and_key
+        says: "unknown field `nmae`",
+    },
+    BadCase {
+        what: "wrong type",
+        fixture: "sine_1d",
+        edits: &[("particles", "n", "n = \"many\"")],
+        at: ("particles", "n"),
+        key: None, // names `(syntax)`: see wrong_type_error_names_the_key
+        says: "invalid type",
+    },
+    BadCase {
+        what: "n = 0",
+        fixture: "sine_2d",
+        edits: &[("particles", "n", "n = 0")],
+        at: ("particles", "n"),
+        key: Some("particles.n"),
+        says: "got 0",
+    },
+    BadCase {
+        what: "hfact = 0",
+        fixture: "sine_1d",
+        edits: &[("kernel", "hfact", "hfact = 0.0")],
+        at: ("kernel", "hfact"),
+        key: Some("kernel.hfact"),
+        says: "positive",
+    },
+    BadCase {
+        what: "negative hfact",
+        fixture: "sine_1d",
+        edits: &[("kernel", "hfact", "hfact = -1.2")],
+        at: ("kernel", "hfact"),
+        key: Some("kernel.hfact"),
+        says: "positive",
+    },
+    BadCase {
+        what: "negative kappa_parallel",
+        fixture: "slab_30deg",
+        edits: &[("conductivity", "kappa_parallel", "kappa_parallel = -0.01")],
+        at: ("conductivity", "kappa_parallel"),
+        key: Some("conductivity.kappa_parallel"),
+        says: "≥ 0",
+    },
+    BadCase {
+        what: "t_end = 0",
+        fixture: "sine_1d",
+        edits: &[("time", "t_end", "t_end = 0.0")],
+        at: ("time", "t_end"),
+        key: Some("time.t_end"),
+        says: "positive",
+    },
+    BadCase {
+        what: "non-symmetric tensor",
+        fixture: "sine_2d",
+        edits: &[(
+            "conductivity",
+            "tensor",
+            "tensor = [[1.0, 0.2], [0.3, 0.5]]",
+        )],
+        at: ("conductivity", "tensor"),
+        key: Some("conductivity.tensor"),
+        says: "symmetric",
+    },
+    BadCase {
+        what: "indefinite tensor",
+        fixture: "sine_2d",
+        edits: &[(
+            "conductivity",
+            "tensor",
+            "tensor = [[1.0, 2.0], [2.0, 1.0]]",
+        )],
+        at: ("conductivity", "tensor"),
+        key: Some("conductivity.tensor"),
+        says: "semi-definite",
+    },
+    BadCase {
+        what: "unknown kernel",
+        fixture: "sine_2d",
+        edits: &[("kernel", "name", "name = \"m7\"")],
+        at: ("kernel", "name"),
+        key: Some("kernel.name"),
+        says: "unknown kernel `m7`",
+    },
+    BadCase {
+        what: "unknown operator",
+        fixture: "sine_2d",
+        edits: &[("operator", "name", "name = \"magic\"")],
+        at: ("operator", "name"),
+        key: Some("operator.name"),
+        says: "unknown operator `magic`",
+    },
+    BadCase {
+        what: "unknown problem",
+        fixture: "sine_2d",
+        edits: &[("", "problem", "problem = \"wave\"")],
+        at: ("", "problem"),
+        key: Some("problem"),
+        says: "unknown problem `wave`",
+    },
+    BadCase {
+        what: "unknown lattice",
+        fixture: "sine_2d",
+        edits: &[("particles", "lattice", "lattice = \"hexagon\"")],
+        at: ("particles", "lattice"),
+        key: Some("particles.lattice"),
+        says: "unknown lattice `hexagon`",
+    },
+    BadCase {
+        what: "angle_deg in 1D",
+        fixture: "sine_1d",
+        edits: &[("conductivity", "angle_deg", "angle_deg = 10.0")],
+        at: ("conductivity", "angle_deg"),
+        key: Some("conductivity.angle_deg"),
+        says: "1D",
+    },
+    BadCase {
+        what: "product form with a non-diagonal tensor",
+        fixture: "sine_2d",
+        edits: &[
+            (
+                "conductivity",
+                "tensor",
+                "tensor = [[1.0, 0.2], [0.2, 0.5]]",
+            ),
+            ("initial", "form", "form = \"product\""),
+        ],
+        at: ("initial", "form"),
+        key: Some("initial.form"),
+        says: "diagonal",
+    },
+    BadCase {
+        what: "rkl2 with direct_second_derivative",
+        fixture: "slab_30deg_rkl2",
+        edits: &[("operator", "name", "name = \"direct_second_derivative\"")],
+        at: ("time", "stepper"),
+        key: Some("time.stepper"),
+        says: "rkl2",
+    },
+    BadCase {
+        what: "brookshaw with anisotropic K",
+        fixture: "slab_30deg",
+        edits: &[("operator", "name", "name = \"brookshaw\"")],
+        at: ("operator", "name"),
+        key: Some("operator.name"),
+        says: "anisotropic",
+    },
+    BadCase {
+        what: "3D lattice in 2D",
+        fixture: "sine_2d",
+        edits: &[("particles", "lattice", "lattice = \"cubic\"")],
+        at: ("particles", "lattice"),
+        key: Some("particles.lattice"),
+        says: "dim = 2",
+    },
+    BadCase {
+        what: "2D lattice in 3D",
+        fixture: "sine_3d",
+        edits: &[("particles", "lattice", "lattice = \"square\"")],
+        at: ("particles", "lattice"),
+        key: Some("particles.lattice"),
+        says: "dim = 3",
+    },
+];
+
+fn bad_scene_text(case: &BadCase) -> (String, usize) {
+    let mut text = fixture_text(case.fixture);
+    for (section, key, line) in case.edits {
+        text = set_line(&text, section, key, line);
+    }
+    let (section, key) = case.at;
+    let line = key_line(&text, section, key)
+        .unwrap_or_else(|| panic!("{}: no `{key}` in [{section}]", case.what))
+        + 1;
+    (text, line)
+}
+
+/// Checks `check` and `run` (with and without --out) on one bad scene; returns what is
+/// wrong, if anything.
+fn bad_scene_problems(case: &BadCase) -> Vec<String> {
+    let dir = TempDir::new("bad");
+    let (text, line) = bad_scene_text(case);
+    let scene = dir.write("scene.toml", &text);
+    let file = utf8(&scene);
+    let out = dir.join("out");
+    let before = listing(dir.path());
+    let prefix = match case.key {
+        Some(key) => format!("error: {file}:{line}: {key}: "),
+        None => format!("error: {file}:{line}: "),
+    };
+    let runs = [
+        ("check", vec!["check", file]),
+        ("run", vec!["run", file]),
+        ("run --out", vec!["run", file, "--out", utf8(&out)]),
+    ];
+    let mut problems = Vec::new();
+    for (label, args) in runs {
+        let o = sphdiff(dir.path(), &args);
+        let err = o.err();
+        if o.code != Some(2) || err.contains('\n') || !o.stdout.is_empty() {
+            problems.push(format!(
+                "{label}: exit {:?}, stdout {:?}, stderr {:?}",
+                o.code, o.stdout, o.stderr
+            ));
+        } else if !err.starts_with(&prefix) || !err[prefix.len()..].contains(case.says) {
+            problems.push(format!(
+                "{label}: expected `{prefix}…{}…`, got `{err}`",
+                case.says
+            ));
+        }
+        if listing(dir.path()) != before {
+            problems.push(format!("{label}: wrote files: {:?}", listing(dir.path())));
+        }
+    }
+    problems
+}
+
+/// Each bad scene: exit 2, exactly one `error: FILE:LINE: section.key: message` line on
+/// stderr whose LINE is the line of the offending key, nothing on stdout, and nothing
+/// written (neither `--out` nor the scene's own output dir, relative to the working dir).
+#[test]
+fn bad_scenes_exit_2_with_one_line_naming_file_line_and_key() {
+    let mut failures = Vec::new();
+    for case in BAD_CASES {
+        for p in bad_scene_problems(case) {
+            failures.push(format!("{} ({}): {p}", case.what, case.fixture));
+        }
+    }
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
+}
+
+fn single_case(case: &BadCase) {
+    let problems = bad_scene_problems(case);
+    assert!(
+        problems.is_empty(),
+        "{}:\n{}",
+        case.what,
+        problems.join("\n")
+    );
+}
+
+#[test]
+fn unknown_key_error_names_section_and_key() {
+    single_case(&BadCase {
+        key: Some("kernel.nmae"),
+        ..BAD_CASES[1]
+    });
+}
+
+#[test]
+fn wrong_type_error_names_the_key() {
+    single_case(&BadCase {
+        key: Some("particles.n"),
+        ..BAD_CASES[2]
+    });
+}
+
+#[test]
+fn error_line_survives_a_comment_after_the_section_header() {
+    let dir = TempDir::new("header-comment");
+    let text = fixture_text("sine_1d").replace("[kernel]", "[kernel]   # smoothing kernel");
+    let text = set_line(&text, "kernel", "hfact", "hfact = 0.0");
+    let line = key_line(&text, "kernel", "hfact").unwrap() + 1;
+    let scene = dir.write("scene.toml", &text);
+    let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+    let err = assert_bad_input("hfact = 0 under a commented header", &o);
+    let want = format!("error: {}:{line}: kernel.hfact: ", utf8(&scene));
+    assert!(err.starts_with(&want), "expected `{want}…`, got `{err}`");
+}
+
+#[test]
+fn tensor_errors_name_the_key_once() {
+    let dir = TempDir::new("tensor-once");
+    for case in &BAD_CASES[8..10] {
+        let (text, _) = bad_scene_text(case);
+        let scene = dir.write("scene.toml", &text);
+        let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+        let err = assert_bad_input(case.what, &o);
+        assert_eq!(
+            err.matches("conductivity").count(),
+            1,
+            "{}: the key should appear once: {err}",
+            case.what
+        );
+    }
+}
+
+#[test]
+fn check_of_a_huge_rkl2_super_step_finishes() {
+    let dir = TempDir::new("rkl2-huge");
+    let text = set_line(&fixture_text("ring_rkl2"), "time", "dt", "dt = 1e20");
+    let scene = dir.write("scene.toml", &text);
+    let o = sphdiff_timeout(
+        dir.path(),
+        &["check", utf8(&scene)],
+        Duration::from_secs(30),
+    );
+    assert!(!o.timed_out, "check did not finish in 30 s");
+    assert!(o.code == Some(0) || o.code == Some(2), "{o:?}");
+}
+
+// ---------------------------------------------------------------------------------------
+// 8. Mutated scenes never crash or hang `check`
+// ---------------------------------------------------------------------------------------
+
+/// Fixtures that `check` handles in well under a second (1D and small 2D).
+const MUTATED_FIXTURES: [&str; 6] = [
+    "sine_1d",
+    "slab_1d",
+    "barenblatt_1d",
+    "slab_30deg",
+    "slab_30deg_rkl2",
+    "ring_rkl2",
+];
+
+/// Damaged values, the numeric extremes among them: every one must give exit 0 or
+/// a clear exit 2 from `check`, never a panic, an abort or a hang.
+const TOKENS: [&str; 15] = [
+    "-1",
+    "0",
+    "1",
+    "1e400",
+    "\"x\"",
+    "[1, 2]",
+    "nan",
+    "true",
+    "-0.0",
+    "1e300",
+    "1e-300",
+    "-1e300",
+    "9223372036854775807",
+    "4294967296",
+    "1e308",
+];
+
+#[derive(Clone, Debug)]
+enum Mutation {
+    Delete(Index),
+    Duplicate(Index),
+    /// Replace the value of a `key = value` line by a token.
+    Replace(Index, usize),
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        any::<Index>().prop_map(Mutation::Delete),
+        any::<Index>().prop_map(Mutation::Duplicate),
+        (any::<Index>(), 0..TOKENS.len()).prop_map(|(i, t)| Mutation::Replace(i, t)),
+    ]
+}
+
+fn apply(lines: &mut Vec<String>, m: &Mutation) {
+    match m {
+        Mutation::Delete(i) if !lines.is_empty() => {
+            lines.remove(i.index(lines.len()));
+        }
+        Mutation::Duplicate(i) if !lines.is_empty() => {
+            let k = i.index(lines.len());
+            let line = lines[k].clone();
+            lines.insert(k, line);
+        }
+        Mutation::Replace(i, t) => {
+            let values: Vec<usize> = (0..lines.len())
+                .filter(|&k| !lines[k].trim_start().starts_with('#') && lines[k].contains('='))
+                .collect();
+            if values.is_empty() {
+                return;
+            }
+            let k = values[i.index(values.len())];
+            let (key, rest) = lines[k].split_once('=').unwrap();
+            let comment = rest.find('#').map_or("", |c| &rest[c..]);
+            lines[k] = format!("{key}= {} {comment}", TOKENS[*t]);
+        }
+        _ => {}
+    }
+}
+
+proptest! {
+    #![proptest_config(Config {
+        cases: 32,
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
+        ..Config::default()
+    })]
+
+    /// `check` on a damaged scene either accepts it (exit 0) or refuses it with exit 2 and
+    /// one `error:` line; it never panics (exit 101) and never hangs (60 s).
+    #[test]
+    fn mutated_scenes_never_crash_check(
+        which in 0..MUTATED_FIXTURES.len(),
+        mutations in prop::collection::vec(mutation(), 1..=3),
+    ) {
+        let mut lines: Vec<String> =
+            fixture_text(MUTATED_FIXTURES[which]).lines().map(str::to_string).collect();
+        for m in &mutations {
+            apply(&mut lines, m);
+        }
+        let text = lines.join("\n") + "\n";
+        let dir = TempDir::new("mutated");
+        let scene = dir.write("scene.toml", &text);
+        let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+        prop_assert!(!o.timed_out, "check hung on:\n{}", text);
+        prop_assert!(!o.stderr.contains("panicked"), "panic on:\n{}\n{}", text, o.stderr);
+        prop_assert!(
+            o.code == Some(0) || o.code == Some(2),
+            "exit {:?} on:\n{}\n{}", o.code, text, o.stderr
+        );
+        if o.code == Some(2) {
+            let err = o.err();
+            prop_assert!(
+                err.starts_with("error: ") && !err.contains('\n'),
+                "exit 2 without one `error:` line on:\n{}\nstderr:\n{}", text, o.stderr
+            );
+        } else {
+            prop_assert!(o.stdout.contains("particles "), "{}", o.stdout);
+        }
+    }
+}

@@ -1,0 +1,181 @@
+//! End-to-end tests of `sphdiff new` and `sphdiff check` through the built binary: every
+//! template is a scene `check` accepts, and `check` accepts every fixture and reports its
+//! particles and a stable step.
+
+mod common;
+
+use common::cli::*;
+#[allow(unused_imports)]
+use std::{
+    fs,
+    path::{Path, PathBuf},
+    process::Command,
+};
+
+// ---------------------------------------------------------------------------------------
+// 1. `sphdiff new`
+// ---------------------------------------------------------------------------------------
+
+/// Every template `new` prints for a supported (preset, dim) is a scene `check` accepts,
+/// and it is the scene asked for: `check` reports that preset in that dimension.
+#[test]
+fn new_prints_a_scene_check_accepts_for_every_preset_and_dimension() {
+    let dir = TempDir::new("new");
+    for (problem, dims) in PRESETS {
+        for &dim in dims {
+            let d = dim.to_string();
+            let new = sphdiff(dir.path(), &["new", problem, "--dim", &d]);
+            assert_ok(&format!("sphdiff new {problem} --dim {dim}"), &new);
+            assert!(new.stderr.is_empty(), "new {problem}: {}", new.stderr);
+            let scene = dir.write(&format!("{problem}_{dim}.toml"), &new.stdout);
+            let check = sphdiff(dir.path(), &["check", utf8(&scene)]);
+            assert_ok(&format!("check of `new {problem} --dim {dim}`"), &check);
+            let want = format!("scene        {problem}_{dim}d ({problem}, {dim}D)");
+            assert!(
+                check.stdout.lines().any(|l| l == want),
+                "check of `new {problem} --dim {dim}` does not report `{want}`:\n{}",
+                check.stdout
+            );
+        }
+    }
+    // The documented default dimension is 2.
+    let default = sphdiff(dir.path(), &["new", "sine"]);
+    let two = sphdiff(dir.path(), &["new", "sine", "--dim", "2"]);
+    assert_ok("sphdiff new sine", &default);
+    assert_eq!(
+        default.stdout, two.stdout,
+        "`new sine` is not `new sine --dim 2`"
+    );
+}
+
+#[test]
+fn new_refuses_ring_and_loops_outside_2d_and_unknown_problems() {
+    let dir = TempDir::new("new-bad");
+    for problem in ["ring", "loops"] {
+        for dim in ["1", "3"] {
+            let o = sphdiff(dir.path(), &["new", problem, "--dim", dim]);
+            let what = format!("sphdiff new {problem} --dim {dim}");
+            let line = assert_bad_input(&what, &o);
+            assert!(o.stdout.is_empty(), "{what} printed a scene:\n{}", o.stdout);
+            assert!(
+                line.contains(&format!("`{problem}`")) && line.contains("dim = 2"),
+                "{what}: the message should name the problem and the dimension it needs: {line}"
+            );
+        }
+    }
+    let o = sphdiff(dir.path(), &["new", "heat_wave"]);
+    let line = assert_bad_input("sphdiff new heat_wave", &o);
+    assert!(o.stdout.is_empty());
+    assert!(
+        line.contains("unknown problem `heat_wave`")
+            && PRESETS.iter().all(|(p, _)| line.contains(p)),
+        "the message should name the problem and list the presets: {line}"
+    );
+}
+
+#[test]
+fn new_refuses_unsupported_dimensions() {
+    let dir = TempDir::new("new-dim");
+    for dim in ["0", "4"] {
+        let o = sphdiff(dir.path(), &["new", "sine", "--dim", dim]);
+        let line = assert_bad_input(&format!("sphdiff new sine --dim {dim}"), &o);
+        assert!(line.contains("dim"), "{line}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// 2. `sphdiff check` on the fixtures
+// ---------------------------------------------------------------------------------------
+
+/// The value after `label` on the line starting with `prefix`.
+fn after<'a>(stdout: &'a str, prefix: &str, label: &str) -> Option<&'a str> {
+    let line = stdout.lines().find(|l| l.starts_with(prefix))?;
+    let rest = &line[line.find(label)? + label.len()..];
+    Some(rest.split([' ', ',', ']', ':']).next().unwrap_or(rest))
+}
+
+fn parse_f64(s: Option<&str>, what: &str, stdout: &str) -> f64 {
+    s.and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no {what} in check output:\n{stdout}"))
+}
+
+/// Every fixture passes `check`, which reports the particle count the lattice puts in the
+/// box and a stable explicit step consistent with the spectrum it prints, and a step count
+/// consistent with them. Printed numbers have 5 significant digits (`{:.4e}`), a relative
+/// rounding of at most 5e-5 each, hence the 2e-4 tolerances on products and ratios of two
+/// or three of them.
+#[test]
+fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
+    let dir = TempDir::new("check");
+    let mut fixtures: Vec<PathBuf> = fs::read_dir(repo().join("fixtures/scenes"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    fixtures.sort();
+    assert!(fixtures.len() >= 6, "expected a fixture per preset");
+    let tol = 2e-4;
+    for path in &fixtures {
+        let name = path.display().to_string();
+        let scene = parse_toml(&fs::read_to_string(path).unwrap());
+        let o = sphdiff(dir.path(), &["check", &name]);
+        assert_ok(&format!("check {name}"), &o);
+        assert!(o.stderr.is_empty(), "check {name}: {}", o.stderr);
+        let out = &o.stdout;
+
+        let n: usize = out
+            .lines()
+            .find(|l| l.starts_with("particles "))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: no particle count:\n{out}"));
+        match expected_particles(&scene) {
+            Some(want) => assert_eq!(n, want, "{name}: particle count"),
+            None => assert!(n > 0, "{name}: no particles"),
+        }
+
+        let dt_fe = parse_f64(after(out, "spectrum ", "dt = 2/ρ = "), "stable dt", out);
+        let lambda_min = parse_f64(after(out, "spectrum ", "["), "λ_min", out);
+        assert!(dt_fe.is_finite() && dt_fe > 0.0, "{name}: dt {dt_fe}");
+        assert!(
+            (dt_fe * lambda_min.abs() - 2.0).abs() <= 2.0 * tol,
+            "{name}: dt = {dt_fe} is not 2/|λ_min| = 2/{}",
+            lambda_min.abs()
+        );
+        assert!(
+            !out.contains("growing modes"),
+            "{name}: a fixture must be stable:\n{out}"
+        );
+
+        let t_end = float(&scene, "time", "t_end").expect("fixtures give t_end");
+        let safety = float(&scene, "time", "safety").unwrap_or(0.9);
+        let steps = parse_f64(after(out, "stepper ", "about "), "step count", out);
+        let stepper = scene["time"].get("stepper").and_then(|v| v.as_str());
+        if stepper == Some("rkl2") {
+            // s stages of RKL2 are stable for τ ≤ (s² + s − 2)/4 · safety · dt_fe; check
+            // reports the smallest such s.
+            let tau = float(&scene, "time", "dt")
+                .or_else(|| float(&scene, "output", "every"))
+                .unwrap();
+            let s = parse_f64(after(out, "stepper ", "super-steps of "), "stages", out);
+            let ratio = tau / (safety * dt_fe);
+            let reach = |s: f64| (s * s + s - 2.0) / 4.0;
+            assert!(
+                s >= 2.0 && reach(s) >= ratio * (1.0 - tol) && reach(s - 1.0) < ratio * (1.0 + tol),
+                "{name}: {s} stages for τ/dt = {ratio}"
+            );
+            assert_eq!(steps, (t_end / tau).ceil(), "{name}: super-steps");
+        } else {
+            let dt = parse_f64(after(out, "stepper ", "steps of dt = "), "step", out);
+            // Explicit steps at safety × the stable step; a fixed dt (implicit) is the scene's.
+            let want = float(&scene, "time", "dt").unwrap_or(safety * dt_fe);
+            assert!(
+                (dt / want - 1.0).abs() <= tol,
+                "{name}: step {dt} is not {want} (safety {safety} × {dt_fe}, or the scene's dt)"
+            );
+            assert!(
+                steps * dt >= t_end * (1.0 - tol) && (steps - 1.0) * dt < t_end * (1.0 + tol),
+                "{name}: {steps} steps of {dt} do not just reach t_end = {t_end}"
+            );
+        }
+    }
+}
