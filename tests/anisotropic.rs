@@ -7,10 +7,9 @@ mod common;
 
 use common::{n_for, prepared};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::conductivity::{eigenvalues, field_aligned, quad, Conductivity, Sym3};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::lattice_sum::{gradient_symbol, sine_rate, LatticeState};
+use sph_diffusion::lattice_sum::{gradient_symbol, sine_rate};
 use sph_diffusion::operator::{pair_diagonal, Context, OperatorName};
 use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
@@ -19,24 +18,6 @@ use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::Diffusion;
 use sph_diffusion::CodePath;
 use std::f64::consts::PI;
-
-fn config(cases: u32) -> Config {
-    Config {
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        cases,
-        ..Config::default()
-    }
-}
-
-fn state(p: &Prepared) -> LatticeState {
-    LatticeState {
-        m: p.set.mass[0],
-        rho: p.set.rho[0],
-        h: p.set.h[0],
-        omega: p.set.omega[0],
-        neighbours: 0,
-    }
-}
 
 /// RK2's amplification per step for dT/dt = λT: 1 + z + z²/2.
 fn rk2_gain(z: f64) -> f64 {
@@ -64,7 +45,7 @@ fn psd(a: &[[i32; 3]; 3], dim: usize) -> Sym3 {
 }
 
 proptest! {
-    #![proptest_config(config(16))]
+    #![proptest_config(common::proptest_config(Some(16)))]
 
     /// The decay rate of a sine mode matches k·K·k for a random PSD K within the operator's
     /// own error: for 2FD, λ = −g·K·g/ρ with g the gradient symbol, so
@@ -96,7 +77,7 @@ proptest! {
         // Measured rate from the projection on the mode (mass-weighted).
         let proj = |f: &[f64]| (0..f.len()).map(|a| p.set.mass[a] * f[a] * t0[a]).sum::<f64>();
         let lambda_run = (proj(&t) / proj(&t0)).ln() / (steps as f64 * dt);
-        let st = state(&p);
+        let st = common::lattice_state(&p);
         let rho = st.rho;
         let lambda_exact = -quad(&kt, kv) / rho;
         let lambda_lat = sine_rate(OperatorName::TwoFirstDerivatives, kernel, l, p.lattice.spacing, &st, &kt, kv);
@@ -161,7 +142,7 @@ fn basis(n_modes: usize) -> Vec<Mode> {
 }
 
 proptest! {
-    #![proptest_config(config(8))]
+    #![proptest_config(common::proptest_config(Some(8)))]
 
     /// The angled slab (AthenaPK convention) on a perfect square lattice with 2FD. The lattice's
     /// Fourier modes along x are eigenvectors, so the fully discrete solution is known exactly:
@@ -195,7 +176,7 @@ proptest! {
         let mut ws = explicit::Workspace::new(t.len());
         for _ in 0..steps { explicit::step(&mut sys, Integrator::Rk2, &mut t, dt, &mut ws).unwrap(); }
 
-        let st = state(&p);
+        let st = common::lattice_state(&p);
         let d_eff = kappa * theta.cos().powi(2);
         let mut predicted = vec![0.0; t.len()];
         let mut bound = 0.0;
@@ -316,7 +297,7 @@ fn ring(n: usize, kernel: KernelName, hfact: f64) -> (f64, f64, f64) {
 }
 
 proptest! {
-    #![proptest_config(config(4))]
+    #![proptest_config(common::proptest_config(Some(4)))]
 
     /// The ring: the hot patch spreads along φ as the exact series says, and heat leaks out of
     /// the annulus only through the discretisation. The particles represent the jump of 2 at

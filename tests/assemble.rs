@@ -13,7 +13,6 @@ mod common;
 
 use common::{lattices, n_for, prepared, psd_from};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::assemble::{capacity, operator_matrix, Csc, OperatorMatrix};
 use sph_diffusion::conductivity::{Conductivity, Mean};
 use sph_diffusion::kernel::KernelName;
@@ -205,12 +204,8 @@ impl Setup {
 
     fn ctx(&self) -> Context<'_> {
         Context {
-            set: &self.p.set,
-            neighbours: &self.p.neighbours,
-            kernel: self.kernel,
-            conductivity: &self.k,
-            c_v: 1.0,
             artificial: self.artificial,
+            ..Context::new(&self.p.set, &self.p.neighbours, self.kernel, &self.k)
         }
     }
 
@@ -225,11 +220,7 @@ impl Setup {
 }
 
 proptest! {
-    #![proptest_config(Config {
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        cases: 32,
-        ..Config::default()
-    })]
+    #![proptest_config(common::proptest_config(Some(32)))]
 
     /// L T = C · du/dt of the rate for every operator, and the fast matrix matches the
     /// reference one row by row.

@@ -7,7 +7,6 @@ mod common;
 use common::cli::*;
 use proptest::prelude::*;
 use proptest::sample::Index;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use std::time::Duration;
 #[allow(unused_imports)]
 use std::{
@@ -425,11 +424,7 @@ fn apply(lines: &mut Vec<String>, m: &Mutation) {
 }
 
 proptest! {
-    #![proptest_config(Config {
-        cases: 32,
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        ..Config::default()
-    })]
+    #![proptest_config(common::proptest_config(Some(32)))]
 
     /// `check` on a damaged scene either accepts it (exit 0) or refuses it with exit 2 and
     /// one `error:` line; it never panics (exit 101) and never hangs (60 s).

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::process::{bin, run, same_outputs, scene, temp};
+use common::process::{bin, run_scene, same_outputs, scene, temp};
 use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
@@ -34,12 +34,7 @@ fn a_kill_inside_a_snapshot_write_keeps_earlier_snapshots_and_resumes() {
     let dir = temp("kill_in_write");
     let sc = scene(&dir, WRITE_BOUND);
     let full = dir.join("full");
-    let (code, err) = run(&[
-        "run".as_ref(),
-        sc.as_os_str(),
-        "--out".as_ref(),
-        full.as_os_str(),
-    ]);
+    let (code, err) = run_scene(&sc, "--out", &full, &[]);
     assert_eq!(code, 0, "{err}");
     // Aim at a write in flight: poll for the temporary of a snapshot (`.vtu`) or of the
     // checkpoint, then SIGKILL. The kill landed mid-write when the temporary is still there
@@ -98,12 +93,7 @@ fn a_kill_inside_a_snapshot_write_keeps_earlier_snapshots_and_resumes() {
             "attempt {attempt}: killed during {left:?}; {} snapshots listed and intact",
             names.len()
         );
-        let (code, err) = run(&[
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--resume".as_ref(),
-            out.as_os_str(),
-        ]);
+        let (code, err) = run_scene(&sc, "--resume", &out, &[]);
         assert_eq!(code, 0, "{err}");
         same_outputs(&full, &out);
         // The resumed run rewrites the file whose write was cut: no temporary survives it.
@@ -161,12 +151,7 @@ fn a_field_that_overflows_stops_the_run_and_keeps_earlier_snapshots() {
          [output]\nevery = 0.5\n",
     );
     let out = dir.join("out");
-    let (code, err) = run(&[
-        "run".as_ref(),
-        sc.as_os_str(),
-        "--out".as_ref(),
-        out.as_os_str(),
-    ]);
+    let (code, err) = run_scene(&sc, "--out", &out, &[]);
     assert_eq!(code, 1, "{err}");
     let line = err
         .lines()

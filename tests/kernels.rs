@@ -1,12 +1,13 @@
 //! Kernel invariants (docs/theory.md §2), in every dimension and for every kernel.
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::kernel::batch::{eval_fast, eval_reference, ShapeValues};
 use sph_diffusion::kernel::{
     integrate_pieces, quadrature, with_kernel, Kernel, KernelName, Normalised,
 };
 use std::f64::consts::PI;
+
+mod common;
 
 const EPS: f64 = f64::EPSILON;
 
@@ -247,10 +248,7 @@ fn q_strategy(k: KernelName) -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(Config {
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        ..Config::default()
-    })]
+    #![proptest_config(common::proptest_config(None))]
 
     #[test]
     fn fast_forms_match_reference(

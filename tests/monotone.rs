@@ -6,7 +6,6 @@ mod common;
 
 use common::{lattices, n_for, prepared, psd_from};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::conductivity::Conductivity;
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::{limited_rate, rate, Context, OperatorName, Rates};
@@ -92,11 +91,7 @@ fn stable_dt(p: &Prepared, k: &Conductivity, kernel: KernelName, t: &[f64]) -> f
 }
 
 proptest! {
-    #![proptest_config(Config {
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        cases: 32,
-        ..Config::default()
-    })]
+    #![proptest_config(common::proptest_config(Some(32)))]
 
     /// One forward-Euler step with the limited rate stays inside every particle's local
     /// bounds, conserves Σ m u, and the fast path equals the reference path.

@@ -1,10 +1,11 @@
 //! The cell list returns exactly the brute-force neighbour set, in the same order.
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::neighbours::{brute_force, cell_list, Criterion};
 use sph_diffusion::particles::{Lattice, LatticeSpec, ParticleSet, PeriodicBox, SplitMix64};
 use sph_diffusion::Error;
+
+mod common;
 
 /// A random set: jittered lattice or uniform points, in a box of random shape, with random
 /// smoothing lengths, some points placed exactly on faces and corners.
@@ -71,10 +72,7 @@ fn random_set() -> impl Strategy<Value = (ParticleSet, f64)> {
 }
 
 proptest! {
-    #![proptest_config(Config {
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        ..Config::default()
-    })]
+    #![proptest_config(common::proptest_config(None))]
 
     #[test]
     fn cell_list_equals_brute_force((set, min_len) in random_set(), radius_frac in 1u32..50) {

@@ -7,7 +7,6 @@ mod common;
 
 use common::{lattices, n_for, prepared, psd_from};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, FileFailurePersistence};
 use sph_diffusion::conductivity::{apply, field_aligned, Conductivity, Mean, Sym3};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
@@ -117,11 +116,7 @@ fn both_paths(op: OperatorName, ctx: &Context, t: &[f64]) -> (Rates, Rates) {
 }
 
 proptest! {
-    #![proptest_config(Config {
-        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
-        cases: 48,
-        ..Config::default()
-    })]
+    #![proptest_config(common::proptest_config(Some(48)))]
 
     /// Fast vs reference per particle, conservation, and the 2FD energy identity.
     #[test]
@@ -232,14 +227,7 @@ fn linear_field_gives_zero_away_from_the_seam() {
                 psd_from(&[[3, 1, 0], [1, 2, 1], [0, 1, 2]], dim),
             )
             .unwrap();
-            let ctx = Context {
-                set: &p.set,
-                neighbours: &p.neighbours,
-                kernel,
-                conductivity: &k,
-                c_v: 1.0,
-                artificial: None,
-            };
+            let ctx = Context::new(&p.set, &p.neighbours, kernel, &k);
             let grad = [0.7, -0.3, 0.2];
             let t: Vec<f64> = (0..p.set.len())
                 .map(|a| (0..dim).map(|d| grad[d] * p.set.pos[d][a]).sum())
@@ -306,14 +294,7 @@ fn sine_modes_are_eigenvectors_with_the_lattice_sum_rate() {
             ];
             for k in &fields {
                 let kt = &k.tensor()[0];
-                let ctx = Context {
-                    set: &p.set,
-                    neighbours: &p.neighbours,
-                    kernel,
-                    conductivity: k,
-                    c_v: 1.0,
-                    artificial: None,
-                };
+                let ctx = Context::new(&p.set, &p.neighbours, kernel, k);
                 let t: Vec<f64> = (0..p.set.len())
                     .map(|a| {
                         (0..3)
@@ -373,14 +354,7 @@ fn field_across_the_gradient_does_not_conduct_with_2fd() {
             field_aligned(1.0, 0.0, [1.0, 0.0, 0.0], dim),
         )
         .unwrap();
-        let ctx = Context {
-            set: &p.set,
-            neighbours: &p.neighbours,
-            kernel,
-            conductivity: &k,
-            c_v: 1.0,
-            artificial: None,
-        };
+        let ctx = Context::new(&p.set, &p.neighbours, kernel, &k);
         let ky = 2.0 * PI / d.len[1];
         let t: Vec<f64> = (0..p.set.len())
             .map(|a| (ky * (p.set.pos[1][a] - d.lo[1])).sin())

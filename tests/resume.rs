@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::process::{bin, run, same_outputs, scene, temp};
+use common::process::{bin, run_scene, same_outputs, scene, temp};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
@@ -16,16 +16,7 @@ fn a_killed_run_resumes_to_the_same_files() {
     let dir = temp("kill");
     let sc = scene(&dir, RING);
     let (full, killed) = (dir.join("full"), dir.join("killed"));
-    assert_eq!(
-        run(&[
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--out".as_ref(),
-            full.as_os_str()
-        ])
-        .0,
-        0
-    );
+    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
     // Kill once the third snapshot is listed (a few seconds into a ~3 s run on 2 cores).
     let mut child = bin()
         .args([
@@ -64,12 +55,7 @@ fn a_killed_run_resumes_to_the_same_files() {
             );
         }
     }
-    let (code, err) = run(&[
-        "run".as_ref(),
-        sc.as_os_str(),
-        "--resume".as_ref(),
-        killed.as_os_str(),
-    ]);
+    let (code, err) = run_scene(&sc, "--resume", &killed, &[]);
     assert_eq!(code, 0, "{err}");
     same_outputs(&full, &killed);
     let _ = std::fs::remove_dir_all(&dir);
@@ -81,31 +67,10 @@ fn an_implicit_run_stopped_early_resumes_to_the_same_files() {
     let body = format!("{RING}[time]\nstepper = \"implicit\"\ndt = 2.0\n");
     let sc = scene(&dir, &body);
     let (full, stopped) = (dir.join("full"), dir.join("stopped"));
-    assert_eq!(
-        run(&[
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--out".as_ref(),
-            full.as_os_str()
-        ])
-        .0,
-        0
-    );
-    let (code, err) = run(&[
-        "run".as_ref(),
-        sc.as_os_str(),
-        "--out".as_ref(),
-        stopped.as_os_str(),
-        "--max-steps".as_ref(),
-        "35".as_ref(),
-    ]);
+    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
+    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "35"]);
     assert_eq!(code, 1, "{err}");
-    let (code, err) = run(&[
-        "run".as_ref(),
-        sc.as_os_str(),
-        "--resume".as_ref(),
-        stopped.as_os_str(),
-    ]);
+    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
     assert_eq!(code, 0, "{err}");
     same_outputs(&full, &stopped);
     let _ = std::fs::remove_dir_all(&dir);
@@ -116,36 +81,15 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
     let dir = temp("refuse");
     let sc = scene(&dir, RING);
     let out = dir.join("out");
-    assert_eq!(
-        run(&[
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--out".as_ref(),
-            out.as_os_str(),
-            "--max-steps".as_ref(),
-            "100".as_ref()
-        ])
-        .0,
-        1
-    );
+    assert_eq!(run_scene(&sc, "--out", &out, &["--max-steps", "100"]).0, 1);
     let other = dir.join("other.toml");
     std::fs::write(&other, RING.replace("n = 64", "n = 48")).unwrap();
-    let (code, err) = run(&[
-        "run".as_ref(),
-        other.as_os_str(),
-        "--resume".as_ref(),
-        out.as_os_str(),
-    ]);
+    let (code, err) = run_scene(&other, "--resume", &out, &[]);
     assert_eq!(code, 1);
     assert!(err.contains("different scene"), "{err}");
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
-    let (code, err) = run(&[
-        "run".as_ref(),
-        sc.as_os_str(),
-        "--resume".as_ref(),
-        empty.as_os_str(),
-    ]);
+    let (code, err) = run_scene(&sc, "--resume", &empty, &[]);
     assert_ne!(code, 0);
     assert!(err.contains("cannot read checkpoint"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);

@@ -7,7 +7,7 @@ mod common;
 use common::prepared;
 use sph_diffusion::conductivity::{isotropic_tensor, Conductivity};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
+use sph_diffusion::lattice_sum::sine_rate;
 use sph_diffusion::operator::OperatorName;
 use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
@@ -22,16 +22,6 @@ fn system(p: &Prepared, op: OperatorName) -> Diffusion<'_> {
     Diffusion::fixed(op, CodePath::Fast, &p.set, &p.neighbours, KernelName::M4, k)
 }
 
-fn state(p: &Prepared) -> LatticeState {
-    LatticeState {
-        m: p.set.mass[0],
-        rho: p.set.rho[0],
-        h: p.set.h[0],
-        omega: p.set.omega[0],
-        neighbours: 0,
-    }
-}
-
 /// Max error at t_end of each stepper with `steps` steps, against T₀ e^{λ t}.
 fn error(op: OperatorName, stepper: &str, steps: usize) -> f64 {
     let p = prepared(Lattice::Line, 32, 0.0, 0, KernelName::M4, 1.2);
@@ -42,7 +32,7 @@ fn error(op: OperatorName, stepper: &str, steps: usize) -> f64 {
         KernelName::M4,
         Lattice::Line,
         p.lattice.spacing,
-        &state(&p),
+        &common::lattice_state(&p),
         &isotropic_tensor(1.0, 1),
         [kx, 0.0, 0.0],
     );
@@ -96,7 +86,7 @@ fn integrators_converge_at_their_order() {
 /// Every eigenvalue of a perfect periodic lattice is λ(k) on the reciprocal grid.
 fn exact_radius(op: OperatorName, p: &Prepared, l: Lattice, n: usize) -> f64 {
     let dim = l.dim();
-    let st = state(p);
+    let st = common::lattice_state(p);
     let kt = isotropic_tensor(1.0, dim);
     let mut worst = 0.0f64;
     let len = p.set.domain.len;

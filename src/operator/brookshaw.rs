@@ -2,10 +2,11 @@
 //! du_a/dt = Σ_b m_b/(ρ_a ρ_b) · 2 k̄_ab (T_a − T_b) F̄_ab / r.
 //! Every pair coefficient is ≤ 0 (F ≤ 0): heat flows from hot to cold pair by pair.
 
+use super::tables::{pair_slot, PairSide};
 use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::Mean;
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_position, gather_sum, PairLanes};
+use crate::lanes::{at, gather_sum, PairLanes};
 use multiversion::multiversion;
 
 /// Pair numbers: c_ab from the pair's numbers (F_a, F_b = ∂W/∂r at h_a, h_b), the one
@@ -101,35 +102,24 @@ struct RateLanes<'a, K: Kernel, M: MeanRule> {
     k: &'a [f64],
     tab: &'a KernelTables,
     t: &'a [f64],
-    xa: [f64; 3],
-    inv_ha: f64,
-    scale_a: f64,
-    rho_a: f64,
+    side: PairSide,
     ka: f64,
     ta: f64,
     _mean: M,
 }
 
-/// The gathered slots of neighbour b, after its position in slots 0–2.
+/// The gathered slots of neighbour b: the shared ones ([`pair_slot`]), then k_b and T_b.
 mod slot {
-    pub const INV_H: usize = 3;
-    pub const DW_SCALE: usize = 4;
-    pub const MASS: usize = 5;
-    pub const RHO: usize = 6;
-    pub const K: usize = 7;
-    pub const T: usize = 8;
-    pub const COUNT: usize = 9;
+    pub use super::pair_slot::*;
+    pub const K: usize = NEXT;
+    pub const T: usize = NEXT + 1;
+    pub const COUNT: usize = NEXT + 2;
 }
 
 impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, M> {
     #[inline(always)]
     fn gather(&self, b: usize) -> [f64; slot::COUNT] {
-        let set = self.ctx.set;
-        let mut g = gather_position(set, b);
-        g[slot::INV_H] = at(&self.tab.inv_h, b);
-        g[slot::DW_SCALE] = at(&self.tab.dw_scale, b);
-        g[slot::MASS] = at(&set.mass, b);
-        g[slot::RHO] = at(&set.rho, b);
+        let mut g = PairSide::gather(self.ctx.set, self.tab, b);
         g[slot::K] = at(self.k, b);
         g[slot::T] = at(self.t, b);
         g
@@ -137,12 +127,10 @@ impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, 
 
     #[inline(always)]
     fn term(&self, g: &[f64; slot::COUNT]) -> [f64; 1] {
-        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
-        let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        let f_b = self.kern.dw_from(pair.r, g[slot::INV_H], g[slot::DW_SCALE]);
+        let (pair, f_a, f_b) = self.side.pair_and_f(&self.kern, &self.ctx.set.domain, g);
         let c = coefficient_numbers(
             g[slot::MASS],
-            self.rho_a,
+            self.side.rho_a,
             g[slot::RHO],
             M::of(self.ka, g[slot::K]),
             f_a,
@@ -174,10 +162,7 @@ fn rate_chunk<K: Kernel, M: MeanRule>(
             k,
             tab,
             t,
-            xa: set.position(a),
-            inv_ha: tab.inv_h[a],
-            scale_a: tab.dw_scale[a],
-            rho_a: set.rho[a],
+            side: PairSide::of(set, tab, a),
             ka: k[a],
             ta: t[a],
             _mean: mean,

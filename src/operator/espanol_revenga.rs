@@ -3,10 +3,11 @@
 //! For K = kI it is Brookshaw's operator; for strong anisotropy the bracket changes sign for
 //! pairs far from the field direction, which conduct from cold to hot.
 
+use super::tables::{pair_slot, PairSide};
 use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::{quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_position, gather_sum, PairLanes};
+use crate::lanes::{at, gather_sum, PairLanes};
 use multiversion::multiversion;
 
 /// Pair numbers: c_ab from the pair's numbers, the one definition both paths and the
@@ -79,24 +80,18 @@ struct RateLanes<'a, K: Kernel> {
     tab: &'a KernelTables,
     t: &'a [f64],
     nu: f64,
-    xa: [f64; 3],
-    inv_ha: f64,
-    scale_a: f64,
-    rho_a: f64,
+    side: PairSide,
     ka: Sym3,
     ta: f64,
 }
 
-/// The gathered slots of neighbour b, after its position in slots 0–2; K_b's six
-/// components follow the common ones when K varies.
+/// The gathered slots of neighbour b: the shared ones ([`pair_slot`]) and T_b, then K_b's
+/// six components when K varies.
 mod slot {
-    pub const INV_H: usize = 3;
-    pub const DW_SCALE: usize = 4;
-    pub const MASS: usize = 5;
-    pub const RHO: usize = 6;
-    pub const T: usize = 7;
-    pub const COMMON: usize = 8;
-    pub const K: usize = 8;
+    pub use super::pair_slot::*;
+    pub const T: usize = NEXT;
+    pub const COMMON: usize = NEXT + 1;
+    pub const K: usize = COMMON;
     pub const COUNT: usize = K + 6;
 }
 
@@ -104,25 +99,18 @@ impl<K: Kernel> RateLanes<'_, K> {
     /// Position, 1/h, C_ν/h^(ν+1), m, ρ and T of neighbour b, in the first `G` slots.
     #[inline(always)]
     fn gather_common<const G: usize>(&self, b: usize) -> [f64; G] {
-        let set = self.ctx.set;
-        let mut g = gather_position(set, b);
-        g[slot::INV_H] = at(&self.tab.inv_h, b);
-        g[slot::DW_SCALE] = at(&self.tab.dw_scale, b);
-        g[slot::MASS] = at(&set.mass, b);
-        g[slot::RHO] = at(&set.rho, b);
+        let mut g = PairSide::gather(self.ctx.set, self.tab, b);
         g[slot::T] = at(self.t, b);
         g
     }
 
     #[inline(always)]
     fn term_with(&self, g: &[f64], kb: &Sym3) -> [f64; 1] {
-        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
-        let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        let f_b = self.kern.dw_from(pair.r, g[slot::INV_H], g[slot::DW_SCALE]);
+        let (pair, f_a, f_b) = self.side.pair_and_f(&self.kern, &self.ctx.set.domain, g);
         let c = coefficient_numbers(
             self.nu,
             g[slot::MASS],
-            self.rho_a,
+            self.side.rho_a,
             g[slot::RHO],
             &self.ka,
             kb,
@@ -184,10 +172,7 @@ fn rate_chunk<K: Kernel>(
             tab,
             t,
             nu: kern.dim as f64,
-            xa: set.position(a),
-            inv_ha: tab.inv_h[a],
-            scale_a: tab.dw_scale[a],
-            rho_a: set.rho[a],
+            side: PairSide::of(set, tab, a),
             ka: ctx.conductivity.tensor()[a],
             ta: t[a],
         };

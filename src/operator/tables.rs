@@ -1,8 +1,13 @@
 //! Per-particle kernel factors for the fast paths: 1/h and C_ν/h^(ν+1), so that a pair's
 //! F = ∂W/∂r at a neighbour's h is one multiply and a branch-free polynomial, with no division
-//! and no power of h inside the neighbour loop. Filled once per evaluation, O(N).
+//! and no power of h inside the neighbour loop. Filled once per evaluation, O(N). Also the
+//! side of a pair lane that reads them, shared by Brookshaw, Español–Revenga and 2FD's
+//! divergence.
 
+use super::Pair;
 use crate::kernel::{Kernel, Normalised};
+use crate::lanes::{at, gather_position};
+use crate::particles::{ParticleSet, PeriodicBox};
 use rayon::prelude::*;
 
 /// 1/h_a and C_ν/h_a^(ν+1) for every particle.
@@ -27,5 +32,68 @@ impl KernelTables {
                 *inv = 1.0 / h;
                 *scale = kern.dw_scale(h);
             });
+    }
+}
+
+/// The gathered slots that every lane evaluating F at both smoothing lengths shares:
+/// neighbour b's position (0–2, where [`Pair::from_lanes`] reads it), 1/h_b and
+/// C_ν/h_b^(ν+1) (its F), its mass and its density. An operator's own slots start at
+/// [`NEXT`](pair_slot::NEXT).
+pub(crate) mod pair_slot {
+    pub const INV_H: usize = 3;
+    pub const DW_SCALE: usize = 4;
+    pub const MASS: usize = 5;
+    pub const RHO: usize = 6;
+    pub const NEXT: usize = 7;
+}
+
+/// Particle a's side of such a lane: its position, the factors of F at h_a, and ρ_a.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PairSide {
+    pub xa: [f64; 3],
+    pub inv_ha: f64,
+    pub scale_a: f64,
+    pub rho_a: f64,
+}
+
+impl PairSide {
+    /// Particle a's side.
+    #[inline(always)]
+    pub(crate) fn of(set: &ParticleSet, tab: &KernelTables, a: usize) -> Self {
+        PairSide {
+            xa: set.position(a),
+            inv_ha: tab.inv_h[a],
+            scale_a: tab.dw_scale[a],
+            rho_a: set.rho[a],
+        }
+    }
+
+    /// Neighbour b's shared slots ([`pair_slot`]); the rest are zero, for the operator's own.
+    #[inline(always)]
+    pub(crate) fn gather<const G: usize>(
+        set: &ParticleSet,
+        tab: &KernelTables,
+        b: usize,
+    ) -> [f64; G] {
+        let mut g = gather_position(set, b);
+        g[pair_slot::INV_H] = at(&tab.inv_h, b);
+        g[pair_slot::DW_SCALE] = at(&tab.dw_scale, b);
+        g[pair_slot::MASS] = at(&set.mass, b);
+        g[pair_slot::RHO] = at(&set.rho, b);
+        g
+    }
+
+    /// The pair, F at h_a and F at h_b, from neighbour b's gathered slots.
+    #[inline(always)]
+    pub(crate) fn pair_and_f<K: Kernel>(
+        &self,
+        kern: &Normalised<K>,
+        domain: &PeriodicBox,
+        g: &[f64],
+    ) -> (Pair, f64, f64) {
+        let pair = Pair::from_lanes(domain, &self.xa, g);
+        let f_a = kern.dw_from(pair.r, self.inv_ha, self.scale_a);
+        let f_b = kern.dw_from(pair.r, g[pair_slot::INV_H], g[pair_slot::DW_SCALE]);
+        (pair, f_a, f_b)
     }
 }

@@ -6,6 +6,7 @@
 //! Steps 1 and 3 are negative adjoints in ⟨f, g⟩ = Σ V f g, so Σ m T du/dt = −Σ V G·K·G ≤ 0.
 //! (The poster writes ∇_b W_ab in the second term; it must be ∇_a W_ab(h_b), docs/theory.md §9.)
 
+use super::tables::{pair_slot, PairSide};
 use super::{parallel, serial, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::apply;
 use crate::kernel::{Kernel, Normalised};
@@ -217,11 +218,9 @@ pub(crate) struct DivergenceLanes<'a, K: Kernel> {
     ctx: &'a Context<'a>,
     tab: &'a KernelTables,
     q: &'a [[f64; 3]],
-    xa: [f64; 3],
-    inv_ha: f64,
-    scale_a: f64,
+    side: PairSide,
     qa: [f64; 3],
-    oa: [f64; 2],
+    omega_a: f64,
 }
 
 impl<'a, K: Kernel> DivergenceLanes<'a, K> {
@@ -240,23 +239,19 @@ impl<'a, K: Kernel> DivergenceLanes<'a, K> {
             ctx,
             tab,
             q,
-            xa: set.position(a),
-            inv_ha: tab.inv_h[a],
-            scale_a: tab.dw_scale[a],
+            side: PairSide::of(set, tab, a),
             qa: q[a],
-            oa: [set.omega[a], set.rho[a]],
+            omega_a: set.omega[a],
         }
     }
 }
 
-/// The gathered slots of neighbour b for the divergence pass, after its position in 0–2.
+/// The gathered slots of neighbour b for the divergence pass: the shared ones
+/// ([`pair_slot`]), then Ω_b and Q_b.
 mod divergence_slot {
-    pub const INV_H: usize = 3;
-    pub const DW_SCALE: usize = 4;
-    pub const OMEGA: usize = 5;
-    pub const RHO: usize = 6;
-    pub const MASS: usize = 7;
-    pub const Q: usize = 8;
+    pub use super::pair_slot::*;
+    pub const OMEGA: usize = NEXT;
+    pub const Q: usize = NEXT + 1;
     pub const COUNT: usize = Q + 3;
 }
 
@@ -265,12 +260,8 @@ impl<K: Kernel> PairLanes<{ divergence_slot::COUNT }, 2> for DivergenceLanes<'_,
     fn gather(&self, b: usize) -> [f64; divergence_slot::COUNT] {
         use divergence_slot::*;
         let set = self.ctx.set;
-        let mut g = gather_position(set, b);
-        g[INV_H] = at(&self.tab.inv_h, b);
-        g[DW_SCALE] = at(&self.tab.dw_scale, b);
+        let mut g = PairSide::gather(set, self.tab, b);
         g[OMEGA] = at(&set.omega, b);
-        g[RHO] = at(&set.rho, b);
-        g[MASS] = at(&set.mass, b);
         g[Q..Q + 3].copy_from_slice(&at(self.q, b));
         g
     }
@@ -278,12 +269,11 @@ impl<K: Kernel> PairLanes<{ divergence_slot::COUNT }, 2> for DivergenceLanes<'_,
     #[inline(always)]
     fn term(&self, g: &[f64; divergence_slot::COUNT]) -> [f64; 2] {
         use divergence_slot::*;
-        let pair = Pair::from_lanes(&self.ctx.set.domain, &self.xa, g);
-        let f_a = self.kern.dw_from(pair.r, self.inv_ha, self.scale_a);
-        let f_b = self.kern.dw_from(pair.r, g[INV_H], g[DW_SCALE]);
+        let (pair, f_a, f_b) = self.side.pair_and_f(&self.kern, &self.ctx.set.domain, g);
         let qb = [g[Q], g[Q + 1], g[Q + 2]];
+        let oa = [self.omega_a, self.side.rho_a];
         let ob = [g[OMEGA], g[RHO]];
-        divergence_numbers(&pair, &self.qa, &qb, f_a, f_b, self.oa, ob, g[MASS])
+        divergence_numbers(&pair, &self.qa, &qb, f_a, f_b, oa, ob, g[MASS])
     }
 }
 

@@ -93,11 +93,35 @@ fn sync_parent_dir(path: &Path) {
     let _ = path;
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// Text safe in an XML attribute or element (the `.pvd`'s file names, the JUnit report's
+/// messages); characters XML 1.0 cannot hold at all (control characters other than tab,
+/// newline, carriage return) become U+FFFD, and a newline in an attribute is kept as `&#10;`.
+pub(crate) fn xml_escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            '\n' => out.push_str("&#10;"),
+            '\t' | '\r' => out.push(c),
+            c if (c as u32) < 0x20 => out.push('\u{FFFD}'),
+            c => out.push(c),
+        }
+    }
+    out
+}
 
-    fn scratch_dir(name: &str) -> PathBuf {
+/// Scratch directories for the output modules' unit tests.
+#[cfg(test)]
+pub(crate) mod scratch {
+    use std::fs;
+    use std::path::{Path, PathBuf};
+
+    /// A fresh, empty directory named by the test and the process.
+    pub(crate) fn dir(name: &str) -> PathBuf {
         let dir =
             std::env::temp_dir().join(format!("sphdiff-output-{}-{}", std::process::id(), name));
         let _ = fs::remove_dir_all(&dir);
@@ -105,7 +129,8 @@ mod tests {
         dir
     }
 
-    fn entries(dir: &Path) -> Vec<String> {
+    /// The sorted names in `dir`.
+    pub(crate) fn entries(dir: &Path) -> Vec<String> {
         let mut names: Vec<String> = fs::read_dir(dir)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -113,6 +138,12 @@ mod tests {
         names.sort();
         names
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::scratch::{dir as scratch_dir, entries};
+    use super::*;
 
     #[test]
     fn success_replaces_file_and_leaves_no_temporary() {

@@ -80,7 +80,7 @@ impl Collection {
             let _ = writeln!(
                 text,
                 "    <DataSet timestep=\"{time:e}\" group=\"\" part=\"0\" file=\"{}\"/>",
-                escape(file)
+                super::xml_escape(file)
             );
         }
         text.push_str("  </Collection>\n</VTKFile>\n");
@@ -207,22 +207,6 @@ fn strip_comments(text: &str) -> Result<String, String> {
     }
     out.push_str(rest);
     Ok(out)
-}
-
-/// XML-escapes an attribute value (file names may contain `&`, quotes, …).
-fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            _ => out.push(c),
-        }
-    }
-    out
 }
 
 fn unescape(s: &str) -> Result<String, String> {

@@ -331,23 +331,8 @@ impl Write for Sink<'_> {
 mod tests {
     use super::*;
     use std::fs;
-    use std::path::PathBuf;
 
-    fn scratch_dir(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("sphdiff-vtk-{}-{}", std::process::id(), name));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
-    fn dir_entries(dir: &Path) -> Vec<String> {
-        let mut names: Vec<String> = fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        names.sort();
-        names
-    }
+    use crate::output::scratch::{dir as scratch_dir, entries as dir_entries};
 
     fn sample(n: usize) -> (Vec<[f64; 3]>, Vec<Field>) {
         let points: Vec<[f64; 3]> = (0..n).map(|i| [i as f64, 0.5, -1.0 / 3.0]).collect();

@@ -252,12 +252,9 @@ impl<'a> Implicit<'a> {
 
     fn ctx<'c>(&'c self, k: &'c Conductivity) -> Context<'c> {
         Context {
-            set: self.set,
-            neighbours: self.neighbours,
-            kernel: self.kernel,
-            conductivity: k,
             c_v: self.c_v,
             artificial: self.artificial,
+            ..Context::new(self.set, self.neighbours, self.kernel, k)
         }
     }
 

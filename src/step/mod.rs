@@ -142,12 +142,9 @@ impl<'a> Diffusion<'a> {
             _ => unreachable!("set above"),
         };
         let ctx = Context {
-            set: self.set,
-            neighbours: self.neighbours,
-            kernel: self.kernel,
-            conductivity: k,
             c_v: self.c_v,
             artificial: self.artificial,
+            ..Context::new(self.set, self.neighbours, self.kernel, k)
         };
         match limit_dt {
             None => rate(self.op, self.path, &ctx, t, &mut self.rates)?,

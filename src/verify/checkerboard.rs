@@ -88,12 +88,8 @@ pub fn run(case: &Case) -> Result<Output, String> {
         .collect();
     let k = Conductivity::isotropic(np, dim, 1.0).map_err(|e| e.to_string())?;
     let ctx = Context {
-        set: &p.set,
-        neighbours: &p.neighbours,
-        kernel,
-        conductivity: &k,
-        c_v: 1.0,
         artificial,
+        ..Context::new(&p.set, &p.neighbours, kernel, &k)
     };
     let mut out = Rates::new(np);
     rate(op, CodePath::Fast, &ctx, &t, &mut out).map_err(|e| bad(&e.to_string()))?;

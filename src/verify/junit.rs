@@ -6,6 +6,7 @@
 //! with an error has an `error` test case of its own.
 
 use super::{CaseResult, GateResult};
+use crate::output::xml_escape as escape;
 use std::fmt::Write as _;
 
 /// The JUnit XML of `results`, under the suite name `name` (e.g. `sphdiff verify --quick`).
@@ -126,26 +127,6 @@ fn verdict(g: &GateResult) -> Option<String> {
     } else {
         None
     }
-}
-
-/// Text safe in an XML attribute or element; characters XML 1.0 cannot hold at all (control
-/// characters other than tab, newline, carriage return) become U+FFFD.
-fn escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            '\n' => out.push_str("&#10;"),
-            '\t' | '\r' => out.push(c),
-            c if (c as u32) < 0x20 => out.push('\u{FFFD}'),
-            c => out.push(c),
-        }
-    }
-    out
 }
 
 #[cfg(test)]

@@ -88,3 +88,29 @@ pub fn try_run(
 ) -> sph_diffusion::Result<(sph_diffusion::run::Summary, Prepared, Vec<f64>)> {
     sph_diffusion::run::run_in_scratch(scene, tag, &mut |_| {})
 }
+
+/// proptest's configuration for these tests: failing cases are kept beside the test file
+/// (`tests/NAME.regressions`, replayed first on the next run), with `cases` cases (`None`:
+/// proptest's default, which `PROPTEST_CASES` sets).
+pub fn proptest_config(cases: Option<u32>) -> proptest::test_runner::Config {
+    use proptest::test_runner::{Config, FileFailurePersistence};
+    let mut c = Config {
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource("regressions"))),
+        ..Config::default()
+    };
+    if let Some(n) = cases {
+        c.cases = n;
+    }
+    c
+}
+
+/// The lattice state of particle 0 (every particle of a perfect lattice has the same).
+pub fn lattice_state(p: &Prepared) -> sph_diffusion::lattice_sum::LatticeState {
+    sph_diffusion::lattice_sum::LatticeState {
+        m: p.set.mass[0],
+        rho: p.set.rho[0],
+        h: p.set.h[0],
+        omega: p.set.omega[0],
+        neighbours: 0,
+    }
+}

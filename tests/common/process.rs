@@ -33,6 +33,18 @@ pub fn run(args: &[&std::ffi::OsStr]) -> (i32, String) {
     )
 }
 
+/// `sphdiff run SCENE FLAG DIR EXTRA…` (FLAG `--out` or `--resume`): (exit status, stderr).
+pub fn run_scene(scene: &Path, flag: &str, dir: &Path, extra: &[&str]) -> (i32, String) {
+    let mut args: Vec<&std::ffi::OsStr> = vec![
+        "run".as_ref(),
+        scene.as_os_str(),
+        flag.as_ref(),
+        dir.as_os_str(),
+    ];
+    args.extend(extra.iter().map(|e| std::ffi::OsStr::new(*e)));
+    run(&args)
+}
+
 /// Every file of `a` equals the same file of `b`; summary.json compared without wall_seconds.
 pub fn same_outputs(a: &Path, b: &Path) {
     let mut names: Vec<_> = std::fs::read_dir(a)
