@@ -52,19 +52,16 @@ fn lattice(dim: usize, n: usize) -> Arc<Prepared> {
         .entry((dim, n))
         .or_insert_with(|| {
             let side = (n as f64).powf(1.0 / dim as f64).round() as usize;
-            let spec = LatticeSpec {
-                lattice: if dim == 2 {
+            let spec = LatticeSpec::unit_box(
+                if dim == 2 {
                     Lattice::Square
                 } else {
                     Lattice::Cubic
                 },
-                n: side,
-                lo: [0.0; 3],
-                hi: [1.0; 3],
-                jitter: 0.05,
-                seed: 1,
-                rho0: 1.0,
-            };
+                side,
+                0.05,
+                1,
+            );
             Arc::new(prepare(&spec, KernelName::M4, 1.2, CodePath::Fast).unwrap())
         })
         .clone()
@@ -138,15 +135,7 @@ fn neighbours_3d(b: Bencher, n: usize) {
 #[divan::bench(args = sizes_3d(), sample_count = 3, sample_size = 1)]
 fn density_3d(b: Bencher, n: usize) {
     let side = (n as f64).cbrt().round() as usize;
-    let spec = LatticeSpec {
-        lattice: Lattice::Cubic,
-        n: side,
-        lo: [0.0; 3],
-        hi: [1.0; 3],
-        jitter: 0.05,
-        seed: 1,
-        rho0: 1.0,
-    };
+    let spec = LatticeSpec::unit_box(Lattice::Cubic, side, 0.05, 1);
     b.bench_local(|| prepare(&spec, KernelName::M4, 1.2, CodePath::Fast).unwrap());
 }
 

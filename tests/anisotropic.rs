@@ -204,7 +204,7 @@ proptest! {
             bound += term;
             if term < 1e-17 { break; }
         }
-        let run_vs_pred = t.iter().zip(&predicted).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let run_vs_pred = common::max_abs_diff(&t, &predicted);
         // Round-off: N steps of sums of ~40 terms of size ≤ 12, ~1e-14 each.
         prop_assert!(run_vs_pred < 1e-10 * steps as f64, "{kernel} n={n} θ={angle}: run differs from the lattice-mode prediction by {run_vs_pred:e}");
         let err = (0..t.len()).map(|a| (t[a] - sph_diffusion::problem::slab::exact(x[a], t_end, kappa, theta)).abs()).fold(0.0, f64::max);
@@ -235,11 +235,7 @@ fn slab_with_field_perpendicular_to_the_gradient_does_not_change() {
         for _ in 0..200 {
             explicit::step(&mut sys, Integrator::Rk2, &mut t, dt, &mut ws).unwrap();
         }
-        let change = t
-            .iter()
-            .zip(&t0)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let change = common::max_abs_diff(&t, &t0);
         // Each rate is a sum of ~20 terms of size κ·12/h² ≈ 1e2 cancelling to ~1e-14; 200 steps.
         assert!(change < 1e-10, "{kernel}: changed by {change:e}");
     }

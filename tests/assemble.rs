@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::{lattices, n_for, prepared, psd_from};
+use common::{n_for, prepared, psd_from};
 use proptest::prelude::*;
 use sph_diffusion::assemble::{capacity, operator_matrix, Csc, OperatorMatrix};
 use sph_diffusion::conductivity::{Conductivity, Mean};
@@ -60,55 +60,25 @@ enum Field {
     VariableTensor,
 }
 
-#[derive(Clone, Debug)]
-struct Case {
-    lattice: Lattice,
-    kernel: KernelName,
-    hfact: f64,
-    jitter: f64,
-    seed: u64,
-    field: Field,
-    tensor: [[i32; 3]; 3],
-    artificial: bool,
-}
+use common::OperatorCase as Case;
 
 fn case() -> impl Strategy<Value = Case> {
-    (
-        1usize..=3,
-        0usize..2,
-        prop::sample::select(KernelName::ALL.to_vec()),
-        100u32..=140,
-        0u32..=30,
-        0u64..1000,
-        0usize..3,
-        prop::array::uniform3(prop::array::uniform3(-4i32..=4)),
-        prop::bool::weighted(0.2),
-    )
-        .prop_map(
-            |(dim, li, kernel, hf, jit, seed, field, tensor, artificial)| {
-                let ls = lattices(dim);
-                Case {
-                    lattice: ls[li % ls.len()],
-                    kernel,
-                    hfact: hf as f64 / 100.0,
-                    jitter: jit as f64 / 100.0,
-                    seed,
-                    field: [
-                        Field::Constant,
-                        Field::VariableIsotropic,
-                        Field::VariableTensor,
-                    ][field],
-                    tensor,
-                    artificial,
-                }
-            },
-        )
+    common::operator_case(140)
+}
+
+/// The conductivity field a case names.
+fn field(c: &Case) -> Field {
+    [
+        Field::Constant,
+        Field::VariableIsotropic,
+        Field::VariableTensor,
+    ][c.field]
 }
 
 fn conductivity(c: &Case, p: &Prepared) -> Conductivity {
     let dim = p.set.dim();
     let n = p.set.len();
-    match c.field {
+    match field(c) {
         Field::Constant => Conductivity::constant_tensor(n, psd_from(&c.tensor, dim)).unwrap(),
         Field::VariableIsotropic => {
             let k = (0..n)

@@ -32,12 +32,8 @@ fn bench_prints_every_operator_with_ratio_and_exponents() {
         ])
         .output()
         .unwrap();
+    common::process::assert_success("sphdiff bench", &o);
     let all = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        o.status.success(),
-        "{all}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
     let (table, rest) = all
         .split_once("Scaling exponent")
         .unwrap_or_else(|| panic!("no scaling exponents: {all}"));

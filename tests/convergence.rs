@@ -11,6 +11,8 @@ use sph_diffusion::CodePath;
 use std::f64::consts::PI;
 use std::process::Command;
 
+mod common;
+
 fn temp_root(tag: &str) -> std::path::PathBuf {
     let root =
         std::env::temp_dir().join(format!("sphdiff_convergence_{tag}_{}", std::process::id()));
@@ -27,11 +29,7 @@ fn verify(root: &std::path::Path) -> (i32, String, String) {
         .arg(root.join("out"))
         .output()
         .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    common::process::outcome(o)
 }
 
 fn write_case(root: &std::path::Path, name: &str, params: &str) {
@@ -47,15 +45,7 @@ fn write_case(root: &std::path::Path, name: &str, params: &str) {
 /// The relative L2 error of the 2FD rate of sin(2πx) on a perfect n × n square lattice of
 /// the unit box, against −(2π)² T/ρ_a, written here from the library's parts.
 fn error_2fd(n: usize) -> f64 {
-    let spec = LatticeSpec {
-        lattice: Lattice::Square,
-        n,
-        lo: [0.0; 3],
-        hi: [1.0; 3],
-        jitter: 0.0,
-        seed: 1,
-        rho0: 1.0,
-    };
+    let spec = LatticeSpec::unit_box(Lattice::Square, n, 0.0, 1);
     let pr = prepare(&spec, KernelName::M4, 1.2, CodePath::Reference).unwrap();
     let set = &pr.set;
     let k = 2.0 * PI;

@@ -33,11 +33,7 @@ fn expressions_reproduce_the_sine_preset_bit_for_bit() {
     let (a, ta, _) = run(&preset, "preset");
     let (b, tb, _) = run(&custom, "expr");
     assert_eq!(a.steps, b.steps);
-    let diff = ta
-        .iter()
-        .zip(&tb)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
+    let diff = common::max_abs_diff(&ta, &tb);
     // T₀ differs by the rounding of the two ways of forming the phase (a few ulp of 2π·2);
     // the stable linear scheme carries that difference without growth.
     assert!(diff < 1e-12, "fields differ by {diff:e}");
@@ -86,11 +82,7 @@ fn a_particle_file_gives_the_same_run_as_its_lattice() {
     )
     .unwrap();
     let (_, tc, _) = run(&constant, "constant");
-    let diff = ta
-        .iter()
-        .zip(&tc)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
+    let diff = common::max_abs_diff(&ta, &tc);
     assert!(diff > 1e-4, "k_expression had no effect ({diff:e})");
 }
 

@@ -7,25 +7,10 @@ use sph_diffusion::particles::{Lattice, LatticeSpec, ParticleSet, PeriodicBox};
 use sph_diffusion::{CodePath, Error};
 
 fn lattice(lattice: Lattice, n: usize, jitter: f64) -> ParticleSet {
-    let dim = lattice.dim();
-    let mut lo = [0.0; 3];
-    let mut hi = [0.0; 3];
-    for k in 0..dim {
-        lo[k] = -1.0;
-        hi[k] = 1.0;
-    }
-    LatticeSpec {
-        lattice,
-        n,
-        lo,
-        hi,
-        jitter,
-        seed: 7,
-        rho0: 1.0,
-    }
-    .build()
-    .unwrap()
-    .0
+    LatticeSpec::centred_box(lattice, n, jitter, 7)
+        .build()
+        .unwrap()
+        .0
 }
 
 #[test]

@@ -8,7 +8,7 @@ mod common;
 use common::prepared;
 use sph_diffusion::conductivity::{field_aligned, isotropic_tensor, Conductivity, NonlinearK};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
+use sph_diffusion::lattice_sum::sine_rate;
 use sph_diffusion::operator::OperatorName;
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::setup::Prepared;
@@ -46,13 +46,7 @@ fn energy(p: &Prepared, t: &[f64]) -> f64 {
 fn mode(op: OperatorName) -> (Prepared, Vec<f64>, f64) {
     let p = prepared(Lattice::Line, 32, 0.0, 0, KernelName::M4, 1.2);
     let kx = 2.0 * PI / p.set.domain.len[0];
-    let st = LatticeState {
-        m: p.set.mass[0],
-        rho: p.set.rho[0],
-        h: p.set.h[0],
-        omega: p.set.omega[0],
-        neighbours: 0,
-    };
+    let st = common::lattice_state(&p);
     let lambda = sine_rate(
         op,
         KernelName::M4,
@@ -144,11 +138,7 @@ fn crank_nicolson_and_rk2_agree_at_small_dt() {
             explicit::step(&mut sys, Integrator::Rk2, &mut b, dt, &mut ws).unwrap();
         }
         let scale = b.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        let d = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
+        let d = common::max_abs_diff(&a, &b);
         diffs.push(d / scale);
     }
     let ratio = diffs[0] / diffs[1];
@@ -307,11 +297,7 @@ fn automatic_solvers_follow_the_properties() {
             match &first {
                 None => first = Some(t),
                 Some(f) => {
-                    let d = f
-                        .iter()
-                        .zip(&t)
-                        .map(|(x, y)| (x - y).abs())
-                        .fold(0.0, f64::max);
+                    let d = common::max_abs_diff(f, &t);
                     // Krylov tolerance 1e-12 × cond(A) (≈ 1 + dt ρ, small here).
                     assert!(d < 1e-9, "{op}: {solver} differs by {d:e}");
                 }
@@ -348,11 +334,7 @@ fn automatic_choice_falls_back_to_cg_when_the_factor_would_fill_in() {
     let mut t_cg = t0.clone();
     let r = switched.step(&mut t_cg).unwrap();
     assert!(r.iterations > 0);
-    let d = t_chol
-        .iter()
-        .zip(&t_cg)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
+    let d = common::max_abs_diff(&t_chol, &t_cg);
     // CG to relative residual 1e-12, cond(A) ≈ 1 + dt ρ (small here): 1e-9 leaves margin.
     assert!(d < 1e-9, "Cholesky and CG steps differ by {d:e}");
     // An explicit choice is never overridden.

@@ -5,11 +5,11 @@
 
 mod common;
 
-use common::{lattices, n_for, prepared, psd_from};
+use common::{n_for, prepared, psd_from};
 use proptest::prelude::*;
 use sph_diffusion::conductivity::{apply, field_aligned, Conductivity, Mean, Sym3};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::lattice_sum::{sine_rate, LatticeState};
+use sph_diffusion::lattice_sum::sine_rate;
 use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
@@ -29,56 +29,24 @@ enum Field {
     Ring,
 }
 
-#[derive(Clone, Debug)]
-struct Case {
-    lattice: Lattice,
-    kernel: KernelName,
-    hfact: f64,
-    jitter: f64,
-    seed: u64,
-    field: Field,
-    tensor: [[i32; 3]; 3],
-    artificial: bool,
-}
+use common::OperatorCase as Case;
 
 fn case() -> impl Strategy<Value = Case> {
-    (
-        1usize..=3,
-        0usize..2,
-        prop::sample::select(KernelName::ALL.to_vec()),
-        100u32..=150,
-        0u32..=30,
-        0u64..1000,
-        0usize..3,
-        prop::array::uniform3(prop::array::uniform3(-4i32..=4)),
-        prop::bool::weighted(0.2),
-    )
-        .prop_map(
-            |(dim, li, kernel, hf, jit, seed, field, tensor, artificial)| {
-                let ls = lattices(dim);
-                let lattice = ls[li % ls.len()];
-                let field = match (field, dim) {
-                    (2, 1) | (0, _) => Field::Constant,
-                    (1, _) => Field::VariableIsotropic,
-                    _ => Field::Ring,
-                };
-                Case {
-                    lattice,
-                    kernel,
-                    hfact: hf as f64 / 100.0,
-                    jitter: jit as f64 / 100.0,
-                    seed,
-                    field,
-                    tensor,
-                    artificial,
-                }
-            },
-        )
+    common::operator_case(150)
+}
+
+/// The conductivity field a case names (1D has no ring).
+fn field(c: &Case) -> Field {
+    match (c.field, c.lattice.dim()) {
+        (2, 1) | (0, _) => Field::Constant,
+        (1, _) => Field::VariableIsotropic,
+        _ => Field::Ring,
+    }
 }
 
 fn conductivity(c: &Case, p: &Prepared) -> Conductivity {
     let dim = p.set.dim();
-    match c.field {
+    match field(c) {
         Field::Constant => {
             Conductivity::constant_tensor(p.set.len(), psd_from(&c.tensor, dim)).unwrap()
         }
@@ -305,13 +273,7 @@ fn sine_modes_are_eigenvectors_with_the_lattice_sum_rate() {
                     .collect();
                 for op in operators_for(k) {
                     let lambda = {
-                        let st = LatticeState {
-                            m: p.set.mass[0],
-                            rho: p.set.rho[0],
-                            h: p.set.h[0],
-                            omega: p.set.omega[0],
-                            neighbours: 0,
-                        };
+                        let st = common::lattice_state(&p);
                         sine_rate(op, kernel, l, dx, &st, kt, kv)
                     };
                     let (r, f) = both_paths(op, &ctx, &t);

@@ -23,11 +23,7 @@ fn paraview_script_opens_a_real_run_as_the_readme_says() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
+    common::process::assert_success("sphdiff run", &run);
     let check = Command::new(&python)
         .arg(repo.join("scripts/test_paraview_open.py"))
         .arg(&out)

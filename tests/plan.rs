@@ -62,11 +62,7 @@ fn limited(dir: &Path, args: &[&str]) -> (i32, String, String) {
         .current_dir(dir)
         .output()
         .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    common::process::outcome(o)
 }
 
 /// `(section, key, value)` lines to set in a fixture.
@@ -314,11 +310,7 @@ fn estimates_are_within_one_and_a_half_of_the_measured_memory_and_output() {
             .arg(dir.join("out"))
             .output()
             .unwrap();
-        assert!(
-            o.status.success(),
-            "{name}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        common::process::assert_success(name, &o);
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
                 .unwrap();

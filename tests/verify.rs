@@ -13,11 +13,7 @@ fn verify(cases: &std::path::Path, out: &std::path::Path) -> (i32, String, Strin
         .arg(out)
         .output()
         .unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into(),
-        String::from_utf8_lossy(&o.stderr).into(),
-    )
+    common::process::outcome(o)
 }
 
 fn write_case(dir: &std::path::Path, name: &str, gate: &str) {

@@ -203,15 +203,7 @@ fn spec(dim: usize, n: usize, jitter: f64) -> Result<LatticeSpec> {
         }
     };
     let side = (n as f64).powf(1.0 / dim as f64).round().max(2.0) as usize;
-    Ok(LatticeSpec {
-        lattice,
-        n: side,
-        lo: [0.0; 3],
-        hi: [1.0; 3],
-        jitter,
-        seed: 1,
-        rho0: 1.0,
-    })
+    Ok(LatticeSpec::unit_box(lattice, side, jitter, 1))
 }
 
 /// Times every requested stage at every size; `progress` is told what is running.

@@ -193,14 +193,7 @@ pub(super) fn stage_rows(
         }
         Stage::Step => {
             for &op in &opts.operators {
-                let mut sys = Diffusion::fixed(
-                    op,
-                    CodePath::Fast,
-                    &p.set,
-                    &p.neighbours,
-                    opts.kernel,
-                    k.clone(),
-                );
+                let mut sys = fast_system(op, p, opts, &k);
                 let mut ws = Workspace::new(n);
                 let mut tt = t.clone();
                 let fast = time(opts.runs, || {
@@ -237,42 +230,15 @@ fn monotone_rows(
     let t: Vec<f64> = (0..n)
         .map(|a| 10.0 + 2.0 * ((p.set.pos[0][a] > 0.0) as u8 as f64))
         .collect();
-    let mut sys = Diffusion::fixed(
-        op,
-        CodePath::Fast,
-        &p.set,
-        &p.neighbours,
-        opts.kernel,
-        k.clone(),
-    );
+    let mut sys = fast_system(op, p, opts, &k);
     let spectrum = crate::step::timestep::estimate(&mut sys, &t, 40)?;
     let dt = 0.9 * 2.0 / spectrum.radius;
     let mut out = Rates::new(n);
-    let fast = time(opts.runs, || {
-        limited_rate(
-            op,
-            CodePath::Fast,
-            &ctx,
-            &t,
-            dt,
-            sys.limiter_passes,
-            &mut out,
-        )
-        .map(|_| ())
-    })?;
+    let passes = sys.limiter_passes;
+    let mut limited = |path| limited_rate(op, path, &ctx, &t, dt, passes, &mut out).map(|_| ());
+    let fast = time(opts.runs, || limited(CodePath::Fast))?;
     let reference = if opts.reference {
-        Some(time(opts.runs, || {
-            limited_rate(
-                op,
-                CodePath::Reference,
-                &ctx,
-                &t,
-                dt,
-                sys.limiter_passes,
-                &mut out,
-            )
-            .map(|_| ())
-        })?)
+        Some(time(opts.runs, || limited(CodePath::Reference))?)
     } else {
         None
     };
@@ -304,4 +270,21 @@ fn monotone_rows(
         None,
     ));
     Ok(())
+}
+
+/// The fast-path system of `op` on `p` with conductivity `k`.
+fn fast_system<'a>(
+    op: OperatorName,
+    p: &'a Prepared,
+    opts: &BenchOptions,
+    k: &Conductivity,
+) -> Diffusion<'a> {
+    Diffusion::fixed(
+        op,
+        CodePath::Fast,
+        &p.set,
+        &p.neighbours,
+        opts.kernel,
+        k.clone(),
+    )
 }

@@ -118,6 +118,32 @@ pub struct LatticeSpec {
     pub rho0: f64,
 }
 
+impl LatticeSpec {
+    /// `n` particles along x of the unit box [0, 1)^ν at ρ₀ = 1, jittered by `jitter`
+    /// spacings with `seed`: the set-up of the studies and the benchmarks.
+    pub fn unit_box(lattice: Lattice, n: usize, jitter: f64, seed: u64) -> Self {
+        LatticeSpec {
+            lattice,
+            n,
+            lo: [0.0; 3],
+            hi: [1.0; 3],
+            jitter,
+            seed,
+            rho0: 1.0,
+        }
+    }
+
+    /// As [`Self::unit_box`] in [−1, 1)^ν (the axes beyond ν are left at zero length).
+    pub fn centred_box(lattice: Lattice, n: usize, jitter: f64, seed: u64) -> Self {
+        let hi: [f64; 3] = std::array::from_fn(|k| if k < lattice.dim() { 1.0 } else { 0.0 });
+        LatticeSpec {
+            lo: hi.map(|x| 0.0 - x),
+            hi,
+            ..Self::unit_box(lattice, n, jitter, seed)
+        }
+    }
+}
+
 /// Facts about a generated lattice.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LatticeInfo {

@@ -60,15 +60,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
         }
     };
     let dim = lattice.dim();
-    let spec = LatticeSpec {
-        lattice,
-        n: n as usize,
-        lo: [0.0; 3],
-        hi: [1.0; 3],
-        jitter,
-        seed: 1,
-        rho0: 1.0,
-    };
+    let spec = LatticeSpec::unit_box(lattice, n as usize, jitter, 1);
     let p = prepare(&spec, kernel, hfact, CodePath::Fast).map_err(|e| bad(&e.to_string()))?;
     let np = p.set.len();
     let dx = 1.0 / n;

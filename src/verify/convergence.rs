@@ -39,7 +39,7 @@
 //! (line with points), `projected` (|projected| against dx) and `order2`, a dashed slope-2 guide through the coarsest point.
 
 use super::measured::{Output, Series, Style};
-use super::params::{self, number, number_or, numbers, text};
+use super::params::{self, choice, number, number_or, numbers};
 use super::Case;
 use crate::conductivity::{Conductivity, Mean};
 use crate::lattice_sum::{lattice_state, sine_rate};
@@ -98,19 +98,15 @@ pub fn run(case: &Case) -> Result<Output, String> {
             case.name
         ));
     }
-    let problem = match case.params.get("problem") {
-        None => Problem::Sine,
-        Some(_) => match text(case, "problem")?.as_str() {
-            "sine" => Problem::Sine,
-            "manufactured" => Problem::Manufactured,
-            other => {
-                return Err(format!(
-                    "case `{}`: params.problem must be `sine` or `manufactured`, got `{other}`",
-                    case.name
-                ))
-            }
-        },
-    };
+    let problem = choice(
+        case,
+        "problem",
+        &[
+            ("sine", Problem::Sine),
+            ("manufactured", Problem::Manufactured),
+        ],
+        Problem::Sine,
+    )?;
     let wave = match case.params.get("wave") {
         None => [1.0, 0.0, 0.0],
         Some(_) => {
@@ -128,19 +124,15 @@ pub fn run(case: &Case) -> Result<Output, String> {
     };
     let kvec = wave.map(|w| 2.0 * PI * w);
     let angle = case.params.contains_key("angle_deg");
-    let mean = match case.params.get("mean") {
-        None => Mean::Harmonic,
-        Some(_) => match text(case, "mean")?.as_str() {
-            "harmonic" => Mean::Harmonic,
-            "arithmetic" => Mean::Arithmetic,
-            other => {
-                return Err(format!(
-                    "case `{}`: params.mean must be `harmonic` or `arithmetic`, got `{other}`",
-                    case.name
-                ))
-            }
-        },
-    };
+    let mean = choice(
+        case,
+        "mean",
+        &[
+            ("harmonic", Mean::Harmonic),
+            ("arithmetic", Mean::Arithmetic),
+        ],
+        Mean::Harmonic,
+    )?;
     let amplitude = number_or(case, "amplitude", 0.5)?;
     if problem == Problem::Manufactured {
         if angle || case.params.contains_key("wave") {
@@ -171,15 +163,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
     let mut lattice_gap = 0.0f64;
     for &n in &ns {
         let hfact = hfact0 * (n / ns[0]).powf(p);
-        let spec = LatticeSpec {
-            lattice,
-            n: n as usize,
-            lo: [0.0; 3],
-            hi: [1.0; 3],
-            jitter,
-            seed: seed as u64,
-            rho0: 1.0,
-        };
+        let spec = LatticeSpec::unit_box(lattice, n as usize, jitter, seed as u64);
         let fail = |e: crate::Error| format!("case `{}`: n = {n}: {e}", case.name);
         let pr = prepare(&spec, kernel, hfact, CodePath::Fast).map_err(fail)?;
         let set = &pr.set;

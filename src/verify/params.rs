@@ -17,6 +17,36 @@ fn bad(case: &Case, key: &str, what: &str) -> String {
     format!("case `{}`: params.{key} must be {what}", case.name)
 }
 
+/// `params.key` as a non-empty array of `{ label, set }` tables (curves, variants).
+pub fn tables<'a>(case: &'a Case, key: &str) -> Result<&'a Vec<toml::Value>, String> {
+    case.params
+        .get(key)
+        .and_then(|v| v.as_array())
+        .filter(|a| !a.is_empty())
+        .ok_or_else(|| bad(case, key, "a non-empty array of { label, set } tables"))
+}
+
+/// `params.key` as one of `choices` (its spelling, its value); `default` when absent.
+pub fn choice<T: Copy>(
+    case: &Case,
+    key: &str,
+    choices: &[(&str, T)],
+    default: T,
+) -> Result<T, String> {
+    if !case.params.contains_key(key) {
+        return Ok(default);
+    }
+    let given = text(case, key)?;
+    choices
+        .iter()
+        .find(|(name, _)| *name == given)
+        .map(|(_, value)| *value)
+        .ok_or_else(|| {
+            let names: Vec<String> = choices.iter().map(|(n, _)| format!("`{n}`")).collect();
+            bad(case, key, &format!("{}, got `{given}`", names.join(" or ")))
+        })
+}
+
 /// A string parameter.
 pub fn text(case: &Case, key: &str) -> Result<String, String> {
     param(case, key)?

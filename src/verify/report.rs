@@ -62,15 +62,8 @@ pub fn report(results: &[CaseResult], mode: &str, figures: &[Figure]) -> String 
                 s += &format!("| {} | — | — | — | **error** | {e} |\n", r.name);
             }
             for g in r.gates.iter().filter(|g| !g.gate.expected_failure) {
-                s += &format!(
-                    "| {} | {} | {} | {} | {} | {} |\n",
-                    r.name,
-                    g.gate.metric,
-                    fmt(g.value),
-                    threshold(&g.gate),
-                    if g.passed { "pass" } else { "**FAIL**" },
-                    g.gate.reason
-                );
+                let result = if g.passed { "pass" } else { "**FAIL**" };
+                s += &gate_row(&r.name, g, result);
             }
         }
         s += "\n";
@@ -86,19 +79,12 @@ pub fn report(results: &[CaseResult], mode: &str, figures: &[Figure]) -> String 
     s += "## Expected failures (claims the numbers refute)\n\n| case | metric | value | threshold | result | reason |\n|---|---|---|---|---|---|\n";
     for r in results {
         for g in r.gates.iter().filter(|g| g.gate.expected_failure) {
-            s += &format!(
-                "| {} | {} | {} | {} | {} | {} |\n",
-                r.name,
-                g.gate.metric,
-                fmt(g.value),
-                threshold(&g.gate),
-                if g.passed {
-                    "**passed (unexpected)**"
-                } else {
-                    "fails as expected"
-                },
-                g.gate.reason
-            );
+            let result = if g.passed {
+                "**passed (unexpected)**"
+            } else {
+                "fails as expected"
+            };
+            s += &gate_row(&r.name, g, result);
         }
     }
     s += "\n## All metrics\n\n";
@@ -125,4 +111,15 @@ fn threshold(g: &super::Gate) -> String {
         t.push(format!("abs ≤ {m:e}"));
     }
     t.join(", ")
+}
+
+/// One gate's row of a report table: case, metric, value, threshold, `result`, reason.
+fn gate_row(case: &str, g: &super::GateResult, result: &str) -> String {
+    format!(
+        "| {case} | {} | {} | {} | {result} | {} |\n",
+        g.gate.metric,
+        fmt(g.value),
+        threshold(&g.gate),
+        g.gate.reason
+    )
 }

@@ -34,12 +34,7 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
             .filter(|m: &Vec<String>| !m.is_empty())
             .ok_or_else(|| bad("metrics must be a non-empty array of summary field names"))?,
     };
-    let curves = case
-        .params
-        .get("curves")
-        .and_then(|v| v.as_array())
-        .filter(|a| !a.is_empty())
-        .ok_or_else(|| bad("curves must be a non-empty array of { label, set } tables"))?;
+    let curves = super::params::tables(case, "curves")?;
     let mut out = Output::default();
     for c in curves {
         let mut ys = vec![Vec::new(); metrics.len()];

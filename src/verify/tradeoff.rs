@@ -41,12 +41,7 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
         Some(_) => text(case, "metric")?,
         None => "l2".to_string(),
     };
-    let variants = case
-        .params
-        .get("variants")
-        .and_then(|v| v.as_array())
-        .filter(|a| !a.is_empty())
-        .ok_or_else(|| bad("variants must be a non-empty array of { label, set } tables"))?;
+    let variants = super::params::tables(case, "variants")?;
     let mut points = Vec::new();
     for v in variants {
         let (label, settings, sc) = scene_variant(&base, &scene_path, v, &[])

@@ -19,22 +19,7 @@ pub fn prepared(
     kernel: KernelName,
     hfact: f64,
 ) -> Prepared {
-    let dim = l.dim();
-    let mut lo = [0.0; 3];
-    let mut hi = [0.0; 3];
-    for k in 0..dim {
-        lo[k] = -1.0;
-        hi[k] = 1.0;
-    }
-    let spec = LatticeSpec {
-        lattice: l,
-        n,
-        lo,
-        hi,
-        jitter,
-        seed,
-        rho0: 1.0,
-    };
+    let spec = LatticeSpec::centred_box(l, n, jitter, seed);
     prepare(&spec, kernel, hfact, CodePath::Fast)
         .unwrap_or_else(|e| panic!("{l} n={n} {kernel} {hfact}: {e}"))
 }
@@ -113,4 +98,61 @@ pub fn lattice_state(p: &Prepared) -> sph_diffusion::lattice_sum::LatticeState {
         omega: p.set.omega[0],
         neighbours: 0,
     }
+}
+
+/// max_i |a_i − b_i|.
+pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// A random case of the operator property tests: a lattice of each dimension, a kernel, h_fact
+/// from 1.00 to `hfact_max_percent`/100, jitter up to 0.30 of the spacing, a seed, which of
+/// three conductivity fields (`field`, 0–2: each test file names its own), an integer matrix
+/// for a random PSD tensor ([`psd_from`]) and, one time in five, artificial conductivity.
+#[derive(Clone, Debug)]
+pub struct OperatorCase {
+    pub lattice: Lattice,
+    pub kernel: KernelName,
+    pub hfact: f64,
+    pub jitter: f64,
+    pub seed: u64,
+    pub field: usize,
+    pub tensor: [[i32; 3]; 3],
+    pub artificial: bool,
+}
+
+/// The strategy of [`OperatorCase`].
+pub fn operator_case(
+    hfact_max_percent: u32,
+) -> impl proptest::strategy::Strategy<Value = OperatorCase> {
+    use proptest::prelude::*;
+    (
+        1usize..=3,
+        0usize..2,
+        prop::sample::select(KernelName::ALL.to_vec()),
+        100u32..=hfact_max_percent,
+        0u32..=30,
+        0u64..1000,
+        0usize..3,
+        prop::array::uniform3(prop::array::uniform3(-4i32..=4)),
+        prop::bool::weighted(0.2),
+    )
+        .prop_map(
+            |(dim, li, kernel, hf, jit, seed, field, tensor, artificial)| {
+                let ls = lattices(dim);
+                OperatorCase {
+                    lattice: ls[li % ls.len()],
+                    kernel,
+                    hfact: hf as f64 / 100.0,
+                    jitter: jit as f64 / 100.0,
+                    seed,
+                    field,
+                    tensor,
+                    artificial,
+                }
+            },
+        )
 }

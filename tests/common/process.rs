@@ -24,6 +24,24 @@ pub fn scene(dir: &Path, body: &str) -> PathBuf {
     p
 }
 
+/// (exit status, stdout, stderr) of a finished child; -1 when it was killed by a signal.
+pub fn outcome(o: std::process::Output) -> (i32, String, String) {
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// Panics with `what` and the child's stderr unless it exited 0.
+pub fn assert_success(what: &str, o: &std::process::Output) {
+    assert!(
+        o.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 /// Runs the binary: (exit status, stderr); -1 when killed by a signal.
 pub fn run(args: &[&std::ffi::OsStr]) -> (i32, String) {
     let o = bin().args(args).output().unwrap();

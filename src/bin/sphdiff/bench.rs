@@ -40,24 +40,8 @@ pub(crate) fn bench_options(
     if runs == 0 {
         return Err("--runs must be at least 1".into());
     }
-    let operators = if operator.iter().any(|o| o == "all") {
-        OperatorName::ALL.to_vec()
-    } else {
-        operator
-            .iter()
-            .map(|o| o.parse::<OperatorName>())
-            .collect::<Result<_, _>>()
-            .map_err(|e| format!("--operator: {e}"))?
-    };
-    let stages = if stage.iter().any(|s| s == "all") {
-        Stage::ALL.to_vec()
-    } else {
-        stage
-            .iter()
-            .map(|s| s.parse::<Stage>())
-            .collect::<Result<_, _>>()
-            .map_err(|e| format!("--stage: {e}"))?
-    };
+    let operators = names("--operator", operator, &OperatorName::ALL)?;
+    let stages = names("--stage", stage, &Stage::ALL)?;
     Ok(BenchOptions {
         dim,
         sizes,
@@ -133,4 +117,20 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
         }
     }
     ExitCode::SUCCESS
+}
+
+/// The values a comma-separated flag names, or all of them for `all`.
+fn names<T: std::str::FromStr<Err = String> + Copy>(
+    flag: &str,
+    given: &[String],
+    all: &[T],
+) -> Result<Vec<T>, String> {
+    if given.iter().any(|g| g == "all") {
+        return Ok(all.to_vec());
+    }
+    given
+        .iter()
+        .map(|g| g.parse::<T>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{flag}: {e}"))
 }

@@ -209,15 +209,8 @@ fn main() -> ExitCode {
             );
             match parsed {
                 Ok(opts) => {
-                    if let Some(t) = threads {
-                        if t == 0 {
-                            eprintln!("error: --threads must be at least 1");
-                            return ExitCode::from(2);
-                        }
-                        rayon::ThreadPoolBuilder::new()
-                            .num_threads(t)
-                            .build_global()
-                            .expect("thread pool");
+                    if let Err(code) = set_threads(threads) {
+                        return code;
                     }
                     bench::bench(&opts)
                 }
@@ -245,15 +238,8 @@ fn main() -> ExitCode {
             resume,
             memory,
         } => {
-            if let Some(n) = threads {
-                if n == 0 {
-                    eprintln!("error: --threads must be at least 1");
-                    return ExitCode::from(2);
-                }
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build_global()
-                    .expect("thread pool");
+            if let Err(code) = set_threads(threads) {
+                return code;
             }
             run::run_scene(
                 &scene,
@@ -266,6 +252,22 @@ fn main() -> ExitCode {
             )
         }
     }
+}
+
+/// The global rayon pool with `threads` workers (None: one per core); 0 is bad input.
+fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    let Some(n) = threads else {
+        return Ok(());
+    };
+    if n == 0 {
+        eprintln!("error: --threads must be at least 1");
+        return Err(ExitCode::from(2));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global()
+        .expect("the global pool is built once, before any parallel work");
+    Ok(())
 }
 
 fn memory_size(s: &str) -> Result<f64, String> {
