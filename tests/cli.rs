@@ -329,3 +329,27 @@ fn one_and_two_threads_give_bit_identical_results() {
     let line = assert_bad_input("--threads 0", &o);
     assert!(line.contains("--threads"), "{line}");
 }
+
+/// `dt_min` and `dt_max` are the steps actually taken: with snapshots closer than the stable
+/// step every step is cut to land on one, and the summary reports those steps (it once
+/// reported null for both, and never counted the shortened last step).
+#[test]
+fn dt_min_and_dt_max_are_the_steps_taken_even_when_every_step_is_cut() {
+    let dir = TempDir::new("dt_range");
+    // The step of this scene is ≈ 5.4e-4 (0.9 of the stable one; check prints it), the
+    // snapshots every 1e-4.
+    let scene = set_line(&fixture_text("sine_2d"), "time", "t_end", "t_end = 4e-4");
+    let scene = set_line(&scene, "output", "every", "every = 1e-4");
+    let path = dir.path().join("cut.toml");
+    fs::write(&path, &scene).unwrap();
+    let out = dir.path().join("out");
+    let o = sphdiff(dir.path(), &["run", utf8(&path), "--out", utf8(&out)]);
+    assert_ok("run", &o);
+    let s = read_summary(&out);
+    let (steps, lo, hi) = (num(&s, "steps"), num(&s, "dt_min"), num(&s, "dt_max"));
+    assert_eq!(steps, 4.0, "{s:#}");
+    // Each step is next_output − time, 1e-4 to the round-off of the additions (a few ulp).
+    for dt in [lo, hi] {
+        assert!((dt - 1e-4).abs() < 1e-15, "{dt:e}: {s:#}");
+    }
+}

@@ -179,3 +179,43 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
         }
     }
 }
+
+/// `check` measures on the run's own initial field: a particle file's T column (it once used
+/// the problem's expression, NaN for a file-only custom scene). The range it prints is the
+/// file's, read here independently of the library; a preset prints its own field's range.
+#[test]
+fn check_uses_the_particle_files_temperature_column() {
+    let dir = TempDir::new("check_t0");
+    let text = fs::read_to_string(repo().join("fixtures/particles/bump_2d.txt")).unwrap();
+    let t: Vec<f64> = text
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .filter_map(|l| l.split_whitespace().nth(3)?.parse().ok())
+        .collect();
+    assert_eq!(t.len(), 1024, "the fixture's 32 × 32 particles");
+    let (lo, hi) = t
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
+    let o = sphdiff(dir.path(), &["check", utf8(&fixture("custom_file"))]);
+    assert_ok("check custom_file", &o);
+    let line = o
+        .stdout
+        .lines()
+        .find(|l| l.starts_with("initial T"))
+        .unwrap_or_else(|| panic!("no initial T line:\n{}", o.stdout));
+    assert!(line.contains("particle file's T column"), "{line}");
+    // Printed with 7 significant digits: a relative rounding of 5e-7.
+    let got_lo = parse_f64(after(&o.stdout, "initial T", "in ["), "T min", &o.stdout);
+    let got_hi = parse_f64(after(&o.stdout, "initial T", ", "), "T max", &o.stdout);
+    assert!((got_lo - lo).abs() <= 1e-6 * lo.abs(), "{got_lo} vs {lo}");
+    assert!((got_hi - hi).abs() <= 1e-6 * hi.abs(), "{got_hi} vs {hi}");
+    let o = sphdiff(dir.path(), &["check", utf8(&fixture("sine_2d"))]);
+    assert_ok("check sine_2d", &o);
+    assert!(
+        o.stdout.contains("(the problem's initial field)"),
+        "{}",
+        o.stdout
+    );
+}

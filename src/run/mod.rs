@@ -14,7 +14,7 @@ mod system;
 
 pub use snapshot::{checkpoint_path, earlier_outputs, pvd_path, snapshot_name};
 pub use summary::{errors, Summary};
-pub use system::{conductivity, initial_field, particles, setup_error};
+pub use system::{conductivity, initial_field, particles, setup_error, system};
 
 use snapshot::Writer;
 use state::RunState;
@@ -27,7 +27,7 @@ use crate::output::pvd::Collection;
 use crate::scene::Scene;
 use crate::setup::Prepared;
 use crate::step::timestep::estimate;
-use crate::step::{check_finite, ConductivitySource, Diffusion};
+use crate::step::{check_finite, ConductivitySource};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -151,18 +151,7 @@ pub fn run_with_field(
     let n = set.len();
     let mut t = initial_field(scene, &p);
     check_finite(&t, 0.0, set, "initial T")?;
-    let mut sys = Diffusion::new(
-        scene.operator,
-        scene.path,
-        set,
-        &p.neighbours,
-        scene.kernel,
-        source,
-        scene.c_v,
-        scene.artificial,
-    );
-    sys.monotone = scene.monotone;
-    sys.limiter_passes = scene.limiter_passes;
+    let mut sys = system(scene, &p, source);
     let fingerprint = fingerprint(scene);
     let state_path = checkpoint_path(scene, &opts.out_dir);
     let out_dir = opts.out_dir.clone();

@@ -4,7 +4,7 @@ use crate::conductivity::{Conductivity, NonlinearK};
 use crate::error::{Error, Result};
 use crate::scene::{ConductivitySpec, Scene};
 use crate::setup::{prepare, Prepared};
-use crate::step::ConductivitySource;
+use crate::step::{ConductivitySource, Diffusion};
 
 /// The particles of a scene: its lattice, or its particle file (with the file's T column,
 /// if any, as the field `T0`).
@@ -121,4 +121,23 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
             }
         }
     })
+}
+
+/// The system a run of `scene` steps on the prepared particles `p` with conductivity
+/// `source`: the operator, path, kernel, c_v, artificial conductivity and the monotone
+/// limiter's options, as the scene sets them (`check` measures on the same one).
+pub fn system<'a>(scene: &Scene, p: &'a Prepared, source: ConductivitySource) -> Diffusion<'a> {
+    let mut sys = Diffusion::new(
+        scene.operator,
+        scene.path,
+        &p.set,
+        &p.neighbours,
+        scene.kernel,
+        source,
+        scene.c_v,
+        scene.artificial,
+    );
+    sys.monotone = scene.monotone;
+    sys.limiter_passes = scene.limiter_passes;
+    sys
 }

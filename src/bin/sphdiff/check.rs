@@ -107,23 +107,20 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let rho_cv = sc.rho0 * sc.c_v;
-    let t: Vec<f64> = (0..n)
-        .map(|a| {
-            sc.problem
-                .initial(p.set.position(a), &d, &sc.conductivity, rho_cv)
-        })
-        .collect();
-    let mut sys = sph_diffusion::step::Diffusion::new(
-        sc.operator,
-        sc.path,
-        &p.set,
-        &p.neighbours,
-        sc.kernel,
-        source,
-        sc.c_v,
-        sc.artificial,
-    );
+    // The run's own initial field (a particle file's T column included) and system.
+    let t = sph_diffusion::run::initial_field(&sc, &p);
+    let (lo, hi) = t
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
+    let from = if p.set.field("T0").is_some() {
+        "the particle file's T column"
+    } else {
+        "the problem's initial field"
+    };
+    out!("initial T    in [{lo:.6e}, {hi:.6e}] ({from})");
+    let mut sys = sph_diffusion::run::system(&sc, &p, source);
     let stable = match sph_diffusion::step::timestep::estimate(
         &mut sys,
         &t,
