@@ -1,4 +1,13 @@
 //! Errors are values with the context a user needs to act on them.
+//!
+//! One style across the crate: a failure of the library is a typed variant of [`Error`],
+//! never a catch-all. Two domains have errors of their own, composed here with `#[from]`:
+//! [`crate::scene::SceneError`] for bad scene input (it names the file, line and key; the
+//! CLI exits 2 on it) and `sph_sparse::SolveError` for the linear algebra (it names the
+//! solver). Output files fail as `std::io::Error` (`output`), since that is what the file
+//! system says. Plain `String` errors remain where a message is the whole product: `FromStr`
+//! of the names a user types (clap and the scene parser turn them into their own errors)
+//! and the verification suite's case errors, which are report text.
 
 use thiserror::Error;
 

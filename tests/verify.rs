@@ -5,6 +5,8 @@ use std::process::Command;
 
 mod common;
 
+use common::cases::{temp_root, write_case};
+
 fn verify(cases: &std::path::Path, out: &std::path::Path) -> (i32, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
         .args(["verify", "--cases"])
@@ -14,17 +16,6 @@ fn verify(cases: &std::path::Path, out: &std::path::Path) -> (i32, String, Strin
         .output()
         .unwrap();
     common::process::outcome(o)
-}
-
-fn write_case(dir: &std::path::Path, name: &str, gate: &str) {
-    std::fs::write(
-        dir.join(format!("{name}.toml")),
-        format!(
-            "name = \"{name}\"\nstudy = \"test\"\nquick = true\nkind = \"spectrum\"\n\
-             params = {{ operator = \"two_first_derivatives\", kernel = \"m4\", lattice = \"square\", hfact = 1.2, n = 16 }}\n\n[[gates]]\n{gate}"
-        ),
-    )
-    .unwrap();
 }
 
 #[test]
@@ -86,13 +77,6 @@ fn gates_pass_fail_and_expected_failures_are_judged() {
     assert_eq!(code, 2);
     assert!(err.contains("has no threshold"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
-}
-
-fn temp_root(tag: &str) -> std::path::PathBuf {
-    let root = std::env::temp_dir().join(format!("sphdiff_verify_{tag}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(root.join("cases")).unwrap();
-    root
 }
 
 /// Tags opened minus tags closed, and whether the text is one `<svg …>…</svg>` element: a
@@ -527,104 +511,5 @@ fn scene_sweep_draws_a_curve_per_label_and_refuses_bad_params() {
         assert_ne!(code, 0, "{params}");
         assert!(stdout.contains(says) || err.contains(says), "`{says}` not in {stdout}{err}");
     }
-    let _ = std::fs::remove_dir_all(&root);
-}
-
-/// `--junit FILE`: one test case per gate (and one for a case that stopped with an error),
-/// failures naming the metric, value, threshold and reason, expected failures as skipped.
-/// junitparser (in the CI venv) must read the document back to the same verdicts and the
-/// totals it declares must be the counts of its test cases.
-#[test]
-fn junit_has_a_test_case_per_gate_that_a_junit_parser_reads_back() {
-    let root = temp_root("junit");
-    let cases = root.join("cases");
-    // 2FD on the square lattice: C = 1.7185.
-    write_case(
-        &cases,
-        "a_holds",
-        "metric = \"c_dt\"\nmin = 1.70\nmax = 1.73\nreason = \"linear analysis\"\n\n\
-         [[gates]]\nmetric = \"c_dt\"\nmax = 1.2\nexpected_failure = true\nreason = \"the <paper> & its table\"\n",
-    );
-    write_case(
-        &cases,
-        "b_fails",
-        "metric = \"c_dt\"\nmax = 1.2\nreason = \"too strict\"\n\n\
-         [[gates]]\nmetric = \"c_dt\"\nmin = 1.0\nexpected_failure = true\nreason = \"wrongly marked\"\n",
-    );
-    // A case whose kind stops with an error (an unknown operator).
-    std::fs::write(
-        cases.join("c_error.toml"),
-        "name = \"c_error\"\nstudy = \"test\"\nquick = true\nkind = \"spectrum\"\n\
-         params = { operator = \"nonesuch\", kernel = \"m4\", lattice = \"square\", hfact = 1.2, n = 16 }\n\n\
-         [[gates]]\nmetric = \"c_dt\"\nmax = 2.0\nreason = \"unused\"\n",
-    )
-    .unwrap();
-    let junit = root.join("ci/junit.xml");
-    let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
-        .args(["verify", "--cases"])
-        .arg(&cases)
-        .arg("--out")
-        .arg(root.join("out"))
-        .arg("--junit")
-        .arg(&junit)
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(1),
-        "two unexpected gates and an error"
-    );
-    let xml = std::fs::read_to_string(&junit).unwrap();
-    // Five gates and one case error: six test cases; three failures (the failing gate, the
-    // expected failure that passes, and the errored case's gate, which has no value to
-    // judge), one skipped (the expected failure that fails), one error.
-    assert_eq!(xml.matches("<testcase ").count(), 6, "{xml}");
-    assert_eq!(xml.matches("<testsuite ").count(), 3, "{xml}");
-    assert!(
-        xml.contains("tests=\"6\" failures=\"3\" errors=\"1\" skipped=\"1\""),
-        "{xml}"
-    );
-    assert!(
-        xml.contains("c_dt = 1.718542e0 against max 1.2e0: fails the gate (too strict)"),
-        "{xml}"
-    );
-    assert!(xml.contains("the &lt;paper&gt; &amp; its table"), "{xml}");
-
-    let Some(python) = common::python::ci_python("junitparser") else {
-        return;
-    };
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_junit.py");
-    let read = Command::new(&python)
-        .arg(&script)
-        .arg(&junit)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&read.stdout);
-    assert!(
-        read.status.success(),
-        "junitparser could not read it:\n{stdout}{}",
-        String::from_utf8_lossy(&read.stderr)
-    );
-    let lines: Vec<Vec<&str>> = stdout.lines().map(|l| l.split('\t').collect()).collect();
-    let verdict = |suite: &str, nth: usize| -> (&str, &str) {
-        let rows: Vec<&Vec<&str>> = lines.iter().filter(|l| l[0] == suite).collect();
-        (rows[nth][2], rows[nth][3])
-    };
-    assert_eq!(verdict("a_holds", 0).0, "pass", "{stdout}");
-    let (kind, message) = verdict("a_holds", 1);
-    assert_eq!(kind, "skipped", "{stdout}");
-    assert!(message.contains("the <paper> & its table"), "{stdout}");
-    assert_eq!(verdict("b_fails", 0).0, "failure", "{stdout}");
-    let (kind, message) = verdict("b_fails", 1);
-    assert_eq!(kind, "failure", "{stdout}");
-    assert!(message.contains("an expected failure passes"), "{stdout}");
-    let (kind, message) = verdict("c_error", 0);
-    assert_eq!(kind, "error", "{stdout}");
-    assert!(message.contains("nonesuch"), "{stdout}");
-    let (kind, message) = verdict("c_error", 1);
-    assert_eq!(kind, "failure", "{stdout}");
-    assert!(message.contains("c_dt = missing"), "{stdout}");
-    // The totals the document declares (read from its attributes) are its own counts.
-    assert!(stdout.contains("totals 6 3 1 1"), "{stdout}");
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: lattices and their vectors.
 #![allow(dead_code)]
 
+pub mod cases;
 pub mod cli;
 pub mod process;
 pub mod python;
