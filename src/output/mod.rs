@@ -6,6 +6,7 @@
 //! leaves either the previous version of a file or the new one, never a truncated
 //! file that would make ParaView fail on the whole series.
 
+pub mod matrix_market;
 pub mod pvd;
 pub mod vtk;
 

@@ -6,12 +6,14 @@
 //! checkpoint keeps), `snapshot.rs` (the `.vtu` files and the `.pvd`), `summary.rs`
 //! (`summary.json`), and this file, the loop that ties them together.
 
+mod export;
 mod snapshot;
 mod state;
 mod stepping;
 mod summary;
 mod system;
 
+pub use export::{export_matrix, MatrixExport};
 pub use snapshot::{checkpoint_path, earlier_outputs, pvd_path, snapshot_name};
 pub use summary::{errors, Summary};
 pub use system::{conductivity, initial_field, particles, setup_error, system};

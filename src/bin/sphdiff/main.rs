@@ -160,6 +160,17 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Write the assembled operator of a scene's initial state as Matrix Market files
+    /// (L.mtx, capacity.mtx, T0.mtx, positions.mtx) with a README of the convention,
+    /// C dT/dt = L T, C = diag(m c_v), for SciPy, PETSc or one's own solver.
+    Matrix {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The directory to write into (created; the four files and README.md in it are
+        /// replaced, nothing else is touched).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt, custom.
     New {
         /// The preset.
@@ -184,6 +195,7 @@ fn main() -> ExitCode {
             }
         },
         Command::Check { scene, memory } => check::check(&scene, memory),
+        Command::Matrix { scene, out } => matrix(&scene, &out),
         Command::Bench {
             dim,
             n,
@@ -250,6 +262,39 @@ fn main() -> ExitCode {
                 resume.is_some(),
                 memory,
             )
+        }
+    }
+}
+
+/// `sphdiff matrix`: exit 2 for a scene without a matrix, 1 for a failure writing it.
+fn matrix(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
+    let sc = match load(path) {
+        Ok(s) => s,
+        Err(c) => return c,
+    };
+    match sph_diffusion::run::export_matrix(&sc, out) {
+        Ok(m) => {
+            println!(
+                "{}: L is {} x {} with {} entries; wrote {}",
+                sc.name,
+                m.n,
+                m.n,
+                m.nnz,
+                m.files
+                    .iter()
+                    .map(|f| f.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e @ sph_diffusion::Error::Scene(_)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
         }
     }
 }
