@@ -3,12 +3,16 @@
 //! factor reused, the factor's fill-in, and the Krylov solvers' iterations and memory.
 //!
 //! `cargo run --release --example implicit_speed -- DIM [MAX_N [MIN_N]]`
-//! (environment: `SERIES=OPERATOR/SOLVER,…` for some series only, `ROW_SECONDS` for the time stop)
+//! (environment: `SERIES=OPERATOR/SOLVER,…` for some series only, `ROW_SECONDS` for the time
+//! stop, `DT_FACTOR` for dt against the explicit limit (100), `TOL` for the Krylov tolerance
+//! (1e-10))
 //!
-//! DIM 2: square lattice, sides 32…1024 (1e3 … 1e6 particles); DIM 3: cubic, sides 10…58
-//! (1e3 … 2e5). M4, h_fact 1.2, K = I, jitter 0.1, dt = 100 × the forward-Euler limit 2/ρ.
-//! Operators and solvers: Brookshaw and 2FD with Cholesky and CG (both SPD), Español–Revenga
-//! with MINRES (its L may be indefinite), the direct operator with LU (non-symmetric). One
+//! DIM 2: square lattice, sides 32…1024 (1e3 … 1e6 particles); DIM 3: cubic, sides 10…100
+//! (1e3 … 1e6). M4, h_fact 1.2, K = I, jitter 0.1, dt = 100 × the forward-Euler limit 2/ρ.
+//! Operators and solvers: Brookshaw and 2FD with Cholesky, Jacobi-CG and AMG-CG (both SPD),
+//! Español–Revenga with MINRES (its L may be indefinite), the direct operator with LU and
+//! ILU(0)-BiCGStab (non-symmetric). For the preconditioned solvers the "factor s" column is
+//! the preconditioner's setup. One
 //! explicit RK2 step (two fast-path rate evaluations) is timed beside it for the ratio.
 //!
 //! Each (operator, solver) series stops on its own: a Cholesky whose symbolic analysis
@@ -35,16 +39,16 @@ const FACTOR_BYTES: f64 = 14e9;
 const ROW_SECONDS: f64 = 400.0;
 /// Steps timed per solver (after the factorising one).
 const STEPS: usize = 3;
-/// dt as a multiple of the explicit (forward-Euler) limit 2/ρ.
-const DT_FACTOR: f64 = 100.0;
-
-const SERIES: [(OperatorName, Solver); 6] = [
+const SERIES: [(OperatorName, Solver); 9] = [
     (OperatorName::Brookshaw, Solver::Cholesky),
     (OperatorName::Brookshaw, Solver::Cg),
+    (OperatorName::Brookshaw, Solver::Amg),
     (OperatorName::TwoFirstDerivatives, Solver::Cholesky),
     (OperatorName::TwoFirstDerivatives, Solver::Cg),
+    (OperatorName::TwoFirstDerivatives, Solver::Amg),
     (OperatorName::EspanolRevenga, Solver::Minres),
     (OperatorName::DirectSecondDerivative, Solver::Lu),
+    (OperatorName::DirectSecondDerivative, Solver::Bicgstab),
 ];
 
 fn main() {
@@ -59,20 +63,28 @@ fn main() {
     let row_seconds: f64 = std::env::var("ROW_SECONDS")
         .ok()
         .map_or(ROW_SECONDS, |s| s.parse().expect("ROW_SECONDS"));
+    // dt as a multiple of the explicit (forward-Euler) limit 2/ρ.
+    let dt_factor: f64 = std::env::var("DT_FACTOR")
+        .ok()
+        .map_or(100.0, |s| s.parse().expect("DT_FACTOR"));
+    let tolerance: f64 = std::env::var("TOL")
+        .ok()
+        .map_or(1e-10, |s| s.parse().expect("TOL"));
     let (lattice, sides): (Lattice, &[usize]) = match dim {
         2 => (Lattice::Square, &[32, 64, 128, 256, 512, 1024]),
-        3 => (Lattice::Cubic, &[10, 16, 25, 40, 58]),
+        3 => (Lattice::Cubic, &[10, 16, 22, 40, 46, 58, 100]),
         _ => panic!("DIM is 2 or 3"),
     };
     // Direct factorisations cost ~N^1.5 (2D) and ~N^2 (3D) with fill-reducing orderings;
     // Krylov steps ~N × iterations, the iterations roughly fixed at a fixed dt/limit.
     let p_direct = if dim == 2 { 1.5 } else { 2.0 };
     println!(
-        "Backward Euler, {dim}D {lattice:?} lattice, M4, h_fact 1.2, K = I, jitter 0.1, dt = {DT_FACTOR} × explicit limit; faer Par::Seq (1 core), assembly and the explicit step on the fast path ({} threads).\n",
-        rayon::current_num_threads()
+        "Backward Euler, {dim}D {lattice:?} lattice, M4, h_fact 1.2, K = I, jitter 0.1, dt = {dt_factor} × explicit limit, Krylov tolerance {tolerance:e}; faer Par::Seq (1 core), assembly, the AMG cycle's products and the explicit step in parallel ({} threads). CPU: {}.\n",
+        rayon::current_num_threads(),
+        sph_diffusion::bench::cpu_model()
     );
-    println!("| operator | solver | N | nnz(L) | assemble s | factor s | implicit step ms | explicit RK2 step ms | implicit/explicit | nnz(factor) | fill | solver MB | iters/step |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| operator | solver | N | nnz(L) | assemble s | factor s | implicit step ms | explicit RK2 step ms | implicit/explicit | nnz(factor) | fill | solver MB | matrix A MB | iters/step | AMG levels |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut last: [Option<(usize, f64)>; SERIES.len()] = [None; SERIES.len()];
     for &side in sides {
         let spec = LatticeSpec {
@@ -124,17 +136,31 @@ fn main() {
             }
             let clock = Instant::now();
             let spectrum = estimate(&mut sys, &t0, 40).unwrap();
-            let dt = DT_FACTOR * 2.0 / spectrum.radius;
+            let dt = dt_factor * 2.0 / spectrum.radius;
             // One explicit RK2 step at its own stable dt: the cost an implicit step replaces.
             let mut te = t0.clone();
             let mut ws = Workspace::new(n);
             let e_clock = Instant::now();
-            explicit_step(&mut sys, Integrator::Rk2, &mut te, dt / DT_FACTOR, &mut ws).unwrap();
+            explicit_step(&mut sys, Integrator::Rk2, &mut te, dt / dt_factor, &mut ws).unwrap();
             let explicit = e_clock.elapsed().as_secs_f64();
-            let opts = ImplicitOptions {
+            let mut opts = ImplicitOptions {
                 solver: Some(solver),
+                tolerance,
                 ..ImplicitOptions::default()
             };
+            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER: the hierarchy's settings, for tuning.
+            let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().expect(k));
+            let mut amg = sph_diffusion::step::implicit::amg_options(op);
+            if let Some(v) = env("AMG_STRENGTH") {
+                amg.strength = v;
+            }
+            if let Some(v) = env("AMG_DEGREE") {
+                amg.smoother_degree = v as usize;
+            }
+            if let Some(v) = env("AMG_LOWER") {
+                amg.smoother_lower = v;
+            }
+            opts.amg = Some(amg);
             let a_clock = Instant::now();
             let mut imp = match Implicit::new(&mut sys, &t0, dt, opts) {
                 Ok(i) => i,
@@ -180,7 +206,10 @@ fn main() {
                 continue;
             }
             let step = s_clock.elapsed().as_secs_f64() / STEPS as f64;
-            let factor = if solver.iterative() {
+            let preconditioned = matches!(solver, Solver::Amg | Solver::Bicgstab);
+            let factor = if preconditioned {
+                imp.setup_seconds()
+            } else if solver.iterative() {
                 0.0
             } else {
                 first - step
@@ -192,21 +221,32 @@ fn main() {
                     format!("{:.1}", f as f64 / lower as f64),
                     f as f64 * 8.0 / 1e6,
                 ),
-                // Krylov: A (values + row indices) and about six work vectors.
+                // Krylov: the preconditioner and about six work vectors (A is its own column).
                 None => (
                     String::new(),
                     String::new(),
-                    (nnz_l * 16 + 6 * n * 8) as f64 / 1e6,
+                    (imp.preconditioner_bytes() + 6 * n * 8) as f64 / 1e6,
                 ),
             };
+            let a_mb = imp.system_matrix().bytes() as f64 / 1e6;
+            let levels = imp
+                .hierarchy()
+                .map(|h| {
+                    format!(
+                        "{:?} (complexity {:.2})",
+                        h.level_sizes(),
+                        h.operator_complexity()
+                    )
+                })
+                .unwrap_or_default();
             let iters = if solver.iterative() {
                 format!("{}", iterations / (STEPS + 1))
             } else {
                 String::new()
             };
             println!(
-                "| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | {} | {:.1} | {:.1} | {:.0} | {fnnz} | {fill} | {mb:.0} | {iters} |",
-                if solver.iterative() { "–".to_string() } else { format!("{factor:.2}") },
+                "| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | {} | {:.1} | {:.1} | {:.0} | {fnnz} | {fill} | {mb:.0} | {a_mb:.0} | {iters} | {levels} |",
+                if solver.iterative() && !preconditioned { "–".to_string() } else { format!("{factor:.2}") },
                 step * 1e3,
                 explicit * 1e3,
                 step / explicit,

@@ -100,6 +100,19 @@ pub fn snapshot_fields(scene: &Scene) -> usize {
         .sum::<usize>()
 }
 
+/// The implicit solver a scene with no `time.solver` gets, as the stepper chooses it
+/// ([`crate::step::implicit::Implicit::new`]): the operator's direct solver, AMG-CG where
+/// Cholesky would fill in more than 200×, ILU(0)-BiCGStab where LU would see over 1e5
+/// particles.
+pub fn automatic_solver(op: OperatorName, dim: usize, n: f64) -> Solver {
+    let defaults = crate::step::implicit::ImplicitOptions::default();
+    match Solver::automatic(op) {
+        Solver::Cholesky if cholesky_fill(op, dim, n) > defaults.max_fill => Solver::Amg,
+        Solver::Lu if n > defaults.max_lu_particles as f64 => Solver::Bicgstab,
+        s => s,
+    }
+}
+
 /// Fill of a sparse Cholesky factor (factor entries per entry of A's lower triangle) at N
 /// unknowns: power laws through the measured fill of the assembled operators (AMD ordering;
 /// 2D 1e3–1e6, 3D 1e3–6.4e4; BENCHMARKS.md's implicit tables).
@@ -158,19 +171,16 @@ pub fn estimate(scene: &Scene) -> Estimate {
         memory.push(("assembled matrices", n * row * 2.0 * 16.0));
         let lower = n * (row + 1.0) / 2.0;
         let fill = cholesky_fill(scene.operator, dim, n);
-        let solver = solver.unwrap_or_else(|| {
-            let s = Solver::automatic(scene.operator);
-            // The run's automatic choice: CG where Cholesky would fill in more than 200×.
-            if s == Solver::Cholesky && fill > 200.0 {
-                Solver::Cg
-            } else {
-                s
-            }
-        });
+        let solver = solver.unwrap_or_else(|| automatic_solver(scene.operator, dim, n));
         let factor = match solver {
             Solver::Cholesky => lower * fill * 16.0,
             Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
             Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
+            // The hierarchy (measured below the finest matrix's size for Brookshaw and 2FD,
+            // BENCHMARKS.md) and the Krylov vectors.
+            Solver::Amg => n * row * 16.0 + n * 8.0 * 12.0,
+            // ILU(0) on A's pattern, and the transposed copy it is built from.
+            Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
         };
         memory.push(("implicit solver", factor));
     }

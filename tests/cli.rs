@@ -267,7 +267,7 @@ fn max_wall_fails_with_exit_1_and_keeps_the_first_snapshot() {
 // ---------------------------------------------------------------------------------------
 
 /// summary.json without its wall-clock and memory fields (wall_seconds, seconds_per_step,
-/// peak_memory_bytes). Numbers are written in shortest round-trip form, so equal text means
+/// setup_seconds, peak_memory_bytes). Numbers are written in shortest round-trip form, so equal text means
 /// bit-identical numbers.
 fn summary_without_wall(dir: &Path) -> String {
     let text = fs::read_to_string(dir.join("summary.json")).unwrap();
@@ -276,6 +276,7 @@ fn summary_without_wall(dir: &Path) -> String {
             let l = l.trim_start();
             !l.starts_with("\"wall_seconds\"")
                 && !l.starts_with("\"seconds_per_step\"")
+                && !l.starts_with("\"setup_seconds\"")
                 && !l.starts_with("\"peak_memory_bytes\"")
         })
         .collect::<Vec<_>>()
@@ -352,4 +353,54 @@ fn dt_min_and_dt_max_are_the_steps_taken_even_when_every_step_is_cut() {
     for dt in [lo, hi] {
         assert!((dt - 1e-4).abs() < 1e-15, "{dt:e}: {s:#}");
     }
+}
+
+/// An implicit run names its solver's preconditioner and setup time in summary.json:
+/// `amg` with the hierarchy's levels for AMG-CG, `none` for Cholesky, and both reach the
+/// same field (AMG-CG to its tolerance).
+#[test]
+fn implicit_runs_report_preconditioner_and_setup_seconds() {
+    let dir = TempDir::new("amg");
+    let mut fields = Vec::new();
+    for (solver, preconditioner) in [("amg", "amg"), ("cholesky", "none")] {
+        let text = set_line(
+            &set_line(
+                &fixture_text("ring_n128_implicit"),
+                "time",
+                "solver",
+                &format!("solver = \"{solver}\""),
+            ),
+            "time",
+            "t_end",
+            "t_end = 10.0",
+        );
+        let text = set_line(&text, "particles", "n", "n = 48");
+        let text = set_line(&text, "output", "every", "every = 10.0");
+        let scene = dir.write(&format!("{solver}.toml"), &text);
+        let out = dir.join(solver);
+        let o = sphdiff(dir.path(), &["run", utf8(&scene), "--out", utf8(&out)]);
+        assert_ok(&format!("run {solver}"), &o);
+        let s = read_summary(&out);
+        assert_eq!(s["solver"], solver);
+        assert_eq!(s["preconditioner"], preconditioner);
+        let setup = num(&s, "setup_seconds");
+        assert!(
+            setup > 0.0 && setup < num(&s, "wall_seconds"),
+            "setup {setup}"
+        );
+        assert!(num(&s, "linear_iterations") >= 5.0, "5 steps");
+        if solver == "amg" {
+            let levels = s["amg_levels"].as_array().expect("amg_levels");
+            assert_eq!(levels[0], 48 * 48);
+        }
+        fields.push((num(&s, "l1"), num(&s, "field_min")));
+    }
+    // 5 backward-Euler steps, each solved to relative residual 1e-12 × cond(A) (≈ 1e2 at
+    // dt = 2 on this ring): the error norms agree far below their own size.
+    let (a, c) = (fields[0], fields[1]);
+    assert!((a.0 - c.0).abs() <= 1e-8 * c.0, "l1 {a:?} vs {c:?}");
+    assert!(
+        (a.1 - c.1).abs() <= 1e-8 * c.1.abs(),
+        "T_min {a:?} vs {c:?}"
+    );
 }

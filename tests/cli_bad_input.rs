@@ -202,6 +202,25 @@ const BAD_CASES: &[BadCase] = &[
         says: "dim = 2",
     },
     BadCase {
+        what: "amg preconditioner for a non-SPD operator",
+        fixture: "ring_n128_implicit",
+        edits: &[
+            ("operator", "name", "name = \"direct_second_derivative\""),
+            ("time", "solver", "solver = \"amg\""),
+        ],
+        at: ("time", "solver"),
+        key: Some("time.solver"),
+        says: "symmetric positive definite",
+    },
+    BadCase {
+        what: "unknown solver",
+        fixture: "ring_n128_implicit",
+        edits: &[("time", "solver", "solver = \"gmres\"")],
+        at: ("time", "solver"),
+        key: Some("time.solver"),
+        says: "amg or bicgstab",
+    },
+    BadCase {
         what: "2D lattice in 3D",
         fixture: "sine_3d",
         edits: &[("particles", "lattice", "lattice = \"square\"")],

@@ -156,6 +156,8 @@ fn steps_of_1e3_and_1e4_times_the_limit_conserve_energy_and_never_grow_l2() {
         (OperatorName::TwoFirstDerivatives, Solver::Cholesky),
         (OperatorName::Brookshaw, Solver::Cholesky),
         (OperatorName::TwoFirstDerivatives, Solver::Cg),
+        (OperatorName::TwoFirstDerivatives, Solver::Amg),
+        (OperatorName::Brookshaw, Solver::Amg),
     ] {
         let mut sys = system(&p, op, iso(&p));
         let mut rng = SplitMix64::new(4);
@@ -198,7 +200,7 @@ fn steps_of_1e3_and_1e4_times_the_limit_conserve_energy_and_never_grow_l2() {
             // (ε‖A‖ ≈ 2e-16 × 2 × factor per step) for Cholesky, 1e-15 × factor over 10 steps;
             // for CG the relative residual tolerance 1e-12 times cond(A) ~ 1 + 2 × factor,
             // summed over 10 steps, with a factor 2 of margin.
-            let tol = if solver == Solver::Cg {
+            let tol = if solver.iterative() {
                 1e-12 * (1.0 + 2.0 * factor) * 10.0 * 2.0
             } else {
                 1e-15 * factor
@@ -279,7 +281,7 @@ fn automatic_solvers_follow_the_properties() {
         let solvers: &[Solver] = if op == OperatorName::EspanolRevenga {
             &[Solver::Minres, Solver::Lu, Solver::Cholesky, Solver::Cg]
         } else {
-            &[Solver::Lu]
+            &[Solver::Lu, Solver::Bicgstab]
         };
         let mut first: Option<Vec<f64>> = None;
         for &solver in solvers {
@@ -307,11 +309,11 @@ fn automatic_solvers_follow_the_properties() {
 }
 
 #[test]
-fn automatic_choice_falls_back_to_cg_when_the_factor_would_fill_in() {
+fn automatic_choice_falls_back_to_amg_when_the_factor_would_fill_in() {
     // The automatic SPD choice is Cholesky unless the symbolic analysis predicts a fill
     // (factor entries per entry of A's lower triangle) above `max_fill`. Measured here on a
     // small 3D lattice: the fill is between 1 and the default 200, so the default keeps
-    // Cholesky and a limit of 1 (every factor has at least A's entries) switches to CG,
+    // Cholesky and a limit of 1 (every factor has at least A's entries) switches to AMG-CG,
     // which then gives the same step to its tolerance.
     let p = prepared(Lattice::Cubic, 10, 0.1, 2, KernelName::M4, 1.2);
     let mut sys = system(&p, OperatorName::Brookshaw, iso(&p));
@@ -330,7 +332,7 @@ fn automatic_choice_falls_back_to_cg_when_the_factor_would_fill_in() {
         ..ImplicitOptions::default()
     };
     let mut switched = Implicit::new(&mut sys, &t0, dt, tight).unwrap();
-    assert_eq!(switched.solver(), Solver::Cg);
+    assert_eq!(switched.solver(), Solver::Amg);
     let mut t_cg = t0.clone();
     let r = switched.step(&mut t_cg).unwrap();
     assert!(r.iterations > 0);

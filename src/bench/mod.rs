@@ -168,6 +168,19 @@ pub fn bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
     set + list + conductivity + field + rates + workspace
 }
 
+/// The CPU's model name (Linux `/proc/cpuinfo`), printed above every timing table:
+/// timings compare only within one run on one machine.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
 /// Peak resident memory of this process so far (Linux `VmHWM`), in bytes.
 pub fn peak_rss() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;

@@ -93,6 +93,20 @@ pub struct Summary {
     /// Implicit, direct solvers: entries of the factor (the fill-in).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub factor_nnz: Option<usize>,
+    /// Implicit: the linear solver's preconditioner: `none` (direct solvers), `jacobi` (cg,
+    /// minres), `amg` (smoothed aggregation), `ilu0` (bicgstab).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preconditioner: Option<String>,
+    /// Implicit: wall seconds this process spent building factors and preconditioners
+    /// (included in `seconds_per_step`, which counts whole steps).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub setup_seconds: Option<f64>,
+    /// Implicit AMG-CG: levels of the hierarchy, finest first, as unknowns per level.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub amg_levels: Option<Vec<usize>>,
+    /// Implicit: bytes of the factor or preconditioner (0 for Jacobi).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub preconditioner_bytes: Option<usize>,
     /// Monotone runs: the mean fraction of pair fluxes (with a non-zero flux) that the
     /// limiter reduced, over every limited rate evaluation; null when the option is off.
     pub limited_fraction: Option<f64>,
@@ -194,6 +208,12 @@ pub(super) fn summarise(
         solver: implicit.map(|i| i.solver().as_str().to_string()),
         linear_iterations: implicit.map(|_| state.linear_iterations),
         factor_nnz: implicit.and_then(|i| i.factor_nnz()),
+        preconditioner: implicit.map(|i| i.solver().preconditioner().to_string()),
+        setup_seconds: implicit.map(|i| i.setup_seconds()),
+        amg_levels: implicit
+            .and_then(|i| i.hierarchy())
+            .map(|h| h.level_sizes()),
+        preconditioner_bytes: implicit.map(|i| i.preconditioner_bytes()),
         limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
         seconds_per_step: finite(measured.stepping_seconds / measured.steps_here.max(1) as f64),
         peak_memory_bytes: crate::bench::peak_rss(),

@@ -171,7 +171,8 @@ pub struct TimeSection {
     pub dt: Option<f64>,
     /// θ of the implicit θ-method.
     pub theta: Option<f64>,
-    /// Linear solver of the implicit stepper: auto | cholesky | lu | cg | minres.
+    /// Linear solver of the implicit stepper: auto | cholesky | lu | cg | minres | amg |
+    /// bicgstab.
     pub solver: Option<String>,
 }
 

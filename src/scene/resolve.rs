@@ -364,6 +364,11 @@ fn stepper(
                         .map_err(|e: String| r.err("time", "solver", format!("{e} (or auto)")))?,
                 ),
             };
+            if let Some(why) =
+                solver.and_then(|s: crate::step::implicit::Solver| s.refusal(operator))
+            {
+                return Err(r.err("time", "solver", why));
+            }
             Stepper::Implicit { theta, solver }
         }
         o => {

@@ -5,7 +5,10 @@
 //! The solver follows from the operator's declared properties: symmetric negative
 //! semi-definite L (Brookshaw, 2FD) makes C − θ dt L SPD for every dt (Cholesky); symmetric
 //! L with growing modes (Español–Revenga) makes it indefinite once θ dt λ₊ > 1 (MINRES);
-//! non-symmetric L (direct) needs LU. A factorisation is kept while dt and K are unchanged, and
+//! non-symmetric L (direct) needs LU. Where a factor would not fit, iterative solvers take
+//! over: AMG-preconditioned CG for the SPD systems (Cholesky's predicted fill above
+//! `max_fill`), ILU(0)-preconditioned BiCGStab for the direct operator (above
+//! `max_lu_particles`). A factorisation or hierarchy is kept while dt and K are unchanged, and
 //! a change of dt or K only refactors numerically: the pattern of L depends on the neighbour
 //! list alone, so the symbolic analysis (ordering, elimination tree) is reused.
 //!
@@ -22,7 +25,10 @@ use crate::neighbours::NeighbourList;
 use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use crate::particles::ParticleSet;
 use crate::CodePath;
-use sph_sparse::{conjugate_gradient, minres, names, Cholesky, Krylov, Lu, SolveError};
+use sph_sparse::{
+    bicgstab, conjugate_gradient, minres, names, preconditioned_cg, Amg, AmgOptions, Cholesky,
+    Ilu0, Krylov, Lu, SolveError,
+};
 use std::cell::RefCell;
 use std::fmt;
 use std::str::FromStr;
@@ -38,6 +44,12 @@ pub enum Solver {
     Cg,
     /// Jacobi-preconditioned MINRES: symmetric, possibly indefinite systems.
     Minres,
+    /// Conjugate gradients preconditioned by smoothed-aggregation multigrid: SPD systems at
+    /// sizes where Cholesky fills in too much.
+    Amg,
+    /// BiCGStab preconditioned by ILU(0): any non-singular system (the direct operator at
+    /// sizes LU cannot reach).
+    Bicgstab,
 }
 
 impl Solver {
@@ -58,12 +70,50 @@ impl Solver {
             Solver::Lu => "lu",
             Solver::Cg => "cg",
             Solver::Minres => "minres",
+            Solver::Amg => "amg",
+            Solver::Bicgstab => "bicgstab",
         }
     }
 
     /// Whether the solver iterates (reports iterations and a tolerance-level residual).
     pub fn iterative(self) -> bool {
-        matches!(self, Solver::Cg | Solver::Minres)
+        matches!(
+            self,
+            Solver::Cg | Solver::Minres | Solver::Amg | Solver::Bicgstab
+        )
+    }
+
+    /// The preconditioner, as `summary.json` names it: `none` for the direct solvers.
+    pub fn preconditioner(self) -> &'static str {
+        match self {
+            Solver::Cholesky | Solver::Lu => "none",
+            Solver::Cg | Solver::Minres => "jacobi",
+            Solver::Amg => "amg",
+            Solver::Bicgstab => "ilu0",
+        }
+    }
+
+    /// Why `op` cannot use this solver, if it cannot: the AMG preconditioner is built for an
+    /// SPD system (L symmetric negative semi-definite). Cholesky and CG are left to fail at
+    /// the step where they meet an indefinite matrix: Español–Revenga's system is SPD while
+    /// θ dt λ₊ < 1, and a run at such a dt is legitimate.
+    pub fn refusal(self, op: OperatorName) -> Option<String> {
+        let p = op.properties();
+        (self == Solver::Amg && !(p.symmetric && p.negative_semidefinite)).then(|| {
+            format!(
+                "the amg preconditioner needs a symmetric positive definite system, and {op}'s C − θ dt L is {}; use {}",
+                if p.symmetric {
+                    "indefinite at large dt (growing modes)"
+                } else {
+                    "not symmetric"
+                },
+                if p.symmetric {
+                    "minres, lu or bicgstab"
+                } else {
+                    "bicgstab or lu"
+                }
+            )
+        })
     }
 }
 
@@ -81,8 +131,10 @@ impl FromStr for Solver {
             "lu" => Ok(Solver::Lu),
             "cg" => Ok(Solver::Cg),
             "minres" => Ok(Solver::Minres),
+            "amg" => Ok(Solver::Amg),
+            "bicgstab" => Ok(Solver::Bicgstab),
             _ => Err(format!(
-                "unknown solver `{s}`; expected cholesky, lu, cg or minres"
+                "unknown solver `{s}`; expected cholesky, lu, cg, minres, amg or bicgstab"
             )),
         }
     }
@@ -112,8 +164,15 @@ pub struct ImplicitOptions {
     /// than this many entries per entry of A's lower triangle, CG is used instead. Measured
     /// (`examples/implicit_speed.rs`, 3D Brookshaw): at fill 273 a solve with the reused
     /// factor costs more than a whole CG solve, and the factor takes 66× CG's memory; in 2D
-    /// the fill stays below 50 up to 1e6 particles and Cholesky wins by 10×.
+    /// the fill stays below 50 up to 1e6 particles and Cholesky wins by 10×. Above it the
+    /// automatic choice is AMG-CG.
     pub max_fill: f64,
+    /// Automatic choice only: above this many particles a non-symmetric system is solved by
+    /// ILU(0)-BiCGStab instead of LU (whose factor of the 2D direct operator took 4 GB at
+    /// 2.6e5 particles and did not fit beyond).
+    pub max_lu_particles: usize,
+    /// The AMG hierarchy's settings; `None`: [`amg_options`] for the operator.
+    pub amg: Option<AmgOptions>,
 }
 
 impl Default for ImplicitOptions {
@@ -128,7 +187,28 @@ impl Default for ImplicitOptions {
             picard_tolerance: 1e-10,
             max_picard: 50,
             max_fill: 200.0,
+            max_lu_particles: 100_000,
+            amg: None,
         }
+    }
+}
+
+/// The AMG settings for an operator. 2FD's matrix has low-energy modes that are not smooth
+/// (the lattice's parity modes, which its two-hop stencil barely sees, docs/theory.md §3):
+/// aggregation of constants cannot represent them, so the smoother must damp them down to
+/// low energies. A degree-3 Chebyshev smoother over [λ/100, λ] took 26 iterations where
+/// degree 2 over [λ/30, λ] took 39 (2D, 1.6e4 particles, dt = 100× the explicit limit,
+/// BENCHMARKS.md §10). Brookshaw's first-neighbour matrix is a plain Laplacian-like
+/// matrix: degree 2 gives 17 iterations.
+pub fn amg_options(op: OperatorName) -> AmgOptions {
+    if op == OperatorName::TwoFirstDerivatives {
+        AmgOptions {
+            smoother_degree: 3,
+            smoother_lower: 0.01,
+            ..AmgOptions::default()
+        }
+    } else {
+        AmgOptions::default()
     }
 }
 
@@ -154,6 +234,8 @@ enum Factor {
     None,
     Cholesky(Cholesky),
     Lu(Lu),
+    Amg(Amg),
+    Ilu(Ilu0),
 }
 
 /// The θ-method stepper for one system; holds the assembled L, C − θ dt L and its factor.
@@ -182,6 +264,8 @@ pub struct Implicit<'a> {
     /// The K that L was assembled with (K(T): the last Picard iterate's).
     k: Conductivity,
     steps: usize,
+    /// Wall seconds spent building factors and preconditioners.
+    setup_seconds: f64,
 }
 
 impl<'a> Implicit<'a> {
@@ -234,7 +318,11 @@ impl<'a> Implicit<'a> {
             lambda_plus,
             k: k.clone(),
             steps: 0,
+            setup_seconds: 0.0,
         };
+        if let Some(why) = me.solver.refusal(me.op) {
+            return Err(Error::Parameter(format!("implicit step: {why}")));
+        }
         me.cap = capacity(&me.ctx(&k));
         me.assemble(k)?;
         if options.solver.is_none() && me.solver == Solver::Cholesky {
@@ -242,10 +330,20 @@ impl<'a> Implicit<'a> {
             let analysed = Cholesky::analyse(&me.a).map_err(|e| me.solve_error(e))?;
             let lower = (me.a.nnz() + me.a.nrows()) / 2;
             if analysed.factor_nnz() as f64 > options.max_fill * lower as f64 {
-                me.solver = Solver::Cg;
+                me.solver = Solver::Amg;
             } else {
                 me.factor = Factor::Cholesky(analysed);
             }
+        }
+        // Past θ dt λ₊ = 1 a growing mode makes the non-symmetric system indefinite, where
+        // BiCGStab diverges (tests/amg.rs): LU stays the choice there at any size.
+        let definite = lambda_plus.is_none_or(|lp| options.theta * dt * lp < 0.5);
+        if options.solver.is_none()
+            && me.solver == Solver::Lu
+            && me.cap.len() > options.max_lu_particles
+            && definite
+        {
+            me.solver = Solver::Bicgstab;
         }
         Ok(me)
     }
@@ -303,6 +401,35 @@ impl<'a> Implicit<'a> {
         }
     }
 
+    /// The AMG hierarchy, once built (AMG-CG only).
+    pub fn hierarchy(&self) -> Option<&Amg> {
+        match &self.factor {
+            Factor::Amg(h) => Some(h),
+            _ => None,
+        }
+    }
+
+    /// Bytes of the preconditioner or factor (0 for Jacobi), once built.
+    pub fn preconditioner_bytes(&self) -> usize {
+        match &self.factor {
+            Factor::None => 0,
+            Factor::Cholesky(c) => 16 * c.factor_nnz(),
+            Factor::Lu(_) => 0,
+            Factor::Amg(h) => h.bytes(),
+            Factor::Ilu(i) => i.bytes(),
+        }
+    }
+
+    /// Wall seconds spent so far building factors and preconditioners.
+    pub fn setup_seconds(&self) -> f64 {
+        self.setup_seconds
+    }
+
+    /// The assembled C − θ dt L.
+    pub fn system_matrix(&self) -> &Csc {
+        &self.a
+    }
+
     /// A new step: C − θ dt L is rebuilt and refactorised at the next step (same pattern).
     pub fn set_dt(&mut self, dt: f64) -> Result<()> {
         if dt != self.dt {
@@ -329,10 +456,22 @@ impl<'a> Implicit<'a> {
 
     /// Factorises C − θ dt L if the current factor is stale, reusing the symbolic analysis.
     fn factorise(&mut self) -> Result<bool> {
-        if self.factor_valid || self.solver.iterative() {
+        let preconditioned = matches!(self.solver, Solver::Amg | Solver::Bicgstab);
+        if self.factor_valid || (self.solver.iterative() && !preconditioned) {
             return Ok(false);
         }
+        let start = std::time::Instant::now();
         let result = match (&mut self.factor, self.solver) {
+            (_, Solver::Amg) => Amg::new(
+                &self.a,
+                self.options.amg.unwrap_or_else(|| amg_options(self.op)),
+            )
+            .map(|h| {
+                self.factor = Factor::Amg(h);
+            }),
+            (_, Solver::Bicgstab) => Ilu0::new(&self.a).map(|i| {
+                self.factor = Factor::Ilu(i);
+            }),
             (Factor::Cholesky(c), Solver::Cholesky) => c.refactor(&self.a),
             (Factor::Lu(l), Solver::Lu) => l.refactor(&self.a),
             (_, Solver::Cholesky) => Cholesky::factor(&self.a).map(|c| {
@@ -342,6 +481,7 @@ impl<'a> Implicit<'a> {
                 self.factor = Factor::Lu(l);
             }),
         };
+        self.setup_seconds += start.elapsed().as_secs_f64();
         result.map_err(|e| self.solve_error(e))?;
         self.factor_valid = true;
         Ok(true)
@@ -390,6 +530,36 @@ impl<'a> Implicit<'a> {
             (Factor::Lu(l), Solver::Lu) => {
                 let x = l.solve(b).map_err(|e| self.solve_error(e))?;
                 direct(x, names::LU, self)
+            }
+            (Factor::Amg(h), Solver::Amg) => {
+                let a = &self.a;
+                // A is symmetric: the gather Aᵀx is A x, in parallel.
+                let apply = |x: &[f64], y: &mut [f64]| a.matvec_transpose(x, y);
+                let cycle =
+                    |r: &[f64], z: &mut [f64]| h.apply(a, r, z).expect("built for this matrix");
+                preconditioned_cg(
+                    &apply,
+                    &cycle,
+                    b,
+                    x0,
+                    self.options.tolerance,
+                    self.options.max_iterations,
+                )
+                .map_err(|e| self.solve_error(e))
+            }
+            (Factor::Ilu(ilu), Solver::Bicgstab) => {
+                let a = &self.a;
+                let apply = |x: &[f64], y: &mut [f64]| a.matvec(x, y);
+                let precond = |r: &[f64], z: &mut [f64]| ilu.apply(r, z);
+                bicgstab(
+                    &apply,
+                    &precond,
+                    b,
+                    x0,
+                    self.options.tolerance,
+                    self.options.max_iterations,
+                )
+                .map_err(|e| self.solve_error(e))
             }
             (_, solver) => {
                 // Jacobi preconditioner; |A_ii| keeps it positive for an indefinite A.
@@ -456,7 +626,9 @@ impl<'a> Implicit<'a> {
         let mut x_prev = t.to_vec();
         let last = loop {
             picard += 1;
-            factorised |= !self.factor_valid && !self.solver.iterative();
+            factorised |= !self.factor_valid
+                && (!self.solver.iterative()
+                    || matches!(self.solver, Solver::Amg | Solver::Bicgstab));
             let sol = self.solve(&b, &x_prev)?;
             iterations += sol.iterations;
             if !nonlinear {

@@ -160,6 +160,40 @@ impl Csc {
         }
     }
 
+    /// y = Aᵀ x, one column of A per entry of y: each y_j is a sequential sum over column j
+    /// (rows ascending), so the bits do not depend on how rayon splits the columns. For a
+    /// symmetric A this is A x, computed as a gather that runs in parallel.
+    pub fn matvec_transpose(&self, x: &[f64], y: &mut [f64]) {
+        use rayon::prelude::*;
+        assert_eq!(
+            x.len(),
+            self.nrows,
+            "matvec_transpose: x has the wrong length"
+        );
+        assert_eq!(
+            y.len(),
+            self.ncols,
+            "matvec_transpose: y has the wrong length"
+        );
+        let column = |j: usize| -> f64 {
+            let mut s = 0.0;
+            for k in self.col_ptr[j]..self.col_ptr[j + 1] {
+                s += self.values[k] * x[self.row_idx[k]];
+            }
+            s
+        };
+        // Below a few thousand entries the fork costs more than the sums.
+        if self.nnz() < 1 << 15 {
+            y.iter_mut().enumerate().for_each(|(j, v)| *v = column(j));
+        } else {
+            y.par_chunks_mut(1024).enumerate().for_each(|(c, out)| {
+                for (i, v) in out.iter_mut().enumerate() {
+                    *v = column(c * 1024 + i);
+                }
+            });
+        }
+    }
+
     /// y = |A| |x|, the scale of the round-off of A x.
     pub fn abs_matvec(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), self.ncols);
@@ -302,6 +336,51 @@ impl Csc {
             }
         }
         (worst, scale)
+    }
+
+    /// A matrix from its compressed columns, checked: `col_ptr` of length ncols + 1,
+    /// monotone from 0 to nnz, row indices strictly increasing and below nrows in each
+    /// column (the invariants [`Self::faer_ref`] relies on).
+    pub(crate) fn from_parts(
+        nrows: usize,
+        ncols: usize,
+        col_ptr: Vec<usize>,
+        row_idx: Vec<usize>,
+        values: Vec<f64>,
+    ) -> Result<Csc, SolveError> {
+        let bad = |message: String| SolveError::Invalid {
+            solver: "csc",
+            message,
+        };
+        if col_ptr.len() != ncols + 1 || col_ptr[0] != 0 || col_ptr[ncols] != row_idx.len() {
+            return Err(bad("column pointers do not span the entries".into()));
+        }
+        if values.len() != row_idx.len() {
+            return Err(bad("values and row indices differ in length".into()));
+        }
+        for j in 0..ncols {
+            if col_ptr[j] > col_ptr[j + 1] {
+                return Err(bad(format!("column pointer {j} decreases")));
+            }
+            let rows = &row_idx[col_ptr[j]..col_ptr[j + 1]];
+            if rows.windows(2).any(|w| w[0] >= w[1]) || rows.last().is_some_and(|&i| i >= nrows) {
+                return Err(bad(format!(
+                    "column {j}: rows not increasing or out of range"
+                )));
+            }
+        }
+        Ok(Csc {
+            nrows,
+            ncols,
+            col_ptr,
+            row_idx,
+            values,
+        })
+    }
+
+    /// Stored bytes (indices and values).
+    pub fn bytes(&self) -> usize {
+        8 * (self.col_ptr.len() + self.row_idx.len() + self.values.len())
     }
 
     pub(crate) fn check_square(

@@ -1,11 +1,17 @@
 //! # sph-sparse
 //!
 //! A small, **non-generic** sparse linear-algebra layer over plain data: a compressed-column
-//! matrix ([`Csc`]), faer's sparse Cholesky ([`Cholesky`]) and LU ([`Lu`]), and hand-written
-//! Jacobi-preconditioned Krylov solvers ([`conjugate_gradient`], [`minres`]).
+//! matrix ([`Csc`]), faer's sparse Cholesky ([`Cholesky`]) and LU ([`Lu`]), hand-written
+//! Jacobi-preconditioned Krylov solvers ([`conjugate_gradient`], [`minres`]), and faer's CG
+//! and BiCGStab ([`preconditioned_cg`], [`bicgstab`]) with the two preconditioners written
+//! here: smoothed-aggregation multigrid ([`Amg`]) and ILU(0) ([`Ilu0`]).
 //!
 //! The files follow faer's seams: `csc.rs` (the matrix), `direct.rs` (factorisations),
-//! `krylov.rs` (iterative solvers). Every solver is named by one constant in [`names`], used
+//! `krylov.rs` (Jacobi-preconditioned iterative solvers), `preconditioned.rs` (faer's
+//! solvers over a preconditioner function), `amg.rs` and `ilu.rs` (the preconditioners).
+//! No well-kept Rust AMG exists (ENGINEERING.md); binding hypre or PETSc would need a C
+//! tool chain and MPI on every user's machine, so the multigrid is written here, in about
+//! 450 lines that follow Vaněk, Mandel & Brezina's algorithm step by step. Every solver is named by one constant in [`names`], used
 //! in its errors and in the reports that quote it.
 //!
 //! Why a crate of its own: faer's code is generic and is instantiated in whichever crate calls
@@ -17,15 +23,21 @@
 // Index loops over rows and columns read like the formulae they implement.
 #![allow(clippy::needless_range_loop)]
 
+mod amg;
 mod csc;
 mod direct;
+mod ilu;
 mod krylov;
+mod preconditioned;
 #[cfg(test)]
 mod tests;
 
+pub use amg::{Amg, AmgOptions};
 pub use csc::Csc;
 pub use direct::{Cholesky, Lu};
+pub use ilu::Ilu0;
 pub use krylov::{conjugate_gradient, minres, Krylov};
+pub use preconditioned::{bicgstab, preconditioned_cg, Apply};
 
 use faer::Par;
 use std::sync::Once;
@@ -41,6 +53,10 @@ pub mod names {
     pub const CG: &str = "CG (Jacobi-preconditioned)";
     /// Jacobi-preconditioned restarted MINRES.
     pub const MINRES: &str = "MINRES (Jacobi-preconditioned)";
+    /// Smoothed-aggregation AMG-preconditioned conjugate gradients (faer's CG).
+    pub const AMG_CG: &str = "AMG-CG (smoothed aggregation, Chebyshev smoothing)";
+    /// ILU(0)-preconditioned BiCGStab (faer's BiCGStab).
+    pub const BICGSTAB: &str = "BiCGStab (ILU(0)-preconditioned)";
 }
 
 /// Why a solve failed; every variant names the solver.

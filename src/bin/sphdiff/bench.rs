@@ -57,14 +57,7 @@ pub(crate) fn bench_options(
 
 pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     use sph_diffusion::bench;
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|c| {
-            c.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
+    let cpu = bench::cpu_model();
     out!(
         "sphdiff bench: {}D, {}, h_fact {}, jitter {}, K = I; {} threads on {cpu}; median of {} runs; release build: {}\n",
         opts.dim,

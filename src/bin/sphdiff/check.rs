@@ -156,6 +156,17 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 sc.t_end,
                 est.snapshots
             );
+            if let scene::Stepper::Implicit { solver, .. } = sc.stepper {
+                let chosen = solver.unwrap_or_else(|| {
+                    sph_diffusion::plan::automatic_solver(sc.operator, sc.dim, est.particles)
+                });
+                out!(
+                    "solver       {chosen} ({}; preconditioner {}), dt = {:.3e} × the explicit limit",
+                    if solver.is_some() { "time.solver" } else { "automatic" },
+                    chosen.preconditioner(),
+                    dt / dt_fe
+                );
+            }
             for w in sph_diffusion::plan::step_warnings(&sc, dt) {
                 out!("warning      {w}");
             }

@@ -1,0 +1,327 @@
+//! The iterative solvers for large implicit steps (src/step/implicit.rs over
+//! crates/sparse): the AMG V-cycle is a symmetric positive definite operator on systems from
+//! the assembly, AMG-CG and ILU(0)-BiCGStab reach the direct solvers' steps, the hierarchy is
+//! reused while dt stays, results do not depend on the thread count, and failures say what
+//! failed.
+
+mod common;
+
+use common::prepared;
+use proptest::prelude::*;
+use sph_diffusion::conductivity::{field_aligned, Conductivity};
+use sph_diffusion::kernel::KernelName;
+use sph_diffusion::operator::OperatorName;
+use sph_diffusion::particles::{Lattice, SplitMix64};
+use sph_diffusion::setup::Prepared;
+use sph_diffusion::step::implicit::{amg_options, Implicit, ImplicitOptions, Solver};
+use sph_diffusion::step::timestep::estimate;
+use sph_diffusion::step::Diffusion;
+use sph_diffusion::CodePath;
+use sph_sparse::AmgOptions;
+
+fn system(p: &Prepared, op: OperatorName, k: Conductivity) -> Diffusion<'_> {
+    Diffusion::fixed(op, CodePath::Fast, &p.set, &p.neighbours, KernelName::M4, k)
+}
+
+fn iso(p: &Prepared) -> Conductivity {
+    Conductivity::isotropic(p.set.len(), p.set.dim(), 1.0).unwrap()
+}
+
+fn random(n: usize, seed: u64) -> Vec<f64> {
+    let mut rng = SplitMix64::new(seed);
+    (0..n).map(|_| rng.symmetric()).collect()
+}
+
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
+fn norm(x: &[f64]) -> f64 {
+    dot(x, x).sqrt()
+}
+
+/// The solver, with AMG coarsened down to 40 unknowns: the small systems of these tests
+/// (≤ 2304 unknowns) would otherwise be solved directly on one level, which would test
+/// Cholesky rather than the cycle.
+fn with(solver: Solver) -> ImplicitOptions {
+    ImplicitOptions {
+        solver: Some(solver),
+        amg: Some(AmgOptions {
+            max_coarse: 40,
+            ..amg_options(OperatorName::TwoFirstDerivatives)
+        }),
+        ..ImplicitOptions::default()
+    }
+}
+
+/// dt as a multiple of the forward-Euler limit 2/ρ of `sys` at `t`.
+fn dt_at(sys: &mut Diffusion<'_>, t: &[f64], factor: f64) -> f64 {
+    factor * 2.0 / estimate(sys, t, 60).unwrap().radius
+}
+
+fn lattice(dim: usize) -> (Lattice, usize) {
+    match dim {
+        1 => (Lattice::Line, 64),
+        2 => (Lattice::Square, 20),
+        _ => (Lattice::Cubic, 9),
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: std::env::var("PROPTEST_CASES").ok().and_then(|c| c.parse().ok()).unwrap_or(24),
+        ..ProptestConfig::default()
+    })]
+
+    /// On C − θ dt L from the assembly (Brookshaw, 2FD; 1D–3D; jitter; isotropic or
+    /// field-aligned K with κ_⊥ = 0; dt from the limit to 1e4× it) the V-cycle M⁻¹ is
+    /// symmetric, xᵀM⁻¹y = yᵀM⁻¹x, and positive, xᵀM⁻¹x > 0.
+    ///
+    /// Tolerance: the cycle is a fixed sequence of sparse products and one Cholesky solve,
+    /// each exact to a few ε relative to |M⁻¹| |x| (products over ≤ 500 entries per row:
+    /// ≤ 500 ε ≈ 1e-13; the coarse solve: ε cond(A_c) ≤ 1e-16 × 1e5). 1e-10 of
+    /// ‖x‖ ‖M⁻¹y‖ + ‖y‖ ‖M⁻¹x‖ covers both; an unsymmetric cycle (pre-smoothing only, or
+    /// a different pre- and post-smoother) misses it by orders of magnitude.
+    #[test]
+    fn the_v_cycle_is_symmetric_positive_definite(
+        dim in 1usize..=3,
+        two_fd in any::<bool>(),
+        jitter in 0.0f64..0.3,
+        aligned in any::<bool>(),
+        angle in 0.0f64..std::f64::consts::PI,
+        log_factor in 0.0f64..4.0,
+        seed in 0u64..1000,
+    ) {
+        let (l, n) = lattice(dim);
+        let p = prepared(l, n, jitter, seed, KernelName::M4, 1.2);
+        let op = if two_fd { OperatorName::TwoFirstDerivatives } else { OperatorName::Brookshaw };
+        // Brookshaw takes a scalar K only.
+        let k = if aligned && dim >= 2 && two_fd {
+            let b = [angle.cos(), angle.sin(), 0.0];
+            let t = field_aligned(1.0, 0.0, b, dim);
+            Conductivity::constant_tensor(p.set.len(), t).unwrap()
+        } else {
+            iso(&p)
+        };
+        let mut sys = system(&p, op, k);
+        let t0 = random(p.set.len(), seed + 1);
+        let dt = dt_at(&mut sys, &t0, 10f64.powf(log_factor));
+        let mut imp = Implicit::new(&mut sys, &t0, dt, with(Solver::Amg)).unwrap();
+        let mut t = t0.clone();
+        imp.step(&mut t).unwrap();
+        let h = imp.hierarchy().expect("built by the step");
+        let a = imp.system_matrix();
+        let x = random(p.set.len(), seed + 2);
+        let y = random(p.set.len(), seed + 3);
+        let (mut mx, mut my) = (vec![0.0; x.len()], vec![0.0; y.len()]);
+        h.apply(a, &x, &mut mx).unwrap();
+        h.apply(a, &y, &mut my).unwrap();
+        let asymmetry = (dot(&y, &mx) - dot(&x, &my)).abs();
+        let scale = norm(&y) * norm(&mx) + norm(&x) * norm(&my);
+        // Near the explicit limit C dominates, no coupling is strong and the cycle is the
+        // Chebyshev smoother alone (symmetric too); from 10× on there are coarse levels.
+        prop_assert!(h.levels() >= 2 || log_factor < 1.0, "one level only: {:?}", h.level_sizes());
+        prop_assert!(asymmetry <= 1e-10 * scale, "{op} {dim}D: |yᵀM⁻¹x − xᵀM⁻¹y| = {asymmetry:e} of {scale:e}, levels {:?}", h.level_sizes());
+        prop_assert!(dot(&x, &mx) > 0.0 && dot(&y, &my) > 0.0, "{op} {dim}D: xᵀM⁻¹x ≤ 0");
+    }
+}
+
+#[test]
+fn amg_cg_reaches_the_cholesky_step_on_every_operator_and_dimension() {
+    for dim in 1..=3 {
+        let (l, n) = lattice(dim);
+        let p = prepared(l, n, 0.1, 5, KernelName::M4, 1.2);
+        for op in [OperatorName::Brookshaw, OperatorName::TwoFirstDerivatives] {
+            let mut sys = system(&p, op, iso(&p));
+            let t0 = random(p.set.len(), 9);
+            for factor in [1.0, 100.0, 1e4] {
+                let dt = dt_at(&mut sys, &t0, factor);
+                let mut t_chol = t0.clone();
+                Implicit::new(&mut sys, &t0, dt, with(Solver::Cholesky))
+                    .unwrap()
+                    .step(&mut t_chol)
+                    .unwrap();
+                let mut t_amg = t0.clone();
+                let mut imp = Implicit::new(&mut sys, &t0, dt, with(Solver::Amg)).unwrap();
+                let r = imp.step(&mut t_amg).unwrap();
+                let levels = imp.hierarchy().unwrap().level_sizes();
+                let diff = t_amg
+                    .iter()
+                    .zip(&t_chol)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    / norm(&t_chol);
+                println!(
+                    "{dim}D {op} dt = {factor:e} × limit: {} iterations, ‖x_amg − x_chol‖/‖x‖ = {diff:.1e}, levels {levels:?}",
+                    r.iterations
+                );
+                // ‖e‖/‖x‖ ≤ cond(A) ‖r‖/‖b‖ with cond(A) ≤ (C_max + θ dt ρ C_max)/C_min ≈
+                // 1 + 2 × factor (dt = factor × 2/ρ, C = m nearly uniform; 1.5 for the
+                // jittered masses), at the default relative residual 1e-12.
+                let bound = 1.5 * (1.0 + 2.0 * factor) * 1e-12;
+                assert!(
+                    diff <= bound,
+                    "{dim}D {op}: AMG-CG differs from Cholesky by {diff:e} (bound {bound:e})"
+                );
+                // CG stops on its recurrence residual; the recomputed one differs by the
+                // round-off of A x, ≤ a few ε cond(A).
+                let residual_bound = 1e-12 + 10.0 * f64::EPSILON * (1.0 + 2.0 * factor);
+                assert!(
+                    r.residual <= residual_bound,
+                    "{dim}D {op}: residual {:e}",
+                    r.residual
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn ilu_bicgstab_reaches_the_lu_step_of_the_direct_operator() {
+    for dim in 2..=3 {
+        let (l, n) = lattice(dim);
+        let p = prepared(l, n, 0.1, 6, KernelName::M4, 1.2);
+        let op = OperatorName::DirectSecondDerivative;
+        let mut sys = system(&p, op, iso(&p));
+        let t0 = random(p.set.len(), 11);
+        // In 3D the jittered lattice gives the direct operator a growing mode (λ₊ ≈ 5 against
+        // ρ ≈ 37 here): past θ dt λ₊ = 1 the system is indefinite and non-symmetric, where
+        // BiCGStab (with ILU(0), Jacobi or AMG of the symmetric part alike) diverges and only
+        // LU applies; the automatic choice keeps LU there.
+        let factors: &[f64] = if dim == 2 { &[1.0, 100.0] } else { &[1.0] };
+        for &factor in factors {
+            let dt = dt_at(&mut sys, &t0, factor);
+            let mut t_lu = t0.clone();
+            Implicit::new(&mut sys, &t0, dt, with(Solver::Lu))
+                .unwrap()
+                .step(&mut t_lu)
+                .unwrap();
+            let mut t_b = t0.clone();
+            let r = Implicit::new(&mut sys, &t0, dt, with(Solver::Bicgstab))
+                .unwrap()
+                .step(&mut t_b)
+                .unwrap();
+            let diff = t_b
+                .iter()
+                .zip(&t_lu)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt()
+                / norm(&t_lu);
+            println!("{dim}D direct dt = {factor:e} × limit: BiCGStab {} iterations, differs from LU by {diff:.1e}", r.iterations);
+            // As for CG: cond(A) ≈ 1 + 2 × factor times the relative residual 1e-12, with
+            // a factor 10 for the non-normal matrix (its cond exceeds the eigenvalue ratio).
+            let bound = 10.0 * (1.0 + 2.0 * factor) * 1e-12;
+            assert!(
+                diff <= bound,
+                "{dim}D: BiCGStab differs from LU by {diff:e} (bound {bound:e})"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_hierarchy_is_kept_while_dt_stays_and_rebuilt_when_it_changes() {
+    let p = prepared(Lattice::Square, 24, 0.1, 2, KernelName::M4, 1.2);
+    let mut sys = system(&p, OperatorName::TwoFirstDerivatives, iso(&p));
+    let mut t = random(p.set.len(), 3);
+    let dt = dt_at(&mut sys, &t, 100.0);
+    let mut imp = Implicit::new(&mut sys, &t, dt, with(Solver::Amg)).unwrap();
+    assert!(imp.step(&mut t).unwrap().factorised);
+    let setup = imp.setup_seconds();
+    assert!(!imp.step(&mut t).unwrap().factorised);
+    assert_eq!(imp.setup_seconds(), setup, "no setup while dt stays");
+    imp.set_dt(2.0 * dt).unwrap();
+    assert!(imp.step(&mut t).unwrap().factorised);
+}
+
+#[test]
+fn amg_and_bicgstab_steps_are_identical_for_any_thread_count() {
+    let p = prepared(Lattice::Square, 40, 0.1, 4, KernelName::M4, 1.2);
+    let t0 = random(p.set.len(), 8);
+    for (op, solver) in [
+        (OperatorName::TwoFirstDerivatives, Solver::Amg),
+        (OperatorName::Brookshaw, Solver::Amg),
+        (OperatorName::DirectSecondDerivative, Solver::Bicgstab),
+    ] {
+        let run = |threads: usize| -> Vec<f64> {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let mut sys = system(&p, op, iso(&p));
+                let dt = dt_at(&mut sys, &t0, 100.0);
+                let mut imp = Implicit::new(&mut sys, &t0, dt, with(solver)).unwrap();
+                let mut t = t0.clone();
+                for _ in 0..3 {
+                    imp.step(&mut t).unwrap();
+                }
+                t
+            })
+        };
+        let one = run(1);
+        for threads in [2, 3] {
+            let other = run(threads);
+            assert!(
+                one.iter()
+                    .zip(&other)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{op} {solver}: {threads} threads differ from 1"
+            );
+        }
+    }
+}
+
+#[test]
+fn failures_name_the_step_solver_iterations_and_residual() {
+    // 48² = 2304 particles: more than the 1000 that AMG solves directly on one level.
+    let p = prepared(Lattice::Square, 48, 0.1, 2, KernelName::M4, 1.2);
+    // AMG on an operator whose system is not SPD is refused before anything is built.
+    for op in [
+        OperatorName::EspanolRevenga,
+        OperatorName::DirectSecondDerivative,
+    ] {
+        let mut sys = system(&p, op, iso(&p));
+        let t = random(p.set.len(), 1);
+        let e = Implicit::new(&mut sys, &t, 1.0, with(Solver::Amg))
+            .err()
+            .expect("refused");
+        assert!(
+            e.to_string().contains("symmetric positive definite"),
+            "{op}: {e}"
+        );
+    }
+    // A solve stopped by its iteration limit names the step, the solver, the iterations
+    // and the residual.
+    for (op, solver, name) in [
+        (OperatorName::TwoFirstDerivatives, Solver::Amg, "AMG-CG"),
+        (
+            OperatorName::DirectSecondDerivative,
+            Solver::Bicgstab,
+            "BiCGStab",
+        ),
+    ] {
+        let mut sys = system(&p, op, iso(&p));
+        let mut t = random(p.set.len(), 1);
+        let dt = dt_at(&mut sys, &t, 1e3);
+        let opts = ImplicitOptions {
+            max_iterations: 2,
+            ..with(solver)
+        };
+        let mut imp = Implicit::new(&mut sys, &t, dt, opts).unwrap();
+        let e = imp
+            .step(&mut t)
+            .expect_err("2 iterations cannot reach 1e-12")
+            .to_string();
+        for part in [
+            "step 1",
+            name,
+            "not converged after 2 iterations",
+            "relative residual",
+        ] {
+            assert!(e.contains(part), "{op}: `{part}` missing from: {e}");
+        }
+    }
+}
