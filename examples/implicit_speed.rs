@@ -37,7 +37,7 @@ use std::time::Instant;
 const FACTOR_BYTES: f64 = 14e9;
 /// Largest predicted wall time of one (operator, solver, N) measurement.
 const ROW_SECONDS: f64 = 400.0;
-/// Steps timed per solver (after the factorising one).
+/// Steps timed per solver (after the factorising one); `STEPS` in the environment overrides.
 const STEPS: usize = 3;
 const SERIES: [(OperatorName, Solver); 9] = [
     (OperatorName::Brookshaw, Solver::Cholesky),
@@ -60,6 +60,9 @@ fn main() {
     let min_n: usize = args.get(3).map_or(0, |s| s.parse().expect("MIN_N"));
     // `SERIES=two_first_derivatives/cholesky,brookshaw/cg` times those series only.
     let only = std::env::var("SERIES").ok();
+    let steps: usize = std::env::var("STEPS")
+        .ok()
+        .map_or(STEPS, |s| s.parse().expect("STEPS"));
     let row_seconds: f64 = std::env::var("ROW_SECONDS")
         .ok()
         .map_or(ROW_SECONDS, |s| s.parse().expect("ROW_SECONDS"));
@@ -192,7 +195,7 @@ fn main() {
             let mut iterations = r.unwrap().iterations;
             let s_clock = Instant::now();
             let mut failed = None;
-            for s in 0..STEPS {
+            for s in 0..steps {
                 match imp.step(&mut t) {
                     Ok(r) => iterations += r.iterations,
                     Err(e) => {
@@ -205,7 +208,7 @@ fn main() {
                 println!("| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | {first:.2} (first step) | {f} | | | | | | |");
                 continue;
             }
-            let step = s_clock.elapsed().as_secs_f64() / STEPS as f64;
+            let step = s_clock.elapsed().as_secs_f64() / steps as f64;
             let preconditioned = matches!(solver, Solver::Amg | Solver::Bicgstab);
             let factor = if preconditioned {
                 imp.setup_seconds()
@@ -240,7 +243,7 @@ fn main() {
                 })
                 .unwrap_or_default();
             let iters = if solver.iterative() {
-                format!("{}", iterations / (STEPS + 1))
+                format!("{}", iterations / (steps + 1))
             } else {
                 String::new()
             };

@@ -212,7 +212,7 @@ impl Amg {
                 Coarsest::Smoother => {
                     x.iter_mut().for_each(|v| *v = 0.0);
                     let mut r = b.to_vec();
-                    smoother.smooth(a, x, &mut r);
+                    smoother.smooth(a, x, &mut r, false);
                 }
             }
             return;
@@ -220,7 +220,7 @@ impl Amg {
         // Pre-smoothing from x = 0 leaves the residual in r.
         x.iter_mut().for_each(|v| *v = 0.0);
         let mut r = b.to_vec();
-        smoother.smooth(a, x, &mut r);
+        smoother.smooth(a, x, &mut r, true);
         let (p, pt) = &self.prolongations[level];
         let mut rc = vec![0.0; p.ncols()];
         p.matvec_transpose(&r, &mut rc);
@@ -236,7 +236,7 @@ impl Amg {
         for (ri, bi) in r.iter_mut().zip(b) {
             *ri = bi - *ri;
         }
-        smoother.smooth(a, x, &mut r);
+        smoother.smooth(a, x, &mut r, false);
     }
 }
 
@@ -253,9 +253,10 @@ impl Chebyshev {
         })
     }
 
-    /// x += q(D⁻¹A) D⁻¹ r and r ← b − A x, with r = b − A x on entry (Chebyshev's
-    /// three-term recurrence; `degree` products with A, the last one updating r).
-    fn smooth(&self, a: &Csc, x: &mut [f64], r: &mut [f64]) {
+    /// x += q(D⁻¹A) D⁻¹ r, with r = b − A x on entry (Chebyshev's three-term recurrence):
+    /// `degree` − 1 products with A, and one more to leave r = b − A x on exit when
+    /// `residual` is asked for (pre-smoothing; post-smoothing does not need it).
+    fn smooth(&self, a: &Csc, x: &mut [f64], r: &mut [f64], residual: bool) {
         let n = x.len();
         let theta = 0.5 * (self.upper + self.lower);
         let delta = 0.5 * (self.upper - self.lower);
@@ -266,6 +267,9 @@ impl Chebyshev {
         for k in 0..self.degree {
             for i in 0..n {
                 x[i] += d[i];
+            }
+            if k + 1 == self.degree && !residual {
+                break;
             }
             a.matvec_transpose(&d, &mut ad);
             for i in 0..n {
