@@ -1,4 +1,4 @@
-//! The iterative solvers for large implicit steps (src/step/implicit.rs over
+//! The iterative solvers for large implicit steps (src/step/implicit/ over
 //! crates/sparse): the AMG V-cycle is a symmetric positive definite operator on systems from
 //! the assembly, AMG-CG and ILU(0)-BiCGStab reach the direct solvers' steps, the hierarchy is
 //! reused while dt stays, results do not depend on the thread count, and failures say what

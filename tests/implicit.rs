@@ -1,4 +1,4 @@
-//! The implicit θ-method (src/step/implicit.rs): exact amplification and observed order on a
+//! The implicit θ-method (src/step/implicit/): exact amplification and observed order on a
 //! lattice eigenmode, agreement with explicit RK2, conservation and L2 decay far beyond the
 //! explicit limit, the maximum principle of backward Euler with Brookshaw, K(T) by Picard,
 //! and failures that name the solver.

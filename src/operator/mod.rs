@@ -29,7 +29,7 @@
 //! 3. `src/assemble.rs`: its matrix, from the same pair term, for the implicit stepper.
 //! 4. `src/step/timestep.rs` (`paper_coefficient`) and, if its spectrum is complex, the
 //!    checks that refuse RKL2 (`src/scene/resolve.rs`) and pick the implicit solver
-//!    (`src/step/implicit.rs`).
+//!    (`src/step/implicit/`).
 //! 5. Tests: `tests/operators.rs` and `tests/assemble.rs` iterate [`OperatorName::ALL`], so
 //!    the new operator is compared reference against fast, and matrix against rate, once it
 //!    is listed; add its lattice symbol to `src/lattice_sum.rs` and a verification case in

@@ -8,7 +8,7 @@
 //!
 //! The files follow faer's seams: `csc.rs` (the matrix), `direct.rs` (factorisations),
 //! `krylov.rs` (Jacobi-preconditioned iterative solvers), `preconditioned.rs` (faer's
-//! solvers over a preconditioner function), `amg.rs` and `ilu.rs` (the preconditioners).
+//! solvers over a preconditioner function), `amg/` and `ilu.rs` (the preconditioners).
 //! No well-kept Rust AMG exists (ENGINEERING.md); binding hypre or PETSc would need a C
 //! tool chain and MPI on every user's machine, so the multigrid is written here, in about
 //! 450 lines that follow Vaněk, Mandel & Brezina's algorithm step by step. Every solver is named by one constant in [`names`], used

@@ -1,0 +1,263 @@
+//! Smoothed-aggregation algebraic multigrid (Vaněk, Mandel & Brezina 1996), applied as one
+//! symmetric V-cycle: the preconditioner of CG for the SPD systems C − θ dt L.
+//!
+//! - **Strength.** j is a strong neighbour of i when |a_ij| ≥ ε √(a_ii a_jj). The measure is
+//!   symmetric and scale-free, so along a field line of an anisotropic K (κ_⊥ = 0) the
+//!   coupling is strong and across it weak: aggregates follow the field, which is what
+//!   keeps the iteration count low for the ring. ε halves on each coarser level (Vaněk et al.).
+//! - **Aggregation.** The three greedy passes of Vaněk et al.: whole free neighbourhoods
+//!   first, then leftovers join a neighbouring aggregate, then what is still free forms new
+//!   ones. Serial and in index order, so the hierarchy is the same for any thread count.
+//! - **Prolongation.** The tentative P interpolates the near-null vector (constants on the
+//!   finest level: C − θ dt L → −θ dt L as dt grows, and L 1 = 0), then one damped-Jacobi
+//!   step on the filtered matrix (weak entries lumped onto the diagonal) smooths it, with
+//!   ω = 4/(3 ρ(D⁻¹A_F)). Filtering keeps P as sparse as the strong graph: 2FD's matrix
+//!   couples neighbours of neighbours, most of them weakly.
+//! - **Coarse levels.** A_c = Pᵀ A P (Galerkin), symmetrised to the last bit, down to
+//!   `max_coarse` unknowns, solved there by sparse Cholesky (faer).
+//! - **Smoother.** Chebyshev polynomials in D⁻¹A (Adams et al. 2003): a fixed polynomial
+//!   is symmetric in the A inner product and needs only matrix–vector products, which run
+//!   in parallel with a fixed order per row. The same polynomial before and after the
+//!   coarse correction makes the V-cycle a symmetric operator, and positive definite while
+//!   |1 − λ q(λ)| < 1 on the spectrum, which the upper end of the Chebyshev interval
+//!   (1.1 × the top Lanczos Ritz value, capped by Gershgorin's bound) ensures.
+//!
+//! Files: `mod.rs` the hierarchy and its cycle, `aggregation.rs` strength, aggregates and
+//! prolongation, `chebyshev.rs` the smoother and its spectral bound.
+
+mod aggregation;
+mod chebyshev;
+
+use crate::names::AMG_CG;
+use crate::{Cholesky, Csc, SolveError};
+use aggregation::{aggregate, prolongation, symmetrised, Strength};
+use chebyshev::Chebyshev;
+
+/// Settings of the hierarchy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AmgOptions {
+    /// Strength threshold ε on the finest level (halved on each coarser one).
+    pub strength: f64,
+    /// Coarsening stops at this many unknowns; that level is solved by Cholesky.
+    pub max_coarse: usize,
+    /// At most this many levels (the finest included).
+    pub max_levels: usize,
+    /// Degree of the Chebyshev smoother: matrix–vector products per pre- or post-smoothing.
+    pub smoother_degree: usize,
+    /// Lower end of the Chebyshev interval, as a fraction of the upper end: the smoother
+    /// damps the part of the spectrum above it, the coarse levels the part below.
+    pub smoother_lower: f64,
+}
+
+impl Default for AmgOptions {
+    fn default() -> Self {
+        AmgOptions {
+            strength: 0.08,
+            max_coarse: 1000,
+            max_levels: 20,
+            smoother_degree: 2,
+            smoother_lower: 1.0 / 30.0,
+        }
+    }
+}
+
+/// The coarsest level's solve.
+#[derive(Debug)]
+enum Coarsest {
+    /// Sparse Cholesky of the coarsest matrix.
+    Direct(Box<Cholesky>),
+    /// Coarsening stalled above `max_coarse` (a matrix so diagonally dominant that no
+    /// coupling is strong, e.g. a tiny dt): the smoother alone, which converges fast there.
+    Smoother,
+}
+
+/// The multigrid hierarchy of one SPD matrix A. It does not keep A itself (the caller has
+/// it, and for 2FD it is the largest object of the run): [`Amg::apply`] takes it again and
+/// checks that its shape matches.
+#[derive(Debug)]
+pub struct Amg {
+    /// Rows and entries of the finest matrix, to recognise it at [`Amg::apply`].
+    fine: (usize, usize),
+    /// Smoothers of levels 0..L (the coarsest included, used when it is not solved directly).
+    smoothers: Vec<Chebyshev>,
+    /// P of levels 0..L−1 (n_l × n_{l+1}) and its transpose.
+    prolongations: Vec<(Csc, Csc)>,
+    /// Matrices of levels 1..L.
+    coarse: Vec<Csc>,
+    coarsest: Coarsest,
+}
+
+impl Amg {
+    /// Builds the hierarchy of `a`, which must be symmetric with a positive diagonal.
+    pub fn new(a: &Csc, options: AmgOptions) -> Result<Amg, SolveError> {
+        a.check_square(AMG_CG, None)?;
+        check_symmetric_positive_diagonal(a)?;
+        let mut smoothers = Vec::new();
+        let mut prolongations = Vec::new();
+        let mut coarse: Vec<Csc> = Vec::new();
+        let mut near_null = vec![1.0; a.nrows()];
+        let mut strength = options.strength;
+        loop {
+            let m = coarse.last().unwrap_or(a);
+            smoothers.push(Chebyshev::new(m, &options)?);
+            if m.nrows() <= options.max_coarse || smoothers.len() == options.max_levels {
+                break;
+            }
+            let graph = Strength::new(m, strength);
+            let (aggregate, count) = aggregate(&graph);
+            // Coarsening that keeps over 90% of the unknowns would only add cost.
+            if count as f64 > 0.9 * m.nrows() as f64 {
+                break;
+            }
+            let (p, next_null) = prolongation(m, &graph, &aggregate, count, &near_null)?;
+            let pt = p.transpose();
+            let ac = symmetrised(&pt.matmul(&m.matmul(&p)?)?)?;
+            prolongations.push((p, pt));
+            coarse.push(ac);
+            near_null = next_null;
+            strength *= 0.5;
+        }
+        let last = coarse.last().unwrap_or(a);
+        let coarsest = if last.nrows() <= 4 * options.max_coarse {
+            Coarsest::Direct(Box::new(Cholesky::factor(last).map_err(|e| {
+                SolveError::NotPositiveDefinite {
+                    solver: AMG_CG,
+                    at: format!("the coarsest level ({} unknowns): {e}", last.nrows()),
+                }
+            })?))
+        } else {
+            Coarsest::Smoother
+        };
+        Ok(Amg {
+            fine: (a.nrows(), a.nnz()),
+            smoothers,
+            prolongations,
+            coarse,
+            coarsest,
+        })
+    }
+
+    /// Levels, the finest included.
+    pub fn levels(&self) -> usize {
+        self.smoothers.len()
+    }
+
+    /// Unknowns on each level, finest first.
+    pub fn level_sizes(&self) -> Vec<usize> {
+        std::iter::once(self.fine.0)
+            .chain(self.coarse.iter().map(Csc::nrows))
+            .collect()
+    }
+
+    /// Σ nnz(A_l) / nnz(A_0): the operator complexity (how much more a V-cycle's matrix
+    /// products cost than one on the finest level alone).
+    pub fn operator_complexity(&self) -> f64 {
+        let coarse: usize = self.coarse.iter().map(Csc::nnz).sum();
+        (self.fine.1 + coarse) as f64 / self.fine.1.max(1) as f64
+    }
+
+    /// Bytes the hierarchy holds (coarse matrices, prolongations, smoothers, the coarsest
+    /// factor), not counting the finest matrix, which the caller owns.
+    pub fn bytes(&self) -> usize {
+        let matrices: usize = self.coarse.iter().map(Csc::bytes).sum::<usize>()
+            + self
+                .prolongations
+                .iter()
+                .map(|(p, pt)| p.bytes() + pt.bytes())
+                .sum::<usize>();
+        let smoothers: usize = self.smoothers.iter().map(|s| 8 * s.dinv.len()).sum();
+        let factor = match &self.coarsest {
+            Coarsest::Direct(c) => 16 * c.factor_nnz(),
+            Coarsest::Smoother => 0,
+        };
+        matrices + smoothers + factor
+    }
+
+    /// z = M⁻¹ r, one V-cycle from a zero start, for the matrix `a` the hierarchy was built
+    /// from (checked by its shape).
+    pub fn apply(&self, a: &Csc, r: &[f64], z: &mut [f64]) -> Result<(), SolveError> {
+        if (a.nrows(), a.nnz()) != self.fine || r.len() != self.fine.0 || z.len() != r.len() {
+            return Err(SolveError::Invalid {
+                solver: AMG_CG,
+                message: format!(
+                    "the hierarchy was built for a {}-row matrix with {} entries, applied to {} rows, {} entries, vectors of {} and {}",
+                    self.fine.0,
+                    self.fine.1,
+                    a.nrows(),
+                    a.nnz(),
+                    r.len(),
+                    z.len()
+                ),
+            });
+        }
+        self.cycle(0, a, r, z);
+        Ok(())
+    }
+
+    fn cycle(&self, level: usize, a: &Csc, b: &[f64], x: &mut [f64]) {
+        let smoother = &self.smoothers[level];
+        if level == self.prolongations.len() {
+            match &self.coarsest {
+                Coarsest::Direct(c) => x.copy_from_slice(&c.solve(b)),
+                Coarsest::Smoother => {
+                    x.iter_mut().for_each(|v| *v = 0.0);
+                    let mut r = b.to_vec();
+                    smoother.smooth(a, x, &mut r, false);
+                }
+            }
+            return;
+        }
+        // Pre-smoothing from x = 0 leaves the residual in r.
+        x.iter_mut().for_each(|v| *v = 0.0);
+        let mut r = b.to_vec();
+        smoother.smooth(a, x, &mut r, true);
+        let (p, pt) = &self.prolongations[level];
+        let mut rc = vec![0.0; p.ncols()];
+        p.matvec_transpose(&r, &mut rc);
+        let mut xc = vec![0.0; p.ncols()];
+        self.cycle(level + 1, &self.coarse[level], &rc, &mut xc);
+        let mut correction = vec![0.0; p.nrows()];
+        pt.matvec_transpose(&xc, &mut correction);
+        for (xi, ci) in x.iter_mut().zip(&correction) {
+            *xi += ci;
+        }
+        // Post-smoothing: the same polynomial, from the residual of the corrected x.
+        a.matvec_transpose(x, &mut r);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        smoother.smooth(a, x, &mut r, false);
+    }
+}
+
+fn check_symmetric_positive_diagonal(a: &Csc) -> Result<(), SolveError> {
+    let mut scale = 0.0f64;
+    for j in 0..a.ncols() {
+        let (_, vals) = a.column(j);
+        scale = vals.iter().fold(scale, |s, v| s.max(v.abs()));
+    }
+    for j in 0..a.ncols() {
+        let d = a.get(j, j);
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(SolveError::NotPositiveDefinite {
+                solver: AMG_CG,
+                at: format!("diagonal entry {j} is {d:e}; AMG needs an SPD matrix"),
+            });
+        }
+        let (rows, vals) = a.column(j);
+        for (&i, &v) in rows.iter().zip(vals) {
+            // Far above the assembly's round-off (~N_ngb² ε of the largest entry), far
+            // below a real asymmetry (the direct operator's is O(1)).
+            if (v - a.get(j, i)).abs() > 1e-10 * scale {
+                return Err(SolveError::Invalid {
+                    solver: AMG_CG,
+                    message: format!(
+                        "the matrix is not symmetric (entries ({i}, {j}) = {v:e} and ({j}, {i}) = {:e}); AMG-CG needs an SPD matrix: use bicgstab or lu",
+                        a.get(j, i)
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}

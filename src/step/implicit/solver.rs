@@ -1,0 +1,185 @@
+//! Which linear solver an implicit step uses, and the stepper's settings.
+
+use crate::operator::OperatorName;
+use sph_sparse::AmgOptions;
+use std::fmt;
+use std::str::FromStr;
+
+/// The linear solver for C − θ dt L.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Solver {
+    /// Sparse LLᵀ (faer, AMD ordering): SPD systems.
+    Cholesky,
+    /// Sparse LU with partial pivoting (faer): any non-singular system.
+    Lu,
+    /// Jacobi-preconditioned conjugate gradients: SPD systems.
+    Cg,
+    /// Jacobi-preconditioned MINRES: symmetric, possibly indefinite systems.
+    Minres,
+    /// Conjugate gradients preconditioned by smoothed-aggregation multigrid: SPD systems at
+    /// sizes where Cholesky fills in too much.
+    Amg,
+    /// BiCGStab preconditioned by ILU(0): any non-singular system (the direct operator at
+    /// sizes LU cannot reach).
+    Bicgstab,
+}
+
+impl Solver {
+    /// The solver the operator's properties call for (module notes).
+    pub fn automatic(op: OperatorName) -> Solver {
+        let p = op.properties();
+        match (p.symmetric, p.negative_semidefinite) {
+            (true, true) => Solver::Cholesky,
+            (true, false) => Solver::Minres,
+            (false, _) => Solver::Lu,
+        }
+    }
+
+    /// The scene-file spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Solver::Cholesky => "cholesky",
+            Solver::Lu => "lu",
+            Solver::Cg => "cg",
+            Solver::Minres => "minres",
+            Solver::Amg => "amg",
+            Solver::Bicgstab => "bicgstab",
+        }
+    }
+
+    /// Whether the solver iterates (reports iterations and a tolerance-level residual).
+    pub fn iterative(self) -> bool {
+        matches!(
+            self,
+            Solver::Cg | Solver::Minres | Solver::Amg | Solver::Bicgstab
+        )
+    }
+
+    /// The preconditioner, as `summary.json` names it: `none` for the direct solvers.
+    pub fn preconditioner(self) -> &'static str {
+        match self {
+            Solver::Cholesky | Solver::Lu => "none",
+            Solver::Cg | Solver::Minres => "jacobi",
+            Solver::Amg => "amg",
+            Solver::Bicgstab => "ilu0",
+        }
+    }
+
+    /// Why `op` cannot use this solver, if it cannot: the AMG preconditioner is built for an
+    /// SPD system (L symmetric negative semi-definite). Cholesky and CG are left to fail at
+    /// the step where they meet an indefinite matrix: Español–Revenga's system is SPD while
+    /// θ dt λ₊ < 1, and a run at such a dt is legitimate.
+    pub fn refusal(self, op: OperatorName) -> Option<String> {
+        let p = op.properties();
+        (self == Solver::Amg && !(p.symmetric && p.negative_semidefinite)).then(|| {
+            format!(
+                "the amg preconditioner needs a symmetric positive definite system, and {op}'s C − θ dt L is {}; use {}",
+                if p.symmetric {
+                    "indefinite at large dt (growing modes)"
+                } else {
+                    "not symmetric"
+                },
+                if p.symmetric {
+                    "minres, lu or bicgstab"
+                } else {
+                    "bicgstab or lu"
+                }
+            )
+        })
+    }
+}
+
+impl fmt::Display for Solver {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for Solver {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "cholesky" => Ok(Solver::Cholesky),
+            "lu" => Ok(Solver::Lu),
+            "cg" => Ok(Solver::Cg),
+            "minres" => Ok(Solver::Minres),
+            "amg" => Ok(Solver::Amg),
+            "bicgstab" => Ok(Solver::Bicgstab),
+            _ => Err(format!(
+                "unknown solver `{s}`; expected cholesky, lu, cg, minres, amg or bicgstab"
+            )),
+        }
+    }
+}
+
+/// Settings of the implicit stepper.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImplicitOptions {
+    /// θ ∈ [½, 1]: 1 backward Euler (L-stable, first order), ½ Crank–Nicolson (second order).
+    pub theta: f64,
+    /// `None`: [`Solver::automatic`].
+    pub solver: Option<Solver>,
+    /// Krylov solvers: stop at ‖b − A x‖₂ ≤ tolerance ‖b‖₂.
+    pub tolerance: f64,
+    /// Krylov solvers: iteration limit per solve.
+    pub max_iterations: usize,
+    /// Krylov solvers: apply L through the operator's rate instead of the assembled matrix.
+    pub matrix_free: bool,
+    /// Direct solvers: a relative residual above this is reported as a failed solve (a
+    /// backward-stable factorisation gives ~ε cond(A), far below it).
+    pub direct_residual_limit: f64,
+    /// K(T): Picard iterations stop when max |ΔT| ≤ picard_tolerance · max |T|.
+    pub picard_tolerance: f64,
+    /// K(T): Picard iteration limit per step.
+    pub max_picard: usize,
+    /// Automatic choice only: when the symbolic analysis predicts a Cholesky factor with more
+    /// than this many entries per entry of A's lower triangle, CG is used instead. Measured
+    /// (`examples/implicit_speed.rs`, 3D Brookshaw): at fill 273 a solve with the reused
+    /// factor costs more than a whole CG solve, and the factor takes 66× CG's memory; in 2D
+    /// the fill stays below 50 up to 1e6 particles and Cholesky wins by 10×. Above it the
+    /// automatic choice is AMG-CG.
+    pub max_fill: f64,
+    /// Automatic choice only: above this many particles a non-symmetric system is solved by
+    /// ILU(0)-BiCGStab instead of LU (whose factor of the 2D direct operator took 4 GB at
+    /// 2.6e5 particles and did not fit beyond).
+    pub max_lu_particles: usize,
+    /// The AMG hierarchy's settings; `None`: [`amg_options`] for the operator.
+    pub amg: Option<AmgOptions>,
+}
+
+impl Default for ImplicitOptions {
+    fn default() -> Self {
+        ImplicitOptions {
+            theta: 1.0,
+            solver: None,
+            tolerance: 1e-12,
+            max_iterations: 10_000,
+            matrix_free: false,
+            direct_residual_limit: 1e-8,
+            picard_tolerance: 1e-10,
+            max_picard: 50,
+            max_fill: 200.0,
+            max_lu_particles: 100_000,
+            amg: None,
+        }
+    }
+}
+
+/// The AMG settings for an operator. 2FD's matrix has low-energy modes that are not smooth
+/// (the lattice's parity modes, which its two-hop stencil barely sees, docs/theory.md §3):
+/// aggregation of constants cannot represent them, so the smoother must damp them down to
+/// low energies. A degree-3 Chebyshev smoother over [λ/100, λ] took 26 iterations where
+/// degree 2 over [λ/30, λ] took 39 (2D, 1.6e4 particles, dt = 100× the explicit limit,
+/// BENCHMARKS.md §10). Brookshaw's first-neighbour matrix is a plain Laplacian-like
+/// matrix: degree 2 gives 17 iterations.
+pub fn amg_options(op: OperatorName) -> AmgOptions {
+    if op == OperatorName::TwoFirstDerivatives {
+        AmgOptions {
+            smoother_degree: 3,
+            smoother_lower: 0.01,
+            ..AmgOptions::default()
+        }
+    } else {
+        AmgOptions::default()
+    }
+}
