@@ -11,7 +11,9 @@
 //! solvers over a preconditioner function), `amg/` and `ilu.rs` (the preconditioners).
 //! No well-kept Rust AMG exists (ENGINEERING.md); binding hypre or PETSc would need a C
 //! tool chain and MPI on every user's machine, so the multigrid is written here, in about
-//! 450 lines that follow Vaněk, Mandel & Brezina's algorithm step by step. Every solver is named by one constant in [`names`], used
+//! 600 lines that follow Vaněk, Mandel & Brezina's algorithm step by step.
+//!
+//! Every solver is named by one constant in [`names`], used
 //! in its errors and in the reports that quote it.
 //!
 //! Why a crate of its own: faer's code is generic and is instantiated in whichever crate calls
