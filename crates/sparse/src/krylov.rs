@@ -22,7 +22,8 @@ pub(crate) fn norm(x: &[f64]) -> f64 {
     dot(x, x).sqrt()
 }
 
-fn true_residual(apply: &dyn Fn(&[f64], &mut [f64]), b: &[f64], x: &[f64]) -> f64 {
+/// ‖b − A x‖₂ / ‖b‖₂ (‖b − A x‖₂ when b = 0), recomputed from x.
+pub(crate) fn true_residual(apply: &dyn Fn(&[f64], &mut [f64]), b: &[f64], x: &[f64]) -> f64 {
     let mut ax = vec![0.0; b.len()];
     apply(x, &mut ax);
     let r: f64 = ax

@@ -2,7 +2,7 @@
 //! CG for SPD systems (with [`crate::Amg`]) and BiCGStab for non-symmetric ones (with
 //! [`crate::Ilu0`]). The adapter below turns a slice function into faer's `LinOp`/`Precond`.
 
-use crate::krylov::{norm, Krylov};
+use crate::krylov::{true_residual, Krylov};
 use crate::names::{AMG_CG, BICGSTAB};
 use crate::{sequential, SolveError};
 use faer::dyn_stack::{MemBuffer, MemStack};
@@ -63,23 +63,6 @@ impl LinOp<f64> for SliceOperator<'_> {
 }
 
 impl Precond<f64> for SliceOperator<'_> {}
-
-fn true_residual(apply: Apply<'_>, b: &[f64], x: &[f64]) -> f64 {
-    let mut ax = vec![0.0; b.len()];
-    apply(x, &mut ax);
-    let r = ax
-        .iter()
-        .zip(b)
-        .map(|(p, q)| (q - p) * (q - p))
-        .sum::<f64>()
-        .sqrt();
-    let nb = norm(b);
-    if nb > 0.0 {
-        r / nb
-    } else {
-        r
-    }
-}
 
 fn lengths(solver: &'static str, b: &[f64], x0: &[f64]) -> Result<(), SolveError> {
     if b.len() != x0.len() {

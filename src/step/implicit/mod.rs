@@ -281,8 +281,7 @@ impl<'a> Implicit<'a> {
 
     /// Factorises C − θ dt L if the current factor is stale, reusing the symbolic analysis.
     fn factorise(&mut self) -> Result<bool> {
-        let preconditioned = matches!(self.solver, Solver::Amg | Solver::Bicgstab);
-        if self.factor_valid || (self.solver.iterative() && !preconditioned) {
+        if self.factor_valid || !self.solver.needs_setup() {
             return Ok(false);
         }
         let start = std::time::Instant::now();
@@ -451,9 +450,7 @@ impl<'a> Implicit<'a> {
         let mut x_prev = t.to_vec();
         let last = loop {
             picard += 1;
-            factorised |= !self.factor_valid
-                && (!self.solver.iterative()
-                    || matches!(self.solver, Solver::Amg | Solver::Bicgstab));
+            factorised |= !self.factor_valid && self.solver.needs_setup();
             let sol = self.solve(&b, &x_prev)?;
             iterations += sol.iterations;
             if !nonlinear {

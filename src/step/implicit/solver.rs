@@ -55,6 +55,12 @@ impl Solver {
         )
     }
 
+    /// Whether a step must first build something from the matrix (a factor or a
+    /// preconditioner other than Jacobi), kept while dt and K stay.
+    pub fn needs_setup(self) -> bool {
+        !matches!(self, Solver::Cg | Solver::Minres)
+    }
+
     /// The preconditioner, as `summary.json` names it: `none` for the direct solvers.
     pub fn preconditioner(self) -> &'static str {
         match self {
