@@ -29,9 +29,6 @@ use crate::operator::{
 use crate::CodePath;
 pub use sph_sparse::Csc;
 
-/// A (row, column, value) triplet.
-type Triplet = (usize, usize, f64);
-
 /// The operator matrix, and for 2FD the factors it was multiplied from.
 #[derive(Clone, Debug)]
 pub struct OperatorMatrix {
@@ -89,9 +86,13 @@ fn sparse_error(e: sph_sparse::SolveError) -> Error {
     Error::Assembly(e)
 }
 
-/// Runs `body(a, out)` for a = 0..n, each pushing the triplets of its rows: serially on the
+/// Runs `body(a, out)` for a = 0..n, each pushing its rows' triplets (or its pairs' values): serially on the
 /// reference path, in rayon chunks concatenated in order on the fast path (same order).
-fn rows(n: usize, path: CodePath, body: impl Fn(usize, &mut Vec<Triplet>) + Sync) -> Vec<Triplet> {
+fn rows<T: Send + Clone>(
+    n: usize,
+    path: CodePath,
+    body: impl Fn(usize, &mut Vec<T>) + Sync,
+) -> Vec<T> {
     match path {
         CodePath::Reference => {
             let mut out = Vec::new();
@@ -103,7 +104,7 @@ fn rows(n: usize, path: CodePath, body: impl Fn(usize, &mut Vec<Triplet>) + Sync
         CodePath::Fast => {
             use rayon::prelude::*;
             const CHUNK: usize = 256;
-            let parts: Vec<Vec<Triplet>> = (0..n.div_ceil(CHUNK))
+            let parts: Vec<Vec<T>> = (0..n.div_ceil(CHUNK))
                 .into_par_iter()
                 .map(|c| {
                     let mut v = Vec::new();
@@ -125,7 +126,85 @@ fn build<F: Form>(
     ctx: &Context,
 ) -> Result<OperatorMatrix> {
     let n = ctx.set.len();
+    // The rows of the operators that are sums over pairs: L_ab from the shared entries,
+    // L_aa = −Σ_b L_ab (L 1 = 0).
+    let from_entries = |entries: &[f64]| {
+        rows(n, path, |a, out| {
+            let range = ctx.neighbours.offsets[a]..ctx.neighbours.offsets[a + 1];
+            let mut diagonal = 0.0;
+            for (&b, &e) in ctx.neighbours.of(a).iter().zip(&entries[range]) {
+                out.push((a, b as usize, e));
+                diagonal -= e;
+            }
+            out.push((a, a, diagonal));
+        })
+    };
+    let triplets = match op {
+        OperatorName::Brookshaw
+        | OperatorName::EspanolRevenga
+        | OperatorName::DirectSecondDerivative => from_entries(&entries(form, op, path, ctx)),
+        OperatorName::TwoFirstDerivatives => {
+            let factors = two_first_factors(form, path, ctx)?;
+            let kg = factors
+                .conductivity
+                .matmul(&factors.gradient)
+                .map_err(sparse_error)?;
+            let mut l = factors.divergence.matmul(&kg).map_err(sparse_error)?;
+            if ctx.artificial.is_some() {
+                let extra = from_entries(&artificial_entries(form, path, ctx));
+                let extra = Csc::from_triplets(n, n, &extra).map_err(sparse_error)?;
+                l = add(&l, &extra)?;
+            }
+            return Ok(OperatorMatrix {
+                l,
+                factors: Some(factors),
+            });
+        }
+    };
+    Ok(OperatorMatrix {
+        l: Csc::from_triplets(n, n, &triplets).map_err(sparse_error)?,
+        factors: None,
+    })
+}
+
+/// The off-diagonal entries L_ab (b ≠ a) of the operators that are sums over pairs
+/// (Brookshaw, Español–Revenga, direct, with the artificial conductivity when the context
+/// has it), in neighbour-list order: m_a du_a/dt = Σ_b L_ab (T_b − T_a). The assembly's rows
+/// and the cached operator ([`crate::operator::cached`]) both read them. Fails for 2FD,
+/// whose L couples neighbours of neighbours.
+pub fn pair_entries(op: OperatorName, path: CodePath, ctx: &Context) -> Result<Vec<f64>> {
+    check(op, ctx)?;
+    if op == OperatorName::TwoFirstDerivatives {
+        return Err(Error::Operator(
+            "two_first_derivatives is not a sum of pair coefficients (its L couples neighbours of neighbours)".into(),
+        ));
+    }
+    Ok(crate::kernel::with_kernel!(ctx.kernel, K => {
+        let kern = Normalised::<K>::new(ctx.set.dim());
+        match path {
+            CodePath::Reference => entries(ReferenceForm(kern), op, path, ctx),
+            CodePath::Fast => entries(FastForm(kern), op, path, ctx),
+        }
+    }))
+}
+
+/// The artificial conductivity's entries alone, −m_a c_ab.
+fn artificial_entries<F: Form>(form: F, path: CodePath, ctx: &Context) -> Vec<f64> {
     let set = ctx.set;
+    rows(set.len(), path, |a, out| {
+        for &b in ctx.neighbours.of(a) {
+            let c = ctx
+                .artificial
+                .map_or(0.0, |ac| ac.conduction_term(form, ctx, a, b as usize, 1.0));
+            out.push(-set.mass[a] * c);
+        }
+    })
+}
+
+/// [`pair_entries`] for one kernel form.
+fn entries<F: Form>(form: F, op: OperatorName, path: CodePath, ctx: &Context) -> Vec<f64> {
+    let set = ctx.set;
+    let n = set.len();
     // The pairwise artificial conductivity, c_ab in du_a/dt += Σ_b c_ab (T_a − T_b).
     let artificial = |a: usize, b: usize| -> f64 {
         ctx.artificial
@@ -134,17 +213,14 @@ fn build<F: Form>(
     let pairwise = |coefficient: fn(F, &Context, usize, usize, &Pair) -> f64| {
         rows(n, path, |a, out| {
             let ma = set.mass[a];
-            let mut diagonal = 0.0;
             for &b in ctx.neighbours.of(a) {
                 let b = b as usize;
                 let c = coefficient(form, ctx, a, b, &Pair::new(set, a, b)) + artificial(a, b);
-                out.push((a, b, -ma * c));
-                diagonal += c;
+                out.push(-ma * c);
             }
-            out.push((a, a, ma * diagonal));
         })
     };
-    let triplets = match op {
+    match op {
         OperatorName::Brookshaw => pairwise(brookshaw::coefficient_term::<F>),
         OperatorName::EspanolRevenga => pairwise(espanol_revenga::coefficient_term::<F>),
         OperatorName::DirectSecondDerivative => rows(n, path, |a, out| {
@@ -159,39 +235,17 @@ fn build<F: Form>(
             }
             // Pass 2: with T_b − T_a = 1 the terms are the coefficients of (T_b − T_a).
             let scale = set.mass[a] / set.rho[a];
-            let mut diagonal = 0.0;
             for &b in nb {
                 let b = b as usize;
                 let p = direct::contributions_term(form, ctx, a, b, 1.0);
-                let e = scale * (g[0] * p[3] + g[1] * p[4] + g[2] * p[5] + p[6])
-                    - set.mass[a] * artificial(a, b);
-                out.push((a, b, e));
-                diagonal -= e;
+                out.push(
+                    scale * (g[0] * p[3] + g[1] * p[4] + g[2] * p[5] + p[6])
+                        - set.mass[a] * artificial(a, b),
+                );
             }
-            out.push((a, a, diagonal));
         }),
-        OperatorName::TwoFirstDerivatives => {
-            let factors = two_first_factors(form, path, ctx)?;
-            let kg = factors
-                .conductivity
-                .matmul(&factors.gradient)
-                .map_err(sparse_error)?;
-            let mut l = factors.divergence.matmul(&kg).map_err(sparse_error)?;
-            if ctx.artificial.is_some() {
-                let extra = pairwise(|_, _, _, _, _| 0.0);
-                let extra = Csc::from_triplets(n, n, &extra).map_err(sparse_error)?;
-                l = add(&l, &extra)?;
-            }
-            return Ok(OperatorMatrix {
-                l,
-                factors: Some(factors),
-            });
-        }
-    };
-    Ok(OperatorMatrix {
-        l: Csc::from_triplets(n, n, &triplets).map_err(sparse_error)?,
-        factors: None,
-    })
+        OperatorName::TwoFirstDerivatives => unreachable!("refused by pair_entries"),
+    }
 }
 
 /// A + B (same shape), through triplets: A's entries first, then B's, summed in that order.

@@ -119,8 +119,12 @@ proptest! {
         let asymmetry = (dot(&y, &mx) - dot(&x, &my)).abs();
         let scale = norm(&y) * norm(&mx) + norm(&x) * norm(&my);
         // Near the explicit limit C dominates, no coupling is strong and the cycle is the
-        // Chebyshev smoother alone (symmetric too); from 10× on there are coarse levels.
-        prop_assert!(h.levels() >= 2 || log_factor < 1.0, "one level only: {:?}", h.level_sizes());
+        // Chebyshev smoother alone (symmetric too). A coupling is strong when
+        // θ dt |L_ab| ≥ ε √(a_aa a_bb), a_aa = C_a + θ dt Σ_b |L_ab|, so it needs dt well past
+        // the limit where a row has many neighbours: on the unjittered cubic lattice (56
+        // neighbours) Brookshaw's largest coupling reaches ε = 0.08 between 11× and 30×
+        // (measured; CI found 11.4× with one level). From 100× on every case here coarsens.
+        prop_assert!(h.levels() >= 2 || log_factor < 2.0, "one level only: {:?}", h.level_sizes());
         prop_assert!(asymmetry <= 1e-10 * scale, "{op} {dim}D: |yᵀM⁻¹x − xᵀM⁻¹y| = {asymmetry:e} of {scale:e}, levels {:?}", h.level_sizes());
         prop_assert!(dot(&x, &mx) > 0.0 && dot(&y, &my) > 0.0, "{op} {dim}D: xᵀM⁻¹x ≤ 0");
     }

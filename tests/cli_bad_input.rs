@@ -221,6 +221,47 @@ const BAD_CASES: &[BadCase] = &[
         says: "amg or bicgstab",
     },
     BadCase {
+        what: "unknown cache mode",
+        fixture: "sine_2d",
+        edits: &[("operator", "cache", "cache = \"maybe\"")],
+        at: ("operator", "cache"),
+        key: Some("operator.cache"),
+        says: "auto, on or off",
+    },
+    BadCase {
+        what: "cache on with the reference path",
+        fixture: "sine_2d",
+        edits: &[
+            ("operator", "path", "path = \"reference\""),
+            ("operator", "cache", "cache = \"on\""),
+        ],
+        at: ("operator", "cache"),
+        key: Some("operator.cache"),
+        says: "reference path",
+    },
+    BadCase {
+        what: "cache on with brookshaw and K(T)",
+        fixture: "barenblatt_2d",
+        edits: &[
+            ("operator", "name", "name = \"brookshaw\""),
+            ("operator", "cache", "cache = \"on\""),
+        ],
+        at: ("operator", "cache"),
+        key: Some("operator.cache"),
+        says: "K(T)",
+    },
+    BadCase {
+        what: "cache on with monotone stages",
+        fixture: "ring",
+        edits: &[
+            ("operator", "monotone", "monotone = true"),
+            ("operator", "cache", "cache = \"on\""),
+        ],
+        at: ("operator", "cache"),
+        key: Some("operator.cache"),
+        says: "monotone",
+    },
+    BadCase {
         what: "2D lattice in 3D",
         fixture: "sine_3d",
         edits: &[("particles", "lattice", "lattice = \"square\"")],

@@ -146,6 +146,25 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             "{name}: a fixture must be stable:\n{out}"
         );
 
+        // No fixture is monotone, on the reference path or with artificial conductivity, so
+        // the cache is on for every explicit and RKL2 fixture and off for the implicit ones.
+        let cache = out
+            .lines()
+            .find(|l| l.starts_with("cache "))
+            .unwrap_or_else(|| panic!("{name}: no cache line:\n{out}"));
+        let implicit = scene["time"].get("stepper").and_then(|v| v.as_str()) == Some("implicit");
+        if implicit {
+            assert!(
+                cache.contains(" off: the implicit stepper assembles its own matrix"),
+                "{name}: {cache}"
+            );
+        } else {
+            assert!(
+                cache.contains(" on (automatic") && cache.contains("× faster"),
+                "{name}: {cache}"
+            );
+        }
+
         let t_end = float(&scene, "time", "t_end").expect("fixtures give t_end");
         let safety = float(&scene, "time", "safety").unwrap_or(0.9);
         let steps = parse_f64(after(out, "stepper ", "about "), "step count", out);

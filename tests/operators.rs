@@ -10,7 +10,10 @@ use proptest::prelude::*;
 use sph_diffusion::conductivity::{apply, field_aligned, Conductivity, Mean, Sym3};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::lattice_sum::sine_rate;
-use sph_diffusion::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
+use sph_diffusion::operator::{
+    cached::cannot_cache, rate, ArtificialConductivity, CachedOperator, Context, OperatorName,
+    Rates,
+};
 use sph_diffusion::particles::Lattice;
 use sph_diffusion::setup::Prepared;
 use sph_diffusion::CodePath;
@@ -83,10 +86,20 @@ fn both_paths(op: OperatorName, ctx: &Context, t: &[f64]) -> (Rates, Rates) {
     (r, f)
 }
 
+/// The cached operator's rate (src/operator/cached.rs).
+fn cached(op: OperatorName, ctx: &Context, t: &[f64]) -> Rates {
+    let mut c = Rates::new(t.len());
+    CachedOperator::new(op, ctx)
+        .unwrap()
+        .rate(ctx, t, &mut c)
+        .unwrap();
+    c
+}
+
 proptest! {
     #![proptest_config(common::proptest_config(Some(48)))]
 
-    /// Fast vs reference per particle, conservation, and the 2FD energy identity.
+    /// Fast and cached vs reference per particle, conservation, and the 2FD energy identity.
     #[test]
     fn paths_agree_conserve_and_2fd_is_stable(c in case()) {
         let n = n_for(c.lattice, c.kernel, c.hfact, c.jitter);
@@ -108,16 +121,28 @@ proptest! {
         let c_round = 2.0 * n_ngb + 64.0;
         for op in operators_for(&k) {
             let (r, f) = both_paths(op, &ctx, &t);
-            for a in 0..t.len() {
-                let tol = c_round * EPS * r.magnitude[a];
-                prop_assert!((r.du_dt[a] - f.du_dt[a]).abs() <= tol,
-                    "{op} particle {a}: ref {:e} fast {:e} (tol {tol:e})", r.du_dt[a], f.du_dt[a]);
+            // The cache sums the same pair terms in another grouping (2FD: Q_a·Σ_b against
+            // Σ_b Q_a·), within the same reordering bound.
+            let cached_rates = if cannot_cache(op, true, ctx.artificial.is_some()).is_none() {
+                Some(cached(op, &ctx, &t))
+            } else {
+                None
+            };
+            let mut paths = vec![("fast", &f)];
+            paths.extend(cached_rates.as_ref().map(|c| ("cached", c)));
+            for (path, other) in &paths {
+                for a in 0..t.len() {
+                    let tol = c_round * EPS * r.magnitude[a];
+                    prop_assert!((r.du_dt[a] - other.du_dt[a]).abs() <= tol,
+                        "{op} particle {a}: ref {:e} {path} {:e} (tol {tol:e})", r.du_dt[a], other.du_dt[a]);
+                }
             }
             let m = &p.set.mass;
             let total_scale: f64 = (0..t.len()).map(|a| m[a] * r.magnitude[a]).sum();
             // Σ_a m_a du_a: N more terms summed, so the same reordering bound with N particles.
             let c_sum = c_round + 2.0 * t.len() as f64;
-            for (path, rates) in [("reference", &r), ("fast", &f)] {
+            paths.push(("reference", &r));
+            for &(path, rates) in &paths {
                 let total: f64 = (0..t.len()).map(|a| m[a] * rates.du_dt[a]).sum();
                 if op.properties().conservative {
                     prop_assert!(total.abs() <= c_sum * EPS * total_scale,
@@ -125,7 +150,7 @@ proptest! {
                 }
             }
             if op == OperatorName::TwoFirstDerivatives {
-                for (path, rates) in [("reference", &r), ("fast", &f)] {
+                for &(path, rates) in &paths {
                     let lhs: f64 = (0..t.len()).map(|a| m[a] * t[a] * rates.du_dt[a]).sum();
                     let mut rhs = 0.0;
                     let mut rhs_scale = 0.0;

@@ -43,11 +43,14 @@ pub enum Stage {
     /// limiter acts): its rate on both paths and a whole RK2 step at the stable dt, with the
     /// ratio to the unlimited step timed in the same run.
     Monotone,
+    /// Each operator's cached rate (stored pair data, `[operator] cache`) against its
+    /// on-the-fly fast rate in the same run (in the reference column), and the cache's build.
+    Cached,
 }
 
 impl Stage {
     /// Every stage, in pipeline order.
-    pub const ALL: [Stage; 8] = [
+    pub const ALL: [Stage; 9] = [
         Stage::Kernel,
         Stage::Neighbours,
         Stage::Density,
@@ -56,6 +59,7 @@ impl Stage {
         Stage::Implicit,
         Stage::Step,
         Stage::Monotone,
+        Stage::Cached,
     ];
 
     /// The command-line spelling.
@@ -69,6 +73,7 @@ impl Stage {
             Stage::Implicit => "implicit",
             Stage::Step => "step",
             Stage::Monotone => "monotone",
+            Stage::Cached => "cached",
         }
     }
 }
@@ -80,7 +85,7 @@ impl std::str::FromStr for Stage {
             .into_iter()
             .find(|x| x.as_str() == s)
             .ok_or_else(|| {
-                format!("unknown stage `{s}`; expected kernel, neighbours, density, rate, assembly, implicit or step")
+                format!("unknown stage `{s}`; expected kernel, neighbours, density, rate, assembly, implicit, step, monotone or cached")
             })
     }
 }
@@ -125,6 +130,8 @@ pub struct Row {
     pub reference: Option<f64>,
     /// Counted floating-point operations per pair of the stage (when known).
     pub flops_per_pair: Option<f64>,
+    /// Bytes streamed from memory per pair (when the stage is a stream over stored data).
+    pub bytes_per_pair: Option<f64>,
 }
 
 /// Largest Cholesky factor the implicit stage times (2.4 GB of values).
@@ -179,6 +186,34 @@ pub fn cpu_model() -> String {
                 .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into())
+}
+
+/// The machine's memory bandwidth, bytes/s: a STREAM triad a_i = b_i + s c_i over three
+/// arrays of 2²³ f64 (200 MB, far beyond any cache), rayon over all threads, counting 24 B
+/// per element as STREAM does; the median of `runs` (at least 3). The bench prints it beside
+/// its table so that a stream over stored pair data reads as a fraction of what the memory
+/// can give, measured in the same run on the same machine.
+pub fn triad_bandwidth(runs: usize) -> f64 {
+    use rayon::prelude::*;
+    const N: usize = 1 << 23;
+    let b = vec![1.0f64; N];
+    let c = vec![2.0f64; N];
+    let mut a = vec![0.0f64; N];
+    let s = std::hint::black_box(3.0);
+    let seconds = time(runs.max(3), || {
+        a.par_chunks_mut(1 << 14)
+            .zip(b.par_chunks(1 << 14))
+            .zip(c.par_chunks(1 << 14))
+            .for_each(|((a, b), c)| {
+                for i in 0..a.len() {
+                    a[i] = b[i] + s * c[i];
+                }
+            });
+        std::hint::black_box(&a);
+        Ok(())
+    })
+    .expect("the triad cannot fail");
+    24.0 * N as f64 / seconds
 }
 
 /// Peak resident memory of this process so far (Linux `VmHWM`), in bytes.
@@ -247,6 +282,7 @@ mod tests {
             fast,
             reference: Some(3.0 * fast),
             flops_per_pair: Some(50.0),
+            bytes_per_pair: None,
         }
     }
 
@@ -265,7 +301,7 @@ mod tests {
 
     #[test]
     fn table_reports_throughput_and_ratio() {
-        let t = table(&[row(1000, 0.001)]);
+        let t = table(&[row(1000, 0.001)], None);
         // 1000 particles in 1 ms; 1e4 pairs × 50 flops in 1 ms = 0.5 GFLOP/s; ratio 3.
         assert!(t.contains("| 1.000e6 | 1.000e7 | 0.5 |"), "{t}");
         assert!(t.contains("| 3.00 |"), "{t}");

@@ -34,6 +34,7 @@ pub(super) fn stage_rows(
         fast,
         reference,
         flops_per_pair: flops,
+        bytes_per_pair: None,
     };
     let dim = p.set.dim();
     let k = Conductivity::isotropic(n, dim, 1.0)?;
@@ -125,6 +126,32 @@ pub(super) fn stage_rows(
                     reference,
                     Some(flops_per_pair(op)),
                 ));
+            }
+        }
+        Stage::Cached => {
+            for &op in &opts.operators {
+                let build = std::time::Instant::now();
+                let cache = crate::operator::CachedOperator::new(op, &ctx)?;
+                let build = build.elapsed().as_secs_f64();
+                let mut out = Rates::new(n);
+                let cached = time(opts.runs, || cache.rate(&ctx, &t, &mut out))?;
+                let fly = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
+                // Streamed per pair: the stored numbers and the u32 index, once per pass
+                // (2FD makes two); the gathered neighbour values mostly hit the caches.
+                let streamed = match op {
+                    OperatorName::TwoFirstDerivatives => 2.0 * (8.0 * (dim as f64 + 2.0) + 4.0),
+                    _ => 12.0,
+                };
+                rows.push(Row {
+                    bytes_per_pair: Some(streamed),
+                    ..row(
+                        format!("{op} (reference column: on the fly, fast path)"),
+                        cached,
+                        Some(fly),
+                        None,
+                    )
+                });
+                rows.push(row(format!("{op} cache build"), build, None, None));
             }
         }
         Stage::Assembly => {

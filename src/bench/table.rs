@@ -34,15 +34,16 @@ pub fn scaling_exponents(rows: &[Row]) -> Vec<(Stage, String, f64)> {
         .collect()
 }
 
-/// The rows as a markdown table.
-pub fn table(rows: &[Row]) -> String {
+/// The rows as a markdown table; `triad` (bytes/s, [`super::triad_bandwidth`]) gives the
+/// streaming stages' bandwidth as a fraction of the machine's.
+pub fn table(rows: &[Row], triad: Option<f64>) -> String {
     let mut s = String::from(
-        "| stage | what | N | pairs | fast s | particles/s | pairs/s | GFLOP/s (est.) | reference s | fast/reference |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| stage | what | N | pairs | fast s | particles/s | pairs/s | GFLOP/s (est.) | GB/s (of triad) | reference s | fast/reference |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         if r.fast.is_nan() {
             s += &format!(
-                "| {} | {} | {} | {} | – | | | | | |\n",
+                "| {} | {} | {} | {} | – | | | | | | |\n",
                 r.stage.as_str(),
                 r.what,
                 r.n,
@@ -53,12 +54,19 @@ pub fn table(rows: &[Row]) -> String {
         let gflops = r.flops_per_pair.map_or(String::new(), |f| {
             format!("{:.1}", f * r.pairs as f64 / r.fast / 1e9)
         });
+        let bandwidth = r.bytes_per_pair.map_or(String::new(), |b| {
+            let bw = b * r.pairs as f64 / r.fast;
+            match triad {
+                Some(t) => format!("{:.2} ({:.0}%)", bw / 1e9, 100.0 * bw / t),
+                None => format!("{:.2}", bw / 1e9),
+            }
+        });
         let (reference, ratio) = match r.reference {
             Some(t) => (format!("{t:.4}"), format!("{:.2}", t / r.fast)),
             None => (String::new(), String::new()),
         };
         s += &format!(
-            "| {} | {} | {} | {} | {:.4} | {:.3e} | {:.3e} | {gflops} | {reference} | {ratio} |\n",
+            "| {} | {} | {} | {} | {:.4} | {:.3e} | {:.3e} | {gflops} | {bandwidth} | {reference} | {ratio} |\n",
             r.stage.as_str(),
             r.what,
             r.n,

@@ -38,6 +38,7 @@
 
 pub(crate) mod artificial;
 pub(crate) mod brookshaw;
+pub mod cached;
 pub(crate) mod direct;
 pub(crate) mod espanol_revenga;
 pub(crate) mod monotone;
@@ -47,6 +48,7 @@ pub(crate) mod two_first_derivatives;
 pub(crate) use tables::KernelTables;
 
 pub use artificial::ArtificialConductivity;
+pub use cached::{CacheMode, CachedOperator};
 pub use monotone::{
     LimiterCount, DEFAULT_PASSES as DEFAULT_LIMITER_PASSES, MAX_PASSES as MAX_LIMITER_PASSES,
 };

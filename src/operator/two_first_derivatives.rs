@@ -83,6 +83,31 @@ fn divergence_numbers(
     [m_b * ta, m_b * tb]
 }
 
+/// The pair's factors that do not depend on the field, for the cached operator
+/// ([`super::cached`]): the gradient's weight m_b F_a/(Ω_a ρ_a) (of (T_b − T_a) r̂), the
+/// divergence's weight of Q_b, m_b F_b/(Ω_b ρ_b²), and of Q_a, m_b F_a/(Ω_a ρ_a²) (each of
+/// Q·r̂). The same factors as [`gradient_numbers`] (times 1/(Ω_a ρ_a)) and
+/// [`divergence_numbers`].
+#[inline(always)]
+pub(crate) fn geometry_numbers<F: Form>(
+    form: F,
+    set: &crate::particles::ParticleSet,
+    pair: &Pair,
+    a: usize,
+    b: usize,
+) -> (f64, f64, f64) {
+    let m_b = set.mass[b];
+    let f_a = form.dw(pair.r, set.h[a]);
+    let f_b = form.dw(pair.r, set.h[b]);
+    let (oa, ra) = (set.omega[a], set.rho[a]);
+    let (ob, rb) = (set.omega[b], set.rho[b]);
+    (
+        m_b * f_a / (oa * ra),
+        m_b * f_b / (ob * rb * rb),
+        m_b * f_a / (oa * ra * ra),
+    )
+}
+
 fn resize(out: &mut Rates, n: usize) {
     out.gradient.resize(n, [0.0; 3]);
     out.flux.resize(n, [0.0; 3]);

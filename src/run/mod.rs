@@ -154,6 +154,9 @@ pub fn run_with_field(
     let mut t = initial_field(scene, &p);
     check_finite(&t, 0.0, set, "initial T")?;
     let mut sys = system(scene, &p, source);
+    if admission.cache.on {
+        sys.enable_cache(&t)?;
+    }
     let fingerprint = fingerprint(scene);
     let state_path = checkpoint_path(scene, &opts.out_dir);
     let out_dir = opts.out_dir.clone();
@@ -310,6 +313,7 @@ pub fn run_with_field(
         stepping_seconds,
         steps_here: state.steps - steps_before,
         dt_paper,
+        cache_reason: admission.cache.reason,
         warnings,
     };
     let summary = summarise(scene, &p, &sys, &stepping, &state, &t, measured);

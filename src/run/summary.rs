@@ -110,6 +110,13 @@ pub struct Summary {
     /// Monotone runs: the mean fraction of pair fluxes (with a non-zero flux) that the
     /// limiter reduced, over every limited rate evaluation; null when the option is off.
     pub limited_fraction: Option<f64>,
+    /// `on` when the rate evaluations streamed over the cached operator (stored pair data,
+    /// `[operator] cache`), `off` when every pair was evaluated on the fly.
+    pub cache: String,
+    /// Bytes of the cached operator (0 when off).
+    pub cache_bytes: usize,
+    /// Why the cache is on or off (the scene's setting, the stepper, the memory budget).
+    pub cache_reason: String,
     /// Mean wall seconds inside one step (the stepper alone: no setup, snapshots or
     /// checkpoints), over the steps this process took.
     pub seconds_per_step: Option<f64>,
@@ -145,6 +152,8 @@ pub(super) struct Measured {
     pub steps_here: usize,
     /// The paper's step at t = 0 (K of the initial field).
     pub dt_paper: Option<f64>,
+    /// Why the operator is or is not cached.
+    pub cache_reason: String,
     /// Warnings raised.
     pub warnings: Vec<String>,
 }
@@ -215,6 +224,9 @@ pub(super) fn summarise(
             .map(|h| h.level_sizes()),
         preconditioner_bytes: implicit.map(|i| i.preconditioner_bytes()),
         limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
+        cache: if sys.cache().is_some() { "on" } else { "off" }.into(),
+        cache_bytes: sys.cache().map_or(0, |c| c.bytes()),
+        cache_reason: measured.cache_reason,
         seconds_per_step: finite(measured.stepping_seconds / measured.steps_here.max(1) as f64),
         peak_memory_bytes: crate::bench::peak_rss(),
         snapshots: state.snapshots,

@@ -91,6 +91,8 @@ pub struct OperatorSection {
     pub monotone: Option<bool>,
     /// Limiter passes per rate evaluation (with monotone).
     pub limiter_passes: Option<i64>,
+    /// auto | on | off: store the pair data that the fixed particles never change.
+    pub cache: Option<String>,
 }
 
 /// Artificial conductivity parameters.

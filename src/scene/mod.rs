@@ -144,6 +144,9 @@ pub struct Scene {
     pub monotone: bool,
     /// Limiter passes per rate evaluation (monotone only).
     pub limiter_passes: usize,
+    /// Whether unlimited rate evaluations stream over stored pair data
+    /// ([`crate::operator::cached`]); `auto` decides in [`crate::plan::admit`].
+    pub cache: crate::operator::CacheMode,
     /// K.
     pub conductivity: ConductivitySpec,
     /// Pair mean for per-particle isotropic k.

@@ -8,7 +8,7 @@ use super::{
 };
 use crate::conductivity::{validated, Mean};
 use crate::kernel::KernelName;
-use crate::operator::{ArtificialConductivity, OperatorName};
+use crate::operator::{ArtificialConductivity, CacheMode, OperatorName};
 use crate::particles::{Lattice, LatticeSpec};
 use crate::step::explicit::Integrator;
 use crate::CodePath;
@@ -42,6 +42,16 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
     let stepper = stepper(&raw.time, r, operator, isotropic)?;
     let (monotone, limiter_passes) =
         monotone(&raw.operator, r, operator, artificial.is_some(), stepper)?;
+    let nonlinear = matches!(conductivity, ConductivitySpec::PorousMedium { .. });
+    let cache = cache(
+        &raw.operator,
+        r,
+        operator,
+        path,
+        monotone,
+        nonlinear,
+        artificial.is_some(),
+    )?;
     let t = &raw.time;
     let t_end = positive(r, "time", "t_end", t.t_end.unwrap_or(preset.t_end(dim)))?;
     let safety = t.safety.unwrap_or(0.9);
@@ -65,6 +75,7 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         path,
         monotone,
         limiter_passes,
+        cache,
         conductivity,
         mean,
         artificial,
@@ -432,6 +443,37 @@ fn monotone(
         }
     }
     Ok((monotone, limiter_passes))
+}
+
+/// `[operator] cache`; `on` is refused where the cache cannot serve the run's evaluations.
+fn cache(
+    o: &OperatorSection,
+    r: &Reporter,
+    operator: OperatorName,
+    path: CodePath,
+    monotone: bool,
+    nonlinear: bool,
+    artificial: bool,
+) -> Result<CacheMode> {
+    let mode: CacheMode = match &o.cache {
+        None => CacheMode::Auto,
+        Some(s) => s
+            .parse()
+            .map_err(|m: String| r.err("operator", "cache", m))?,
+    };
+    if mode == CacheMode::On {
+        let why = if path == CodePath::Reference {
+            Some("the reference path evaluates every pair on the fly (it is the definition); use path = \"fast\" or cache = \"off\"".to_string())
+        } else if monotone {
+            Some("the monotone stages limit 2FD's pair fluxes on the fly, so a cache would serve no stage; use cache = \"off\" or \"auto\"".to_string())
+        } else {
+            crate::operator::cached::cannot_cache(operator, !nonlinear, artificial)
+        };
+        if let Some(why) = why {
+            return Err(r.err("operator", "cache", format!("cannot be on: {why}")));
+        }
+    }
+    Ok(mode)
 }
 
 fn positive(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {

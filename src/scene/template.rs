@@ -53,7 +53,8 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          name = \"{}\"  # brookshaw | espanol_revenga | direct_second_derivative | two_first_derivatives\n\
          path = \"{}\"                 # fast | reference\n\
          monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\
-         # limiter_passes = {}          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n",
+         # limiter_passes = {}          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n\
+         cache = \"{}\"                # auto | on | off: store the pair data the fixed particles never change (auto: where it serves the run and fits in memory)\n",
         sc.rho0,
         sc.c_v,
         sc.kernel,
@@ -62,6 +63,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         sc.path.as_str(),
         sc.monotone,
         sc.limiter_passes,
+        sc.cache,
     );
     conductivity(w, &sc, p);
     initial(w, &sc);

@@ -12,7 +12,8 @@ use crate::error::{Error, Result};
 use crate::kernel::KernelName;
 use crate::neighbours::NeighbourList;
 use crate::operator::{
-    limited_rate, rate, ArtificialConductivity, Context, LimiterCount, OperatorName, Rates,
+    limited_rate, rate, ArtificialConductivity, CachedOperator, Context, LimiterCount,
+    OperatorName, Rates,
 };
 use crate::particles::ParticleSet;
 use crate::CodePath;
@@ -55,6 +56,9 @@ pub struct Diffusion<'a> {
     pub limiter_passes: usize,
     /// What the limiter did, summed over the limited evaluations.
     pub limiter: LimiterCount,
+    /// The stored pair data that unlimited evaluations stream over instead of evaluating
+    /// every pair ([`Self::enable_cache`]).
+    cache: Option<CachedOperator>,
     current_k: Option<Conductivity>,
 }
 
@@ -85,6 +89,7 @@ impl<'a> Diffusion<'a> {
             monotone: false,
             limiter_passes: crate::operator::DEFAULT_LIMITER_PASSES,
             limiter: LimiterCount::default(),
+            cache: None,
             current_k: None,
         }
     }
@@ -131,6 +136,44 @@ impl<'a> Diffusion<'a> {
         self.evaluate(t, self.monotone.then_some(dt), out)
     }
 
+    /// Computes the pair data that the particles never change once (the operator's pair
+    /// coefficients for a fixed K, 2FD's pair geometry for any K); every later unlimited
+    /// evaluation streams over it. `t` gives K(T) its field for the checks. Returns the bytes
+    /// held. Refused on the reference path, which is the definition and evaluates each pair.
+    pub fn enable_cache(&mut self, t: &[f64]) -> Result<usize> {
+        if self.path == CodePath::Reference {
+            return Err(Error::Operator(
+                "the reference path evaluates every pair on the fly (it is the definition); the cache serves the fast path".into(),
+            ));
+        }
+        let fixed = matches!(self.conductivity, ConductivitySource::Fixed(_));
+        if let Some(why) =
+            crate::operator::cached::cannot_cache(self.op, fixed, self.artificial.is_some())
+        {
+            return Err(Error::Operator(why));
+        }
+        let k = self.conductivity_at(t)?;
+        let ctx = Context {
+            c_v: self.c_v,
+            artificial: self.artificial,
+            ..Context::new(self.set, self.neighbours, self.kernel, &k)
+        };
+        let cache = CachedOperator::new(self.op, &ctx)?;
+        let bytes = cache.bytes();
+        self.cache = Some(cache);
+        Ok(bytes)
+    }
+
+    /// The cache, when [`Self::enable_cache`] built one.
+    pub fn cache(&self) -> Option<&CachedOperator> {
+        self.cache.as_ref()
+    }
+
+    /// Drops the cache: evaluations go back to the on-the-fly path.
+    pub fn disable_cache(&mut self) {
+        self.cache = None;
+    }
+
     fn evaluate(&mut self, t: &[f64], limit_dt: Option<f64>, out: &mut [f64]) -> Result<()> {
         self.evaluations += 1;
         if let ConductivitySource::Nonlinear(nl) = &self.conductivity {
@@ -146,9 +189,10 @@ impl<'a> Diffusion<'a> {
             artificial: self.artificial,
             ..Context::new(self.set, self.neighbours, self.kernel, k)
         };
-        match limit_dt {
-            None => rate(self.op, self.path, &ctx, t, &mut self.rates)?,
-            Some(dt) => {
+        match (limit_dt, &self.cache) {
+            (None, Some(cache)) => cache.rate(&ctx, t, &mut self.rates)?,
+            (None, None) => rate(self.op, self.path, &ctx, t, &mut self.rates)?,
+            (Some(dt), _) => {
                 let count = limited_rate(
                     self.op,
                     self.path,

@@ -83,7 +83,15 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     if std::io::stderr().is_terminal() {
         eprint!("\r\x1b[K");
     }
-    out_raw!("{}", bench::table(&rows));
+    // Measured after the stages, in the same process, so the table's fractions compare
+    // like with like.
+    let triad = bench::triad_bandwidth(opts.runs);
+    out!(
+        "memory bandwidth: STREAM triad {:.2} GB/s ({} threads, {cpu})\n",
+        triad / 1e9,
+        rayon::current_num_threads()
+    );
+    out_raw!("{}", bench::table(&rows, Some(triad)));
     let exponents = bench::scaling_exponents(&rows);
     if !exponents.is_empty() {
         out!("\nScaling exponent p of the fast path's time ∝ N^p over the sizes timed:\n");

@@ -31,17 +31,18 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         b(est.snapshot_bytes)
     );
     let out_dir = PathBuf::from(&sc.output_dir);
-    match sph_diffusion::plan::admit(&sc, &out_dir, memory) {
+    let cache = match sph_diffusion::plan::admit(&sc, &out_dir, memory) {
         Ok(a) => {
             for w in a.warnings {
                 out!("warning      {w}");
             }
+            a.cache
         }
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
-    }
+    };
     let p = match sph_diffusion::run::particles(&sc) {
         Ok(p) => p,
         Err(e) => {
@@ -177,6 +178,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             None
         }
     };
+    let cache_bytes = cache_cost(&mut sys, &t, &cache);
     let limiter_bytes = if sc.monotone {
         // The stage length the limiter works with: the run's step (1 if none is known).
         let dt = stable.map_or(1.0, |s| sph_diffusion::plan::wanted_step(&sc, s, sc.every));
@@ -196,14 +198,72 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         fields.join(", ")
     );
     // SoA state (pos 3, m, ρ, h, Ω, id) + neighbour list + T, K (6), rates and stepper work.
-    let per_particle =
-        8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0) + 4.0 * p.neighbours.mean_count() + 8.0 + limiter_bytes;
+    let per_particle = 8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0)
+        + 4.0 * p.neighbours.mean_count()
+        + 8.0
+        + limiter_bytes
+        + cache_bytes / n as f64;
     out!(
         "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
         per_particle * n as f64 / 1048576.0,
         start.elapsed().as_secs_f64()
     );
     ExitCode::SUCCESS
+}
+
+/// Prints whether the run caches its operator and, when it does, what that saves: one
+/// cached rate evaluation against one on the fly (medians of 5, this machine, the initial
+/// field) and the build time. Returns the cache's bytes (0 when off).
+fn cache_cost(
+    sys: &mut sph_diffusion::step::Diffusion,
+    t: &[f64],
+    choice: &sph_diffusion::plan::CacheChoice,
+) -> f64 {
+    let b = sph_diffusion::plan::bytes;
+    if !choice.on {
+        out!(
+            "cache        off: {} (it would take {}; [operator] cache = \"on\" forces it where it can serve)",
+            choice.reason,
+            b(choice.bytes)
+        );
+        return 0.0;
+    }
+    let mut out = vec![0.0; t.len()];
+    let mut median = |sys: &mut sph_diffusion::step::Diffusion| -> Option<f64> {
+        let mut v = Vec::new();
+        for _ in 0..5 {
+            let start = Instant::now();
+            sys.dtdt(t, &mut out).ok()?;
+            v.push(start.elapsed().as_secs_f64());
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[2])
+    };
+    let plain = median(sys);
+    let start = Instant::now();
+    let built = match sys.enable_cache(t) {
+        Ok(bytes) => bytes,
+        Err(e) => {
+            out!("cache        on, but it could not be built: {e}");
+            return 0.0;
+        }
+    };
+    let build = start.elapsed().as_secs_f64();
+    let cached = median(sys);
+    let what = sys.cache().map(|c| c.describe()).unwrap_or_default();
+    match (plain, cached) {
+        (Some(plain), Some(cached)) => out!(
+            "cache        on ({}): {what}, {}, built in {:.2} s; a rate evaluation takes {:.2} ms cached against {:.2} ms on the fly ({:.2}× faster)",
+            choice.reason,
+            b(built as f64),
+            build,
+            1e3 * cached,
+            1e3 * plain,
+            plain / cached
+        ),
+        _ => out!("cache        on ({}): {what}, {}", choice.reason, b(built as f64)),
+    }
+    built as f64
 }
 
 /// Prints what the monotone option costs on this scene: one limited rate evaluation against

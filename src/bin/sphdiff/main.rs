@@ -115,16 +115,20 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         junit: Option<PathBuf>,
     },
-    /// Time every stage (kernel, neighbours, density, rate, assembly, implicit, step) on a
-    /// lattice, the fast path against the reference in the same run; prints a markdown table
-    /// with particles/s, pairs/s, a GFLOP/s estimate, bytes per particle and, for two or more
-    /// sizes, the scaling exponent of each stage.
+    /// Time every stage (kernel, neighbours, density, rate, assembly, implicit, step,
+    /// monotone, cached) on a lattice, the fast path against the reference in the same run;
+    /// prints the machine's STREAM triad bandwidth and a markdown table with particles/s,
+    /// pairs/s, a GFLOP/s estimate, the streaming stages' GB/s as a fraction of the triad,
+    /// bytes per particle and, for two or more sizes, the scaling exponent of each stage.
     #[command(
         long_about = "Time every stage of a run on a jittered lattice (M4, h_fact 1.2, K = I by default): \
                       kernel batches, neighbour list, density/h, each operator's rate and matrix, \
-                      Cholesky factor and solve, and a whole explicit RK2 step. Each figure is the \
+                      Cholesky factor and solve, a whole explicit RK2 step, the monotone limiter, and \
+                      the cached operator (stored pair data, `[operator] cache`) against the on-the-fly \
+                      fast rate, which it shows in the reference column. Each figure is the \
                       median of --runs repetitions; the reference path is timed in the same process \
-                      so the fast/reference ratio is not skewed by a busy machine.\n\n\
+                      so the fast/reference ratio is not skewed by a busy machine. A STREAM triad \
+                      measured in the same run gives the memory bandwidth the cached stage is read against.\n\n\
                       Example: sphdiff bench --dim 3 --n 1e4,1e5 --stage rate,step"
     )]
     Bench {

@@ -11,6 +11,10 @@
 //! limiter's pair fluxes and, for the implicit stepper, the assembled matrices and the factor
 //! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
 
+mod cache;
+
+pub use cache::{cache_choice, CacheChoice, CACHE_BUDGET, CACHE_PART};
+
 use crate::operator::OperatorName;
 use crate::scene::{Scene, SceneError, Stepper};
 use crate::step::implicit::Solver;
@@ -185,17 +189,26 @@ pub fn estimate(scene: &Scene) -> Estimate {
         memory.push(("implicit solver", factor));
     }
     let snapshots = 1.0 + (scene.t_end / scene.every * (1.0 - 1e-12)).ceil();
-    let snapshot_bytes = n * fields * 8.0 * 4.0 / 3.0 + 4096.0;
-    // The checkpoint (field + header) and its atomic temporary, the .pvd, the summary.
-    let output_bytes = snapshots * (snapshot_bytes + 120.0) + 2.0 * (8.0 * n + 512.0) + 8192.0;
-    Estimate {
+    let mut est = Estimate {
         particles,
         spacing,
         neighbours,
         memory,
         snapshots,
+        snapshot_bytes: 0.0,
+        output_bytes: 0.0,
+    };
+    let cache = cache_choice(scene, &est, None);
+    if cache.on {
+        est.memory.push((CACHE_PART, cache.bytes));
+    }
+    let snapshot_bytes = n * fields * 8.0 * 4.0 / 3.0 + 4096.0;
+    // The checkpoint (field + header) and its atomic temporary, the .pvd, the summary.
+    let output_bytes = snapshots * (snapshot_bytes + 120.0) + 2.0 * (8.0 * n + 512.0) + 8192.0;
+    Estimate {
         snapshot_bytes,
         output_bytes,
+        ..est
     }
 }
 
@@ -326,8 +339,10 @@ fn size_key(scene: &Scene) -> (&'static str, &'static str) {
 /// What [`admit`] found: the estimate, and warnings for the user.
 #[derive(Clone, Debug)]
 pub struct Admission {
-    /// The estimate it judged.
+    /// The estimate it judged (with the cached operator's part when the cache is on).
     pub estimate: Estimate,
+    /// Whether the run caches its operator.
+    pub cache: CacheChoice,
     /// Things that will run but probably not as meant.
     pub warnings: Vec<String>,
 }
@@ -393,6 +408,13 @@ pub fn admit(
             None => (None, ""),
         },
     };
+    // The estimate counts the cache wherever the scene would have it with no memory limit;
+    // the limit may turn `auto` off.
+    let cache = cache_choice(scene, &est, limit);
+    let mut est = est;
+    if !cache.on {
+        est.memory.retain(|(what, _)| *what != CACHE_PART);
+    }
     let need = est.memory_bytes();
     if let Some(limit) = limit {
         if need > limit {
@@ -482,6 +504,7 @@ pub fn admit(
     }
     Ok(Admission {
         estimate: est,
+        cache,
         warnings,
     })
 }

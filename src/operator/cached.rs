@@ -1,0 +1,311 @@
+//! The cached operator: a fixed particle set never changes its positions, h, ρ, Ω or
+//! neighbours, so every kernel value and gradient, and for a fixed K every pair coefficient,
+//! is the same at every rate evaluation of a run. This computes them once and turns a rate
+//! evaluation into streaming sums over stored pair data aligned with the neighbour list
+//! (docs/theory.md §12):
+//!
+//! - **Pairwise** (Brookshaw, Español–Revenga, direct, each with the artificial conductivity
+//!   when the scene has it): the off-diagonal entries L_ab of the assembled operator, one f64
+//!   per pair, and du_a/dt = (1/m_a) Σ_b L_ab (T_b − T_a). This is a sparse matrix–vector
+//!   product whose pattern is the neighbour list itself (u32 indices, compressed rows), in
+//!   the difference form: L's rows sum to zero, so the diagonal is not stored, and the
+//!   round-off scales with T_b − T_a as on the on-the-fly paths, not with T.
+//! - **Two first derivatives**: the pair geometry r̂_ab and the two kernel weights of each
+//!   pair, (ν + 2) f64 per pair, and K applied per evaluation, so a variable or T-dependent
+//!   K is served too and the gradient G and flux Q come out for the snapshots. In 3D this
+//!   is 40 B per pair against the 403 entries per row (≈ 7 per pair, 12 B each) of the
+//!   assembled 2FD matrix, which couples neighbours of neighbours.
+//!
+//! Each particle's sum runs over its neighbours in list order, rayon over chunks of
+//! particles, so the result does not depend on the thread count. The stored numbers are the
+//! operators' own pair functions on the fast kernel forms (the assembly's entries, from
+//! [`crate::assemble::pair_entries`], and 2FD's pair numbers): the cached rate agrees with
+//! the reference path to the same round-off bound as the on-the-fly fast path
+//! (`tests/operators.rs`).
+
+use super::two_first_derivatives::geometry_numbers;
+use super::{parallel, Context, FastForm, OperatorName, Pair, Rates};
+use crate::conductivity::apply;
+use crate::error::{Error, Result};
+use crate::kernel::{with_kernel, Normalised};
+use crate::CodePath;
+use std::fmt;
+use std::str::FromStr;
+
+/// The scene's `[operator] cache`: compute what the particles never change once.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum CacheMode {
+    /// Cache where it can serve the run and fits the memory budget.
+    #[default]
+    Auto,
+    /// Always cache; refuse a scene it cannot serve.
+    On,
+    /// Evaluate every pair on the fly.
+    Off,
+}
+
+impl CacheMode {
+    /// The scene-file spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CacheMode::Auto => "auto",
+            CacheMode::On => "on",
+            CacheMode::Off => "off",
+        }
+    }
+}
+
+impl fmt::Display for CacheMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl FromStr for CacheMode {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "auto" => Ok(CacheMode::Auto),
+            "on" => Ok(CacheMode::On),
+            "off" => Ok(CacheMode::Off),
+            _ => Err(format!(
+                "unknown cache mode `{s}`; expected auto, on or off"
+            )),
+        }
+    }
+}
+
+/// Why an operator and conductivity cannot be cached, or `None` when they can. `fixed_k`
+/// says whether K stays the same for the whole run (false for K(T)).
+pub fn cannot_cache(op: OperatorName, fixed_k: bool, artificial: bool) -> Option<String> {
+    match op {
+        OperatorName::TwoFirstDerivatives if artificial => Some(
+            "two_first_derivatives with artificial conductivity is evaluated on the fly (the cache stores 2FD's pair geometry only)".into(),
+        ),
+        OperatorName::TwoFirstDerivatives => None,
+        _ if !fixed_k => Some(format!(
+            "{op} folds K into its pair coefficients, which a K(T) changes at every evaluation (two_first_derivatives caches its geometry and applies K(T) per evaluation)"
+        )),
+        _ => None,
+    }
+}
+
+/// Bytes of the cache of `op` for `particles` particles with `neighbours` each (self
+/// excluded) in `dim` dimensions, from counts alone: what `check` and the memory budget use.
+pub fn predicted_bytes(op: OperatorName, dim: usize, particles: f64, neighbours: f64) -> f64 {
+    let pairs = particles * neighbours;
+    match op {
+        OperatorName::TwoFirstDerivatives => pairs * 8.0 * (dim as f64 + 2.0) + particles * 24.0,
+        _ => pairs * 8.0 + particles * 8.0,
+    }
+}
+
+/// The stored pair data.
+#[derive(Clone, Debug)]
+enum Stored {
+    /// L_ab in neighbour-list order, and 1/m_a.
+    Pairwise {
+        entries: Vec<f64>,
+        inv_mass: Vec<f64>,
+    },
+    /// Per pair, stride ν + 2: r̂_ab (ν), w_ab = m_b F_a/(Ω_a ρ_a) (the gradient's weight),
+    /// v_ab = m_b F_b/(Ω_b ρ_b²) (the divergence's weight of Q_b); per particle
+    /// c_a = Σ_b m_b F_a r̂_ab/(Ω_a ρ_a²) (the divergence's weight of Q_a).
+    TwoFirst { pairs: Vec<f64>, own: Vec<[f64; 3]> },
+}
+
+/// An operator's pair data for one fixed particle set (and, for the pairwise operators, one
+/// fixed K).
+#[derive(Clone, Debug)]
+pub struct CachedOperator {
+    op: OperatorName,
+    dim: usize,
+    stored: Stored,
+}
+
+impl CachedOperator {
+    /// Computes the pair data of `op` on `ctx` (fast kernel forms, in parallel).
+    pub fn new(op: OperatorName, ctx: &Context) -> Result<CachedOperator> {
+        super::check(op, ctx)?;
+        if let Some(why) = cannot_cache(op, true, ctx.artificial.is_some()) {
+            return Err(Error::Operator(why));
+        }
+        let set = ctx.set;
+        let dim = set.dim();
+        let stored = match op {
+            OperatorName::TwoFirstDerivatives => with_kernel!(ctx.kernel, K => {
+                two_first(FastForm(Normalised::<K>::new(dim)), ctx)
+            }),
+            _ => Stored::Pairwise {
+                entries: crate::assemble::pair_entries(op, CodePath::Fast, ctx)?,
+                inv_mass: set.mass.iter().map(|m| 1.0 / m).collect(),
+            },
+        };
+        Ok(CachedOperator { op, dim, stored })
+    }
+
+    /// The operator it caches.
+    pub fn operator(&self) -> OperatorName {
+        self.op
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        match &self.stored {
+            Stored::Pairwise { entries, inv_mass } => 8 * (entries.len() + inv_mass.len()),
+            Stored::TwoFirst { pairs, own } => 8 * pairs.len() + 24 * own.len(),
+        }
+    }
+
+    /// What it stores, for `check` and the summary.
+    pub fn describe(&self) -> String {
+        match &self.stored {
+            Stored::Pairwise { .. } => format!(
+                "{}'s pair coefficients L_ab over the neighbour list (1 f64 per pair)",
+                self.op
+            ),
+            Stored::TwoFirst { .. } => format!(
+                "2FD's pair geometry and kernel weights ({} f64 per pair), K applied per evaluation",
+                self.dim + 2
+            ),
+        }
+    }
+
+    /// du/dt of `t` into `out` (and G, Q for 2FD). `ctx` must be the particles and neighbours
+    /// the cache was built on; its K is applied for 2FD (the pairwise operators hold theirs).
+    pub fn rate(&self, ctx: &Context, t: &[f64], out: &mut Rates) -> Result<()> {
+        let n = ctx.set.len();
+        if t.len() != n || ctx.neighbours.len() != n {
+            return Err(Error::Operator(format!(
+                "cached rate: field has {} values, neighbour list {} rows, for {n} particles",
+                t.len(),
+                ctx.neighbours.len()
+            )));
+        }
+        out.du_dt.resize(n, 0.0);
+        out.magnitude.clear();
+        let nb = ctx.neighbours;
+        match &self.stored {
+            Stored::Pairwise { entries, inv_mass } => {
+                if entries.len() != nb.pairs() {
+                    return Err(Error::Operator(
+                        "cached rate: the neighbour list is not the one the cache was built on"
+                            .into(),
+                    ));
+                }
+                parallel(&mut out.du_dt, |start, o| {
+                    for (i, d) in o.iter_mut().enumerate() {
+                        let a = start + i;
+                        let range = nb.offsets[a]..nb.offsets[a + 1];
+                        let ta = t[a];
+                        let mut s = 0.0;
+                        for (&b, &l) in nb.indices[range.clone()].iter().zip(&entries[range]) {
+                            s += l * (t[b as usize] - ta);
+                        }
+                        *d = s * inv_mass[a];
+                    }
+                });
+            }
+            Stored::TwoFirst { pairs, own } => {
+                let stride = self.dim + 2;
+                if pairs.len() != stride * nb.pairs() {
+                    return Err(Error::Operator(
+                        "cached rate: the neighbour list is not the one the cache was built on"
+                            .into(),
+                    ));
+                }
+                let k = ctx.conductivity.tensor();
+                out.gradient.resize(n, [0.0; 3]);
+                out.flux.resize(n, [0.0; 3]);
+                let dim = self.dim;
+                parallel(&mut out.gradient, |start, o| {
+                    for (i, g) in o.iter_mut().enumerate() {
+                        let a = start + i;
+                        let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
+                        let ta = t[a];
+                        let mut s = [0.0; 3];
+                        for (&b, p) in nb.indices[lo..hi]
+                            .iter()
+                            .zip(pairs[stride * lo..stride * hi].chunks_exact(stride))
+                        {
+                            let c = p[dim] * (t[b as usize] - ta);
+                            for d in 0..dim {
+                                s[d] += c * p[d];
+                            }
+                        }
+                        *g = s;
+                    }
+                });
+                let gradient = &out.gradient;
+                parallel(&mut out.flux, |start, o| {
+                    for (i, q) in o.iter_mut().enumerate() {
+                        *q = apply(&k[start + i], gradient[start + i]);
+                    }
+                });
+                let q = &out.flux;
+                parallel(&mut out.du_dt, |start, o| {
+                    for (i, du) in o.iter_mut().enumerate() {
+                        let a = start + i;
+                        let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
+                        let mut s = 0.0;
+                        for (&b, p) in nb.indices[lo..hi]
+                            .iter()
+                            .zip(pairs[stride * lo..stride * hi].chunks_exact(stride))
+                        {
+                            let qb = &q[b as usize];
+                            let mut dot = 0.0;
+                            for d in 0..dim {
+                                dot += qb[d] * p[d];
+                            }
+                            s += p[dim + 1] * dot;
+                        }
+                        let (qa, c) = (&q[a], &own[a]);
+                        let mut own_term = 0.0;
+                        for d in 0..dim {
+                            own_term += qa[d] * c[d];
+                        }
+                        *du = own_term + s;
+                    }
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// 2FD's stored pair data from its pair numbers.
+fn two_first<F: super::Form>(form: F, ctx: &Context) -> Stored {
+    let set = ctx.set;
+    let nb = ctx.neighbours;
+    let n = set.len();
+    let dim = set.dim();
+    let stride = dim + 2;
+    let mut pairs = vec![0.0; stride * nb.pairs()];
+    let mut own = vec![[0.0; 3]; n];
+    // Split the pair array at particle boundaries so each rayon task writes its own rows.
+    let mut rows: Vec<(&mut [f64], &mut [f64; 3], usize)> = Vec::with_capacity(n);
+    let mut rest: &mut [f64] = &mut pairs;
+    for (a, o) in own.iter_mut().enumerate() {
+        let (row, tail) = rest.split_at_mut(stride * nb.of(a).len());
+        rows.push((row, o, a));
+        rest = tail;
+    }
+    use rayon::prelude::*;
+    rows.par_iter_mut().for_each(|(row, o, a)| {
+        let a = *a;
+        let mut c = [0.0; 3];
+        for (&b, p) in nb.of(a).iter().zip(row.chunks_exact_mut(stride)) {
+            let b = b as usize;
+            let pair = Pair::new(set, a, b);
+            let (w, v, u) = geometry_numbers(form, set, &pair, a, b);
+            p[..dim].copy_from_slice(&pair.rhat[..dim]);
+            p[dim] = w;
+            p[dim + 1] = v;
+            for d in 0..dim {
+                c[d] += u * pair.rhat[d];
+            }
+        }
+        **o = c;
+    });
+    Stored::TwoFirst { pairs, own }
+}

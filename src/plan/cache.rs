@@ -1,0 +1,96 @@
+//! The cached-operator decision ([`crate::operator::cached`]): whether a run streams its
+//! rate evaluations over stored pair data, from the scene and the memory budget.
+
+use super::{bytes, Estimate};
+use crate::scene::{Scene, Stepper};
+
+/// Whether a run streams its rate evaluations over the cached operator
+/// ([`crate::operator::cached`]), and why.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CacheChoice {
+    /// The cache is built.
+    pub on: bool,
+    /// Its predicted bytes (also when off: what it would take).
+    pub bytes: f64,
+    /// Why, in words, for `check` and `summary.json`.
+    pub reason: String,
+}
+
+/// The name of the cached operator's part of [`Estimate::memory`].
+pub const CACHE_PART: &str = "cached operator";
+
+/// The share of the memory limit that the automatic cache may bring the run up to: the rest
+/// is room for what the estimate does not count (the allocator, other processes).
+pub const CACHE_BUDGET: f64 = 0.8;
+
+/// The cache decision for `scene` with memory estimate `est` (its [`CACHE_PART`], if any,
+/// is left out of the budget sum) and the limit `limit` (bytes; None where unknown). `operator.cache = on` is on wherever the
+/// scene validation let it through; `auto` caches where it can serve the run's evaluations
+/// and the run with it stays within [`CACHE_BUDGET`] of the limit.
+pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheChoice {
+    use crate::operator::CacheMode;
+    let size = crate::operator::cached::predicted_bytes(
+        scene.operator,
+        scene.dim,
+        est.particles,
+        est.neighbours,
+    );
+    let off = |reason: String| CacheChoice {
+        on: false,
+        bytes: size,
+        reason,
+    };
+    let nonlinear = matches!(
+        scene.conductivity,
+        crate::scene::ConductivitySpec::PorousMedium { .. }
+    );
+    match scene.cache {
+        CacheMode::Off => return off("operator.cache = off".into()),
+        CacheMode::On => {
+            return CacheChoice {
+                on: true,
+                bytes: size,
+                reason: "operator.cache = on".into(),
+            }
+        }
+        CacheMode::Auto => {}
+    }
+    if scene.path == crate::CodePath::Reference {
+        return off("the reference path evaluates every pair (it is the definition)".into());
+    }
+    if scene.monotone {
+        return off("the monotone stages limit 2FD's pair fluxes on the fly".into());
+    }
+    if let Some(why) = crate::operator::cached::cannot_cache(
+        scene.operator,
+        !nonlinear,
+        scene.artificial.is_some(),
+    ) {
+        return off(why);
+    }
+    if let Stepper::Implicit { .. } = scene.stepper {
+        return off("the implicit stepper assembles its own matrix".into());
+    }
+    match limit {
+        Some(limit) if without_cache(est) + size > CACHE_BUDGET * limit => off(format!(
+            "the run with its {} would exceed {:.0}% of the {} available",
+            bytes(size),
+            100.0 * CACHE_BUDGET,
+            bytes(limit)
+        )),
+        _ => CacheChoice {
+            on: true,
+            bytes: size,
+            reason: "automatic: it serves every rate evaluation and fits the memory budget".into(),
+        },
+    }
+}
+
+/// The estimate's memory without the cached operator's part.
+fn without_cache(est: &Estimate) -> f64 {
+    est.memory
+        .iter()
+        .filter(|(what, _)| *what != CACHE_PART)
+        .map(|(_, b)| b)
+        .sum()
+}
