@@ -172,10 +172,15 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
         if stepper == Some("rkl2") {
             // s stages of RKL2 are stable for τ ≤ (s² + s − 2)/4 · safety · dt_fe; check
             // reports the smallest such s.
-            let tau = float(&scene, "time", "dt")
-                .or_else(|| float(&scene, "output", "every"))
-                .unwrap();
-            let s = parse_f64(after(out, "stepper ", "super-steps of "), "stages", out);
+            // The scene's dt, or the default min(t_end/16, every) (src/step/rkl2.rs).
+            let every = float(&scene, "output", "every").unwrap();
+            let tau = float(&scene, "time", "dt").unwrap_or((t_end / 16.0).min(every));
+            let printed = parse_f64(after(out, "stepper ", "super-steps of τ = "), "τ", out);
+            assert!(
+                (printed / tau - 1.0).abs() <= tol,
+                "{name}: τ {printed} is not {tau}"
+            );
+            let s = parse_f64(after(out, "stepper ", " with "), "stages", out);
             let ratio = tau / (safety * dt_fe);
             let reach = |s: f64| (s * s + s - 2.0) / 4.0;
             assert!(

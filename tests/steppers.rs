@@ -210,3 +210,32 @@ fn rkl2_is_stable_far_beyond_the_explicit_limit() {
     );
     println!("RKL2: τ = 200 dt_FE with {s} stages, 10 super-steps, Σ m T² fell to {prev:.3e}");
 }
+
+/// A user who sets no RKL2 super-step loses at most 5% of l1 against explicit RK2 (issue 14):
+/// the ring (n = 64, t = 200, κ_⊥ = 0, snapshots every 50) with the default super-step
+/// min(t_end/16, every) against the explicit run of the same scene. The old default (τ =
+/// every, 4 super-steps) lost 41% here; 16 super-steps measure +0.01%.
+#[test]
+fn the_default_rkl2_super_step_keeps_explicit_accuracy_on_the_ring() {
+    let text = std::fs::read_to_string(common::cli::fixture("ring_rkl2")).unwrap();
+    let no_dt: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("dt ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let explicit = no_dt.replace("stepper = \"rkl2\"", "stepper = \"explicit\"");
+    assert_ne!(explicit, no_dt, "the fixture names its stepper");
+    let l1 = |text: &str, tag: &str| {
+        let scene = sph_diffusion::scene::parse("ring.toml", text).unwrap();
+        let (s, _, _) = sph_diffusion::run::run_in_scratch(&scene, tag, &mut |_| {}).unwrap();
+        (s.l1.unwrap(), s.steps)
+    };
+    let (rkl2_l1, super_steps) = l1(&no_dt, "rkl2_default");
+    let (explicit_l1, _) = l1(&explicit, "rkl2_explicit");
+    println!("ring n=64: RKL2 default l1 {rkl2_l1:.6e} in {super_steps} super-steps, explicit {explicit_l1:.6e}");
+    assert_eq!(super_steps, 16);
+    assert!(
+        rkl2_l1 <= 1.05 * explicit_l1,
+        "RKL2 {rkl2_l1:e} against explicit {explicit_l1:e}"
+    );
+}

@@ -511,14 +511,15 @@ pub fn admit(
 
 /// The step a run asks for before it is cut to land on a snapshot: the scene's `dt`, or
 /// `stable` (the safety fraction of the stable explicit step); for RKL2 the super-step (the
-/// scene's `dt`, or `to_output`, the time to the next snapshot), capped where RKL2's stage
-/// count stays accurate. One definition for the run loop, its warnings and `check`.
+/// scene's `dt`, or t_end / [`DEFAULT_SUPER_STEPS`](crate::step::rkl2::DEFAULT_SUPER_STEPS)
+/// and at most `to_output`, the time to the next snapshot), capped where RKL2's stage count
+/// stays accurate. One definition for the run loop, its warnings and `check`.
 pub fn wanted_step(scene: &Scene, stable: f64, to_output: f64) -> f64 {
     match scene.stepper {
         Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
         Stepper::Rkl2 => scene
             .dt
-            .unwrap_or(to_output)
+            .unwrap_or_else(|| to_output.min(scene.t_end / crate::step::rkl2::DEFAULT_SUPER_STEPS))
             .min(crate::step::rkl2::max_super_step(stable)),
         // The scene validation makes dt required for the implicit stepper.
         Stepper::Implicit { .. } => scene.dt.unwrap_or(stable),

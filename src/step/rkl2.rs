@@ -10,6 +10,24 @@ use crate::error::Result;
 /// (Meyer et al. 2014 use s ≲ 100); a longer super-step is split into several.
 pub const MAX_STAGES: usize = 500;
 
+/// Super-steps over a run that sets no `dt`: the default super-step is t_end /
+/// [`DEFAULT_SUPER_STEPS`] (or the snapshot interval, if shorter). RKL2's stability
+/// polynomial R_s(z) = a_s + b_s T_s(1 + w₁ z) stays in [2/(s(s+1)), 1] on the stiff part of
+/// the spectrum: it is stable there but barely damps some stiff modes, which should have
+/// decayed like e^(−λτ). What is left of a sharp initial field's high-frequency content after
+/// a few super-steps is therefore error, and only the number of super-steps, not their stage
+/// count, removes it. Measured on the RKL2 fixtures against explicit RK2 (l1 at t_end):
+///
+/// | fixture | 4 super-steps (τ = every) | 8 | 16 |
+/// |---|---|---|---|
+/// | ring, n = 64 | +41% | +2.0% | +0.01% |
+/// | ring, n = 128 | +98% | +6.0% | +0.004% |
+/// | slab 30°, n = 64 | +26% | +0.9% | −0.01% |
+///
+/// 16 is the smallest power of two that keeps every fixture within the 5% that a user who
+/// sets no dt may lose (docs/theory.md §5).
+pub const DEFAULT_SUPER_STEPS: f64 = 16.0;
+
 /// The longest super-step [`MAX_STAGES`] stages allow: dt_FE (s² + s − 2)/4.
 pub fn max_super_step(dt_fe: f64) -> f64 {
     let s = MAX_STAGES as f64;

@@ -147,7 +147,19 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                     // A given super-step is still cut to land on each snapshot.
                     let tau = dt.min(sc.every);
                     let s = sph_diffusion::step::rkl2::stages_for(tau, stable);
-                    format!("{} super-steps of {s} stages", (sc.t_end / tau).ceil())
+                    let why = if sc.dt.is_some() {
+                        "the super-step is time.dt".to_string()
+                    } else {
+                        format!(
+                            "default super-step min(t_end/{}, output.every): at least {} super-steps damp what RKL2's stages leave of the stiff modes (l1 within 0.1% of explicit RK2 on the fixtures); time.dt sets another",
+                            sph_diffusion::step::rkl2::DEFAULT_SUPER_STEPS,
+                            sph_diffusion::step::rkl2::DEFAULT_SUPER_STEPS
+                        )
+                    };
+                    format!(
+                        "{} super-steps of τ = {tau:.4e} with {s} stages ({why})",
+                        (sc.t_end / tau).ceil()
+                    )
                 }
                 _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
             };
