@@ -216,3 +216,46 @@ fn a_cached_run_reaches_the_on_the_fly_runs_field() {
             .fold(0.0, f64::max);
     assert!(worst <= 1e-11, "final fields differ by {worst:e}");
 }
+
+/// `cache = "auto"` respects the memory budget: with a limit that holds the run without the
+/// cache (within the 80% budget) but not with it, the plan turns the cache off, says why, and
+/// drops it from the estimate, and the run evaluates on the fly; with room, it is on.
+#[test]
+fn the_automatic_cache_falls_back_when_the_budget_is_small() {
+    use sph_diffusion::plan::{admit, estimate, CACHE_BUDGET, CACHE_PART};
+    use sph_diffusion::run::{run_with_field, Progress, RunOptions};
+    let text = "name = \"budget\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 48\n[time]\nt_end = 1e-3\n";
+    let scene = parse("b.toml", text).unwrap();
+    let est = estimate(&scene);
+    let cache = est
+        .memory
+        .iter()
+        .find(|(what, _)| *what == CACHE_PART)
+        .map(|(_, b)| *b)
+        .expect("the estimate counts the cache a 2FD explicit scene would have");
+    let without = est.memory_bytes() - cache;
+    let dir = std::env::temp_dir().join(format!("sphdiff_budget_{}", std::process::id()));
+    let tight = (without + 0.5 * cache) / CACHE_BUDGET;
+    let a = admit(&scene, &dir, Some(tight)).unwrap();
+    assert!(!a.cache.on, "{:?}", a.cache);
+    assert!(a.cache.reason.contains("exceed"), "{}", a.cache.reason);
+    assert!(a.estimate.memory.iter().all(|(w, _)| *w != CACHE_PART));
+    let roomy = 2.0 * (without + cache) / CACHE_BUDGET;
+    assert!(admit(&scene, &dir, Some(roomy)).unwrap().cache.on);
+    for (limit, want) in [(tight, "off"), (roomy, "on")] {
+        let mut progress = |_: &Progress| {};
+        let mut warn = |_: &str| {};
+        let mut opts = RunOptions {
+            out_dir: dir.clone(),
+            max_steps: None,
+            max_wall: None,
+            progress: &mut progress,
+            warn: &mut warn,
+            resume: false,
+            memory_limit: Some(limit),
+        };
+        let (summary, _, _) = run_with_field(&scene, &mut opts).unwrap();
+        assert_eq!(summary.cache, want, "limit {limit:e}: {}", summary.cache_reason);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
