@@ -214,63 +214,78 @@ impl CachedOperator {
                             .into(),
                     ));
                 }
-                let k = ctx.conductivity.tensor();
-                out.gradient.resize(n, [0.0; 3]);
-                out.flux.resize(n, [0.0; 3]);
-                let dim = self.dim;
-                parallel(&mut out.gradient, |start, o| {
-                    for (i, g) in o.iter_mut().enumerate() {
-                        let a = start + i;
-                        let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
-                        let ta = t[a];
-                        let mut s = [0.0; 3];
-                        for (&b, p) in nb.indices[lo..hi]
-                            .iter()
-                            .zip(pairs[stride * lo..stride * hi].chunks_exact(stride))
-                        {
-                            let c = p[dim] * (t[b as usize] - ta);
-                            for d in 0..dim {
-                                s[d] += c * p[d];
-                            }
-                        }
-                        *g = s;
-                    }
-                });
-                let gradient = &out.gradient;
-                parallel(&mut out.flux, |start, o| {
-                    for (i, q) in o.iter_mut().enumerate() {
-                        *q = apply(&k[start + i], gradient[start + i]);
-                    }
-                });
-                let q = &out.flux;
-                parallel(&mut out.du_dt, |start, o| {
-                    for (i, du) in o.iter_mut().enumerate() {
-                        let a = start + i;
-                        let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
-                        let mut s = 0.0;
-                        for (&b, p) in nb.indices[lo..hi]
-                            .iter()
-                            .zip(pairs[stride * lo..stride * hi].chunks_exact(stride))
-                        {
-                            let qb = &q[b as usize];
-                            let mut dot = 0.0;
-                            for d in 0..dim {
-                                dot += qb[d] * p[d];
-                            }
-                            s += p[dim + 1] * dot;
-                        }
-                        let (qa, c) = (&q[a], &own[a]);
-                        let mut own_term = 0.0;
-                        for d in 0..dim {
-                            own_term += qa[d] * c[d];
-                        }
-                        *du = own_term + s;
-                    }
-                });
+                match self.dim {
+                    1 => two_first_rate::<1>(ctx, pairs, own, t, out),
+                    2 => two_first_rate::<2>(ctx, pairs, own, t, out),
+                    _ => two_first_rate::<3>(ctx, pairs, own, t, out),
+                }
             }
         }
         Ok(())
     }
+}
+
+/// 2FD's cached rate in `D` dimensions (stride D + 2 known to the compiler, so each pair's
+/// numbers are a fixed-size array): the gradient pass, Q = K G, the divergence pass.
+fn two_first_rate<const D: usize>(
+    ctx: &Context,
+    pairs: &[f64],
+    own: &[[f64; 3]],
+    t: &[f64],
+    out: &mut Rates,
+) {
+    let nb = ctx.neighbours;
+    let n = t.len();
+    let k = ctx.conductivity.tensor();
+    out.gradient.resize(n, [0.0; 3]);
+    out.flux.resize(n, [0.0; 3]);
+    let row = |a: usize| {
+        let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
+        let data = pairs[(D + 2) * lo..(D + 2) * hi].chunks_exact(D + 2);
+        nb.indices[lo..hi].iter().zip(data)
+    };
+    parallel(&mut out.gradient, |start, o| {
+        for (i, g) in o.iter_mut().enumerate() {
+            let a = start + i;
+            let ta = t[a];
+            let mut s = [0.0; D];
+            for (&b, p) in row(a) {
+                let c = p[D] * (t[b as usize] - ta);
+                for d in 0..D {
+                    s[d] += c * p[d];
+                }
+            }
+            *g = [0.0; 3];
+            g[..D].copy_from_slice(&s);
+        }
+    });
+    let gradient = &out.gradient;
+    parallel(&mut out.flux, |start, o| {
+        for (i, q) in o.iter_mut().enumerate() {
+            *q = apply(&k[start + i], gradient[start + i]);
+        }
+    });
+    let q = &out.flux;
+    parallel(&mut out.du_dt, |start, o| {
+        for (i, du) in o.iter_mut().enumerate() {
+            let a = start + i;
+            let mut s = 0.0;
+            for (&b, p) in row(a) {
+                let qb = &q[b as usize];
+                let mut dot = 0.0;
+                for d in 0..D {
+                    dot += qb[d] * p[d];
+                }
+                s += p[D + 1] * dot;
+            }
+            let (qa, c) = (&q[a], &own[a]);
+            let mut own_term = 0.0;
+            for d in 0..D {
+                own_term += qa[d] * c[d];
+            }
+            *du = own_term + s;
+        }
+    });
 }
 
 /// 2FD's stored pair data from its pair numbers.
