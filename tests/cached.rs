@@ -255,7 +255,11 @@ fn the_automatic_cache_falls_back_when_the_budget_is_small() {
             memory_limit: Some(limit),
         };
         let (summary, _, _) = run_with_field(&scene, &mut opts).unwrap();
-        assert_eq!(summary.cache, want, "limit {limit:e}: {}", summary.cache_reason);
+        assert_eq!(
+            summary.cache, want,
+            "limit {limit:e}: {}",
+            summary.cache_reason
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

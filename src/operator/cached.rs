@@ -16,8 +16,9 @@
 //!   is 40 B per pair against the 403 entries per row (≈ 7 per pair, 12 B each) of the
 //!   assembled 2FD matrix, which couples neighbours of neighbours.
 //!
-//! Each particle's sum runs over its neighbours in list order, rayon over chunks of
-//! particles, so the result does not depend on the thread count. The stored numbers are the
+//! Each particle's sum runs over its neighbours in the fixed lane order of
+//! [`crate::lanes::sum_lanes`] (eight partial sums, so the additions do not wait on each
+//! other), rayon over chunks of particles, so the result does not depend on the thread count. The stored numbers are the
 //! operators' own pair functions on the fast kernel forms (the assembly's entries, from
 //! [`crate::assemble::pair_entries`], and 2FD's pair numbers): the cached rate agrees with
 //! the reference path to the same round-off bound as the on-the-fly fast path
@@ -28,6 +29,7 @@ use super::{parallel, Context, FastForm, OperatorName, Pair, Rates};
 use crate::conductivity::apply;
 use crate::error::{Error, Result};
 use crate::kernel::{with_kernel, Normalised};
+use crate::lanes::sum_lanes;
 use crate::CodePath;
 use std::fmt;
 use std::str::FromStr;
@@ -197,11 +199,9 @@ impl CachedOperator {
                     for (i, d) in o.iter_mut().enumerate() {
                         let a = start + i;
                         let range = nb.offsets[a]..nb.offsets[a + 1];
+                        let (idx, l) = (&nb.indices[range.clone()], &entries[range]);
                         let ta = t[a];
-                        let mut s = 0.0;
-                        for (&b, &l) in nb.indices[range.clone()].iter().zip(&entries[range]) {
-                            s += l * (t[b as usize] - ta);
-                        }
+                        let [s] = sum_lanes(idx.len(), |j| [l[j] * (t[idx[j] as usize] - ta)]);
                         *d = s * inv_mass[a];
                     }
                 });
@@ -239,22 +239,21 @@ fn two_first_rate<const D: usize>(
     let k = ctx.conductivity.tensor();
     out.gradient.resize(n, [0.0; 3]);
     out.flux.resize(n, [0.0; 3]);
+    // Particle a's neighbours and their stored numbers, D + 2 per pair.
     let row = |a: usize| {
         let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
-        let data = pairs[(D + 2) * lo..(D + 2) * hi].chunks_exact(D + 2);
-        nb.indices[lo..hi].iter().zip(data)
+        (&nb.indices[lo..hi], &pairs[(D + 2) * lo..(D + 2) * hi])
     };
     parallel(&mut out.gradient, |start, o| {
         for (i, g) in o.iter_mut().enumerate() {
             let a = start + i;
             let ta = t[a];
-            let mut s = [0.0; D];
-            for (&b, p) in row(a) {
-                let c = p[D] * (t[b as usize] - ta);
-                for d in 0..D {
-                    s[d] += c * p[d];
-                }
-            }
+            let (idx, data) = row(a);
+            let s: [f64; D] = sum_lanes(idx.len(), |j| {
+                let p = &data[(D + 2) * j..(D + 2) * (j + 1)];
+                let c = p[D] * (t[idx[j] as usize] - ta);
+                std::array::from_fn(|d| c * p[d])
+            });
             *g = [0.0; 3];
             g[..D].copy_from_slice(&s);
         }
@@ -269,15 +268,16 @@ fn two_first_rate<const D: usize>(
     parallel(&mut out.du_dt, |start, o| {
         for (i, du) in o.iter_mut().enumerate() {
             let a = start + i;
-            let mut s = 0.0;
-            for (&b, p) in row(a) {
-                let qb = &q[b as usize];
+            let (idx, data) = row(a);
+            let [s] = sum_lanes(idx.len(), |j| {
+                let p = &data[(D + 2) * j..(D + 2) * (j + 1)];
+                let qb = &q[idx[j] as usize];
                 let mut dot = 0.0;
                 for d in 0..D {
                     dot += qb[d] * p[d];
                 }
-                s += p[D + 1] * dot;
-            }
+                [p[D + 1] * dot]
+            });
             let (qa, c) = (&q[a], &own[a]);
             let mut own_term = 0.0;
             for d in 0..D {
