@@ -139,7 +139,7 @@ pub(super) fn stage_rows(
                 // Streamed per pair: the stored numbers and the u32 index, once per pass
                 // (2FD makes two); the gathered neighbour values mostly hit the caches.
                 let streamed = match op {
-                    OperatorName::TwoFirstDerivatives => 2.0 * (8.0 * (dim as f64 + 2.0) + 4.0),
+                    OperatorName::TwoFirstDerivatives => 2.0 * (8.0 * dim as f64 + 4.0),
                     _ => 12.0,
                 };
                 rows.push(Row {

@@ -10,10 +10,11 @@
 //!   product whose pattern is the neighbour list itself (u32 indices, compressed rows), in
 //!   the difference form: L's rows sum to zero, so the diagonal is not stored, and the
 //!   round-off scales with T_b − T_a as on the on-the-fly paths, not with T.
-//! - **Two first derivatives**: the pair geometry r̂_ab and the two kernel weights of each
-//!   pair, (ν + 2) f64 per pair, and K applied per evaluation, so a variable or T-dependent
+//! - **Two first derivatives**: per pair the gradient's vector w_ab r̂_ab and the
+//!   divergence's vector v_ab r̂_ab, in two arrays so that each of the two passes streams
+//!   only its own ν f64 per pair; K applied per evaluation, so a variable or T-dependent
 //!   K is served too and the gradient G and flux Q come out for the snapshots. In 3D this
-//!   is 40 B per pair against the 403 entries per row (≈ 7 per pair, 12 B each) of the
+//!   is 48 B per pair against the 403 entries per row (≈ 7 per pair, 12 B each) of the
 //!   assembled 2FD matrix, which couples neighbours of neighbours.
 //!
 //! Each particle's sum runs over its neighbours in the fixed lane order of
@@ -97,7 +98,7 @@ pub fn cannot_cache(op: OperatorName, fixed_k: bool, artificial: bool) -> Option
 pub fn predicted_bytes(op: OperatorName, dim: usize, particles: f64, neighbours: f64) -> f64 {
     let pairs = particles * neighbours;
     match op {
-        OperatorName::TwoFirstDerivatives => pairs * 8.0 * (dim as f64 + 2.0) + particles * 24.0,
+        OperatorName::TwoFirstDerivatives => pairs * 16.0 * dim as f64 + particles * 24.0,
         _ => pairs * 8.0 + particles * 8.0,
     }
 }
@@ -110,10 +111,14 @@ enum Stored {
         entries: Vec<f64>,
         inv_mass: Vec<f64>,
     },
-    /// Per pair, stride ν + 2: r̂_ab (ν), w_ab = m_b F_a/(Ω_a ρ_a) (the gradient's weight),
-    /// v_ab = m_b F_b/(Ω_b ρ_b²) (the divergence's weight of Q_b); per particle
-    /// c_a = Σ_b m_b F_a r̂_ab/(Ω_a ρ_a²) (the divergence's weight of Q_a).
-    TwoFirst { pairs: Vec<f64>, own: Vec<[f64; 3]> },
+    /// Per pair, ν f64 each: the gradient's w_ab r̂_ab with w_ab = m_b F_a/(Ω_a ρ_a), and the
+    /// divergence's v_ab r̂_ab with v_ab = m_b F_b/(Ω_b ρ_b²) (the weight of Q_b); per
+    /// particle c_a = Σ_b m_b F_a r̂_ab/(Ω_a ρ_a²) (the weight of Q_a).
+    TwoFirst {
+        gradient: Vec<f64>,
+        divergence: Vec<f64>,
+        own: Vec<[f64; 3]>,
+    },
 }
 
 /// An operator's pair data for one fixed particle set (and, for the pairwise operators, one
@@ -155,7 +160,11 @@ impl CachedOperator {
     pub fn bytes(&self) -> usize {
         match &self.stored {
             Stored::Pairwise { entries, inv_mass } => 8 * (entries.len() + inv_mass.len()),
-            Stored::TwoFirst { pairs, own } => 8 * pairs.len() + 24 * own.len(),
+            Stored::TwoFirst {
+                gradient,
+                divergence,
+                own,
+            } => 8 * (gradient.len() + divergence.len()) + 24 * own.len(),
         }
     }
 
@@ -167,8 +176,8 @@ impl CachedOperator {
                 self.op
             ),
             Stored::TwoFirst { .. } => format!(
-                "2FD's pair geometry and kernel weights ({} f64 per pair), K applied per evaluation",
-                self.dim + 2
+                "2FD's pair gradient and divergence vectors ({} f64 per pair), K applied per evaluation",
+                2 * self.dim
             ),
         }
     }
@@ -206,18 +215,22 @@ impl CachedOperator {
                     }
                 });
             }
-            Stored::TwoFirst { pairs, own } => {
-                let stride = self.dim + 2;
-                if pairs.len() != stride * nb.pairs() {
+            Stored::TwoFirst {
+                gradient,
+                divergence,
+                own,
+            } => {
+                if gradient.len() != self.dim * nb.pairs() {
                     return Err(Error::Operator(
                         "cached rate: the neighbour list is not the one the cache was built on"
                             .into(),
                     ));
                 }
+                let data = (gradient.as_slice(), divergence.as_slice(), own.as_slice());
                 match self.dim {
-                    1 => two_first_rate::<1>(ctx, pairs, own, t, out),
-                    2 => two_first_rate::<2>(ctx, pairs, own, t, out),
-                    _ => two_first_rate::<3>(ctx, pairs, own, t, out),
+                    1 => two_first_rate::<1>(ctx, data, t, out),
+                    2 => two_first_rate::<2>(ctx, data, t, out),
+                    _ => two_first_rate::<3>(ctx, data, t, out),
                 }
             }
         }
@@ -225,12 +238,12 @@ impl CachedOperator {
     }
 }
 
-/// 2FD's cached rate in `D` dimensions (stride D + 2 known to the compiler, so each pair's
-/// numbers are a fixed-size array): the gradient pass, Q = K G, the divergence pass.
+/// 2FD's cached rate in `D` dimensions (each pair's vectors have a compile-time length): the
+/// gradient pass over the gradient vectors, Q = K G, the divergence pass over the divergence
+/// vectors.
 fn two_first_rate<const D: usize>(
     ctx: &Context,
-    pairs: &[f64],
-    own: &[[f64; 3]],
+    (gradient, divergence, own): (&[f64], &[f64], &[[f64; 3]]),
     t: &[f64],
     out: &mut Rates,
 ) {
@@ -239,44 +252,46 @@ fn two_first_rate<const D: usize>(
     let k = ctx.conductivity.tensor();
     out.gradient.resize(n, [0.0; 3]);
     out.flux.resize(n, [0.0; 3]);
-    // Particle a's neighbours and their stored numbers, D + 2 per pair.
-    let row = |a: usize| {
+    // Particle a's neighbours and its rows of `data`, D per pair.
+    fn row<'d, const D: usize>(
+        nb: &'d crate::neighbours::NeighbourList,
+        a: usize,
+        data: &'d [f64],
+    ) -> (&'d [u32], &'d [f64]) {
         let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
-        (&nb.indices[lo..hi], &pairs[(D + 2) * lo..(D + 2) * hi])
-    };
+        (&nb.indices[lo..hi], &data[D * lo..D * hi])
+    }
     parallel(&mut out.gradient, |start, o| {
         for (i, g) in o.iter_mut().enumerate() {
             let a = start + i;
             let ta = t[a];
-            let (idx, data) = row(a);
+            let (idx, w) = row::<D>(nb, a, gradient);
             let s: [f64; D] = sum_lanes(idx.len(), |j| {
-                let p = &data[(D + 2) * j..(D + 2) * (j + 1)];
-                let c = p[D] * (t[idx[j] as usize] - ta);
-                std::array::from_fn(|d| c * p[d])
+                let dt = t[idx[j] as usize] - ta;
+                std::array::from_fn(|d| w[D * j + d] * dt)
             });
             *g = [0.0; 3];
             g[..D].copy_from_slice(&s);
         }
     });
-    let gradient = &out.gradient;
+    let g = &out.gradient;
     parallel(&mut out.flux, |start, o| {
         for (i, q) in o.iter_mut().enumerate() {
-            *q = apply(&k[start + i], gradient[start + i]);
+            *q = apply(&k[start + i], g[start + i]);
         }
     });
     let q = &out.flux;
     parallel(&mut out.du_dt, |start, o| {
         for (i, du) in o.iter_mut().enumerate() {
             let a = start + i;
-            let (idx, data) = row(a);
+            let (idx, v) = row::<D>(nb, a, divergence);
             let [s] = sum_lanes(idx.len(), |j| {
-                let p = &data[(D + 2) * j..(D + 2) * (j + 1)];
                 let qb = &q[idx[j] as usize];
                 let mut dot = 0.0;
                 for d in 0..D {
-                    dot += qb[d] * p[d];
+                    dot += qb[d] * v[D * j + d];
                 }
-                [p[D + 1] * dot]
+                [dot]
             });
             let (qa, c) = (&q[a], &own[a]);
             let mut own_term = 0.0;
@@ -294,33 +309,38 @@ fn two_first<F: super::Form>(form: F, ctx: &Context) -> Stored {
     let nb = ctx.neighbours;
     let n = set.len();
     let dim = set.dim();
-    let stride = dim + 2;
-    let mut pairs = vec![0.0; stride * nb.pairs()];
+    let mut gradient = vec![0.0; dim * nb.pairs()];
+    let mut divergence = vec![0.0; dim * nb.pairs()];
     let mut own = vec![[0.0; 3]; n];
-    // Split the pair array at particle boundaries so each rayon task writes its own rows.
-    let mut rows: Vec<(&mut [f64], &mut [f64; 3], usize)> = Vec::with_capacity(n);
-    let mut rest: &mut [f64] = &mut pairs;
+    // Split the pair arrays at particle boundaries so each rayon task writes its own rows.
+    let mut rows = Vec::with_capacity(n);
+    let (mut g_rest, mut d_rest): (&mut [f64], &mut [f64]) = (&mut gradient, &mut divergence);
     for (a, o) in own.iter_mut().enumerate() {
-        let (row, tail) = rest.split_at_mut(stride * nb.of(a).len());
-        rows.push((row, o, a));
-        rest = tail;
+        let len = dim * nb.of(a).len();
+        let (g, g_tail) = g_rest.split_at_mut(len);
+        let (d, d_tail) = d_rest.split_at_mut(len);
+        rows.push((g, d, o, a));
+        (g_rest, d_rest) = (g_tail, d_tail);
     }
     use rayon::prelude::*;
-    rows.par_iter_mut().for_each(|(row, o, a)| {
+    rows.par_iter_mut().for_each(|(g, d, o, a)| {
         let a = *a;
         let mut c = [0.0; 3];
-        for (&b, p) in nb.of(a).iter().zip(row.chunks_exact_mut(stride)) {
+        for (j, &b) in nb.of(a).iter().enumerate() {
             let b = b as usize;
             let pair = Pair::new(set, a, b);
             let (w, v, u) = geometry_numbers(form, set, &pair, a, b);
-            p[..dim].copy_from_slice(&pair.rhat[..dim]);
-            p[dim] = w;
-            p[dim + 1] = v;
-            for d in 0..dim {
-                c[d] += u * pair.rhat[d];
+            for k in 0..dim {
+                g[dim * j + k] = w * pair.rhat[k];
+                d[dim * j + k] = v * pair.rhat[k];
+                c[k] += u * pair.rhat[k];
             }
         }
         **o = c;
     });
-    Stored::TwoFirst { pairs, own }
+    Stored::TwoFirst {
+        gradient,
+        divergence,
+        own,
+    }
 }
