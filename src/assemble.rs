@@ -52,7 +52,12 @@ pub struct TwoFirstFactors {
 
 /// C = diag(m_a c_v), the heat capacity in C dT/dt = L T.
 pub fn capacity(ctx: &Context) -> Vec<f64> {
-    ctx.set.mass.iter().map(|m| m * ctx.c_v).collect()
+    ctx.set
+        .mass
+        .iter()
+        .enumerate()
+        .map(|(a, m)| m * ctx.c_v.at(a))
+        .collect()
 }
 
 /// The matrix-free L T: m_a du_a/dt from the operator's rate (fast path), into `out`.

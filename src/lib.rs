@@ -29,6 +29,7 @@ pub mod neighbours;
 pub mod operator;
 pub mod output;
 pub mod particles;
+pub mod physics;
 pub mod plan;
 pub mod problem;
 pub mod run;

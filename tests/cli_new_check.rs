@@ -146,7 +146,7 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             "{name}: a fixture must be stable:\n{out}"
         );
 
-        // No fixture is monotone, on the reference path or with artificial conductivity, so
+        // No fixture is monotone (the model fixtures in fixtures/scenes/models are tested in tests/models.rs), on the reference path or with artificial conductivity, so
         // the cache is on for every explicit and RKL2 fixture and off for the implicit ones.
         let cache = out
             .lines()

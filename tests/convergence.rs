@@ -56,7 +56,7 @@ fn error_2fd(n: usize) -> f64 {
         neighbours: &pr.neighbours,
         kernel: KernelName::M4,
         conductivity: &cond,
-        c_v: 1.0,
+        c_v: sph_diffusion::physics::SpecificHeat::unit(),
         artificial: None,
     };
     let mut out = Rates::new(set.len());

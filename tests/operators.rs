@@ -110,7 +110,7 @@ proptest! {
             neighbours: &p.neighbours,
             kernel: c.kernel,
             conductivity: &k,
-            c_v: 1.0,
+            c_v: sph_diffusion::physics::SpecificHeat::unit(),
             artificial: c.artificial.then_some(ArtificialConductivity { alpha: 0.5, v_sig: 0.3 }),
         };
         let t = field_values(&p, c.seed);
@@ -397,7 +397,7 @@ fn azimuthal_tensor_conducts_along_phi_not_r() {
                 neighbours: &p.neighbours,
                 kernel,
                 conductivity: k,
-                c_v: 1.0,
+                c_v: sph_diffusion::physics::SpecificHeat::unit(),
                 artificial: None,
             };
             let mut out = Rates::new(set.len());

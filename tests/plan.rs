@@ -295,6 +295,8 @@ fn estimates_are_within_one_and_a_half_of_the_measured_memory_and_output() {
         std::fs::read_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes"))
             .unwrap()
             .flatten()
+            // Files only: the model scenes in fixtures/scenes/models are tests/models.rs's.
+            .filter(|e| e.path().extension().is_some_and(|x| x == "toml"))
             .map(|e| e.path().file_stem().unwrap().to_string_lossy().to_string())
             .filter(|n| n != "ring_n128")
             .collect();

@@ -31,7 +31,7 @@ impl ArtificialConductivity {
         let pair = Pair::new(set, a, b);
         let fbar = 0.5 * (form.dw(pair.r, set.h[a]) + form.dw(pair.r, set.h[b]));
         let rhobar = 0.5 * (set.rho[a] + set.rho[b]);
-        set.mass[b] * self.alpha * self.v_sig * ctx.c_v * diff * fbar / rhobar
+        set.mass[b] * self.alpha * self.v_sig * ctx.c_v.at(a) * diff * fbar / rhobar
     }
 
     pub(crate) fn add_reference<F: Form>(

@@ -58,6 +58,7 @@ use crate::error::{Error, Result};
 use crate::kernel::{with_kernel, Kernel, KernelName, Normalised};
 use crate::neighbours::NeighbourList;
 use crate::particles::{ParticleSet, PeriodicBox};
+use crate::physics::SpecificHeat;
 use crate::CodePath;
 use std::fmt;
 use std::str::FromStr;
@@ -212,8 +213,8 @@ pub struct Context<'a> {
     pub kernel: KernelName,
     /// K of every particle.
     pub conductivity: &'a Conductivity,
-    /// u = c_v T (the artificial-conductivity term diffuses u).
-    pub c_v: f64,
+    /// u = c_v T (the artificial-conductivity term diffuses u; the limiter bounds T).
+    pub c_v: &'a SpecificHeat,
     /// Price (2008) artificial conductivity, off unless a scene asks for it.
     pub artificial: Option<ArtificialConductivity>,
 }
@@ -231,7 +232,7 @@ impl<'a> Context<'a> {
             neighbours,
             kernel,
             conductivity,
-            c_v: 1.0,
+            c_v: SpecificHeat::unit(),
             artificial: None,
         }
     }
@@ -317,6 +318,11 @@ pub fn check(op: OperatorName, ctx: &Context) -> Result<()> {
             ctx.conductivity.tensor().len()
         )));
     }
+    if ctx.artificial.is_some() && ctx.c_v.uniform().is_none() {
+        return Err(Error::Operator(
+            "artificial conductivity diffuses u = c_v T with one c_v; it does not combine with a per-particle c_v (the radiation and dust models)".into(),
+        ));
+    }
     if op == OperatorName::Brookshaw && ctx.conductivity.scalar().is_none() {
         return Err(Error::Operator(
             "brookshaw is isotropic only: give a scalar conductivity, or use two_first_derivatives for anisotropic K".into(),
@@ -380,6 +386,23 @@ pub fn rate(
                 CodePath::Reference => ac.add_reference(ReferenceForm(kern), ctx, t, out),
                 CodePath::Fast => ac.add_fast(FastForm(kern), ctx, t, out),
             }
+        }
+    });
+    Ok(())
+}
+
+/// G_a = 1/(Ω_a ρ_a) Σ_b m_b (T_b − T_a) ∇_a W_ab(h_a), 2FD's first pass alone, into
+/// `out.gradient` (the radiation model's ∇E for R = |∇E|/(κρE)). K is not read.
+pub fn gradient(path: CodePath, ctx: &Context, t: &[f64], out: &mut Rates) -> Result<()> {
+    let n = check_field(ctx, t)?;
+    out.gradient.resize(n, [0.0; 3]);
+    with_kernel!(ctx.kernel, K => {
+        let kern = Normalised::<K>::new(ctx.set.dim());
+        match path {
+            CodePath::Reference => two_first_derivatives::gradient_reference(
+                ReferenceForm(kern), ctx, t, &mut out.gradient, &mut vec![0.0; n]),
+            CodePath::Fast => two_first_derivatives::gradient_fast(
+                FastForm(kern), ctx, t, &mut out.tables, &mut out.gradient),
         }
     });
     Ok(())

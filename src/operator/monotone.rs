@@ -40,6 +40,7 @@ use super::two_first_derivatives::{self, DivergenceLanes};
 use super::{Context, FastForm, Form, Rates, CHUNK};
 use crate::kernel::Kernel;
 use crate::lanes::{at, gather_sum_each, PairSink};
+use crate::physics::SpecificHeat;
 use multiversion::multiversion;
 use rayon::prelude::*;
 
@@ -279,7 +280,7 @@ pub(crate) fn reference<F: Form>(
             let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, &q[a], &q[b], a, b);
             *g = ta + tb;
         }
-        let (p, r) = start(c_v, dt, t, nl.of(a), a, row);
+        let (p, r) = start(c_v.at(a), dt, t, nl.of(a), a, row);
         particles.push(p);
         ratios[0].push(r);
     }
@@ -287,7 +288,8 @@ pub(crate) fn reference<F: Form>(
         let mut total = Pass::default();
         for a in 0..n {
             let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
-            let (r, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, &mut particles[a], old);
+            let (r, pass) =
+                pass_particle(c_v.at(a), dt, t, nl.of(a), a, row, &mut particles[a], old);
             new[a] = r;
             total = total.join(pass);
         }
@@ -403,7 +405,7 @@ fn keep_chunk<K: Kernel>(
         let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
         // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
         let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
-        let (p, r) = start(ctx.c_v, dt, t, nb, a, row);
+        let (p, r) = start(ctx.c_v.at(a), dt, t, nb, a, row);
         *o = Particle {
             unlimited: sa + sb,
             ..p
@@ -415,7 +417,7 @@ fn keep_chunk<K: Kernel>(
 #[allow(clippy::too_many_arguments)]
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
 fn pass_chunk(
-    c_v: f64,
+    c_v: &SpecificHeat,
     dt: f64,
     t: &[f64],
     nl: &crate::neighbours::NeighbourList,
@@ -430,7 +432,7 @@ fn pass_chunk(
     for (i, (p, r)) in particles.iter_mut().zip(new.iter_mut()).enumerate() {
         let a = first + i;
         let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
-        let (next, pass) = pass_particle(c_v, dt, t, nl.of(a), a, row, p, old);
+        let (next, pass) = pass_particle(c_v.at(a), dt, t, nl.of(a), a, row, p, old);
         *r = next;
         total = total.join(pass);
     }

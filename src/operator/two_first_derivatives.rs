@@ -119,20 +119,7 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
     let n = t.len();
     resize(out, n);
     let mut grad_abs = vec![0.0; n];
-    serial(&mut out.gradient, |a| {
-        let mut g = [0.0; 3];
-        for &b in ctx.neighbours.of(a) {
-            let b = b as usize;
-            let term = gradient_term(form, ctx, a, b, t[b] - t[a]);
-            for k in 0..3 {
-                g[k] += term[k];
-                grad_abs[a] += term[k].abs();
-            }
-        }
-        let s = 1.0 / (set.omega[a] * set.rho[a]);
-        grad_abs[a] *= s;
-        [g[0] * s, g[1] * s, g[2] * s]
-    });
+    gradient_reference(form, ctx, t, &mut out.gradient, &mut grad_abs);
     for a in 0..n {
         out.flux[a] = apply(&ctx.conductivity.tensor()[a], out.gradient[a]);
     }
@@ -163,6 +150,47 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
     out.magnitude = mag;
 }
 
+/// The reference gradient pass: G into `out`, and Σ_b |gradient terms|/(Ω_a ρ_a) (the scale
+/// of its round-off) into `grad_abs`.
+pub(crate) fn gradient_reference<F: Form>(
+    form: F,
+    ctx: &Context,
+    t: &[f64],
+    out: &mut [[f64; 3]],
+    grad_abs: &mut [f64],
+) {
+    let set = ctx.set;
+    serial(out, |a| {
+        let mut g = [0.0; 3];
+        for &b in ctx.neighbours.of(a) {
+            let b = b as usize;
+            let term = gradient_term(form, ctx, a, b, t[b] - t[a]);
+            for k in 0..3 {
+                g[k] += term[k];
+                grad_abs[a] += term[k].abs();
+            }
+        }
+        let s = 1.0 / (set.omega[a] * set.rho[a]);
+        grad_abs[a] *= s;
+        [g[0] * s, g[1] * s, g[2] * s]
+    });
+}
+
+/// The fast gradient pass alone: G into `out`.
+pub(crate) fn gradient_fast<K: Kernel>(
+    form: FastForm<K>,
+    ctx: &Context,
+    t: &[f64],
+    tables: &mut KernelTables,
+    out: &mut [[f64; 3]],
+) {
+    tables.fill(&form.0, &ctx.set.h);
+    let tab = &*tables;
+    parallel(out, |start, o| {
+        gradient_chunk(form.0, ctx, tab, t, start, o)
+    });
+}
+
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes,
 /// in three passes (gradient, flux, divergence).
 pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
@@ -186,11 +214,7 @@ pub(crate) fn gradient_and_flux_fast<K: Kernel>(
     resize(out, n);
     out.du_dt.resize(n, 0.0);
     let mut tables = std::mem::take(&mut out.tables);
-    tables.fill(&form.0, &ctx.set.h);
-    let tab = &tables;
-    parallel(&mut out.gradient, |start, o| {
-        gradient_chunk(form.0, ctx, tab, t, start, o)
-    });
+    gradient_fast(form, ctx, t, &mut tables, &mut out.gradient);
     let g = &out.gradient;
     parallel(&mut out.flux, |start, o| {
         for (i, qa) in o.iter_mut().enumerate() {

@@ -40,10 +40,7 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
         bytes: size,
         reason,
     };
-    let nonlinear = matches!(
-        scene.conductivity,
-        crate::scene::ConductivitySpec::PorousMedium { .. }
-    );
+    let nonlinear = scene.field_dependent_k();
     match scene.cache {
         CacheMode::Off => return off("operator.cache = off".into()),
         CacheMode::On => {

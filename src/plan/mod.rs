@@ -85,7 +85,7 @@ pub fn snapshot_field_names(scene: &Scene) -> Vec<(&'static str, usize)> {
         f.push(("grad_T", 3));
     }
     let domain = crate::particles::PeriodicBox::new(scene.dim, scene.lattice.lo, scene.lattice.hi);
-    let rho_cv = scene.rho0 * scene.c_v;
+    let rho_cv = scene.exact_rho_cv();
     if scene
         .problem
         .exact(scene.lattice.lo, 0.0, &domain, &scene.conductivity, rho_cv)
@@ -93,6 +93,17 @@ pub fn snapshot_field_names(scene: &Scene) -> Vec<(&'static str, usize)> {
     {
         f.extend([("T_exact", 1), ("error", 1)]);
     }
+    f.extend(match scene.model {
+        crate::physics::Model::Heat => vec![],
+        crate::physics::Model::Radiation(_) => vec![
+            ("E", 1),
+            ("xi", 1),
+            ("lambda", 1),
+            ("R", 1),
+            ("flux_ratio", 1),
+        ],
+        crate::physics::Model::Dust(_) => vec![("epsilon", 1), ("dust_coefficient", 1)],
+    });
     f
 }
 
@@ -519,7 +530,10 @@ pub fn wanted_step(scene: &Scene, stable: f64, to_output: f64) -> f64 {
         Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
         Stepper::Rkl2 => scene
             .dt
-            .unwrap_or_else(|| to_output.min(scene.t_end / crate::step::rkl2::DEFAULT_SUPER_STEPS))
+            .unwrap_or_else(|| {
+                let steps = crate::step::rkl2::default_super_steps(scene.field_dependent_k());
+                to_output.min(scene.t_end / steps)
+            })
             .min(crate::step::rkl2::max_super_step(stable)),
         // The scene validation makes dt required for the implicit stepper.
         Stepper::Implicit { .. } => scene.dt.unwrap_or(stable),

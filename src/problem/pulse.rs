@@ -92,10 +92,78 @@ pub fn exact(
     t0 + amplitude * peak * sum
 }
 
+/// Exact periodic Gaussian pulse under K = κ I (the radiation_diffusion pulse): with
+/// S = σ² + 4κt the blob factorises over the axes, T − T₀ = A Π_i (σ²/S)^½ Σ_n exp(−(y_i + n L_i)²/S),
+/// each axis summed over the images within √(C S) (C = [`LN_CUTOFF`]). Same arguments as
+/// [`exact`] without b.
+#[allow(clippy::too_many_arguments)]
+pub fn exact_isotropic(
+    x: [f64; 3],
+    t: f64,
+    t0: f64,
+    amplitude: f64,
+    sigma: f64,
+    kappa: f64,
+    box_lo: [f64; 3],
+    box_len: [f64; 3],
+    dim: usize,
+) -> f64 {
+    let s2 = sigma * sigma;
+    let s = s2 + 4.0 * kappa * t;
+    let reach = (LN_CUTOFF * s).sqrt();
+    let mut product = 1.0;
+    for i in 0..dim.min(3) {
+        let d = x[i] - (box_lo[i] + 0.5 * box_len[i]);
+        let lo = ((-reach - d) / box_len[i]).ceil() as i64;
+        let hi = ((reach - d) / box_len[i]).floor() as i64;
+        let images: f64 = (lo..=hi)
+            .map(|n| {
+                let y = d + n as f64 * box_len[i];
+                (-y * y / s).exp()
+            })
+            .sum();
+        product *= (s2 / s).sqrt() * images;
+    }
+    t0 + amplitude * product
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    #[test]
+    fn the_isotropic_pulse_is_the_field_aligned_one_in_1d_and_solves_the_heat_equation_in_2d() {
+        // 1D: K = κ x̂x̂ᵀ is κ I, so both formulas sum the same images (to a few ε).
+        for &t in &[0.0, 0.3, 3.0] {
+            for &x in &[-0.9, -0.2, 0.0, 0.45] {
+                let p = [x, 0.0, 0.0];
+                let a = exact_isotropic(p, t, 1.0, 0.5, 0.1, 0.01, LO, LEN, 1);
+                let b = exact(p, t, 1.0, 0.5, 0.1, 0.01, [1.0, 0.0, 0.0], LO, LEN, 1);
+                assert!((a - b).abs() < 8.0 * EPS * 1.5, "t {t} x {x}: {a} vs {b}");
+            }
+        }
+        // 2D: ∂T/∂t = κ∇²T by central differences (h = 1e-3, τ = 1e-3). Truncation: κh²/6·|∂⁴T|
+        // + τ²/6·|T_ttt| ≤ A(κh²/6·12/S² + τ²/6·κ³·120/S³) with S ≥ σ² = 0.01: ≈ 2e-4 A/… on
+        // this scale; round-off 8ε/h²·κ + 2ε/τ ≈ 1e-12. Bound 1e-3 of the rate scale A κ/S.
+        let (amp, sigma, kappa) = (0.5, 0.1, 0.01);
+        let (h, tau) = (1e-3, 1e-3);
+        let f = |x: f64, y: f64, t: f64| {
+            exact_isotropic([x, y, 0.0], t, 1.0, amp, sigma, kappa, LO, LEN, 2)
+        };
+        for &(x, y, t) in &[(0.05, -0.02, 0.2), (0.9, 0.95, 0.5), (-0.1, 0.12, 1.0)] {
+            let dt = (f(x, y, t + tau) - f(x, y, t - tau)) / (2.0 * tau);
+            let lap = (f(x + h, y, t) + f(x - h, y, t) + f(x, y + h, t) + f(x, y - h, t)
+                - 4.0 * f(x, y, t))
+                / (h * h);
+            let scale = amp * kappa / (sigma * sigma);
+            assert!(
+                (dt - kappa * lap).abs() < 1e-3 * scale,
+                "({x}, {y}, {t}): {dt} vs {}",
+                kappa * lap
+            );
+        }
+    }
 
     const EPS: f64 = f64::EPSILON;
     /// Cramér's inequality: |H_n(u)| e^{−u²/2} ≤ 1.086435 √(2ⁿ n!).

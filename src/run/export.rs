@@ -43,7 +43,7 @@ pub fn export_matrix(scene: &Scene, dir: &Path) -> Result<MatrixExport> {
     let sys = system(scene, &p, source);
     let k = sys.conductivity_at(&t0)?;
     let ctx = Context {
-        c_v: scene.c_v,
+        c_v: &sys.c_v,
         artificial: scene.artificial,
         ..Context::new(&p.set, &p.neighbours, scene.kernel, &k)
     };

@@ -16,7 +16,9 @@ mod system;
 pub use export::{export_matrix, MatrixExport};
 pub use snapshot::{checkpoint_path, earlier_outputs, pvd_path, snapshot_name};
 pub use summary::{errors, Summary};
-pub use system::{conductivity, initial_field, particles, setup_error, system};
+pub use system::{
+    check_initial_bounds, conductivity, initial_field, particles, setup_error, system,
+};
 
 use snapshot::Writer;
 use state::RunState;
@@ -28,8 +30,8 @@ use crate::error::{Error, Result};
 use crate::output::pvd::Collection;
 use crate::scene::Scene;
 use crate::setup::Prepared;
+use crate::step::check_finite;
 use crate::step::timestep::estimate;
-use crate::step::{check_finite, ConductivitySource};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -153,6 +155,7 @@ pub fn run_with_field(
     let n = set.len();
     let mut t = initial_field(scene, &p);
     check_finite(&t, 0.0, set, "initial T")?;
+    check_initial_bounds(scene, &p, &t)?;
     let mut sys = system(scene, &p, source);
     if admission.cache.on {
         sys.enable_cache(&t)?;
@@ -180,15 +183,11 @@ pub fn run_with_field(
         // The saved spectrum, so the resumed run takes exactly the uninterrupted run's steps.
         RunState::resume(&cp, &mut sys)
     } else {
-        let energy_abs: f64 = set
-            .mass
-            .iter()
-            .zip(&t)
-            .map(|(m, x)| m * scene.c_v * x.abs())
-            .sum();
+        let energy_abs = sys.energy_scale(&t);
         let spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
         let energy = (sys.energy(&t), energy_abs);
-        RunState::start(scene.every.min(scene.t_end), energy, &t, spectrum)
+        let range = sys.primary_range(&t);
+        RunState::start(scene.every.min(scene.t_end), energy, range, spectrum)
     };
     writer.count = state.snapshots;
     let fresh = !opts.resume;
@@ -218,7 +217,7 @@ pub fn run_with_field(
     // Time inside the steps of this process (a resumed run reports its own part).
     let mut stepping_seconds = 0.0;
     let (steps_before, time_before) = (state.steps, state.time);
-    let nonlinear = matches!(sys.conductivity, ConductivitySource::Nonlinear(_));
+    let nonlinear = sys.conductivity.depends_on_field();
     if let (Some(dt), true) = (scene.dt, stepping.is_explicit()) {
         let limit = dt_forward_euler(state.spectrum.radius);
         if dt > limit {
@@ -252,7 +251,8 @@ pub fn run_with_field(
         } else {
             state.time + dt
         };
-        state.record_step(dt, &t);
+        let range = sys.primary_range(&t);
+        state.record_step(dt, range);
         let time = state.time;
         check_finite(&t, time, set, "T")?;
         // A diffusion operator never increases Σ m (T − mean)²; if it does, a growing mode is
@@ -274,7 +274,7 @@ pub fn run_with_field(
             growth_reported = true;
         }
         prev_variance = now;
-        let (lo, hi) = state::minmax(&t);
+        let (lo, hi) = range;
         (opts.progress)(&Progress {
             time,
             t_end: scene.t_end,

@@ -76,7 +76,12 @@ impl Writer<'_> {
                 FieldData::Integer(set.id.iter().map(|&i| i as i64).collect()),
             ),
         ];
-        let rho_cv = self.scene.rho0 * self.scene.c_v;
+        let rho_cv = self.scene.exact_rho_cv();
+        let model = self.scene.model;
+        let primary = sys.primary(t);
+        for (name, values) in sys.model_fields(t)? {
+            fields.push(scalar(name, &values));
+        }
         let exact: Option<Vec<f64>> = (0..n)
             .map(|a| {
                 self.scene.problem.exact(
@@ -89,8 +94,13 @@ impl Writer<'_> {
             })
             .collect();
         if let Some(ex) = exact {
-            let err: Vec<f64> = t.iter().zip(&ex).map(|(a, b)| a - b).collect();
-            fields.push(scalar("T_exact", &ex));
+            let err: Vec<f64> = primary.iter().zip(&ex).map(|(a, b)| a - b).collect();
+            let exact_name = match model {
+                crate::physics::Model::Heat => "T_exact",
+                crate::physics::Model::Radiation(_) => "E_exact",
+                crate::physics::Model::Dust(_) => "epsilon_exact",
+            };
+            fields.push(scalar(exact_name, &ex));
             fields.push(scalar("error", &err));
         }
         if sys.rates.du_dt.len() == n {

@@ -35,7 +35,12 @@ pub(super) struct RunState {
 
 impl RunState {
     /// The state of a run about to take its first step.
-    pub fn start(next_output: f64, energy: (f64, f64), t: &[f64], spectrum: Spectrum) -> Self {
+    pub fn start(
+        next_output: f64,
+        energy: (f64, f64),
+        range: (f64, f64),
+        spectrum: Spectrum,
+    ) -> Self {
         RunState {
             time: 0.0,
             steps: 0,
@@ -43,7 +48,7 @@ impl RunState {
             linear_iterations: 0,
             next_output,
             dt_range: (f64::INFINITY, 0.0),
-            field_range: minmax(t),
+            field_range: range,
             energy_initial: energy.0,
             energy_abs: energy.1,
             spectrum,
@@ -93,19 +98,10 @@ impl RunState {
         }
     }
 
-    /// Records a step of `dt` that ended with field `t`.
-    pub fn record_step(&mut self, dt: f64, t: &[f64]) {
+    /// Records a step of `dt` that ended with the reported field in (`lo`, `hi`).
+    pub fn record_step(&mut self, dt: f64, (lo, hi): (f64, f64)) {
         self.steps += 1;
         self.dt_range = (self.dt_range.0.min(dt), self.dt_range.1.max(dt));
-        let (lo, hi) = minmax(t);
         self.field_range = (self.field_range.0.min(lo), self.field_range.1.max(hi));
     }
-}
-
-/// (min, max) of `t`.
-pub(super) fn minmax(t: &[f64]) -> (f64, f64) {
-    t.iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-            (lo.min(x), hi.max(x))
-        })
 }

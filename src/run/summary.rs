@@ -20,6 +20,9 @@ pub struct Summary {
     pub name: String,
     /// Problem preset.
     pub problem: String,
+    /// `[physics] model`: heat | radiation | dust (`field_min`, `field_max` and the errors are
+    /// those of T, E or ε).
+    pub model: String,
     /// Dimension.
     pub dim: usize,
     /// Particle count.
@@ -73,6 +76,14 @@ pub struct Summary {
     /// Loops: κ_∥ / κ_⊥,eff.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kappa_ratio: Option<f64>,
+    /// Radiation: the largest |F|/(cE) = λ(R) R over every rate evaluation of the run (this
+    /// process's part of a resumed run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flux_ratio_max: Option<f64>,
+    /// radiation_front: the largest distance from the centre at which E exceeds
+    /// cold + 10⁻³ (hot − cold), at t_end.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub front_radius: Option<f64>,
     /// Spectral radius estimate of dT/dt = A T at the start.
     pub spectral_radius: Option<f64>,
     /// Largest eigenvalue estimate (> 0: growing modes).
@@ -180,6 +191,7 @@ pub(super) fn summarise(
         schema_version: 1,
         name: scene.name.clone(),
         problem: scene.problem.name().into(),
+        model: scene.model.name().into(),
         dim: scene.dim,
         n_particles: set.len(),
         neighbours_mean: p.neighbours.mean_count(),
@@ -209,6 +221,8 @@ pub(super) fn summarise(
         e_leak: leak.map(|l| l.0).and_then(finite),
         e_leak_abs: leak.map(|l| l.1).and_then(finite),
         kappa_ratio: loops_ratio(scene, set, t, time).and_then(finite),
+        flux_ratio_max: sys.flux_ratio_max,
+        front_radius: front_radius(scene, set, t),
         spectral_radius: finite(first.radius),
         lambda_max: finite(first.lambda_max),
         dt_stable: finite(dt_forward_euler(first.radius)),
@@ -234,16 +248,17 @@ pub(super) fn summarise(
     }
 }
 
-/// Error norms of `t` against the scene's reference at `time`.
+/// Error norms of the reported field (T, E or ε) of `t` against the scene's reference at
+/// `time`.
 pub fn errors(scene: &Scene, set: &ParticleSet, t: &[f64], time: f64) -> Option<(f64, f64, f64)> {
-    let rho_cv = scene.rho0 * scene.c_v;
+    let rho_cv = scene.exact_rho_cv();
     let (mut s1, mut s2, mut vol, mut linf) = (0.0, 0.0, 0.0, 0.0f64);
     for a in 0..set.len() {
         let x = set.position(a);
         let r = scene
             .problem
             .error_reference(x, time, &set.domain, &scene.conductivity, rho_cv)?;
-        let e = t[a] - r;
+        let e = scene.model.primary(set.rho[a], t[a]) - r;
         let v = set.volume(a);
         s1 += v * e.abs();
         s2 += v * e * e;
@@ -259,12 +274,36 @@ pub(super) fn paper_dt(scene: &Scene, p: &Prepared, sys: &Diffusion, t: &[f64]) 
     let set = &p.set;
     let mut worst = f64::INFINITY;
     for a in 0..set.len() {
-        let kmax = crate::conductivity::eigenvalues(&k.tensor()[a])[2] / (set.rho[a] * scene.c_v);
+        let kmax =
+            crate::conductivity::eigenvalues(&k.tensor()[a])[2] / (set.rho[a] * sys.c_v.at(a));
         if kmax > 0.0 {
             worst = worst.min(set.h[a] * set.h[a] / kmax);
         }
     }
     Some(paper_coefficient(scene.operator, scene.dim) * worst)
+}
+
+/// radiation_front: the largest |x − c| where E > cold + 10⁻³ (hot − cold).
+pub fn front_radius(scene: &Scene, set: &ParticleSet, t: &[f64]) -> Option<f64> {
+    let ProblemSpec::RadiationFront { hot, cold, .. } = scene.problem else {
+        return None;
+    };
+    let threshold = cold + 1e-3 * (hot - cold);
+    let centre: Vec<f64> = (0..set.dim())
+        .map(|i| set.domain.lo[i] + 0.5 * set.domain.len[i])
+        .collect();
+    Some(
+        (0..set.len())
+            .filter(|&a| t[a] > threshold)
+            .map(|a| {
+                let x = set.position(a);
+                (0..set.dim())
+                    .map(|i| (x[i] - centre[i]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max),
+    )
 }
 
 fn loops_ratio(scene: &Scene, set: &ParticleSet, t: &[f64], time: f64) -> Option<f64> {

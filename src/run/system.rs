@@ -2,6 +2,7 @@
 
 use crate::conductivity::{Conductivity, NonlinearK};
 use crate::error::{Error, Result};
+use crate::physics::Model;
 use crate::scene::{ConductivitySpec, Scene};
 use crate::setup::{prepare, Prepared};
 use crate::step::{ConductivitySource, Diffusion};
@@ -51,19 +52,61 @@ pub fn setup_error(scene: &Scene, e: Error) -> Error {
 /// T at t = 0 on the prepared particles.
 pub fn initial_field(scene: &Scene, p: &Prepared) -> Vec<f64> {
     if let Some(t0) = p.set.field("T0") {
-        return t0.to_vec();
+        // The column holds the model's reported field (T, E or ε).
+        return t0
+            .iter()
+            .zip(&p.set.rho)
+            .map(|(&v, &rho)| scene.model.field(rho, v))
+            .collect();
     }
-    let rho_cv = scene.rho0 * scene.c_v;
+    let rho_cv = scene.exact_rho_cv();
     (0..p.set.len())
         .map(|a| {
-            scene.problem.initial(
+            let value = scene.problem.initial(
                 p.set.position(a),
                 &p.set.domain,
                 &scene.conductivity,
                 rho_cv,
-            )
+            );
+            scene.model.field(p.set.rho[a], value)
         })
         .collect()
+}
+
+/// Refuses an initial field outside the model's range: E < 0 for radiation, ε outside [0, 1]
+/// for dust (bad input at the key that gave the field).
+pub fn check_initial_bounds(scene: &Scene, p: &Prepared, t: &[f64]) -> Result<()> {
+    let (lo, hi, what) = match scene.model {
+        Model::Heat => return Ok(()),
+        Model::Radiation(_) => (
+            0.0,
+            f64::INFINITY,
+            "the radiation energy density E must be ≥ 0",
+        ),
+        Model::Dust(_) => (0.0, 1.0, "the dust fraction ε must be in [0, 1]"),
+    };
+    let set = &p.set;
+    let Some(a) = (0..set.len()).find(|&a| {
+        let v = scene.model.primary(set.rho[a], t[a]);
+        !(lo..=hi).contains(&v)
+    }) else {
+        return Ok(());
+    };
+    let (section, key) = if set.field("T0").is_some() {
+        ("particles", "file")
+    } else {
+        ("initial", "expression")
+    };
+    Err(Error::Scene(scene.error(
+        section,
+        key,
+        format!(
+            "{what}; particle {a} at {:?} has {} = {:e}",
+            &set.position(a)[..scene.dim],
+            scene.model.primary_name(),
+            scene.model.primary(set.rho[a], t[a])
+        ),
+    )))
 }
 
 /// Builds the conductivity of a scene on its particles.
@@ -71,6 +114,11 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
     let set = &p.set;
     let n = set.len();
     let dim = scene.dim;
+    match scene.model {
+        Model::Heat => {}
+        Model::Radiation(r) => return Ok(ConductivitySource::Radiation(r)),
+        Model::Dust(d) => return Ok(ConductivitySource::Dust(d)),
+    }
     Ok(match scene.conductivity {
         ConductivitySpec::PorousMedium { eta } => {
             ConductivitySource::Nonlinear(NonlinearK::PorousMedium { eta })
@@ -137,6 +185,8 @@ pub fn system<'a>(scene: &Scene, p: &'a Prepared, source: ConductivitySource) ->
         scene.c_v,
         scene.artificial,
     );
+    sys.c_v = scene.model.specific_heat(&p.set, scene.c_v);
+    sys.model = scene.model;
     sys.monotone = scene.monotone;
     sys.limiter_passes = scene.limiter_passes;
     sys

@@ -12,7 +12,8 @@ pub struct SceneFile {
     pub name: String,
     /// 1, 2 or 3.
     pub dim: usize,
-    /// sine | slab | gaussian_pulse | ring | loops | barenblatt | custom.
+    /// sine | slab | gaussian_pulse | ring | loops | barenblatt | radiation_diffusion |
+    /// radiation_front | dust_diffusion | custom.
     pub problem: String,
     /// `[particles]`.
     #[serde(default)]
@@ -65,8 +66,30 @@ pub struct ParticlesSection {
 pub struct PhysicsSection {
     /// Target density.
     pub rho0: Option<f64>,
-    /// u = c_v T.
+    /// u = c_v T (heat only).
     pub c_v: Option<f64>,
+    /// heat | radiation | dust (the radiation_* and dust_diffusion problems imply theirs).
+    pub model: Option<String>,
+    /// Radiation: the speed of light in the scene's units (required).
+    pub c: Option<f64>,
+    /// Radiation: κ₀ of κ = κ₀ ρ^a T_r^b.
+    pub kappa: Option<f64>,
+    /// Radiation: a, the opacity's exponent of ρ.
+    pub kappa_rho_exponent: Option<f64>,
+    /// Radiation: b, the opacity's exponent of T_r = (E/a_rad)^¼.
+    pub kappa_t_exponent: Option<f64>,
+    /// Radiation: a_rad in E = a_rad T_r⁴.
+    pub a_rad: Option<f64>,
+    /// Radiation: levermore_pomraning | none (λ = 1/3).
+    pub limiter: Option<String>,
+    /// Dust: the gas sound speed c_s.
+    pub c_s: Option<f64>,
+    /// Dust: a constant stopping time t_s.
+    pub stopping_time: Option<f64>,
+    /// Dust: intrinsic grain density (Epstein t_s = ρ_grain s_grain/(ρ c_s)).
+    pub grain_density: Option<f64>,
+    /// Dust: grain size (Epstein).
+    pub grain_size: Option<f64>,
 }
 
 /// `[kernel]`.
@@ -131,6 +154,29 @@ pub struct ConductivitySection {
     pub artificial_conductivity: Option<ArtificialSection>,
 }
 
+impl ConductivitySection {
+    /// The first key written in this section, if any.
+    pub fn given_key(&self) -> Option<&'static str> {
+        [
+            ("k", self.k.is_some()),
+            ("k_expression", self.k_expression.is_some()),
+            ("tensor_expression", self.tensor_expression.is_some()),
+            ("kappa_parallel", self.kappa_parallel.is_some()),
+            ("kappa_perp", self.kappa_perp.is_some()),
+            ("angle_deg", self.angle_deg.is_some()),
+            ("tensor", self.tensor.is_some()),
+            ("eta", self.eta.is_some()),
+            ("mean", self.mean.is_some()),
+            (
+                "artificial_conductivity",
+                self.artificial_conductivity.is_some(),
+            ),
+        ]
+        .into_iter()
+        .find_map(|(k, given)| given.then_some(k))
+    }
+}
+
 /// `[initial]`: preset parameters.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -141,7 +187,7 @@ pub struct InitialSection {
     pub amplitude: Option<f64>,
     /// Whole waves per box length along each axis (sine).
     pub wave: Option<Vec<i64>>,
-    /// plane | product (sine).
+    /// plane | product (sine, radiation_diffusion), or pulse (radiation_diffusion).
     pub form: Option<String>,
     /// Width σ (gaussian_pulse, loops).
     pub sigma: Option<f64>,
@@ -149,6 +195,12 @@ pub struct InitialSection {
     pub r0: Option<f64>,
     /// Barenblatt A.
     pub a: Option<f64>,
+    /// dust_diffusion: the peak dust fraction at t = 0, in (0, 1].
+    pub epsilon0: Option<f64>,
+    /// radiation_front: E inside the hot region.
+    pub hot: Option<f64>,
+    /// radiation_front: E of the cold medium.
+    pub cold: Option<f64>,
     /// Barenblatt B (the time shift s(0)).
     pub b: Option<f64>,
     /// `custom`: T(x, y, z, r) at t = 0.

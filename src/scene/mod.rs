@@ -7,6 +7,7 @@
 
 pub mod file;
 mod locate;
+mod model;
 pub mod particle_file;
 pub mod presets;
 pub mod problem_spec;
@@ -155,8 +156,10 @@ pub struct Scene {
     pub artificial: Option<ArtificialConductivity>,
     /// ρ₀.
     pub rho0: f64,
-    /// c_v.
+    /// c_v (heat; the other models derive theirs per particle).
     pub c_v: f64,
+    /// What the scene models: heat, radiation or dust.
+    pub model: crate::physics::Model,
     /// Stepper.
     pub stepper: Stepper,
     /// End time.
@@ -178,6 +181,21 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// ρ c_v of the field the exact solutions describe: ρ₀ c_v for heat, 1 for radiation and
+    /// dust (ρ_a c_v,a = 1 for E; ε diffuses with η = t_s c_s² at constant ρ).
+    pub fn exact_rho_cv(&self) -> f64 {
+        match self.model {
+            crate::physics::Model::Heat => self.rho0 * self.c_v,
+            _ => 1.0,
+        }
+    }
+
+    /// Whether K changes with the field: K(T), or a radiation or dust model.
+    pub fn field_dependent_k(&self) -> bool {
+        matches!(self.conductivity, ConductivitySpec::PorousMedium { .. })
+            || self.model != crate::physics::Model::Heat
+    }
+
     /// An error at `section.key` of the scene's file (its line when the key is written).
     pub fn error(&self, section: &str, key: &str, message: impl Into<String>) -> SceneError {
         Reporter {

@@ -9,6 +9,9 @@
 //! | ring | 2 | [−1, 1]² | κ_∥ φ̂φ̂ᵀ, κ_∥ = 0.01, κ_⊥ = 0 | 200 |
 //! | loops | 2 | [−1, 1]² | κ_∥ φ̂φ̂ᵀ, κ_∥ = 1, κ_⊥ = 0 | 1 |
 //! | barenblatt | 1–3 | [−1, 1]^ν | η T, η = 1 | front from 0.3 to 0.8 |
+//! | radiation_diffusion | 1–3 | [0, 1]^ν | radiation, c = given, κ = 100 | 3 |
+//! | radiation_front | 1–3 | [−1, 1]^ν | radiation, c = given, κ = 1 | 0.5 |
+//! | dust_diffusion | 1–3 | [−1, 1]^ν | dust, ε t_s, t_s = c_s = 1 | front from 0.3 to 0.8 |
 
 use super::file::{ConductivitySection, InitialSection};
 use super::{ConductivitySpec, ProblemSpec, Reporter, SceneError};
@@ -29,12 +32,18 @@ pub enum Preset {
     Loops,
     /// Porous-medium Barenblatt solution.
     Barenblatt,
+    /// Radiation in the optically thick limit: a sine mode or a Gaussian pulse.
+    RadiationDiffusion,
+    /// A hot region radiating into an optically thin medium.
+    RadiationFront,
+    /// The self-similar spreading of a dust fraction (porous medium, m = 2).
+    DustDiffusion,
     /// Initial field, K and (optionally) the exact solution from expressions or a file.
     Custom,
 }
 
 /// Every preset name, for messages.
-pub const NAMES: &str = "sine, slab, gaussian_pulse, ring, loops, barenblatt, custom";
+pub const NAMES: &str = "sine, slab, gaussian_pulse, ring, loops, barenblatt, radiation_diffusion, radiation_front, dust_diffusion, custom";
 
 impl Preset {
     /// The preset for `name` in `dim` dimensions, or why not.
@@ -49,6 +58,9 @@ impl Preset {
             "ring" => Preset::Ring,
             "loops" => Preset::Loops,
             "barenblatt" => Preset::Barenblatt,
+            "radiation_diffusion" => Preset::RadiationDiffusion,
+            "radiation_front" => Preset::RadiationFront,
+            "dust_diffusion" => Preset::DustDiffusion,
             "custom" => Preset::Custom,
             _ => return Err(format!("unknown problem `{name}`; expected one of {NAMES}")),
         };
@@ -69,6 +81,9 @@ impl Preset {
             Preset::Ring => "ring",
             Preset::Loops => "loops",
             Preset::Barenblatt => "barenblatt",
+            Preset::RadiationDiffusion => "radiation_diffusion",
+            Preset::RadiationFront => "radiation_front",
+            Preset::DustDiffusion => "dust_diffusion",
             Preset::Custom => "custom",
         }
     }
@@ -82,7 +97,7 @@ impl Preset {
     pub fn n(self, dim: usize) -> usize {
         match (self, dim) {
             (_, 1) => 128,
-            (Preset::Sine, 3) | (Preset::GaussianPulse, 3) | (Preset::Barenblatt, 3) => 24,
+            (_, 3) if self != Preset::Slab => 24,
             (Preset::Slab, 3) => 48,
             _ => 64,
         }
@@ -91,7 +106,7 @@ impl Preset {
     /// Default box.
     pub fn domain(self, dim: usize) -> Vec<[f64; 2]> {
         match self {
-            Preset::Sine => vec![[0.0, 1.0]; dim],
+            Preset::Sine | Preset::RadiationDiffusion => vec![[0.0, 1.0]; dim],
             Preset::Slab => {
                 let mut b = vec![[-0.25, 0.25]; dim];
                 b[0] = [-1.0, 1.0];
@@ -109,6 +124,10 @@ impl Preset {
             Preset::GaussianPulse | Preset::Loops => 1.0,
             Preset::Ring => 200.0,
             Preset::Custom => 1.0,
+            Preset::RadiationDiffusion => 3.0,
+            Preset::RadiationFront => 0.5,
+            // The front's travel depends on ε₀: resolve.rs takes it from the problem.
+            Preset::DustDiffusion => 1.0,
             Preset::Barenblatt => {
                 let nu = dim as f64;
                 (0.8f64.powf(nu + 2.0) - 0.3f64.powf(nu + 2.0)) / (2.0 * (nu + 2.0))
@@ -168,7 +187,12 @@ impl Preset {
             ));
         }
         let (kpar_default, kperp_default) = match self {
-            Preset::Sine | Preset::Custom => (1.0, 1.0),
+            // The models' K comes from [physics]; resolve.rs never asks these for one.
+            Preset::Sine
+            | Preset::Custom
+            | Preset::RadiationDiffusion
+            | Preset::RadiationFront
+            | Preset::DustDiffusion => (1.0, 1.0),
             Preset::Slab | Preset::GaussianPulse | Preset::Ring => (0.01, 0.0),
             Preset::Loops => (1.0, 0.0),
             Preset::Barenblatt => {
@@ -240,7 +264,96 @@ impl Preset {
                 ))
             }
         };
+        if !matches!(self, Preset::RadiationFront) {
+            unused("hot", i.hot.is_some())?;
+            unused("cold", i.cold.is_some())?;
+        }
+        if self != Preset::DustDiffusion {
+            unused("epsilon0", i.epsilon0.is_some())?;
+        }
         match self {
+            Preset::RadiationDiffusion if i.form.as_deref() == Some("pulse") => {
+                unused("wave", i.wave.is_some())?;
+                unused("r0", i.r0.is_some())?;
+                Ok(ProblemSpec::RadiationDiffusion(Box::new(
+                    ProblemSpec::IsotropicPulse {
+                        mean: positive("mean", i.mean.unwrap_or(1.0))?,
+                        amplitude: positive("amplitude", i.amplitude.unwrap_or(0.1))?,
+                        sigma: positive("sigma", i.sigma.unwrap_or(0.1))?,
+                    },
+                )))
+            }
+            Preset::RadiationDiffusion => {
+                let defaults = InitialSection {
+                    mean: Some(i.mean.unwrap_or(1.0)),
+                    amplitude: Some(i.amplitude.unwrap_or(0.1)),
+                    ..i.clone()
+                };
+                let mode = Preset::Sine.problem(&defaults, k, dim, r)?;
+                if let ProblemSpec::Sine {
+                    mean, amplitude, ..
+                } = mode
+                {
+                    if amplitude.abs() > mean {
+                        return Err(r.err(
+                            "initial",
+                            "amplitude",
+                            format!(
+                                "|amplitude| = {} exceeds mean = {mean}: E would be negative",
+                                amplitude.abs()
+                            ),
+                        ));
+                    }
+                }
+                Ok(ProblemSpec::RadiationDiffusion(Box::new(mode)))
+            }
+            Preset::RadiationFront => {
+                for (key, given) in [
+                    ("mean", i.mean.is_some()),
+                    ("amplitude", i.amplitude.is_some()),
+                    ("wave", i.wave.is_some()),
+                    ("form", i.form.is_some()),
+                ] {
+                    unused(key, given)?;
+                }
+                let hot = positive("hot", i.hot.unwrap_or(1.0))?;
+                let cold = positive("cold", i.cold.unwrap_or(1e-6))?;
+                if cold >= hot {
+                    return Err(r.err(
+                        "initial",
+                        "cold",
+                        format!("must be below hot = {hot}, got {cold}"),
+                    ));
+                }
+                Ok(ProblemSpec::RadiationFront {
+                    hot,
+                    cold,
+                    r0: positive("r0", i.r0.unwrap_or(0.2))?,
+                    sigma: positive("sigma", i.sigma.unwrap_or(0.02))?,
+                })
+            }
+            Preset::DustDiffusion => {
+                for (key, given) in [
+                    ("mean", i.mean.is_some()),
+                    ("amplitude", i.amplitude.is_some()),
+                    ("a", i.a.is_some()),
+                    ("b", i.b.is_some()),
+                ] {
+                    unused(key, given)?;
+                }
+                let eps0 = i.epsilon0.unwrap_or(0.5);
+                if !(eps0 > 0.0 && eps0 <= 1.0) {
+                    return Err(r.err(
+                        "initial",
+                        "epsilon0",
+                        format!("is a dust fraction: must be in (0, 1], got {eps0}"),
+                    ));
+                }
+                Ok(ProblemSpec::DustDiffusion {
+                    epsilon0: eps0,
+                    r0: positive("r0", i.r0.unwrap_or(0.3))?,
+                })
+            }
             Preset::Sine => {
                 unused("sigma", i.sigma.is_some())?;
                 unused("r0", i.r0.is_some())?;

@@ -57,6 +57,22 @@ pub fn direction(angle_deg: f64, dim: usize) -> [f64; 3] {
     [c, s, 0.0]
 }
 
+/// The Barenblatt (A, B) of a dust fraction with peak ε₀ and front r₀ at t = 0: from
+/// ε₀ = A B^(−ν/(ν+2)) and r₀² = A B^(2/(ν+2)), B = r₀²/ε₀ and A = ε₀ B^(ν/(ν+2)).
+pub fn dust_barenblatt(epsilon0: f64, r0: f64, dim: usize) -> (f64, f64) {
+    let nu = dim as f64;
+    let b = r0 * r0 / epsilon0;
+    (epsilon0 * b.powf(nu / (nu + 2.0)), b)
+}
+
+/// |x − c| for the box centre c, on the first `dim` axes.
+fn centre_distance(x: [f64; 3], domain: &PeriodicBox) -> f64 {
+    (0..domain.dim)
+        .map(|i| (x[i] - (domain.lo[i] + 0.5 * domain.len[i])).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// A preset with its parameters resolved.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ProblemSpec {
@@ -98,6 +114,36 @@ pub enum ProblemSpec {
         /// B = s(0).
         b: f64,
     },
+    /// Radiation in the optically thick limit: its sine mode or [`Self::IsotropicPulse`],
+    /// exact for the linear diffusion with D = c/(3κρ).
+    RadiationDiffusion(Box<ProblemSpec>),
+    /// T = mean + A exp(−|x − c|²/σ²) under K = k I (the radiation pulse).
+    IsotropicPulse {
+        /// Background.
+        mean: f64,
+        /// Peak above background.
+        amplitude: f64,
+        /// Width.
+        sigma: f64,
+    },
+    /// E = cold + (hot − cold)(1 − tanh((r − r₀)/σ))/2 about the box centre; no exact solution.
+    RadiationFront {
+        /// E inside.
+        hot: f64,
+        /// E of the medium.
+        cold: f64,
+        /// Radius of the hot region.
+        r0: f64,
+        /// Width of its edge.
+        sigma: f64,
+    },
+    /// The dust fraction's Barenblatt solution (m = 2) with η = t_s c_s².
+    DustDiffusion {
+        /// The peak ε at t = 0.
+        epsilon0: f64,
+        /// The front radius at t = 0.
+        r0: f64,
+    },
     /// From expressions (or the particle file's T column).
     Custom {
         /// T(x) at t = 0 (None when the particle file gives T).
@@ -117,6 +163,10 @@ impl ProblemSpec {
             ProblemSpec::Ring => "ring",
             ProblemSpec::Loops { .. } => "loops",
             ProblemSpec::Barenblatt { .. } => "barenblatt",
+            ProblemSpec::RadiationDiffusion(_) => "radiation_diffusion",
+            ProblemSpec::IsotropicPulse { .. } => "isotropic_pulse",
+            ProblemSpec::RadiationFront { .. } => "radiation_front",
+            ProblemSpec::DustDiffusion { .. } => "dust_diffusion",
             ProblemSpec::Custom { .. } => "custom",
         }
     }
@@ -133,6 +183,15 @@ impl ProblemSpec {
             ProblemSpec::Slab => slab::initial(x[0]),
             ProblemSpec::Ring => ring::initial(x),
             ProblemSpec::Loops { r0, sigma } => loops::initial(x, *r0, *sigma),
+            ProblemSpec::RadiationFront {
+                hot,
+                cold,
+                r0,
+                sigma,
+            } => {
+                let r = centre_distance(x, domain);
+                cold + (hot - cold) * 0.5 * (1.0 - ((r - r0) / sigma).tanh())
+            }
             // A particle file's T column replaces this (see run.rs); NaN marks "not given".
             ProblemSpec::Custom { initial, .. } => {
                 initial.as_ref().map_or(f64::NAN, |e| e.eval(x, 0.0))
@@ -155,6 +214,36 @@ impl ProblemSpec {
         let dim = domain.dim;
         Some(match *self {
             ProblemSpec::Custom { ref exact, .. } => exact.as_ref()?.eval(x, t),
+            ProblemSpec::RadiationDiffusion(ref mode) => mode.exact(x, t, domain, k, rho_cv)?,
+            ProblemSpec::RadiationFront { .. } => return None,
+            ProblemSpec::IsotropicPulse {
+                mean,
+                amplitude,
+                sigma,
+            } => {
+                let ConductivitySpec::Isotropic(kappa) = *k else {
+                    return None;
+                };
+                pulse::exact_isotropic(
+                    x,
+                    t / rho_cv,
+                    mean,
+                    amplitude,
+                    sigma,
+                    kappa,
+                    domain.lo,
+                    domain.len,
+                    dim,
+                )
+            }
+            ProblemSpec::DustDiffusion { epsilon0, r0 } => {
+                let ConductivitySpec::PorousMedium { eta } = *k else {
+                    return None;
+                };
+                let (a, b) = dust_barenblatt(epsilon0, r0, dim);
+                let r = centre_distance(x, domain);
+                barenblatt::exact(r, t / rho_cv, eta, a, b, dim)
+            }
             ProblemSpec::Sine {
                 mean,
                 amplitude,

@@ -27,9 +27,27 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
     }
     let rho0 = positive(r, "physics", "rho0", raw.physics.rho0.unwrap_or(1.0))?;
     let c_v = positive(r, "physics", "c_v", raw.physics.c_v.unwrap_or(1.0))?;
+    let model = super::model::model(raw, r, preset)?;
     let (lattice, domain) = particles(&raw.particles, r, preset, dim, rho0)?;
     let (kernel, hfact, operator, path) = kernel_and_operator(raw, r)?;
-    let (conductivity, mean, artificial) = conductivity(raw, r, preset, dim)?;
+    let (conductivity, mean, artificial) = match super::model::equivalent_conductivity(&model, rho0)
+    {
+        None => conductivity(raw, r, preset, dim)?,
+        Some(k) => {
+            if let Some(key) = raw.conductivity.given_key() {
+                return Err(r.err(
+                    "conductivity",
+                    key,
+                    format!(
+                        "the {} model sets its own coefficient ({}); [conductivity] does not apply",
+                        model.name(),
+                        model.coefficient_text()
+                    ),
+                ));
+            }
+            (k, Mean::Arithmetic, None)
+        }
+    };
     let isotropic = is_isotropic(&conductivity, dim);
     if operator == OperatorName::Brookshaw && !isotropic {
         return Err(r.err(
@@ -40,9 +58,22 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
     }
     let (problem, particle_file) = initial(raw, r, preset, &conductivity, dim, &domain)?;
     let stepper = stepper(&raw.time, r, operator, isotropic)?;
-    let (monotone, limiter_passes) =
-        monotone(&raw.operator, r, operator, artificial.is_some(), stepper)?;
-    let nonlinear = matches!(conductivity, ConductivitySpec::PorousMedium { .. });
+    // Dust is monotone by default where the limiter applies: unlimited 2FD takes ε below 0 at a
+    // coarse front (−0.026 on the 16³ dust_diffusion_3d), the limited stages keep 0 ≤ ε ≤ 1.
+    let default_monotone = matches!(model, crate::physics::Model::Dust(_))
+        && crate::operator::has_monotone_form(operator)
+        && matches!(stepper, Stepper::Explicit(_))
+        && artificial.is_none();
+    let (monotone, limiter_passes) = monotone(
+        &raw.operator,
+        r,
+        operator,
+        artificial.is_some(),
+        stepper,
+        default_monotone,
+    )?;
+    let nonlinear = matches!(conductivity, ConductivitySpec::PorousMedium { .. })
+        || model != crate::physics::Model::Heat;
     let cache = cache(
         &raw.operator,
         r,
@@ -53,7 +84,17 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         artificial.is_some(),
     )?;
     let t = &raw.time;
-    let t_end = positive(r, "time", "t_end", t.t_end.unwrap_or(preset.t_end(dim)))?;
+    let default_t_end = match (&problem, &conductivity) {
+        // The dust front's travel from r₀ to 0.8 depends on ε₀ and η.
+        (ProblemSpec::DustDiffusion { epsilon0, r0 }, ConductivitySpec::PorousMedium { eta }) => {
+            let (a, b) = super::problem_spec::dust_barenblatt(*epsilon0, *r0, dim);
+            let nu = dim as f64;
+            let s_end = (0.8 / a.sqrt()).powf(nu + 2.0);
+            ((s_end - b) / (2.0 * (nu + 2.0) * eta)).max(f64::MIN_POSITIVE)
+        }
+        _ => preset.t_end(dim),
+    };
+    let t_end = positive(r, "time", "t_end", t.t_end.unwrap_or(default_t_end))?;
     let safety = t.safety.unwrap_or(0.9);
     if !(safety > 0.0 && safety <= 1.0) {
         return Err(r.err("time", "safety", format!("must be in (0, 1], got {safety}")));
@@ -81,6 +122,7 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         artificial,
         rho0,
         c_v,
+        model,
         stepper,
         t_end,
         safety,
@@ -409,8 +451,9 @@ fn monotone(
     operator: OperatorName,
     artificial: bool,
     stepper: Stepper,
+    default: bool,
 ) -> Result<(bool, usize)> {
-    let monotone = o.monotone.unwrap_or(false);
+    let monotone = o.monotone.unwrap_or(default);
     let max = crate::operator::MAX_LIMITER_PASSES;
     let limiter_passes = match o.limiter_passes {
         None => crate::operator::DEFAULT_LIMITER_PASSES,

@@ -6,6 +6,7 @@
 use super::presets::Preset;
 use super::{ConductivitySpec, ProblemSpec, Scene, Stepper};
 use crate::conductivity::Mean;
+use crate::physics::{Model, StoppingTime};
 use crate::step::explicit::Integrator;
 use std::fmt::Write as _;
 
@@ -20,6 +21,10 @@ pub fn minimal(problem: &str, dim: usize) -> Result<String, String> {
     );
     if p == Preset::Custom {
         s.push_str("[initial]\nexpression = \"1 + exp(-r^2 / 0.02)\"\n[time]\nt_end = 1.0\n");
+    }
+    if matches!(p, Preset::RadiationDiffusion | Preset::RadiationFront) {
+        // c has no default: a radiation scene states its units.
+        s.push_str("[physics]\nc = 1.0\n");
     }
     Ok(s)
 }
@@ -41,12 +46,10 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         sc.name
     );
     particles(w, &sc);
+    physics(w, &sc);
     let _ = writeln!(
         w,
-        "[physics]\n\
-         rho0 = {:?}                    # target density; masses follow from it and the lattice\n\
-         c_v = {:?}                     # u = c_v T\n\n\
-         [kernel]\n\
+        "[kernel]\n\
          name = \"{}\"                   # m4 | m5 | m6 | wendland_c2 | wendland_c4 | wendland_c6 | gaussian\n\
          hfact = {:?}\n\n\
          [operator]\n\
@@ -55,8 +58,6 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\
          # limiter_passes = {}          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n\
          cache = \"{}\"                # auto | on | off: store the pair data the fixed particles never change (auto: where it serves the run and fits in memory)\n",
-        sc.rho0,
-        sc.c_v,
         sc.kernel,
         sc.hfact,
         sc.operator,
@@ -100,7 +101,59 @@ fn particles(w: &mut String, sc: &Scene) {
     );
 }
 
+fn physics(w: &mut String, sc: &Scene) {
+    let _ = writeln!(
+        w,
+        "[physics]\n\
+         rho0 = {:?}                    # target density; masses follow from it and the lattice\n\
+         model = \"{}\"                # heat | radiation | dust",
+        sc.rho0,
+        sc.model.name()
+    );
+    let _ = match sc.model {
+        Model::Heat => writeln!(w, "c_v = {:?}                     # u = c_v T", sc.c_v),
+        Model::Radiation(r) => writeln!(
+            w,
+            "c = {:?}                       # the speed of light in the scene's units (required)\n\
+             kappa = {:?}                 # opacity κ = kappa rho^kappa_rho_exponent T_r^kappa_t_exponent, T_r = (E/a_rad)^(1/4)\n\
+             kappa_rho_exponent = {:?}\n\
+             kappa_t_exponent = {:?}\n\
+             a_rad = {:?}\n\
+             limiter = \"{}\"   # levermore_pomraning: λ(R) = (2 + R)/(6 + 3R + R²) | none: λ = 1/3",
+            r.c,
+            r.opacity.kappa0,
+            r.opacity.rho_exponent,
+            r.opacity.t_exponent,
+            r.opacity.a_rad,
+            r.limiter.as_str()
+        ),
+        Model::Dust(d) => {
+            let _ = writeln!(w, "c_s = {:?}                     # gas sound speed; P = (1 − ε) ρ c_s²", d.c_s);
+            match d.stopping {
+                StoppingTime::Constant(t) => writeln!(
+                    w,
+                    "stopping_time = {t:?}           # t_s; or grain_density and grain_size for Epstein t_s = ρ_grain s_grain/(ρ c_s)"
+                ),
+                StoppingTime::Epstein {
+                    grain_density,
+                    grain_size,
+                } => writeln!(w, "grain_density = {grain_density:?}\ngrain_size = {grain_size:?}"),
+            }
+        }
+    };
+    let _ = writeln!(w);
+}
+
 fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
+    if sc.model != Model::Heat {
+        let _ = writeln!(
+            w,
+            "# [conductivity] does not apply: the {} model's coefficient is {}\n",
+            sc.model.name(),
+            sc.model.coefficient_text()
+        );
+        return;
+    }
     let _ = writeln!(w, "[conductivity]");
     match &sc.conductivity {
         ConductivitySpec::FieldAligned {
@@ -190,6 +243,45 @@ fn initial(w: &mut String, sc: &Scene) {
             w,
             "a = {a:?}\nb = {b:?}    # s(0): the initial front is at r = sqrt(a) b^(1/(dim+2))"
         ),
+        ProblemSpec::RadiationDiffusion(mode) => match mode.as_ref() {
+            ProblemSpec::Sine {
+                mean,
+                amplitude,
+                wave,
+                product,
+            } => writeln!(
+                w,
+                "mean = {mean:?}                  # E = mean + amplitude sin(k·x)\namplitude = {amplitude:?}\n\
+                 wave = {:?}\n\
+                 form = \"{}\"               # plane | product | pulse (a Gaussian: mean, amplitude, sigma)",
+                &wave[..sc.dim],
+                if *product { "product" } else { "plane" }
+            ),
+            ProblemSpec::IsotropicPulse {
+                mean,
+                amplitude,
+                sigma,
+            } => writeln!(
+                w,
+                "form = \"pulse\"\nmean = {mean:?}\namplitude = {amplitude:?}\nsigma = {sigma:?}"
+            ),
+            _ => writeln!(w),
+        },
+        ProblemSpec::RadiationFront {
+            hot,
+            cold,
+            r0,
+            sigma,
+        } => writeln!(
+            w,
+            "hot = {hot:?}                     # E inside r < r0\ncold = {cold:?}                 # E of the optically thin medium\nr0 = {r0:?}\n\
+             sigma = {sigma:?}                 # width of the tanh edge"
+        ),
+        ProblemSpec::DustDiffusion { epsilon0, r0 } => writeln!(
+            w,
+            "epsilon0 = {epsilon0:?}                # the peak dust fraction at t = 0, in (0, 1]\nr0 = {r0:?}                      # the initial front radius"
+        ),
+        ProblemSpec::IsotropicPulse { .. } => writeln!(w),
         ProblemSpec::Slab | ProblemSpec::Ring => {
             writeln!(w, "# this preset has no initial-field parameters")
         }

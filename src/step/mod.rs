@@ -16,6 +16,7 @@ use crate::operator::{
     OperatorName, Rates,
 };
 use crate::particles::ParticleSet;
+use crate::physics::{Dust, Model, Radiation, SpecificHeat};
 use crate::CodePath;
 
 /// Where K comes from.
@@ -25,6 +26,41 @@ pub enum ConductivitySource {
     Fixed(Conductivity),
     /// K = k(T) I, re-evaluated from the field at every rate evaluation.
     Nonlinear(NonlinearK),
+    /// Radiation: K = cλ(R)/(κρ) I from E = T and its SPH gradient, at every evaluation.
+    Radiation(Radiation),
+    /// Dust: K = ε t_s I from ε = c_v T + 1, at every evaluation.
+    Dust(Dust),
+}
+
+impl ConductivitySource {
+    /// Whether K changes with the field (so it is re-evaluated, the spectrum re-estimated and
+    /// the implicit stepper iterates).
+    pub fn depends_on_field(&self) -> bool {
+        !matches!(self, ConductivitySource::Fixed(_))
+    }
+
+    /// K for the field `t` on `ctx`'s particles (ctx's own K is not read), with the largest
+    /// |F|/(cE) for radiation; `scratch.gradient` receives ∇E for radiation, computed on
+    /// `path`.
+    pub fn evaluate(
+        &self,
+        ctx: &Context,
+        path: CodePath,
+        t: &[f64],
+        scratch: &mut Rates,
+    ) -> Result<(Conductivity, Option<f64>)> {
+        let set = ctx.set;
+        Ok(match self {
+            ConductivitySource::Fixed(k) => (k.clone(), None),
+            ConductivitySource::Nonlinear(nl) => (nl.conductivity(t, set.dim())?, None),
+            ConductivitySource::Dust(d) => (d.conductivity(set, t)?, None),
+            ConductivitySource::Radiation(r) => {
+                crate::operator::gradient(path, ctx, t, scratch)?;
+                let (k, worst) = r.conductivity(set, t, &scratch.gradient)?;
+                (k, Some(worst))
+            }
+        })
+    }
 }
 
 /// The semi-discrete system dT/dt = f(T) of one scene.
@@ -42,8 +78,8 @@ pub struct Diffusion<'a> {
     pub kernel: KernelName,
     /// K.
     pub conductivity: ConductivitySource,
-    /// Specific heat (u = c_v T).
-    pub c_v: f64,
+    /// Specific heat (u = c_v T), per particle for the radiation and dust models.
+    pub c_v: SpecificHeat,
     /// Optional artificial conductivity.
     pub artificial: Option<ArtificialConductivity>,
     /// Rate evaluations so far.
@@ -56,6 +92,10 @@ pub struct Diffusion<'a> {
     pub limiter_passes: usize,
     /// What the limiter did, summed over the limited evaluations.
     pub limiter: LimiterCount,
+    /// What the scene models: maps T onto the reported field ([`Self::primary`]).
+    pub model: Model,
+    /// Radiation: the largest |F|/(cE) over every rate evaluation so far.
+    pub flux_ratio_max: Option<f64>,
     /// The stored pair data that unlimited evaluations stream over instead of evaluating
     /// every pair ([`Self::enable_cache`]).
     cache: Option<CachedOperator>,
@@ -82,13 +122,15 @@ impl<'a> Diffusion<'a> {
             neighbours,
             kernel,
             conductivity,
-            c_v,
+            c_v: SpecificHeat::Uniform(c_v),
             artificial,
             evaluations: 0,
             rates: Rates::new(set.len()),
             monotone: false,
             limiter_passes: crate::operator::DEFAULT_LIMITER_PASSES,
             limiter: LimiterCount::default(),
+            model: Model::Heat,
+            flux_ratio_max: None,
             cache: None,
             current_k: None,
         }
@@ -117,10 +159,13 @@ impl<'a> Diffusion<'a> {
 
     /// The conductivity in force for field `t` (for K(T), evaluated from `t`).
     pub fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
-        match &self.conductivity {
-            ConductivitySource::Fixed(k) => Ok(k.clone()),
-            ConductivitySource::Nonlinear(nl) => nl.conductivity(t, self.set.dim()),
-        }
+        let none = Conductivity::isotropic(0, self.set.dim(), 0.0)?;
+        let ctx = Context::new(self.set, self.neighbours, self.kernel, &none);
+        let mut scratch = Rates::new(0);
+        Ok(self
+            .conductivity
+            .evaluate(&ctx, self.path, t, &mut scratch)?
+            .0)
     }
 
     /// dT/dt = (du/dt)/c_v into `out`: the operator's own rate, never limited (the spectrum
@@ -146,7 +191,7 @@ impl<'a> Diffusion<'a> {
                 "the reference path evaluates every pair on the fly (it is the definition); the cache serves the fast path".into(),
             ));
         }
-        let fixed = matches!(self.conductivity, ConductivitySource::Fixed(_));
+        let fixed = !self.conductivity.depends_on_field();
         if let Some(why) =
             crate::operator::cached::cannot_cache(self.op, fixed, self.artificial.is_some())
         {
@@ -154,7 +199,7 @@ impl<'a> Diffusion<'a> {
         }
         let k = self.conductivity_at(t)?;
         let ctx = Context {
-            c_v: self.c_v,
+            c_v: &self.c_v,
             artificial: self.artificial,
             ..Context::new(self.set, self.neighbours, self.kernel, &k)
         };
@@ -176,16 +221,24 @@ impl<'a> Diffusion<'a> {
 
     fn evaluate(&mut self, t: &[f64], limit_dt: Option<f64>, out: &mut [f64]) -> Result<()> {
         self.evaluations += 1;
-        if let ConductivitySource::Nonlinear(nl) = &self.conductivity {
-            self.current_k = Some(nl.conductivity(t, self.set.dim())?);
+        if self.conductivity.depends_on_field() {
+            let none = Conductivity::isotropic(0, self.set.dim(), 0.0)?;
+            let ctx = Context::new(self.set, self.neighbours, self.kernel, &none);
+            let (k, flux_ratio) =
+                self.conductivity
+                    .evaluate(&ctx, self.path, t, &mut self.rates)?;
+            if let Some(f) = flux_ratio {
+                self.flux_ratio_max = Some(self.flux_ratio_max.map_or(f, |m| m.max(f)));
+            }
+            self.current_k = Some(k);
         }
         let k = match (&self.conductivity, &self.current_k) {
             (ConductivitySource::Fixed(k), _) => k,
-            (ConductivitySource::Nonlinear(_), Some(k)) => k,
+            (_, Some(k)) => k,
             _ => unreachable!("set above"),
         };
         let ctx = Context {
-            c_v: self.c_v,
+            c_v: &self.c_v,
             artificial: self.artificial,
             ..Context::new(self.set, self.neighbours, self.kernel, k)
         };
@@ -205,20 +258,99 @@ impl<'a> Diffusion<'a> {
                 self.limiter.add(count);
             }
         }
-        let inv = 1.0 / self.c_v;
-        for (o, d) in out.iter_mut().zip(&self.rates.du_dt) {
-            *o = d * inv;
+        match &self.c_v {
+            SpecificHeat::Uniform(c) => {
+                let inv = 1.0 / c;
+                for (o, d) in out.iter_mut().zip(&self.rates.du_dt) {
+                    *o = d * inv;
+                }
+            }
+            SpecificHeat::PerParticle(c) => {
+                for ((o, d), c) in out.iter_mut().zip(&self.rates.du_dt).zip(c) {
+                    *o = d / c;
+                }
+            }
         }
         Ok(())
     }
 
-    /// Σ_a m_a c_v T_a, the conserved energy.
+    /// Σ_a m_a c_v,a T_a, the conserved energy (Σ m ξ for radiation, Σ m (ε − 1) for dust).
     pub fn energy(&self, t: &[f64]) -> f64 {
         self.set
             .mass
             .iter()
             .zip(t)
-            .map(|(m, x)| m * self.c_v * x)
+            .enumerate()
+            .map(|(a, (m, x))| m * self.c_v.at(a) * x)
+            .sum()
+    }
+
+    /// The field the model reports (T, E or ε) of every particle.
+    pub fn primary(&self, t: &[f64]) -> Vec<f64> {
+        t.iter()
+            .zip(&self.set.rho)
+            .map(|(&x, &rho)| self.model.primary(rho, x))
+            .collect()
+    }
+
+    /// The fields the model adds to a snapshot of `t`: for radiation E, ξ = E/ρ, λ, R and
+    /// |F|/(cE) (∇E computed afresh), for dust ε and its coefficient ε t_s; none for heat.
+    pub fn model_fields(&self, t: &[f64]) -> Result<Vec<(&'static str, Vec<f64>)>> {
+        let set = self.set;
+        Ok(match self.model {
+            Model::Heat => Vec::new(),
+            Model::Radiation(r) => {
+                let none = Conductivity::isotropic(0, set.dim(), 0.0)?;
+                let ctx = Context::new(set, self.neighbours, self.kernel, &none);
+                let mut scratch = Rates::new(0);
+                crate::operator::gradient(self.path, &ctx, t, &mut scratch)?;
+                let local: Vec<_> = (0..set.len())
+                    .map(|a| {
+                        r.local(
+                            set.rho[a],
+                            t[a],
+                            crate::physics::radiation::norm(scratch.gradient[a]),
+                        )
+                    })
+                    .collect();
+                vec![
+                    ("E", t.to_vec()),
+                    ("xi", (0..set.len()).map(|a| t[a] / set.rho[a]).collect()),
+                    ("lambda", local.iter().map(|l| l.lambda).collect()),
+                    ("R", local.iter().map(|l| l.r).collect()),
+                    ("flux_ratio", local.iter().map(|l| l.flux_ratio).collect()),
+                ]
+            }
+            Model::Dust(d) => vec![
+                ("epsilon", self.primary(t)),
+                (
+                    "dust_coefficient",
+                    (0..set.len())
+                        .map(|a| d.coefficient(set.rho[a], t[a]))
+                        .collect(),
+                ),
+            ],
+        })
+    }
+
+    /// (min, max) of the reported field.
+    pub fn primary_range(&self, t: &[f64]) -> (f64, f64) {
+        t.iter()
+            .zip(&self.set.rho)
+            .map(|(&x, &rho)| self.model.primary(rho, x))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(x), hi.max(x))
+            })
+    }
+
+    /// Σ_a m_a c_v,a |T_a|, the scale that energy drift is measured against.
+    pub fn energy_scale(&self, t: &[f64]) -> f64 {
+        self.set
+            .mass
+            .iter()
+            .zip(t)
+            .enumerate()
+            .map(|(a, (m, x))| m * self.c_v.at(a) * x.abs())
             .sum()
     }
 }

@@ -28,6 +28,21 @@ pub const MAX_STAGES: usize = 500;
 /// sets no dt may lose (docs/theory.md §5).
 pub const DEFAULT_SUPER_STEPS: f64 = 16.0;
 
+/// Super-steps by default when K changes with the field (K(T), radiation, dust): the stages
+/// then also follow K, and the moving kink of a porous-medium front is a time-accuracy limit.
+/// Measured on dust_diffusion_1d against explicit RK2: 16 super-steps +77%, 32 +16%, 64 +4.4%,
+/// 128 +1.1% (second order in τ); 64 is the first within 5%.
+pub const DEFAULT_SUPER_STEPS_FIELD_DEPENDENT: f64 = 64.0;
+
+/// The default number of super-steps for a run whose K does or does not follow the field.
+pub fn default_super_steps(field_dependent: bool) -> f64 {
+    if field_dependent {
+        DEFAULT_SUPER_STEPS_FIELD_DEPENDENT
+    } else {
+        DEFAULT_SUPER_STEPS
+    }
+}
+
 /// The longest super-step [`MAX_STAGES`] stages allow: dt_FE (s² + s − 2)/4.
 pub fn max_super_step(dt_fe: f64) -> f64 {
     let s = MAX_STAGES as f64;

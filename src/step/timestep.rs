@@ -34,7 +34,7 @@ pub fn estimate(sys: &mut Diffusion, t_frozen: &[f64], iterations: usize) -> Res
         &mut sys.conductivity,
         super::ConductivitySource::Fixed(frozen),
     );
-    let weight: Vec<f64> = sys.set.mass.iter().map(|m| m * sys.c_v).collect();
+    let weight: Vec<f64> = (0..n).map(|a| sys.set.mass[a] * sys.c_v.at(a)).collect();
     let dot = |x: &[f64], y: &[f64]| -> f64 { (0..n).map(|a| weight[a] * x[a] * y[a]).sum() };
     let mut rng = SplitMix64::new(0x5EED);
     let mut v: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();

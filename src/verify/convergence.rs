@@ -206,7 +206,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
             neighbours: &pr.neighbours,
             kernel,
             conductivity: &cond,
-            c_v: 1.0,
+            c_v: crate::physics::SpecificHeat::unit(),
             artificial: None,
         };
         let mut rates = Rates::new(np);

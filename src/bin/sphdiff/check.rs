@@ -110,6 +110,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     };
     // The run's own initial field (a particle file's T column included) and system.
     let t = sph_diffusion::run::initial_field(&sc, &p);
+    if let Err(e) = sph_diffusion::run::check_initial_bounds(&sc, &p, &t) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     let (lo, hi) = t
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
@@ -150,10 +154,15 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                     let why = if sc.dt.is_some() {
                         "the super-step is time.dt".to_string()
                     } else {
+                        let steps =
+                            sph_diffusion::step::rkl2::default_super_steps(sc.field_dependent_k());
+                        let reason = if sc.field_dependent_k() {
+                            "K follows the field, so the stages must too (l1 within 5% of explicit RK2 on the dust front)"
+                        } else {
+                            "they damp what RKL2's stages leave of the stiff modes (l1 within 0.1% of explicit RK2 on the fixtures)"
+                        };
                         format!(
-                            "default super-step min(t_end/{}, output.every): at least {} super-steps damp what RKL2's stages leave of the stiff modes (l1 within 0.1% of explicit RK2 on the fixtures); time.dt sets another",
-                            sph_diffusion::step::rkl2::DEFAULT_SUPER_STEPS,
-                            sph_diffusion::step::rkl2::DEFAULT_SUPER_STEPS
+                            "default super-step min(t_end/{steps}, output.every): at least {steps} super-steps, because {reason}; time.dt sets another"
                         )
                     };
                     format!(

@@ -24,6 +24,7 @@ use crate::kernel::KernelName;
 use crate::neighbours::NeighbourList;
 use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
 use crate::particles::ParticleSet;
+use crate::physics::SpecificHeat;
 use crate::CodePath;
 use sph_sparse::{
     bicgstab, conjugate_gradient, minres, names, preconditioned_cg, Amg, Cholesky, Ilu0, Krylov,
@@ -71,7 +72,7 @@ pub struct Implicit<'a> {
     neighbours: &'a NeighbourList,
     kernel: KernelName,
     source: ConductivitySource,
-    c_v: f64,
+    c_v: SpecificHeat,
     artificial: Option<ArtificialConductivity>,
     options: ImplicitOptions,
     solver: Solver,
@@ -130,7 +131,7 @@ impl<'a> Implicit<'a> {
             neighbours: sys.neighbours,
             kernel: sys.kernel,
             source: sys.conductivity.clone(),
-            c_v: sys.c_v,
+            c_v: sys.c_v.clone(),
             artificial: sys.artificial,
             options,
             solver: options.solver.unwrap_or(Solver::automatic(sys.op)),
@@ -175,7 +176,7 @@ impl<'a> Implicit<'a> {
 
     fn ctx<'c>(&'c self, k: &'c Conductivity) -> Context<'c> {
         Context {
-            c_v: self.c_v,
+            c_v: &self.c_v,
             artificial: self.artificial,
             ..Context::new(self.set, self.neighbours, self.kernel, k)
         }
@@ -431,7 +432,7 @@ impl<'a> Implicit<'a> {
                 self.cap.len()
             )));
         }
-        let nonlinear = matches!(self.source, ConductivitySource::Nonlinear(_));
+        let nonlinear = self.source.depends_on_field();
         if nonlinear {
             // The explicit part and the first Picard iterate use K(T^n).
             let k = self.conductivity_at(t)?;
@@ -498,9 +499,10 @@ impl<'a> Implicit<'a> {
     }
 
     fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
-        match &self.source {
-            ConductivitySource::Fixed(k) => Ok(k.clone()),
-            ConductivitySource::Nonlinear(nl) => nl.conductivity(t, self.set.dim()),
-        }
+        let mut scratch = Rates::new(0);
+        Ok(self
+            .source
+            .evaluate(&self.ctx(&self.k), self.path, t, &mut scratch)?
+            .0)
     }
 }

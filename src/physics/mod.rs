@@ -1,0 +1,90 @@
+//! The physics a scene models (`[physics] model`, docs/theory.md §4), each mapped onto the one
+//! equation the operators solve, ρ du/dt = ∇·(K∇T) with u = c_v T (+ a constant):
+//!
+//! | model | evolved u | operator's field T | c_v | K |
+//! |---|---|---|---|---|
+//! | heat | c_v T | T | the scene's c_v | the scene's `[conductivity]` |
+//! | radiation | ξ = E/ρ | E | 1/ρ_a | D = cλ(R)/(κρ) I, R = \|∇E\|/(κρE) |
+//! | dust | ε | −P = (ε − 1)ρc_s² | 1/(ρ_a c_s²) | ε t_s I |
+//!
+//! Every model is then a heat problem with a per-particle c_v and a K that the field sets, so
+//! every operator, stepper, the limiter and the implicit Picard iteration serve all three.
+
+pub mod dust;
+pub mod heat;
+pub mod radiation;
+
+pub use dust::{Dust, StoppingTime};
+pub use heat::SpecificHeat;
+pub use radiation::{Limiter, Opacity, Radiation};
+
+use crate::particles::ParticleSet;
+
+/// What a scene models.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Model {
+    /// Heat conduction, ρ du/dt = ∇·(k∇T), u = c_v T.
+    Heat,
+    /// Flux-limited radiation diffusion of ξ = E/ρ.
+    Radiation(Radiation),
+    /// The dust fraction ε.
+    Dust(Dust),
+}
+
+impl Model {
+    /// The scene spelling.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Model::Heat => "heat",
+            Model::Radiation(_) => "radiation",
+            Model::Dust(_) => "dust",
+        }
+    }
+
+    /// The model's coefficient, for messages.
+    pub fn coefficient_text(&self) -> &'static str {
+        match self {
+            Model::Heat => "K from [conductivity]",
+            Model::Radiation(_) => "D = cλ(R)/(κρ) from c, kappa and limiter in [physics]",
+            Model::Dust(_) => "ε t_s from c_s and the stopping time in [physics]",
+        }
+    }
+
+    /// The name of the field the model reports (`field_min`, errors, VTK): T, E or ε.
+    pub fn primary_name(&self) -> &'static str {
+        match self {
+            Model::Heat => "T",
+            Model::Radiation(_) => "E",
+            Model::Dust(_) => "epsilon",
+        }
+    }
+
+    /// c_v of every particle (`heat_c_v` is the scene's, which only heat reads).
+    pub fn specific_heat(&self, set: &ParticleSet, heat_c_v: f64) -> SpecificHeat {
+        match self {
+            Model::Heat => SpecificHeat::Uniform(heat_c_v),
+            Model::Radiation(_) => {
+                SpecificHeat::PerParticle(set.rho.iter().map(|r| 1.0 / r).collect())
+            }
+            Model::Dust(d) => {
+                SpecificHeat::PerParticle(set.rho.iter().map(|&r| d.c_v(r)).collect())
+            }
+        }
+    }
+
+    /// The reported field (T, E or ε) of a particle with density `rho` from the operator's T.
+    pub fn primary(&self, rho: f64, t: f64) -> f64 {
+        match self {
+            Model::Heat | Model::Radiation(_) => t,
+            Model::Dust(d) => d.epsilon(rho, t),
+        }
+    }
+
+    /// The operator's T of a particle from the reported field (the inverse of [`Self::primary`]).
+    pub fn field(&self, rho: f64, primary: f64) -> f64 {
+        match self {
+            Model::Heat | Model::Radiation(_) => primary,
+            Model::Dust(d) => d.field(rho, primary),
+        }
+    }
+}
