@@ -204,18 +204,11 @@ fn fast_and_reference_paths_agree_on_the_models() {
 /// inside its initial range (the limiter's discrete maximum principle, so E ≥ 0 and ε in
 /// [0, 1]) to round-off, and Σ m c_v T (Σ m ξ, Σ m (ε − 1)) moves by round-off only.
 ///
-/// The limiter bounds the operator's field T. For radiation T = E, so that is a bound on E on
-/// any particle set. For dust T = (ε − 1) ρ c_s², which orders like ε only where ρ is uniform:
-/// on a jittered set a denser neighbour pulls dust out of an empty particle (T_b < T_a with
-/// ε_b > 0) and ε goes below 0 by ~(Δρ/ρ) ε_b, so dust runs on the unjittered lattice here
-/// (docs/theory.md §4 has the measured undershoot and the √(ερ) form that would remove it).
+/// The limiter bounds the evolved u = c_v T (ξ = E/ρ, ε − 1), not the operator's field: for
+/// dust T = (ε − 1) ρ c_s² orders like ε only where ρ is uniform, and bounding T let ε reach
+/// −4.5e-7 on this jittered set (a denser neighbour pulls dust out of an empty particle).
 fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError> {
-    let jitter = if matches!(model, Model::Dust(_)) {
-        0.0
-    } else {
-        0.15
-    };
-    let p = prepared(Lattice::Square, 16, jitter, seed, KernelName::M4, 1.2);
+    let p = prepared(Lattice::Square, 16, 0.15, seed, KernelName::M4, 1.2);
     let mut rng = SplitMix64::new(seed);
     let (lo, hi) = match model {
         Model::Radiation(_) => (1e-6, 1.0),

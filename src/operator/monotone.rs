@@ -4,16 +4,18 @@
 //! 2FD's rate is a sum of antisymmetric pair fluxes: m_a du_a/dt = Σ_b F_ab with
 //! F_ab = m_a m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)] = −F_ba. A
 //! forward-Euler step of length dt (one stage of SSP-RK2) is limited pair by pair:
-//! 1. the bounds T_a^max, T_a^min over a and its neighbours at the start of the stage;
+//! 1. the bounds u_a^max, u_a^min of u = c_v T over a and its neighbours at the start of the
+//!    stage (the evolved variable: T for heat, whose c_v is one number; ξ = E/ρ for radiation,
+//!    ε − 1 for dust, whose c_v differs per particle);
 //! 2. the inflow and outflow P_a^± = Σ_b max(F_ab, 0), Σ_b min(F_ab, 0), and the room left
-//!    Q_a^± = m_a c_v (T_a^max − T_a)/dt, m_a c_v (T_a^min − T_a)/dt;
+//!    Q_a^± = m_a (u_a^max − u_a)/dt, m_a (u_a^min − u_a)/dt;
 //! 3. R_a^± = min(1, Q_a^±/P_a^±), 1 where P_a^± = 0;
 //! 4. α_ab = min(R_a^+, R_b^−) where F_ab > 0, min(R_a^−, R_b^+) otherwise: symmetric, so
 //!    Σ m u is conserved exactly as by 2FD itself;
 //! 5. m_a du_a/dt = Σ_b α_ab F_ab.
 //!
 //! The inflow that reaches a is at most R_a^+ P_a^+ ≤ Q_a^+, and the outflow at least Q_a^−,
-//! so the stage ends inside [T_a^min, T_a^max] for any dt (to the round-off of the sums): a
+//! so the stage ends inside [u_a^min, u_a^max] for any dt (to the round-off of the sums): a
 //! discrete maximum principle without a smaller step.
 //!
 //! Zalesak's bound is the worst case (every outflow cut while every inflow arrives). 2FD's
@@ -95,7 +97,7 @@ pub(crate) struct LimiterScratch {
 /// A particle's side of the limiter.
 #[derive(Clone, Copy, Debug, Default)]
 struct Particle {
-    /// [T^min, T^max] over the particle and its neighbours at the start of the stage.
+    /// [u^min, u^max] of u = c_v T over the particle and its neighbours at the stage's start.
     bounds: [f64; 2],
     /// Rate let through so far.
     accepted: f64,
@@ -141,32 +143,41 @@ fn flows(row: &[f64]) -> [f64; 2] {
     [inflow, outflow]
 }
 
-/// [R^+, R^−] of a particle at T_a = `t` once `accepted` of rate went through: its room
-/// [Q^+, Q^−] = c_v (bound − T_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
+/// [R^+, R^−] of a particle at u_a = `u` once `accepted` of rate went through: its room
+/// [Q^+, Q^−] = (bound − u_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
 /// where round-off in what was accepted would flip its sign) over the inflow and outflow
 /// [P^+, P^−] still held back.
 #[inline(always)]
 fn ratios(
-    c_v: f64,
     dt: f64,
-    t: f64,
+    u: f64,
     [lo, hi]: [f64; 2],
     accepted: f64,
     [inflow, outflow]: [f64; 2],
 ) -> [f64; 2] {
-    let room_up = (c_v * (hi - t) / dt - accepted).max(0.0);
-    let room_down = (c_v * (lo - t) / dt - accepted).min(0.0);
+    let room_up = ((hi - u) / dt - accepted).max(0.0);
+    let room_down = ((lo - u) / dt - accepted).min(0.0);
     [ratio(room_up, inflow), ratio(room_down, outflow)]
 }
 
-/// Particle a before the first pass: its state, and its ratios with nothing accepted.
+/// Particle a before the first pass: its state (the bounds of u = c_v T over a and its
+/// neighbours), and its ratios with nothing accepted.
 #[inline(always)]
-fn start(c_v: f64, dt: f64, t: &[f64], nb: &[u32], a: usize, row: &[f64]) -> (Particle, [f64; 2]) {
-    let (mut lo, mut hi) = (t[a], t[a]);
+fn start(
+    c_v: &SpecificHeat,
+    dt: f64,
+    t: &[f64],
+    nb: &[u32],
+    a: usize,
+    row: &[f64],
+) -> (Particle, [f64; 2]) {
+    let ua = c_v.at(a) * t[a];
+    let (mut lo, mut hi) = (ua, ua);
     for &b in nb {
-        let tb = at(t, b as usize);
-        lo = lo.min(tb);
-        hi = hi.max(tb);
+        let b = b as usize;
+        let ub = c_v.at(b) * at(t, b);
+        lo = lo.min(ub);
+        hi = hi.max(ub);
     }
     let p = Particle {
         bounds: [lo, hi],
@@ -175,7 +186,7 @@ fn start(c_v: f64, dt: f64, t: &[f64], nb: &[u32], a: usize, row: &[f64]) -> (Pa
         flowing: row.iter().map(|&f| (f != 0.0) as u32).sum(),
         cut: false,
     };
-    (p, ratios(c_v, dt, t[a], [lo, hi], 0.0, flows(row)))
+    (p, ratios(dt, ua, [lo, hi], 0.0, flows(row)))
 }
 
 /// What one pass did over some rows.
@@ -231,7 +242,7 @@ fn pass_particle(
     }
     p.accepted += through;
     p.cut = pass.held > 0;
-    let next = ratios(c_v, dt, t[a], p.bounds, p.accepted, [inflow, outflow]);
+    let next = ratios(dt, c_v * t[a], p.bounds, p.accepted, [inflow, outflow]);
     (next, pass)
 }
 
@@ -280,7 +291,7 @@ pub(crate) fn reference<F: Form>(
             let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, &q[a], &q[b], a, b);
             *g = ta + tb;
         }
-        let (p, r) = start(c_v.at(a), dt, t, nl.of(a), a, row);
+        let (p, r) = start(c_v, dt, t, nl.of(a), a, row);
         particles.push(p);
         ratios[0].push(r);
     }
@@ -405,7 +416,7 @@ fn keep_chunk<K: Kernel>(
         let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
         // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
         let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
-        let (p, r) = start(ctx.c_v.at(a), dt, t, nb, a, row);
+        let (p, r) = start(ctx.c_v, dt, t, nb, a, row);
         *o = Particle {
             unlimited: sa + sb,
             ..p

@@ -50,6 +50,37 @@ impl Model {
         }
     }
 
+    /// One line on what the model evolves and with which coefficient (for `check`).
+    pub fn describe(&self) -> String {
+        match self {
+            Model::Heat => "heat: ρ du/dt = ∇·(K∇T), u = c_v T".into(),
+            Model::Radiation(r) => format!(
+                "radiation: ξ = E/ρ with D = cλ(R)/(κρ), c = {}, κ = {} ρ^{} T_r^{} (a_rad = {}), λ: {}; |F|/(cE) = λR < 1",
+                r.c,
+                r.opacity.kappa0,
+                r.opacity.rho_exponent,
+                r.opacity.t_exponent,
+                r.opacity.a_rad,
+                r.limiter.as_str()
+            ),
+            Model::Dust(d) => {
+                let ts = match d.stopping {
+                    StoppingTime::Constant(t) => format!("t_s = {t}"),
+                    StoppingTime::Epstein {
+                        grain_density,
+                        grain_size,
+                    } => format!(
+                        "Epstein t_s = ρ_grain s_grain/(ρ c_s), ρ_grain = {grain_density}, s_grain = {grain_size}"
+                    ),
+                };
+                format!(
+                    "dust: ε with K = ε t_s on T = −P = (ε − 1) ρ c_s², c_s = {}, {ts}",
+                    d.c_s
+                )
+            }
+        }
+    }
+
     /// The name of the field the model reports (`field_min`, errors, VTK): T, E or ε.
     pub fn primary_name(&self) -> &'static str {
         match self {

@@ -91,7 +91,12 @@ pub fn snapshot_field_names(scene: &Scene) -> Vec<(&'static str, usize)> {
         .exact(scene.lattice.lo, 0.0, &domain, &scene.conductivity, rho_cv)
         .is_some()
     {
-        f.extend([("T_exact", 1), ("error", 1)]);
+        let exact = match scene.model {
+            crate::physics::Model::Heat => "T_exact",
+            crate::physics::Model::Radiation(_) => "E_exact",
+            crate::physics::Model::Dust(_) => "epsilon_exact",
+        };
+        f.extend([(exact, 1), ("error", 1)]);
     }
     f.extend(match scene.model {
         crate::physics::Model::Heat => vec![],

@@ -92,15 +92,19 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         p.neighbours.mean_count()
     );
     out!("operator     {} ({} path)", sc.operator, sc.path.as_str());
-    out!(
-        "conductivity {:?}{}",
-        sc.conductivity,
-        if sc.artificial.is_some() {
-            " + artificial conductivity"
-        } else {
-            ""
-        }
-    );
+    if sc.model == sph_diffusion::physics::Model::Heat {
+        out!(
+            "conductivity {:?}{}",
+            sc.conductivity,
+            if sc.artificial.is_some() {
+                " + artificial conductivity"
+            } else {
+                ""
+            }
+        );
+    } else {
+        out!("model        {}", sc.model.describe());
+    }
     let source = match sph_diffusion::run::conductivity(&sc, &p) {
         Ok(s) => s,
         Err(e) => {
@@ -116,7 +120,9 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     }
     let (lo, hi) = t
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+        .zip(&p.set.rho)
+        .map(|(&x, &rho)| sc.model.primary(rho, x))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
             (l.min(x), h.max(x))
         });
     let from = if p.set.field("T0").is_some() {
@@ -124,7 +130,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     } else {
         "the problem's initial field"
     };
-    out!("initial T    in [{lo:.6e}, {hi:.6e}] ({from})");
+    out!(
+        "initial {:<4} in [{lo:.6e}, {hi:.6e}] ({from})",
+        sc.model.primary_name()
+    );
     let mut sys = sph_diffusion::run::system(&sc, &p, source);
     let stable = match sph_diffusion::step::timestep::estimate(
         &mut sys,
