@@ -302,8 +302,8 @@ fn number(s: &serde_json::Value, key: &str) -> f64 {
 /// λ = 1/3 lets it exceed cE at the sharp edge; the limited front's radius (E above
 /// cold + 10⁻³ of the jump) moves by at most c t plus 4h on the n = 256 line (the profile is
 /// smoothed over the kernel's support 2h, so each of the two front positions is known to 2h;
-/// measured excess over c t: 0.078, 0.023, 0.0078 at n = 128, 256, 512, shrinking faster
-/// than h), while plain diffusion sends it further (D = c/(3κρ) = 1/3: √(4Dt ln 10³) ≫ c t).
+/// measured excess over c t at t = 0.5: 0.078, 0.039, 0.0078 at n = 128, 256, 512, shrinking
+/// faster than h), while plain diffusion sends it further (D = c/(3κρ) = 1/3: √(4Dt ln 10³) ≫ c t).
 #[test]
 fn the_radiation_front_is_flux_limited_and_moves_no_faster_than_c() {
     let base = with(

@@ -81,13 +81,40 @@ impl FromStr for CacheMode {
 /// Why an operator and conductivity cannot be cached, or `None` when they can. `fixed_k`
 /// says whether K stays the same for the whole run (false for K(T)).
 pub fn cannot_cache(op: OperatorName, fixed_k: bool, artificial: bool) -> Option<String> {
+    refusal(CodePath::Fast, false, op, fixed_k, artificial)
+}
+
+/// Why the cache cannot serve a run's unlimited evaluations, or None: the one rule behind
+/// `[operator] cache = "on"`'s refusal, the automatic choice ([`crate::plan`]) and
+/// [`crate::step::Diffusion::enable_cache`]. The reference path is the definition and
+/// evaluates every pair; monotone stages limit 2FD's pair fluxes on the fly; the pairwise
+/// operators fold K into their coefficients, so only 2FD caches under a K that follows the
+/// field; 2FD's cache holds no artificial-conductivity term.
+pub fn refusal(
+    path: CodePath,
+    monotone: bool,
+    op: OperatorName,
+    fixed_k: bool,
+    artificial: bool,
+) -> Option<String> {
+    if path == CodePath::Reference {
+        return Some(
+            "the reference path evaluates every pair on the fly (it is the definition)".into(),
+        );
+    }
+    if monotone {
+        return Some(
+            "the monotone stages limit 2FD's pair fluxes on the fly, so a cache would serve no stage"
+                .into(),
+        );
+    }
     match op {
         OperatorName::TwoFirstDerivatives if artificial => Some(
             "two_first_derivatives with artificial conductivity is evaluated on the fly (the cache stores 2FD's pair geometry only)".into(),
         ),
         OperatorName::TwoFirstDerivatives => None,
         _ if !fixed_k => Some(format!(
-            "{op} folds K into its pair coefficients, which a K(T) changes at every evaluation (two_first_derivatives caches its geometry and applies K(T) per evaluation)"
+            "{op} folds K into its pair coefficients, which a K that follows the field (K(T), radiation, dust) changes at every evaluation (two_first_derivatives caches its geometry and applies K per evaluation)"
         )),
         _ => None,
     }

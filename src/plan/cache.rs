@@ -52,13 +52,9 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
         }
         CacheMode::Auto => {}
     }
-    if scene.path == crate::CodePath::Reference {
-        return off("the reference path evaluates every pair (it is the definition)".into());
-    }
-    if scene.monotone {
-        return off("the monotone stages limit 2FD's pair fluxes on the fly".into());
-    }
-    if let Some(why) = crate::operator::cached::cannot_cache(
+    if let Some(why) = crate::operator::cached::refusal(
+        scene.path,
+        scene.monotone,
         scene.operator,
         !nonlinear,
         scene.artificial.is_some(),

@@ -62,8 +62,7 @@ pub fn exact(
     for i in 0..dim {
         d[i] = x[i] - (box_lo[i] + 0.5 * box_len[i]);
         let reach = (LN_CUTOFF * (s2 + spread * b[i] * b[i])).sqrt();
-        lo[i] = ((-reach - d[i]) / box_len[i]).ceil() as i64;
-        hi[i] = ((reach - d[i]) / box_len[i]).floor() as i64;
+        (lo[i], hi[i]) = images_within(d[i], reach, box_len[i]);
     }
 
     let exponent = |y: [f64; 3]| {
@@ -92,6 +91,14 @@ pub fn exact(
     t0 + amplitude * peak * sum
 }
 
+/// The images n with |d + n L| ≤ `reach` on one axis, as the range lo..=hi.
+fn images_within(d: f64, reach: f64, len: f64) -> (i64, i64) {
+    (
+        ((-reach - d) / len).ceil() as i64,
+        ((reach - d) / len).floor() as i64,
+    )
+}
+
 /// Exact periodic Gaussian pulse under K = κ I (the radiation_diffusion pulse): with
 /// S = σ² + 4κt the blob factorises over the axes, T − T₀ = A Π_i (σ²/S)^½ Σ_n exp(−(y_i + n L_i)²/S),
 /// each axis summed over the images within √(C S) (C = [`LN_CUTOFF`]). Same arguments as
@@ -114,8 +121,7 @@ pub fn exact_isotropic(
     let mut product = 1.0;
     for i in 0..dim.min(3) {
         let d = x[i] - (box_lo[i] + 0.5 * box_len[i]);
-        let lo = ((-reach - d) / box_len[i]).ceil() as i64;
-        let hi = ((reach - d) / box_len[i]).floor() as i64;
+        let (lo, hi) = images_within(d, reach, box_len[i]);
         let images: f64 = (lo..=hi)
             .map(|n| {
                 let y = d + n as f64 * box_len[i];

@@ -505,15 +505,14 @@ fn cache(
             .map_err(|m: String| r.err("operator", "cache", m))?,
     };
     if mode == CacheMode::On {
-        let why = if path == CodePath::Reference {
-            Some("the reference path evaluates every pair on the fly (it is the definition); use path = \"fast\" or cache = \"off\"".to_string())
-        } else if monotone {
-            Some("the monotone stages limit 2FD's pair fluxes on the fly, so a cache would serve no stage; use cache = \"off\" or \"auto\"".to_string())
-        } else {
-            crate::operator::cached::cannot_cache(operator, !nonlinear, artificial)
-        };
+        let why =
+            crate::operator::cached::refusal(path, monotone, operator, !nonlinear, artificial);
         if let Some(why) = why {
-            return Err(r.err("operator", "cache", format!("cannot be on: {why}")));
+            return Err(r.err(
+                "operator",
+                "cache",
+                format!("cannot be on: {why}; use cache = \"off\" or \"auto\""),
+            ));
         }
     }
     Ok(mode)

@@ -220,18 +220,11 @@ fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
 fn initial(w: &mut String, sc: &Scene) {
     let _ = writeln!(w, "[initial]");
     let _ = match &sc.problem {
-        ProblemSpec::Sine {
-            mean,
-            amplitude,
-            wave,
-            product,
-        } => writeln!(
+        ProblemSpec::Sine { .. } => sine(
             w,
-            "mean = {mean:?}\namplitude = {amplitude:?}\n\
-             wave = {:?}                # whole waves per box length along each axis\n\
-             form = \"{}\"               # plane: sin(k·x) (exact for any K) | product (diagonal K)",
-            &wave[..sc.dim],
-            if *product { "product" } else { "plane" }
+            &sc.problem,
+            sc.dim,
+            "plane: sin(k·x) (exact for any K) | product (diagonal K)",
         ),
         ProblemSpec::GaussianPulse {
             mean,
@@ -244,18 +237,11 @@ fn initial(w: &mut String, sc: &Scene) {
             "a = {a:?}\nb = {b:?}    # s(0): the initial front is at r = sqrt(a) b^(1/(dim+2))"
         ),
         ProblemSpec::RadiationDiffusion(mode) => match mode.as_ref() {
-            ProblemSpec::Sine {
-                mean,
-                amplitude,
-                wave,
-                product,
-            } => writeln!(
+            ProblemSpec::Sine { .. } => sine(
                 w,
-                "mean = {mean:?}                  # E = mean + amplitude sin(k·x)\namplitude = {amplitude:?}\n\
-                 wave = {:?}\n\
-                 form = \"{}\"               # plane | product | pulse (a Gaussian: mean, amplitude, sigma)",
-                &wave[..sc.dim],
-                if *product { "product" } else { "plane" }
+                mode,
+                sc.dim,
+                "plane | product | pulse (a Gaussian of E: mean, amplitude, sigma)",
             ),
             ProblemSpec::IsotropicPulse {
                 mean,
@@ -294,6 +280,28 @@ fn initial(w: &mut String, sc: &Scene) {
         ),
     };
     let _ = writeln!(w);
+}
+
+/// The `[initial]` lines of a sine mode (heat's, or radiation_diffusion's E), with the
+/// comment that lists the forms.
+fn sine(w: &mut String, mode: &ProblemSpec, dim: usize, forms: &str) -> std::fmt::Result {
+    let ProblemSpec::Sine {
+        mean,
+        amplitude,
+        wave,
+        product,
+    } = mode
+    else {
+        return Ok(());
+    };
+    writeln!(
+        w,
+        "mean = {mean:?}\namplitude = {amplitude:?}\n\
+         wave = {:?}                # whole waves per box length along each axis\n\
+         form = \"{}\"               # {forms}",
+        &wave[..dim],
+        if *product { "product" } else { "plane" }
+    )
 }
 
 fn time(w: &mut String, sc: &Scene) {

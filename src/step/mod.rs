@@ -186,15 +186,15 @@ impl<'a> Diffusion<'a> {
     /// evaluation streams over it. `t` gives K(T) its field for the checks. Returns the bytes
     /// held. Refused on the reference path, which is the definition and evaluates each pair.
     pub fn enable_cache(&mut self, t: &[f64]) -> Result<usize> {
-        if self.path == CodePath::Reference {
-            return Err(Error::Operator(
-                "the reference path evaluates every pair on the fly (it is the definition); the cache serves the fast path".into(),
-            ));
-        }
+        // The limited stages never read the cache, so `monotone` does not refuse it here.
         let fixed = !self.conductivity.depends_on_field();
-        if let Some(why) =
-            crate::operator::cached::cannot_cache(self.op, fixed, self.artificial.is_some())
-        {
+        if let Some(why) = crate::operator::cached::refusal(
+            self.path,
+            false,
+            self.op,
+            fixed,
+            self.artificial.is_some(),
+        ) {
             return Err(Error::Operator(why));
         }
         let k = self.conductivity_at(t)?;
