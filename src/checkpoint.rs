@@ -12,7 +12,7 @@ use crate::step::timestep::Spectrum;
 use std::path::Path;
 
 const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 /// The state of a run at a snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -45,6 +45,8 @@ pub struct Checkpoint {
     pub energy_initial: f64,
     /// Σ m c_v |T| at t = 0.
     pub energy_abs: f64,
+    /// Radiation: the largest |F|/(cE) so far (`None` for the other models).
+    pub flux_ratio_max: Option<f64>,
     /// The spectrum estimate in use (so the resumed run takes the same steps).
     pub spectrum: Spectrum,
     /// The spectrum at t = 0 (for the summary).
@@ -102,6 +104,8 @@ impl Checkpoint {
             self.field_max,
             self.energy_initial,
             self.energy_abs,
+            // NaN stands for "none": a ratio |F|/(cE) is never NaN once recorded.
+            self.flux_ratio_max.unwrap_or(f64::NAN),
         ] {
             b.extend_from_slice(&x.to_le_bytes());
         }
@@ -147,7 +151,7 @@ impl Checkpoint {
             pairs: u()?,
             limited: u()?,
         };
-        let mut f = [0.0; 7];
+        let mut f = [0.0; 8];
         for x in &mut f {
             *x = f64::from_bits(u()?);
         }
@@ -181,6 +185,7 @@ impl Checkpoint {
             field_max: f[4],
             energy_initial: f[5],
             energy_abs: f[6],
+            flux_ratio_max: (!f[7].is_nan()).then_some(f[7]),
             spectrum,
             first_spectrum,
             field,

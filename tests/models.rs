@@ -1,11 +1,14 @@
-//! The physics models of `[physics] model` (issue 15): radiation with λ = 1/3 is the heat
+//! The physics models of `[physics] model`: radiation with λ = 1/3 is the heat
 //! model bit for bit, the limiter keeps |F| < cE, the fast and reference paths agree on the
 //! models' coefficients, the monotone stages keep E ≥ 0 and 0 ≤ ε ≤ 1 on rough data while
 //! conserving Σ m ξ and Σ m ε, every stepper runs the models, and their summary figures.
 
 mod common;
 
-use common::cli::{assert_bad_input, assert_ok, fixture_text, set_line, sphdiff, utf8, TempDir};
+use common::cli::{
+    assert_bad_input, assert_ok, fixture_text, read_back_model_with_vtk, set_line, sphdiff, utf8,
+    TempDir,
+};
 use common::prepared;
 use proptest::prelude::*;
 use sph_diffusion::conductivity::{Conductivity, Mean};
@@ -427,4 +430,28 @@ fn radiation_without_c_is_bad_input() {
         err.contains(&format!(":{header}: physics.c: ")) && err.contains("speed of light"),
         "{err}"
     );
+}
+
+/// The models' snapshots open in VTK (the reader ParaView uses) with their own arrays, and
+/// what the arrays say holds in every snapshot (tests/common/cli.rs `READ_BACK`): on the
+/// radiation front, where the limiter works hardest, E = ρξ, 0 < λ ≤ 1/3 and
+/// |F|/(cE) = λR ≤ 1; on the dust preset 0 ≤ ε ≤ 1 and the coefficient ε t_s, with the last
+/// snapshot's max|error| equal to the summary's linf.
+#[test]
+fn model_snapshots_read_back_in_vtk_with_their_fields() {
+    for (fixture, model, exact) in [
+        ("models/radiation_front_1d", "radiation", false),
+        ("models/dust_diffusion_2d", "dust", true),
+    ] {
+        let dir = TempDir::new("models_vtk");
+        let scene = dir.write("scene.toml", &fixture_text(fixture));
+        let out = dir.join("out");
+        let o = sphdiff(dir.path(), &["run", utf8(&scene), "--out", utf8(&out)]);
+        assert_ok(fixture, &o);
+        let s = summary(&dir, fixture);
+        let n = number(&s, "n_particles") as usize;
+        let linf = exact.then(|| number(&s, "linf"));
+        let name = s["name"].as_str().unwrap().to_string();
+        read_back_model_with_vtk(&out.join(format!("{name}.pvd")), n, linf, model, exact);
+    }
 }

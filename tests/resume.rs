@@ -94,3 +94,28 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
     assert!(err.contains("cannot read checkpoint"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A radiation run's largest |F|/(cE) is part of what a checkpoint keeps. On the front the
+/// largest ratio comes early, where the front is sharpest, so a run stopped after its first
+/// snapshots and resumed would report a smaller `flux_ratio_max` had the checkpoint lost it.
+#[test]
+fn a_radiation_run_resumes_with_its_largest_flux_ratio() {
+    let dir = temp("radiation");
+    let fixture = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/scenes/models/radiation_front_1d.toml"
+    );
+    let sc = scene(&dir, &std::fs::read_to_string(fixture).unwrap());
+    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
+    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
+    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "150"]);
+    assert_eq!(code, 1, "{err}");
+    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &stopped);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(stopped.join("summary.json")).unwrap())
+            .unwrap();
+    assert!(summary["flux_ratio_max"].as_f64().is_some(), "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -170,6 +170,8 @@ pub fn run_with_field(
         pvd: Collection::new(),
         count: 0,
     };
+    // Before a resume replaces the field: the paper's step is that of K at t = 0.
+    let dt_paper = paper_dt(scene, &p, &sys, &t);
     let mut state = if opts.resume {
         let cp = Checkpoint::read(&state_path)?;
         if cp.fingerprint != fingerprint || cp.field.len() != n {
@@ -204,7 +206,6 @@ pub fn run_with_field(
             scene.operator, spectrum.lambda_max, 1.0 / spectrum.lambda_max, spectrum.radius
         ), opts);
     }
-    let dt_paper = paper_dt(scene, &p, &sys, &t);
     if fresh {
         sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
         writer.write(&p, &sys, &t, 0.0)?;

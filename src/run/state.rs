@@ -56,10 +56,12 @@ impl RunState {
         }
     }
 
-    /// The state a checkpoint saved; the system gets back its rate and limiter counts.
+    /// The state a checkpoint saved; the system gets back its rate and limiter counts and
+    /// the largest flux ratio.
     pub fn resume(cp: &Checkpoint, sys: &mut Diffusion) -> Self {
         sys.evaluations = cp.evaluations as usize;
         sys.limiter = cp.limiter;
+        sys.flux_ratio_max = cp.flux_ratio_max;
         RunState {
             time: cp.time,
             steps: cp.steps as usize,
@@ -92,6 +94,7 @@ impl RunState {
             field_max: self.field_range.1,
             energy_initial: self.energy_initial,
             energy_abs: self.energy_abs,
+            flux_ratio_max: sys.flux_ratio_max,
             spectrum: self.spectrum,
             first_spectrum: self.first_spectrum,
             field: t.to_vec(),

@@ -352,7 +352,14 @@ pub fn num(summary: &Value, key: &str) -> f64 {
 /// reports no error, N points, the arrays the run writes, Float64, with their component
 /// counts, `id` an Int64 permutation of 0..N, and the `TimeValue` field data equal to the
 /// `.pvd`'s time (bit for bit: both are the shortest round-trip decimal); then that
-/// max|error| of the last snapshot equals LINF to 1e-12 relative.
+/// max|error| of the last snapshot equals LINF to 1e-12 relative. An optional fourth argument,
+/// `radiation` or `dust`, adds that model's arrays and what they must satisfy in every
+/// snapshot: E = ρ ξ and the operator's T is E, 0 < λ ≤ 1/3, |F|/(cE) = λR ≤ 1; or
+/// 0 ≤ ε ≤ 1 and a dust coefficient ε t_s ≥ 0 with one t_s (the fixtures' t_s is constant).
+/// A fifth argument `no-exact` is for a preset without an exact solution (no `*_exact` and
+/// `error` arrays; LINF must then be `none`).
+/// The bounds allow round-off only (1e-12 absolute on quantities of order 1; λR is a product
+/// of two rounded numbers, so 1e-14 relative).
 pub const READ_BACK: &str = r#"
 import os, sys
 import xml.etree.ElementTree as ET
@@ -361,11 +368,18 @@ from vtkmodules.vtkCommonCore import vtkLogger, vtkOutputWindow, vtkStringOutput
 from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader
 
 pvd, n, linf = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+model = sys.argv[4] if len(sys.argv) > 4 else "heat"
+exact = len(sys.argv) <= 5 or sys.argv[5] == "exact"
 vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_OFF)
 log = vtkStringOutputWindow()
 vtkOutputWindow.SetInstance(log)
 want = {"T": 1, "rho": 1, "h": 1, "m": 1, "omega": 1, "du_dt": 1,
-        "K": 9, "grad_T": 3, "T_exact": 1, "error": 1}
+        "K": 9, "grad_T": 3}
+want.update({"heat": {}, "radiation": {"E": 1, "xi": 1, "lambda": 1, "R": 1, "flux_ratio": 1},
+             "dust": {"epsilon": 1, "dust_coefficient": 1}}[model])
+if exact:
+    want.update({{"heat": "T_exact", "radiation": "E_exact", "dust": "epsilon_exact"}[model]: 1,
+                 "error": 1})
 entries = [(d.get("timestep"), d.get("file")) for d in ET.parse(pvd).getroot().iter("DataSet")]
 if not entries:
     sys.exit(f"{pvd}: no DataSet")
@@ -399,7 +413,27 @@ for t, f in entries:
     tv = grid.GetFieldData().GetArray("TimeValue")
     if tv is None or tv.GetValue(0) != float(t):
         sys.exit(f"{f}: TimeValue {None if tv is None else tv.GetValue(0)!r}, the .pvd says {t}")
-    last_error = vtk_to_numpy(pd.GetArray("error"))
+    if exact:
+        last_error = vtk_to_numpy(pd.GetArray("error"))
+    a = {name: vtk_to_numpy(pd.GetArray(name)) for name in want}
+    if model == "radiation":
+        if abs(a["E"] - a["T"]).max() != 0.0:
+            sys.exit(f"{f}: E is not the operator's field T")
+        if abs(a["xi"] * a["rho"] - a["E"]).max() > 1e-14 * abs(a["E"]).max():
+            sys.exit(f"{f}: E != rho xi")
+        if a["lambda"].min() <= 0.0 or a["lambda"].max() > 1.0 / 3.0 + 1e-15:
+            sys.exit(f"{f}: lambda in [{a['lambda'].min()}, {a['lambda'].max()}], not (0, 1/3]")
+        if abs(a["flux_ratio"] - a["lambda"] * a["R"]).max() > 1e-14 * max(1.0, a["flux_ratio"].max()):
+            sys.exit(f"{f}: flux_ratio != lambda R")
+        if a["flux_ratio"].max() > 1.0 + 1e-12:
+            sys.exit(f"{f}: |F|/(cE) = {a['flux_ratio'].max()} > 1")
+    if model == "dust":
+        eps, d = a["epsilon"], a["dust_coefficient"]
+        if eps.min() < -1e-12 or eps.max() > 1.0 + 1e-12:
+            sys.exit(f"{f}: epsilon in [{eps.min()}, {eps.max()}], not [0, 1]")
+        ts = d[eps > 1e-3] / eps[eps > 1e-3]
+        if d.min() < 0.0 or ts.max() - ts.min() > 1e-12 * ts.max():
+            sys.exit(f"{f}: dust_coefficient is not eps t_s with one t_s ({ts.min()}..{ts.max()})")
 if linf != "none":
     got = float(abs(last_error).max())
     want_linf = float(linf)
@@ -410,6 +444,13 @@ print(f"read back {len(entries)} snapshots of {n} points with VTK")
 
 /// Runs [`READ_BACK`] on `pvd`; skipped (loudly) without a Python, see `common::python::ci_python`.
 pub fn read_back_with_vtk(pvd: &Path, n: usize, linf: Option<f64>) {
+    read_back_model_with_vtk(pvd, n, linf, "heat", true)
+}
+
+/// [`read_back_with_vtk`] for a run of `model` (`heat`, `radiation` or `dust`), with that
+/// model's arrays and invariants (see [`READ_BACK`]); `exact` says whether the preset has an
+/// exact solution, whose arrays must then be there.
+pub fn read_back_model_with_vtk(pvd: &Path, n: usize, linf: Option<f64>, model: &str, exact: bool) {
     let Some(python) = super::python::ci_python("VTK and numpy") else {
         return;
     };
@@ -420,6 +461,8 @@ pub fn read_back_with_vtk(pvd: &Path, n: usize, linf: Option<f64>) {
         .arg(pvd)
         .arg(n.to_string())
         .arg(&linf)
+        .arg(model)
+        .arg(if exact { "exact" } else { "no-exact" })
         .output()
         .unwrap_or_else(|e| panic!("cannot run {}: {e}", python.display()));
     assert!(
