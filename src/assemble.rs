@@ -107,8 +107,8 @@ fn rows<T: Send + Clone>(
             out
         }
         CodePath::Fast => {
+            use crate::operator::CHUNK;
             use rayon::prelude::*;
-            const CHUNK: usize = 256;
             let parts: Vec<Vec<T>> = (0..n.div_ceil(CHUNK))
                 .into_par_iter()
                 .map(|c| {

@@ -243,3 +243,36 @@ fn check_uses_the_particle_files_temperature_column() {
         o.stdout
     );
 }
+
+/// `check` and `run` take their steps from one plan (`plan::StepPlan`), so what `check`
+/// announces is what the run takes: the explicit step (printed to 5 digits) is the run's
+/// largest step, and RKL2's stage count is the run's (its super-step is not cut on these
+/// fixtures, whose snapshot interval is a multiple of it).
+#[test]
+fn check_announces_the_steps_the_run_takes() {
+    for name in ["sine_2d", "ring_rkl2"] {
+        let dir = TempDir::new("check_run");
+        let scene = fixture(name);
+        let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+        assert_ok(name, &o);
+        let out = dir.join("out");
+        let r = sphdiff(dir.path(), &["run", utf8(&scene), "--out", utf8(&out)]);
+        assert_ok(name, &r);
+        let summary = read_summary(&out);
+        if name.contains("rkl2") {
+            let stages = parse_f64(after(&o.stdout, "stepper ", " with "), "stages", &o.stdout);
+            assert_eq!(stages, num(&summary, "rkl2_stages"), "{name}: {}", o.stdout);
+        } else {
+            let dt = parse_f64(
+                after(&o.stdout, "stepper ", "steps of dt = "),
+                "dt",
+                &o.stdout,
+            );
+            let run_dt = num(&summary, "dt_max");
+            assert!(
+                (dt / run_dt - 1.0).abs() < 1e-4,
+                "{name}: check {dt}, run {run_dt}"
+            );
+        }
+    }
+}

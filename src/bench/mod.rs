@@ -152,27 +152,10 @@ pub fn flops_per_pair(op: OperatorName) -> f64 {
     }
 }
 
-/// Bytes held per particle by an explicit RK2 run with `op` (particle arrays, neighbour
-/// list, conductivity, field, rate outputs and scratch, stepper workspace), counted from the
-/// data structures; `neighbours` is the mean list length.
+/// Bytes held per particle by an explicit RK2 run with `op`: the plan's count
+/// ([`crate::plan::stepping_bytes_per_particle`]), so the bench and `check` print one figure.
 pub fn bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
-    let set = 3.0 * 8.0 + 4.0 * 8.0 + 4.0; // positions, m ρ h Ω, id
-    let list = 8.0 + 4.0 * neighbours; // offset + u32 indices
-    let conductivity = 48.0
-        + if op == OperatorName::Brookshaw {
-            8.0
-        } else {
-            0.0
-        };
-    let field = 8.0; // T
-    let rates =
-        8.0 + if op == OperatorName::TwoFirstDerivatives {
-            48.0 // G and Q
-        } else {
-            0.0
-        } + 16.0; // kernel tables
-    let workspace = 16.0; // RK2: k1 and the stage
-    set + list + conductivity + field + rates + workspace
+    crate::plan::stepping_bytes_per_particle(op, neighbours)
 }
 
 /// The CPU's model name (Linux `/proc/cpuinfo`), printed above every timing table:

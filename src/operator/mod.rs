@@ -34,7 +34,9 @@
 //!    the new operator is compared reference against fast, and matrix against rate, once it
 //!    is listed; add its lattice symbol to `src/lattice_sum.rs` and a verification case in
 //!    `verification/cases/`.
-//! 6. docs/theory.md §3: its pair form.
+//! 6. `src/operator/cached.rs`: its arm of the stored-pair rate (or its refusal in
+//!    [`cached::refusal`]), so `cache = "auto"` serves it.
+//! 7. docs/theory.md §3: its pair form.
 
 pub(crate) mod artificial;
 pub(crate) mod brookshaw;

@@ -12,8 +12,10 @@
 //! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
 
 mod cache;
+mod step;
 
 pub use cache::{cache_choice, CacheChoice, CACHE_BUDGET, CACHE_PART};
+pub use step::{step_warnings, wanted_step, StepPlan};
 
 use crate::operator::OperatorName;
 use crate::scene::{Scene, SceneError, Stepper};
@@ -27,6 +29,11 @@ pub const MANY_STEPS: f64 = 1e6;
 
 /// Resident memory of the process before any particle: binary, allocator, thread pool.
 const BASE_BYTES: f64 = 8.5e6;
+/// The density solve's per-particle iterates beyond the stepping's arrays (h, ρ, Ω and the
+/// bracket of each particle's h iteration, and the allocator's slack on the candidate lists):
+/// calibrated with the measured peaks of `tests/plan.rs`, where the total per particle was
+/// 300 + 8ν B before the stepping's part was counted separately (it is 212 + 4ν for 2FD).
+const DENSITY_SOLVE_BYTES: f64 = 88.0;
 
 /// The estimate of one scene.
 #[derive(Clone, Debug, PartialEq)]
@@ -57,6 +64,30 @@ impl Estimate {
     pub fn bytes_per_particle(&self) -> f64 {
         (self.memory_bytes() - BASE_BYTES) / self.particles.max(1.0)
     }
+}
+
+/// Bytes held per particle by an explicit RK2 run with `op` (particle arrays, neighbour
+/// list, conductivity, field, rate outputs and scratch, stepper workspace), counted from the
+/// data structures; `neighbours` is the mean list length. The bench prints it, and
+/// [`estimate`] adds what the density solve holds on top of it.
+pub fn stepping_bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
+    let set = 3.0 * 8.0 + 4.0 * 8.0 + 4.0; // positions, m ρ h Ω, id
+    let list = 8.0 + 4.0 * neighbours; // offset + u32 indices
+    let conductivity = 48.0
+        + if op == OperatorName::Brookshaw {
+            8.0
+        } else {
+            0.0
+        };
+    let field = 8.0; // T
+    let rates =
+        8.0 + if op == OperatorName::TwoFirstDerivatives {
+            48.0 // G and Q
+        } else {
+            0.0
+        } + 16.0; // kernel tables
+    let workspace = 16.0; // RK2: k1 and the stage
+    set + list + conductivity + field + rates + workspace
 }
 
 /// Volume of the unit ball in ν dimensions.
@@ -166,12 +197,14 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let n = particles;
     let mut memory = vec![
         ("process", BASE_BYTES),
-        // ρ, h, Ω, m, id, positions, T and the stepper's work arrays, the density solve's
-        // per-particle state: counted 300 B; the neighbour list (u32, kept once) plus the h
-        // iteration's candidates.
+        // What the stepping holds (the bench's count), plus the density solve's peak on top of
+        // it: the h iteration's candidate list (u32 per neighbour) and its per-particle
+        // iterates.
         (
             "particles and neighbour lists",
-            n * (300.0 + 8.0 * neighbours),
+            n * (stepping_bytes_per_particle(scene.operator, neighbours)
+                + DENSITY_SOLVE_BYTES
+                + 4.0 * neighbours),
         ),
         // Each field as values, as bytes, as base64 text and in the XML document while the
         // .vtu is written (measured 60 B per f64 field and particle, 1e3 to 1e6 particles).
@@ -523,48 +556,6 @@ pub fn admit(
         cache,
         warnings,
     })
-}
-
-/// The step a run asks for before it is cut to land on a snapshot: the scene's `dt`, or
-/// `stable` (the safety fraction of the stable explicit step); for RKL2 the super-step (the
-/// scene's `dt`, or t_end / [`DEFAULT_SUPER_STEPS`](crate::step::rkl2::DEFAULT_SUPER_STEPS)
-/// and at most `to_output`, the time to the next snapshot), capped where RKL2's stage count
-/// stays accurate. One definition for the run loop, its warnings and `check`.
-pub fn wanted_step(scene: &Scene, stable: f64, to_output: f64) -> f64 {
-    match scene.stepper {
-        Stepper::Explicit(_) => scene.dt.unwrap_or(stable),
-        Stepper::Rkl2 => scene
-            .dt
-            .unwrap_or_else(|| {
-                let steps = crate::step::rkl2::default_super_steps(scene.field_dependent_k());
-                to_output.min(scene.t_end / steps)
-            })
-            .min(crate::step::rkl2::max_super_step(stable)),
-        // The scene validation makes dt required for the implicit stepper.
-        Stepper::Implicit { .. } => scene.dt.unwrap_or(stable),
-    }
-}
-
-/// Warnings once the step is known: very many steps, or snapshots closer than the step (then
-/// every step is cut to land on one, and the run takes one step per snapshot).
-pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
-    let mut w = Vec::new();
-    let steps = (scene.t_end / dt).ceil();
-    let snapshots = (scene.t_end / scene.every).ceil();
-    if snapshots > steps {
-        w.push(format!(
-            "output.every = {:e} is shorter than the step {dt:.4e}: every step is cut to land on a snapshot, so the run takes {snapshots:.4e} steps instead of {steps:.4e}",
-            scene.every
-        ));
-    }
-    if steps.max(snapshots) > MANY_STEPS {
-        w.push(format!(
-            "about {:.4e} steps to t_end = {:e} (more than {MANY_STEPS:e}): check time.t_end, time.dt and output.every",
-            steps.max(snapshots),
-            scene.t_end
-        ));
-    }
-    w
 }
 
 #[cfg(test)]

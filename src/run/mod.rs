@@ -20,10 +20,11 @@ pub use system::{
     check_initial_bounds, conductivity, initial_field, particles, setup_error, system,
 };
 
+use crate::plan::StepPlan;
 use snapshot::Writer;
 use state::RunState;
 use stepping::Stepping;
-use summary::{dt_forward_euler, paper_dt, summarise, Measured};
+use summary::{paper_dt, summarise, Measured};
 
 use crate::checkpoint::{fingerprint, Checkpoint};
 use crate::error::{Error, Result};
@@ -195,7 +196,7 @@ pub fn run_with_field(
     let fresh = !opts.resume;
     let spectrum = state.spectrum;
     if fresh && spectrum.radius > 0.0 {
-        let dt = crate::plan::wanted_step(scene, scene.safety * 2.0 / spectrum.radius, scene.every);
+        let dt = StepPlan::new(scene, spectrum.radius, scene.every).wanted;
         for w in crate::plan::step_warnings(scene, dt) {
             warn(w, opts);
         }
@@ -220,7 +221,7 @@ pub fn run_with_field(
     let (steps_before, time_before) = (state.steps, state.time);
     let nonlinear = sys.conductivity.depends_on_field();
     if let (Some(dt), true) = (scene.dt, stepping.is_explicit()) {
-        let limit = dt_forward_euler(state.spectrum.radius);
+        let limit = StepPlan::new(scene, state.spectrum.radius, scene.every).limit;
         if dt > limit {
             warn(
                 format!("dt = {dt:e} is above the stable explicit step {limit:.3e}: expect growth"),
@@ -234,11 +235,14 @@ pub fn run_with_field(
         if nonlinear && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
             state.spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
         }
-        let limit = dt_forward_euler(state.spectrum.radius);
-        let stable = scene.safety * limit;
         let to_output = state.next_output - state.time;
-        let wanted = crate::plan::wanted_step(scene, stable, to_output);
-        let dt = wanted.min(to_output);
+        let StepPlan {
+            limit,
+            stable,
+            wanted,
+            step: dt,
+            ..
+        } = StepPlan::new(scene, state.spectrum.radius, to_output);
         let lands_on_output = state.time + dt >= state.next_output * (1.0 - 1e-14);
         let step_start = Instant::now();
         let stepped = stepping.step(&mut sys, &mut t, dt, stable, lands_on_output)?;

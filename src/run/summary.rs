@@ -144,15 +144,6 @@ fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// The stable forward-Euler (and RK2) step 2/ρ(A) of a spectral radius.
-pub(super) fn dt_forward_euler(radius: f64) -> f64 {
-    if radius > 0.0 {
-        2.0 / radius
-    } else {
-        f64::INFINITY
-    }
-}
-
 /// What the loop measured besides its state.
 pub(super) struct Measured {
     /// Wall seconds of the whole run.
@@ -225,7 +216,7 @@ pub(super) fn summarise(
         front_radius: front_radius(scene, set, t),
         spectral_radius: finite(first.radius),
         lambda_max: finite(first.lambda_max),
-        dt_stable: finite(dt_forward_euler(first.radius)),
+        dt_stable: finite(crate::plan::StepPlan::new(scene, first.radius, scene.every).limit),
         dt_paper: measured.dt_paper.and_then(finite),
         rkl2_stages: stepping.rkl2_stages(),
         solver: implicit.map(|i| i.solver().as_str().to_string()),

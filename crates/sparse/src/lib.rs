@@ -9,7 +9,7 @@
 //! The files follow faer's seams: `csc.rs` (the matrix), `direct.rs` (factorisations),
 //! `krylov.rs` (Jacobi-preconditioned iterative solvers), `preconditioned.rs` (faer's
 //! solvers over a preconditioner function), `amg/` and `ilu.rs` (the preconditioners).
-//! No well-kept Rust AMG exists (ENGINEERING.md); binding hypre or PETSc would need a C
+//! No well-kept Rust AMG exists; binding hypre or PETSc would need a C
 //! tool chain and MPI on every user's machine, so the multigrid is written here, in about
 //! 600 lines that follow Vaněk, Mandel & Brezina's algorithm step by step.
 //!
@@ -17,7 +17,8 @@
 //! in its errors and in the reports that quote it.
 //!
 //! Why a crate of its own: faer's code is generic and is instantiated in whichever crate calls
-//! it, so a debug build of the caller runs faer unoptimised (~700× slower, ENGINEERING.md).
+//! it, so a debug build of the caller runs faer unoptimised (measured about 700× slower on a
+//! sparse Cholesky factorisation).
 //! Every faer call lives here behind concrete `f64`/`usize` signatures, and the workspace
 //! compiles this crate at `opt-level = 3` in every profile. faer runs with `Par::Seq`, so
 //! every result is deterministic.

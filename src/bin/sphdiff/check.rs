@@ -135,13 +135,15 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         sc.model.primary_name()
     );
     let mut sys = sph_diffusion::run::system(&sc, &p, source);
-    let stable = match sph_diffusion::step::timestep::estimate(
+    let plan = match sph_diffusion::step::timestep::estimate(
         &mut sys,
         &t,
         sph_diffusion::run::SPECTRUM_ITERATIONS,
     ) {
         Ok(s) => {
-            let dt_fe = 2.0 / s.radius;
+            // The run's own steps at this spectrum, the first snapshot `every` away.
+            let plan = sph_diffusion::plan::StepPlan::new(&sc, s.radius, sc.every);
+            let dt_fe = plan.limit;
             out!(
                 "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = 2/ρ = {dt_fe:.4e}",
                 s.lambda_min,
@@ -153,13 +155,11 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                     s.lambda_max
                 );
             }
-            let stable = sc.safety * dt_fe;
-            let dt = sph_diffusion::plan::wanted_step(&sc, stable, sc.every);
+            let dt = plan.wanted;
             let steps = match sc.stepper {
                 scene::Stepper::Rkl2 => {
                     // A given super-step is still cut to land on each snapshot.
-                    let tau = dt.min(sc.every);
-                    let s = sph_diffusion::step::rkl2::stages_for(tau, stable);
+                    let (tau, s) = (plan.step, plan.rkl2_stages());
                     let why = if sc.dt.is_some() {
                         "the super-step is time.dt".to_string()
                     } else {
@@ -201,7 +201,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             for w in sph_diffusion::plan::step_warnings(&sc, dt) {
                 out!("warning      {w}");
             }
-            Some(stable)
+            Some(plan)
         }
         Err(e) => {
             out!("spectrum     could not be estimated: {e}");
@@ -211,7 +211,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let cache_bytes = cache_cost(&mut sys, &t, &cache);
     let limiter_bytes = if sc.monotone {
         // The stage length the limiter works with: the run's step (1 if none is known).
-        let dt = stable.map_or(1.0, |s| sph_diffusion::plan::wanted_step(&sc, s, sc.every));
+        let dt = plan.map_or(1.0, |p| p.wanted);
         monotone_cost(&mut sys, &t, dt)
     } else {
         out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");

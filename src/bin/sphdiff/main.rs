@@ -1,4 +1,5 @@
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 //! `sphdiff`: run, check and create SPH diffusion scenes. Parsing and printing only; the work
 //! is in the library.
 
