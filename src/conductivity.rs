@@ -243,6 +243,14 @@ pub struct Conductivity {
 }
 
 impl Conductivity {
+    /// No particle's K: the conductivity of a [`Context::geometry`](crate::operator::Context::geometry),
+    /// for the passes that never read K.
+    pub const NONE: Conductivity = Conductivity {
+        tensor: Vec::new(),
+        scalar: None,
+        uniform: true,
+    };
+
     /// K_a for every particle.
     pub fn tensor(&self) -> &[Sym3] {
         &self.tensor

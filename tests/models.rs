@@ -455,3 +455,27 @@ fn model_snapshots_read_back_in_vtk_with_their_fields() {
         read_back_model_with_vtk(&out.join(format!("{name}.pvd")), n, linf, model, exact);
     }
 }
+
+/// A run whose field leaves the model's range says so: unlimited 2FD takes ε below 0 at the
+/// coarse 3D dust front (16³ particles: measured −0.026), and the summary's warnings name the field, the
+/// range and the cure; the default (monotone) run of the same fixture warns of nothing.
+#[test]
+fn leaving_the_models_range_is_warned_about() {
+    let text = with(
+        &fixture_text("models/dust_diffusion_3d"),
+        "[particles]\nn = 16",
+    );
+    let unlimited = run_text("unlimited", &with(&text, "[operator]\nmonotone = false"));
+    let warnings = unlimited["warnings"].to_string();
+    assert!(number(&unlimited, "field_min") < 0.0, "{unlimited}");
+    assert!(
+        warnings.contains("epsilon left [0, 1]") && warnings.contains("monotone = true"),
+        "{warnings}"
+    );
+    let limited = run_text("limited", &text);
+    assert!(number(&limited, "field_min") >= 0.0, "{limited}");
+    assert!(
+        !limited["warnings"].to_string().contains("left"),
+        "{limited}"
+    );
+}

@@ -238,6 +238,18 @@ impl<'a> Context<'a> {
             artificial: None,
         }
     }
+
+    /// A context for the passes that read the particles alone, never K: [`gradient`] (the
+    /// radiation model's ∇E, from which its K is then made). Its conductivity is empty, so a
+    /// pass that did read K would fail loudly (an index out of bounds), not silently.
+    pub fn geometry(
+        set: &'a ParticleSet,
+        neighbours: &'a NeighbourList,
+        kernel: KernelName,
+    ) -> Self {
+        static NO_K: Conductivity = Conductivity::NONE;
+        Context::new(set, neighbours, kernel, &NO_K)
+    }
 }
 
 /// One pair's geometry: r_ab = r_a − r_b (minimum image), its length, and the unit vector.

@@ -90,6 +90,20 @@ impl Model {
         }
     }
 
+    /// The range the reported field must keep, with what it means: none for heat, E ≥ 0 for
+    /// radiation, 0 ≤ ε ≤ 1 for dust.
+    pub fn bounds(&self) -> Option<(f64, f64, &'static str)> {
+        match self {
+            Model::Heat => None,
+            Model::Radiation(_) => Some((
+                0.0,
+                f64::INFINITY,
+                "the radiation energy density E must be ≥ 0",
+            )),
+            Model::Dust(_) => Some((0.0, 1.0, "the dust fraction ε must be in [0, 1]")),
+        }
+    }
+
     /// c_v of every particle (`heat_c_v` is the scene's, which only heat reads).
     pub fn specific_heat(&self, set: &ParticleSet, heat_c_v: f64) -> SpecificHeat {
         match self {

@@ -216,6 +216,7 @@ pub fn run_with_field(
     let mut stepping = Stepping::new(scene, &mut sys, &t)?;
     let mut prev_variance = variance(set, &t);
     let mut growth_reported = false;
+    let mut bounds_warned = false;
     // Time inside the steps of this process (a resumed run reports its own part).
     let mut stepping_seconds = 0.0;
     let (steps_before, time_before) = (state.steps, state.time);
@@ -280,6 +281,25 @@ pub fn run_with_field(
         }
         prev_variance = now;
         let (lo, hi) = range;
+        if let (Some((min, max, what)), false) = (scene.model.bounds(), bounds_warned) {
+            // Round-off of the order of the field's scale is not a violation.
+            let slack = 1e-12 * state.field_range.1.abs().max(1.0);
+            if lo < min - slack || hi > max + slack {
+                let cure = if sys.monotone {
+                    "the limiter bounds each stage to its neighbourhood's range, so this is the initial field's own excursion or round-off".to_string()
+                } else {
+                    format!("{what}; [operator] monotone = true (two_first_derivatives with euler or rk2) keeps it")
+                };
+                warn(
+                    format!(
+                    "{} left [{min}, {max}] at t = {time:.4e}: range [{lo:.6e}, {hi:.6e}] ({cure})",
+                    scene.model.primary_name()
+                ),
+                    opts,
+                );
+                bounds_warned = true;
+            }
+        }
         (opts.progress)(&Progress {
             time,
             t_end: scene.t_end,

@@ -76,14 +76,8 @@ pub fn initial_field(scene: &Scene, p: &Prepared) -> Vec<f64> {
 /// Refuses an initial field outside the model's range: E < 0 for radiation, ε outside [0, 1]
 /// for dust (bad input at the key that gave the field).
 pub fn check_initial_bounds(scene: &Scene, p: &Prepared, t: &[f64]) -> Result<()> {
-    let (lo, hi, what) = match scene.model {
-        Model::Heat => return Ok(()),
-        Model::Radiation(_) => (
-            0.0,
-            f64::INFINITY,
-            "the radiation energy density E must be ≥ 0",
-        ),
-        Model::Dust(_) => (0.0, 1.0, "the dust fraction ε must be in [0, 1]"),
+    let Some((lo, hi, what)) = scene.model.bounds() else {
+        return Ok(());
     };
     let set = &p.set;
     let Some(a) = (0..set.len()).find(|&a| {

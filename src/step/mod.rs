@@ -39,7 +39,7 @@ impl ConductivitySource {
         !matches!(self, ConductivitySource::Fixed(_))
     }
 
-    /// K for the field `t` on `ctx`'s particles (ctx's own K is not read), with the largest
+    /// K for the field `t` on `ctx`'s particles (a [`Context::geometry`]: its K is not read), with the largest
     /// |F|/(cE) for radiation; `scratch.gradient` receives ∇E for radiation, computed on
     /// `path`.
     pub fn evaluate(
@@ -159,8 +159,7 @@ impl<'a> Diffusion<'a> {
 
     /// The conductivity in force for field `t` (for K(T), evaluated from `t`).
     pub fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
-        let none = Conductivity::isotropic(0, self.set.dim(), 0.0)?;
-        let ctx = Context::new(self.set, self.neighbours, self.kernel, &none);
+        let ctx = Context::geometry(self.set, self.neighbours, self.kernel);
         let mut scratch = Rates::new(0);
         Ok(self
             .conductivity
@@ -222,8 +221,7 @@ impl<'a> Diffusion<'a> {
     fn evaluate(&mut self, t: &[f64], limit_dt: Option<f64>, out: &mut [f64]) -> Result<()> {
         self.evaluations += 1;
         if self.conductivity.depends_on_field() {
-            let none = Conductivity::isotropic(0, self.set.dim(), 0.0)?;
-            let ctx = Context::new(self.set, self.neighbours, self.kernel, &none);
+            let ctx = Context::geometry(self.set, self.neighbours, self.kernel);
             let (k, flux_ratio) =
                 self.conductivity
                     .evaluate(&ctx, self.path, t, &mut self.rates)?;
@@ -300,8 +298,7 @@ impl<'a> Diffusion<'a> {
         Ok(match self.model {
             Model::Heat => Vec::new(),
             Model::Radiation(r) => {
-                let none = Conductivity::isotropic(0, set.dim(), 0.0)?;
-                let ctx = Context::new(set, self.neighbours, self.kernel, &none);
+                let ctx = Context::geometry(set, self.neighbours, self.kernel);
                 let mut scratch = Rates::new(0);
                 crate::operator::gradient(self.path, &ctx, t, &mut scratch)?;
                 let local: Vec<_> = (0..set.len())
