@@ -251,17 +251,6 @@ const BAD_CASES: &[BadCase] = &[
         says: "K(T)",
     },
     BadCase {
-        what: "cache on with monotone stages",
-        fixture: "ring",
-        edits: &[
-            ("operator", "monotone", "monotone = true"),
-            ("operator", "cache", "cache = \"on\""),
-        ],
-        at: ("operator", "cache"),
-        key: Some("operator.cache"),
-        says: "monotone",
-    },
-    BadCase {
         what: "negative opacity",
         fixture: "models/radiation_diffusion_1d",
         edits: &[("physics", "kappa", "kappa = -1.0")],

@@ -8,6 +8,7 @@ use common::{lattices, n_for, prepared, psd_from};
 use proptest::prelude::*;
 use sph_diffusion::conductivity::Conductivity;
 use sph_diffusion::kernel::KernelName;
+use sph_diffusion::operator::cached::CachedOperator;
 use sph_diffusion::operator::{limited_rate, rate, Context, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::setup::Prepared;
@@ -94,7 +95,8 @@ proptest! {
     #![proptest_config(common::proptest_config(Some(32)))]
 
     /// One forward-Euler step with the limited rate stays inside every particle's local
-    /// bounds, conserves Σ m u, and the fast path equals the reference path.
+    /// bounds, conserves Σ m u, and the fast path, on the fly and over the cache, equals the
+    /// reference path.
     #[test]
     fn a_limited_step_keeps_local_bounds_conserves_and_paths_agree(c in case()) {
         let n = n_for(c.lattice, c.kernel, 1.2, c.jitter);
@@ -106,15 +108,18 @@ proptest! {
         let dt = c.dt_factor * stable_dt(&p, &k, c.kernel, &t);
         let mut r = Rates::new(t.len());
         let mut f = Rates::new(t.len());
+        let mut cached = Rates::new(t.len());
         limited_rate(OP, CodePath::Reference, &ctx, &t, dt, c.passes, &mut r).unwrap();
         limited_rate(OP, CodePath::Fast, &ctx, &t, dt, c.passes, &mut f).unwrap();
+        CachedOperator::new(OP, &ctx).unwrap()
+            .limited_rate(&ctx, &t, dt, c.passes, &mut cached).unwrap();
         let nb = &p.neighbours;
         let n_ngb = (0..t.len()).map(|a| nb.of(a).len()).max().unwrap() as f64;
         // 2FD's own fast/reference bound (tests/operators.rs: reordering plus term evaluation).
         let c_round = 2.0 * n_ngb + 64.0;
         let m = &p.set.mass;
         let t_scale = t.iter().fold(0.0f64, |s, x| s.max(x.abs()));
-        for (path, rates) in [("reference", &r), ("fast", &f)] {
+        for (path, rates) in [("reference", &r), ("fast", &f), ("cached", &cached)] {
             for a in 0..t.len() {
                 let (lo, hi) = nb.of(a).iter().fold((t[a], t[a]), |(lo, hi), &b| {
                     (lo.min(t[b as usize]), hi.max(t[b as usize]))
@@ -142,15 +147,20 @@ proptest! {
                 .map(|&b| r.magnitude[b as usize] * m[b as usize] / m[a])
                 .sum();
             let passes = c.passes as f64;
+            // The cached fluxes round as the fast path's do (the same pair numbers, stored):
+            // the same bound.
             let tol = c_round * EPS * (2.0 + passes) * (r.magnitude[a] + through_b);
-            prop_assert!((r.du_dt[a] - f.du_dt[a]).abs() <= tol,
-                "particle {a}: reference {:e} fast {:e} (tol {tol:e})", r.du_dt[a], f.du_dt[a]);
+            for (path, x) in [("fast", f.du_dt[a]), ("cached", cached.du_dt[a])] {
+                prop_assert!((r.du_dt[a] - x).abs() <= tol,
+                    "particle {a}: reference {:e} {path} {x:e} (tol {tol:e})", r.du_dt[a]);
+            }
         }
     }
 }
 
 /// On a smooth mode and on a linear field away from the periodic seam the limiter holds
-/// nothing back, and the rate is 2FD's bit for bit on both paths.
+/// nothing back, and the rate is 2FD's bit for bit on every path (the cached limited rate is
+/// the cached rate's).
 #[test]
 fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
     for dim in 1..=3 {
@@ -176,11 +186,24 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
             .collect();
         for (name, t, reach) in [("sine", &sine, 0.0), ("linear", &linear, 5.0 * support)] {
             let dt = stable_dt(&p, &k, KernelName::M4, t) * 0.9;
-            for path in [CodePath::Reference, CodePath::Fast] {
+            let cache = CachedOperator::new(OP, &ctx).unwrap();
+            for path in ["reference", "fast", "cached"] {
                 let mut plain = Rates::new(t.len());
                 let mut limited = Rates::new(t.len());
-                rate(OP, path, &ctx, t, &mut plain).unwrap();
-                let count = limited_rate(OP, path, &ctx, t, dt, PASSES, &mut limited).unwrap();
+                let count = if path == "cached" {
+                    cache.rate(&ctx, t, &mut plain).unwrap();
+                    cache
+                        .limited_rate(&ctx, t, dt, PASSES, &mut limited)
+                        .unwrap()
+                } else {
+                    let path = if path == "fast" {
+                        CodePath::Fast
+                    } else {
+                        CodePath::Reference
+                    };
+                    rate(OP, path, &ctx, t, &mut plain).unwrap();
+                    limited_rate(OP, path, &ctx, t, dt, PASSES, &mut limited).unwrap()
+                };
                 let mut checked = 0;
                 for a in 0..t.len() {
                     let inside = (0..dim).all(|d| {
@@ -192,7 +215,7 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                         assert_eq!(
                             limited.du_dt[a].to_bits(),
                             plain.du_dt[a].to_bits(),
-                            "{dim}D {name} {path:?} particle {a}: {} vs {}",
+                            "{dim}D {name} {path} particle {a}: {} vs {}",
                             limited.du_dt[a],
                             plain.du_dt[a]
                         );
@@ -200,7 +223,7 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                 }
                 assert!(checked > 0, "{dim}D {name}: no particle checked");
                 if name == "sine" {
-                    assert_eq!(count.limited, 0, "{dim}D sine {path:?}: {count:?}");
+                    assert_eq!(count.limited, 0, "{dim}D sine {path}: {count:?}");
                 }
             }
         }
@@ -224,17 +247,26 @@ fn the_limited_rate_is_the_same_for_any_thread_count() {
         pool.install(|| {
             let mut r = Rates::new(t.len());
             let count = limited_rate(OP, CodePath::Fast, &ctx, &t, dt, PASSES, &mut r).unwrap();
-            (r.du_dt, count)
+            let mut c = Rates::new(t.len());
+            let cached = CachedOperator::new(OP, &ctx)
+                .unwrap()
+                .limited_rate(&ctx, &t, dt, PASSES, &mut c)
+                .unwrap();
+            [(r.du_dt, count), (c.du_dt, cached)]
         })
     };
-    let (one, c1) = run(1);
-    let (two, c2) = run(2);
-    let (three, c3) = run(3);
-    assert!(c1.limited > 0, "the case must exercise the limiter: {c1:?}");
-    assert_eq!((c1, c1), (c2, c3));
-    for a in 0..t.len() {
-        assert_eq!(one[a].to_bits(), two[a].to_bits(), "particle {a}");
-        assert_eq!(one[a].to_bits(), three[a].to_bits(), "particle {a}");
+    let (one, two, three) = (run(1), run(2), run(3));
+    for (i, what) in ["on the fly", "cached"].iter().enumerate() {
+        let ((one, c1), (two, c2), (three, c3)) = (&one[i], &two[i], &three[i]);
+        assert!(
+            c1.limited > 0,
+            "{what}: the case must exercise the limiter: {c1:?}"
+        );
+        assert_eq!((c1, c1), (c2, c3), "{what}");
+        for a in 0..t.len() {
+            assert_eq!(one[a].to_bits(), two[a].to_bits(), "{what} particle {a}");
+            assert_eq!(one[a].to_bits(), three[a].to_bits(), "{what} particle {a}");
+        }
     }
 }
 
@@ -355,23 +387,26 @@ fn the_scene_refuses_combinations_without_a_bound() {
     );
 }
 
-/// A monotone run, forward Euler and SSP-RK2, fast and reference: T stays in the initial
-/// range [10, 12] over the whole run (field_min/field_max are over every step), Σ m u is
-/// conserved, the summary reports the limiter, and both paths give the same summary.
+/// A monotone run, forward Euler and SSP-RK2, on the reference path, the fast path on the
+/// fly and the fast path over the cache (the default): T stays in the initial range
+/// [10, 12] over the whole run (field_min/field_max are over every step), Σ m u is
+/// conserved, the summary reports the limiter, and the three give the same l1.
 #[test]
 fn monotone_ring_runs_stay_in_the_initial_range() {
     let mut l1 = Vec::new();
     for integrator in ["euler", "rk2"] {
-        for path in ["fast", "reference"] {
-            let src = ring_scene("")
+        for (path, cache) in [("fast", "auto"), ("fast", "off"), ("reference", "off")] {
+            let src = ring_scene(&format!("cache = \"{cache}\""))
                 .replace(
                     "integrator = \"rk2\"",
                     &format!("integrator = \"{integrator}\""),
                 )
                 .replace("path = \"fast\"", &format!("path = \"{path}\""));
             let sc = sph_diffusion::scene::parse("ring.toml", &src).unwrap();
-            let (s, _, _) = common::try_run(&sc, &format!("monotone_{integrator}_{path}")).unwrap();
-            let tag = format!("{integrator} {path}");
+            let (s, _, _) =
+                common::try_run(&sc, &format!("monotone_{integrator}_{path}_{cache}")).unwrap();
+            let tag = format!("{integrator} {path} cache {cache}");
+            assert_eq!(s.cache == "on", cache == "auto", "{tag}: cache {}", s.cache);
             // Bounds hold to the round-off of T ≈ 12 over the run's steps.
             assert!(
                 s.field_min.unwrap() >= 10.0 - 1e-12,
@@ -404,16 +439,19 @@ fn monotone_ring_runs_stay_in_the_initial_range() {
         s.field_min
     );
     assert!(s.limited_fraction.is_none());
-    // Fast and reference agree to round-off amplified over the run.
-    for pair in l1.chunks(2) {
-        let (a, b) = (&pair[0], &pair[1]);
-        assert!(
-            (a.1 - b.1).abs() <= 1e-9 * a.1,
-            "{} {} vs {} {}",
-            a.0,
-            a.1,
-            b.0,
-            b.1
-        );
+    // The paths agree to round-off amplified over the run (the limiter's choices are
+    // continuous in the fluxes).
+    for group in l1.chunks(3) {
+        let a = &group[0];
+        for b in &group[1..] {
+            assert!(
+                (a.1 - b.1).abs() <= 1e-9 * a.1,
+                "{} {} vs {} {}",
+                a.0,
+                a.1,
+                b.0,
+                b.1
+            );
+        }
     }
 }

@@ -277,19 +277,49 @@ fn monotone_rows(
         None,
     ));
     let mut ws = Workspace::new(n);
-    let mut step_time = |monotone: bool| {
+    let mut step_time = |sys: &mut Diffusion, monotone: bool| {
         sys.monotone = monotone;
         let mut tt = t.clone();
         time(opts.runs, || {
             tt.copy_from_slice(&t);
-            step(&mut sys, Integrator::Rk2, &mut tt, dt, &mut ws)
+            step(sys, Integrator::Rk2, &mut tt, dt, &mut ws)
         })
     };
-    let plain = step_time(false)?;
-    let limited = step_time(true)?;
+    let plain = step_time(&mut sys, false)?;
+    let limited = step_time(&mut sys, true)?;
     rows.push(row(
         format!(
             "{op} RK2 step, monotone ({:.2}× unlimited)",
+            limited / plain
+        ),
+        limited,
+        None,
+        None,
+    ));
+    // The same over the cached pair data (what a run takes by default).
+    let cache = crate::operator::cached::CachedOperator::new(op, &ctx)?;
+    let cached_limited = time(opts.runs, || {
+        cache
+            .limited_rate(&ctx, &t, dt, passes, &mut out)
+            .map(|_| ())
+    })?;
+    let cached_plain = time(opts.runs, || cache.rate(&ctx, &t, &mut out))?;
+    rows.push(row(
+        format!(
+            "{op} rate, monotone, cached ({:.2}× cached unlimited; {:.2}× faster than on the fly)",
+            cached_limited / cached_plain,
+            fast / cached_limited
+        ),
+        cached_limited,
+        None,
+        None,
+    ));
+    sys.enable_cache(&t)?;
+    let plain = step_time(&mut sys, false)?;
+    let limited = step_time(&mut sys, true)?;
+    rows.push(row(
+        format!(
+            "{op} RK2 step, monotone, cached ({:.2}× cached unlimited)",
             limited / plain
         ),
         limited,

@@ -81,18 +81,18 @@ impl FromStr for CacheMode {
 /// Why an operator and conductivity cannot be cached, or `None` when they can. `fixed_k`
 /// says whether K stays the same for the whole run (false for K(T)).
 pub fn cannot_cache(op: OperatorName, fixed_k: bool, artificial: bool) -> Option<String> {
-    refusal(CodePath::Fast, false, op, fixed_k, artificial)
+    refusal(CodePath::Fast, op, fixed_k, artificial)
 }
 
 /// Why the cache cannot serve a run's unlimited evaluations, or None: the one rule behind
 /// `[operator] cache = "on"`'s refusal, the automatic choice ([`crate::plan`]) and
 /// [`crate::step::Diffusion::enable_cache`]. The reference path is the definition and
-/// evaluates every pair; monotone stages limit 2FD's pair fluxes on the fly; the pairwise
-/// operators fold K into their coefficients, so only 2FD caches under a K that follows the
-/// field; 2FD's cache holds no artificial-conductivity term.
+/// evaluates every pair; the pairwise operators fold K into their coefficients, so only 2FD
+/// caches under a K that follows the field; 2FD's cache holds no artificial-conductivity
+/// term. Monotone stages limit the pair fluxes that 2FD's cache gives
+/// ([`CachedOperator::limited_rate`]), so they take the cache too.
 pub fn refusal(
     path: CodePath,
-    monotone: bool,
     op: OperatorName,
     fixed_k: bool,
     artificial: bool,
@@ -100,12 +100,6 @@ pub fn refusal(
     if path == CodePath::Reference {
         return Some(
             "the reference path evaluates every pair on the fly (it is the definition)".into(),
-        );
-    }
-    if monotone {
-        return Some(
-            "the monotone stages limit 2FD's pair fluxes on the fly, so a cache would serve no stage"
-                .into(),
         );
     }
     match op {
@@ -263,14 +257,70 @@ impl CachedOperator {
         }
         Ok(())
     }
+
+    /// The monotone (flux-limited) 2FD rate of a stage of length `dt` over the cached pair
+    /// data, in at most `passes` limiter passes: the on-the-fly fast path's scheme and bounds
+    /// ([`super::limited_rate`]), with the pair fluxes streamed from the cache; a field the
+    /// limiter leaves alone gets the cached rate bit for bit.
+    pub fn limited_rate(
+        &self,
+        ctx: &Context,
+        t: &[f64],
+        dt: f64,
+        passes: usize,
+        out: &mut Rates,
+    ) -> Result<super::LimiterCount> {
+        super::limiter_checks(self.op, ctx, dt, passes)?;
+        let n = super::check_field(ctx, t)?;
+        let Stored::TwoFirst {
+            gradient,
+            divergence,
+            own,
+        } = &self.stored
+        else {
+            return Err(Error::Operator(format!("{} has no monotone form", self.op)));
+        };
+        if ctx.neighbours.len() != n || gradient.len() != self.dim * ctx.neighbours.pairs() {
+            return Err(Error::Operator(
+                "cached rate: the neighbour list is not the one the cache was built on".into(),
+            ));
+        }
+        out.du_dt.resize(n, 0.0);
+        out.magnitude.clear();
+        let data = (gradient.as_slice(), divergence.as_slice(), own.as_slice());
+        Ok(match self.dim {
+            1 => two_first_limited::<1>(ctx, data, t, dt, passes, out),
+            2 => two_first_limited::<2>(ctx, data, t, dt, passes, out),
+            _ => two_first_limited::<3>(ctx, data, t, dt, passes, out),
+        })
+    }
 }
 
-/// 2FD's cached rate in `D` dimensions (each pair's vectors have a compile-time length): the
-/// gradient pass over the gradient vectors, Q = K G, the divergence pass over the divergence
-/// vectors.
-fn two_first_rate<const D: usize>(
+/// Particle a's neighbours and its rows of a pair array with `D` f64 per pair.
+#[inline(always)]
+fn row<'d, const D: usize>(
+    nb: &'d crate::neighbours::NeighbourList,
+    a: usize,
+    data: &'d [f64],
+) -> (&'d [u32], &'d [f64]) {
+    let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
+    (&nb.indices[lo..hi], &data[D * lo..D * hi])
+}
+
+/// q·v over the first `D` components.
+#[inline(always)]
+fn dot<const D: usize>(q: &[f64; 3], v: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for d in 0..D {
+        s += q[d] * v[d];
+    }
+    s
+}
+
+/// 2FD's cached gradient pass over the gradient vectors, and Q = K G.
+fn two_first_gradient_and_flux<const D: usize>(
     ctx: &Context,
-    (gradient, divergence, own): (&[f64], &[f64], &[[f64; 3]]),
+    gradient: &[f64],
     t: &[f64],
     out: &mut Rates,
 ) {
@@ -279,15 +329,6 @@ fn two_first_rate<const D: usize>(
     let k = ctx.conductivity.tensor();
     out.gradient.resize(n, [0.0; 3]);
     out.flux.resize(n, [0.0; 3]);
-    // Particle a's neighbours and its rows of `data`, D per pair.
-    fn row<'d, const D: usize>(
-        nb: &'d crate::neighbours::NeighbourList,
-        a: usize,
-        data: &'d [f64],
-    ) -> (&'d [u32], &'d [f64]) {
-        let (lo, hi) = (nb.offsets[a], nb.offsets[a + 1]);
-        (&nb.indices[lo..hi], &data[D * lo..D * hi])
-    }
     parallel(&mut out.gradient, |start, o| {
         for (i, g) in o.iter_mut().enumerate() {
             let a = start + i;
@@ -307,27 +348,80 @@ fn two_first_rate<const D: usize>(
             *q = apply(&k[start + i], g[start + i]);
         }
     });
-    let q = &out.flux;
+}
+
+/// Particle a's unlimited 2FD rate from the cache: Q_a·c_a + Σ_b Q_b·v_ab r̂_ab, the sum in
+/// the fixed lane order.
+#[inline(always)]
+fn two_first_divergence<const D: usize>(
+    nb: &crate::neighbours::NeighbourList,
+    (divergence, own): (&[f64], &[[f64; 3]]),
+    q: &[[f64; 3]],
+    a: usize,
+) -> f64 {
+    let (idx, v) = row::<D>(nb, a, divergence);
+    let [s] = sum_lanes(idx.len(), |j| [dot::<D>(&q[idx[j] as usize], &v[D * j..])]);
+    dot::<D>(&q[a], &own[a]) + s
+}
+
+/// 2FD's cached rate in `D` dimensions (each pair's vectors have a compile-time length): the
+/// gradient pass over the gradient vectors, Q = K G, the divergence pass over the divergence
+/// vectors.
+fn two_first_rate<const D: usize>(
+    ctx: &Context,
+    (gradient, divergence, own): (&[f64], &[f64], &[[f64; 3]]),
+    t: &[f64],
+    out: &mut Rates,
+) {
+    two_first_gradient_and_flux::<D>(ctx, gradient, t, out);
+    let (nb, q) = (ctx.neighbours, &out.flux);
     parallel(&mut out.du_dt, |start, o| {
         for (i, du) in o.iter_mut().enumerate() {
-            let a = start + i;
-            let (idx, v) = row::<D>(nb, a, divergence);
-            let [s] = sum_lanes(idx.len(), |j| {
-                let qb = &q[idx[j] as usize];
-                let mut dot = 0.0;
-                for d in 0..D {
-                    dot += qb[d] * v[D * j + d];
-                }
-                [dot]
-            });
-            let (qa, c) = (&q[a], &own[a]);
-            let mut own_term = 0.0;
-            for d in 0..D {
-                own_term += qa[d] * c[d];
-            }
-            *du = own_term + s;
+            *du = two_first_divergence::<D>(nb, (divergence, own), q, start + i);
         }
     });
+}
+
+/// The monotone 2FD rate over the cache (`super::monotone` has the scheme): the cached
+/// gradient and flux passes, then each pair's share f_ab = Q_a·w_ab r̂_ab/ρ_a + Q_b·v_ab r̂_ab
+/// (a's factor m_b F_a/(Ω_a ρ_a²) is the gradient's w_ab/ρ_a) beside the unlimited cached
+/// sum, then the limiter passes of the on-the-fly path.
+fn two_first_limited<const D: usize>(
+    ctx: &Context,
+    (gradient, divergence, own): (&[f64], &[f64], &[[f64; 3]]),
+    t: &[f64],
+    dt: f64,
+    passes: usize,
+    out: &mut Rates,
+) -> super::LimiterCount {
+    two_first_gradient_and_flux::<D>(ctx, gradient, t, out);
+    let Rates {
+        flux,
+        du_dt,
+        limiter,
+        ..
+    } = out;
+    let (nb, q, rho) = (ctx.neighbours, &*flux, &ctx.set.rho);
+    super::monotone::limit_kept(ctx, t, dt, passes, du_dt, limiter, |first, ps, rs, rows| {
+        let base = nb.offsets[first];
+        for (i, (p, r)) in ps.iter_mut().zip(rs.iter_mut()).enumerate() {
+            let a = first + i;
+            let row_a = &mut rows[nb.offsets[a] - base..nb.offsets[a + 1] - base];
+            let ((idx, w), (_, v)) = (row::<D>(nb, a, gradient), row::<D>(nb, a, divergence));
+            let (qa, inv_rho) = (&q[a], 1.0 / rho[a]);
+            // b's halves first, summed in the cached rate's lane order (its bits, without
+            // gathering Q_b twice), then a's halves added (f64 addition commutes).
+            for (j, f) in row_a.iter_mut().enumerate() {
+                *f = dot::<D>(&q[idx[j] as usize], &v[D * j..]);
+            }
+            let [s] = sum_lanes(idx.len(), |j| [row_a[j]]);
+            let unlimited = dot::<D>(qa, &own[a]) + s;
+            for (j, f) in row_a.iter_mut().enumerate() {
+                *f += dot::<D>(qa, &w[D * j..]) * inv_rho;
+            }
+            (*p, *r) = super::monotone::kept(ctx.c_v, dt, t, idx, a, row_a, unlimited);
+        }
+    })
 }
 
 /// 2FD's stored pair data from its pair numbers.

@@ -440,6 +440,31 @@ pub fn limited_rate(
     passes: usize,
     out: &mut Rates,
 ) -> Result<LimiterCount> {
+    limiter_checks(op, ctx, dt, passes)?;
+    let n = check_field(ctx, t)?;
+    out.du_dt.resize(n, 0.0);
+    out.magnitude.clear();
+    if path == CodePath::Reference {
+        out.magnitude.resize(n, 0.0);
+    }
+    Ok(with_kernel!(ctx.kernel, K => {
+        let kern = Normalised::<K>::new(ctx.set.dim());
+        match path {
+            CodePath::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, passes, out),
+            CodePath::Fast => monotone::fast(FastForm(kern), ctx, t, dt, passes, out),
+        }
+    }))
+}
+
+/// What every limited rate requires (the operator has a monotone form, no artificial
+/// conductivity, a pass count in range, a positive finite stage step): one statement for the
+/// on-the-fly paths and the cached one.
+pub(crate) fn limiter_checks(
+    op: OperatorName,
+    ctx: &Context,
+    dt: f64,
+    passes: usize,
+) -> Result<()> {
     check(op, ctx)?;
     if !has_monotone_form(op) {
         return Err(Error::Operator(format!(
@@ -462,19 +487,7 @@ pub fn limited_rate(
             "the limited rate needs the stage's step, a positive finite dt; got {dt}"
         )));
     }
-    let n = check_field(ctx, t)?;
-    out.du_dt.resize(n, 0.0);
-    out.magnitude.clear();
-    if path == CodePath::Reference {
-        out.magnitude.resize(n, 0.0);
-    }
-    Ok(with_kernel!(ctx.kernel, K => {
-        let kern = Normalised::<K>::new(ctx.set.dim());
-        match path {
-            CodePath::Reference => monotone::reference(ReferenceForm(kern), ctx, t, dt, passes, out),
-            CodePath::Fast => monotone::fast(FastForm(kern), ctx, t, dt, passes, out),
-        }
-    }))
+    Ok(())
 }
 
 /// Runs `body(a)` for every particle into `out[a]`: serially on the reference path.

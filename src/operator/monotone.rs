@@ -96,7 +96,7 @@ pub(crate) struct LimiterScratch {
 
 /// A particle's side of the limiter.
 #[derive(Clone, Copy, Debug, Default)]
-struct Particle {
+pub(crate) struct Particle {
     /// [u^min, u^max] of u = c_v T over the particle and its neighbours at the stage's start.
     bounds: [f64; 2],
     /// Rate let through so far.
@@ -330,8 +330,7 @@ fn rows_by_chunk<'a>(held: &'a mut [f64], offsets: &[usize]) -> Vec<&'a mut [f64
 }
 
 /// Fast path: 2FD's gradient and flux passes, one lane pass that keeps every f_ab (and 2FD's
-/// unlimited sum), then the limiter passes, rayon over particle chunks. Every sum runs over
-/// one particle's row in list order, so the result is the same for any thread count.
+/// unlimited sum), then the limiter passes ([`limit_kept`]).
 pub(crate) fn fast<K: Kernel>(
     form: FastForm<K>,
     ctx: &Context,
@@ -341,25 +340,71 @@ pub(crate) fn fast<K: Kernel>(
     out: &mut Rates,
 ) -> LimiterCount {
     let tables = two_first_derivatives::gradient_and_flux_fast(form, ctx, t, out);
-    let mut scratch = std::mem::take(&mut out.limiter);
+    let Rates {
+        flux,
+        du_dt,
+        limiter,
+        ..
+    } = out;
+    let q = &*flux;
+    let count = limit_kept(
+        ctx,
+        t,
+        dt,
+        max_passes,
+        du_dt,
+        limiter,
+        |first, o, r, rows| keep_chunk(form.0, ctx, &tables, q, t, dt, first, o, r, rows),
+    );
+    out.tables = tables;
+    count
+}
+
+/// Particle a's state and first ratios once its row of shares f_ab is kept in `row`, with
+/// its unlimited sum `unlimited` (the rate it gets if nothing is held back).
+#[inline(always)]
+pub(crate) fn kept(
+    c_v: &SpecificHeat,
+    dt: f64,
+    t: &[f64],
+    nb: &[u32],
+    a: usize,
+    row: &[f64],
+    unlimited: f64,
+) -> (Particle, [f64; 2]) {
+    let (p, r) = start(c_v, dt, t, nb, a, row);
+    (Particle { unlimited, ..p }, r)
+}
+
+/// The fast paths' limiter (on the fly, and over the cached pair data,
+/// [`super::cached`]): `keep(first, particles, ratios, rows)` fills, for the chunk of
+/// [`CHUNK`] particles from `first`, each particle's row of shares (its entries of the
+/// neighbour list), its state and first ratios ([`kept`]); then the limiter passes, rayon over
+/// particle chunks, and the rate into `du_dt`. Every sum runs over one particle's row in list
+/// order, so the result is the same for any thread count.
+pub(crate) fn limit_kept(
+    ctx: &Context,
+    t: &[f64],
+    dt: f64,
+    max_passes: usize,
+    du_dt: &mut [f64],
+    storage: &mut LimiterScratch,
+    keep: impl Fn(usize, &mut [Particle], &mut [[f64; 2]], &mut [f64]) + Sync,
+) -> LimiterCount {
+    let mut scratch = std::mem::take(storage);
     let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
     scratch.held.resize(nl.pairs(), 0.0);
     scratch.particles.resize(n, Particle::default());
     for r in &mut scratch.ratios {
         r.resize(n, [1.0; 2]);
     }
-    {
-        let (tab, q) = (&tables, &out.flux);
-        scratch
-            .particles
-            .par_chunks_mut(CHUNK)
-            .zip(scratch.ratios[0].par_chunks_mut(CHUNK))
-            .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
-            .enumerate()
-            .for_each(|(c, ((o, r), rows))| {
-                keep_chunk(form.0, ctx, tab, q, t, dt, c * CHUNK, o, r, rows)
-            });
-    }
+    scratch
+        .particles
+        .par_chunks_mut(CHUNK)
+        .zip(scratch.ratios[0].par_chunks_mut(CHUNK))
+        .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
+        .enumerate()
+        .for_each(|(c, ((o, r), rows))| keep(c * CHUNK, o, r, rows));
     let (held, particles) = (&mut scratch.held, &mut scratch.particles);
     let limited = iterate(max_passes, &mut scratch.ratios, |old, new| {
         particles
@@ -371,13 +416,12 @@ pub(crate) fn fast<K: Kernel>(
             .reduce(Pass::default, Pass::join)
     });
     let state = &scratch.particles;
-    out.du_dt
+    du_dt
         .par_iter_mut()
         .zip(state.par_iter())
         .for_each(|(d, p)| *d = if p.cut { p.accepted } else { p.unlimited });
     let pairs = state.iter().map(|p| p.flowing as u64).sum();
-    out.tables = tables;
-    out.limiter = scratch;
+    *storage = scratch;
     LimiterCount { pairs, limited }
 }
 
@@ -416,12 +460,7 @@ fn keep_chunk<K: Kernel>(
         let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
         // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
         let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
-        let (p, r) = start(ctx.c_v, dt, t, nb, a, row);
-        *o = Particle {
-            unlimited: sa + sb,
-            ..p
-        };
-        out_ratios[i] = r;
+        (*o, out_ratios[i]) = kept(ctx.c_v, dt, t, nb, a, row, sa + sb);
     }
 }
 

@@ -54,7 +54,6 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
     }
     if let Some(why) = crate::operator::cached::refusal(
         scene.path,
-        scene.monotone,
         scene.operator,
         !nonlinear,
         scene.artificial.is_some(),

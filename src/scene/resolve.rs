@@ -79,7 +79,6 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         r,
         operator,
         path,
-        monotone,
         nonlinear,
         artificial.is_some(),
     )?;
@@ -494,7 +493,6 @@ fn cache(
     r: &Reporter,
     operator: OperatorName,
     path: CodePath,
-    monotone: bool,
     nonlinear: bool,
     artificial: bool,
 ) -> Result<CacheMode> {
@@ -505,8 +503,7 @@ fn cache(
             .map_err(|m: String| r.err("operator", "cache", m))?,
     };
     if mode == CacheMode::On {
-        let why =
-            crate::operator::cached::refusal(path, monotone, operator, !nonlinear, artificial);
+        let why = crate::operator::cached::refusal(path, operator, !nonlinear, artificial);
         if let Some(why) = why {
             return Err(r.err(
                 "operator",

@@ -185,15 +185,10 @@ impl<'a> Diffusion<'a> {
     /// evaluation streams over it. `t` gives K(T) its field for the checks. Returns the bytes
     /// held. Refused on the reference path, which is the definition and evaluates each pair.
     pub fn enable_cache(&mut self, t: &[f64]) -> Result<usize> {
-        // The limited stages never read the cache, so `monotone` does not refuse it here.
         let fixed = !self.conductivity.depends_on_field();
-        if let Some(why) = crate::operator::cached::refusal(
-            self.path,
-            false,
-            self.op,
-            fixed,
-            self.artificial.is_some(),
-        ) {
+        if let Some(why) =
+            crate::operator::cached::refusal(self.path, self.op, fixed, self.artificial.is_some())
+        {
             return Err(Error::Operator(why));
         }
         let k = self.conductivity_at(t)?;
@@ -243,7 +238,12 @@ impl<'a> Diffusion<'a> {
         match (limit_dt, &self.cache) {
             (None, Some(cache)) => cache.rate(&ctx, t, &mut self.rates)?,
             (None, None) => rate(self.op, self.path, &ctx, t, &mut self.rates)?,
-            (Some(dt), _) => {
+            (Some(dt), Some(cache)) => {
+                let count =
+                    cache.limited_rate(&ctx, t, dt, self.limiter_passes, &mut self.rates)?;
+                self.limiter.add(count);
+            }
+            (Some(dt), None) => {
                 let count = limited_rate(
                     self.op,
                     self.path,
