@@ -263,3 +263,37 @@ fn the_automatic_cache_falls_back_when_the_budget_is_small() {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// The radiation model's ∇E (for R and λ) streams from 2FD's cache when there is one: a
+/// cached front run reaches the on-the-fly run's field, flux ratio and front. The two differ
+/// only in how each gradient's and rate's terms are rounded (≤ (2N + 64) ε of their scale per
+/// evaluation, tests/operators.rs); diffusion does not amplify such differences, so over the
+/// run's ~300 steps of E ≤ 1 they stay below 300 · (2·4 + 64) ε ≈ 5e-12.
+#[test]
+fn a_cached_radiation_run_streams_its_gradient_and_reaches_the_same_field() {
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/scenes/models/radiation_front_1d.toml"
+    ))
+    .unwrap();
+    let mut runs = Vec::new();
+    for mode in ["on", "off"] {
+        let text = format!("{base}\n[operator]\ncache = \"{mode}\"\n");
+        let scene = parse("r.toml", &text).unwrap();
+        let (summary, _, t) =
+            run_in_scratch(&scene, &format!("radiation_cache_{mode}"), &mut |_| {}).unwrap();
+        runs.push((summary, t));
+    }
+    let (on, off) = (&runs[0], &runs[1]);
+    assert_eq!((on.0.cache.as_str(), off.0.cache.as_str()), ("on", "off"));
+    assert_eq!(on.0.steps, off.0.steps);
+    let worst =
+        on.1.iter()
+            .zip(&off.1)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+    assert!(worst <= 5e-12, "final fields differ by {worst:e}");
+    let (f_on, f_off) = (on.0.flux_ratio_max.unwrap(), off.0.flux_ratio_max.unwrap());
+    assert!((f_on - f_off).abs() <= 1e-12, "{f_on} vs {f_off}");
+    assert_eq!(on.0.front_radius, off.0.front_radius);
+}

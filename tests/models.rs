@@ -13,7 +13,7 @@ use common::prepared;
 use proptest::prelude::*;
 use sph_diffusion::conductivity::{Conductivity, Mean};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::operator::{Context, OperatorName, Rates};
+use sph_diffusion::operator::{CachedOperator, Context, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::physics::{Dust, Limiter, Model, Opacity, Radiation, StoppingTime};
 use sph_diffusion::setup::Prepared;
@@ -139,8 +139,8 @@ proptest! {
     }
 }
 
-/// The models' own numbers on the two paths: ∇E (radiation) is the only pass that differs,
-/// by reordering; K then differs by δK/K ≤ |dlnλ/dR| δR ≤ 0.2 δR (dlnλ/dR ∈ [−0.2, 0]), and a
+/// The models' own numbers on the two paths, and with ∇E streamed from 2FD's cache: ∇E
+/// (radiation) is the only pass that differs, by reordering; K then differs by δK/K ≤ |dlnλ/dR| δR ≤ 0.2 δR (dlnλ/dR ∈ [−0.2, 0]), and a
 /// rate linear in K moves by at most max δK/K of its Σ|terms|, on top of its own reordering
 /// bound (2 N_ngb + 64) ε Σ|terms| (the bound of tests/operators.rs).
 #[test]
@@ -167,21 +167,30 @@ fn fast_and_reference_paths_agree_on_the_models() {
         let source =
             model_system(&p, OperatorName::TwoFirstDerivatives, CodePath::Fast, model).conductivity;
         let (k_ref, _) = source
-            .evaluate(&ctx, CodePath::Reference, &t, &mut Rates::new(0))
+            .evaluate(&ctx, CodePath::Reference, None, &t, &mut Rates::new(0))
             .unwrap();
         let (k_fast, _) = source
-            .evaluate(&ctx, CodePath::Fast, &t, &mut Rates::new(0))
+            .evaluate(&ctx, CodePath::Fast, None, &t, &mut Rates::new(0))
             .unwrap();
-        let (kr, kf) = (k_ref.scalar().unwrap().0, k_fast.scalar().unwrap().0);
-        let dk = (0..t.len())
-            .map(|a| {
-                if kr[a] > 0.0 {
+        // ∇E streamed from 2FD's cache (what a cached radiation run uses).
+        let unit = Conductivity::isotropic(t.len(), 2, 1.0).unwrap();
+        let geometry = Context::new(&p.set, &p.neighbours, KernelName::M4, &unit);
+        let cache = CachedOperator::new(OperatorName::TwoFirstDerivatives, &geometry).unwrap();
+        let (k_cached, _) = source
+            .evaluate(&ctx, CodePath::Fast, Some(&cache), &t, &mut Rates::new(0))
+            .unwrap();
+        let kr = k_ref.scalar().unwrap().0;
+        let mut dk = 0.0f64;
+        for k in [&k_fast, &k_cached] {
+            let kf = k.scalar().unwrap().0;
+            for a in 0..t.len() {
+                dk = dk.max(if kr[a] > 0.0 {
                     (kr[a] - kf[a]).abs() / kr[a]
                 } else {
                     kf[a].abs()
-                }
-            })
-            .fold(0.0, f64::max);
+                });
+            }
+        }
         assert!(dk < 1e-12, "{}: K differs by {dk:e} relative", model.name());
         for op in [OperatorName::Brookshaw, OperatorName::TwoFirstDerivatives] {
             let mut r = model_system(&p, op, CodePath::Reference, model);

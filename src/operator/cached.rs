@@ -258,6 +258,28 @@ impl CachedOperator {
         Ok(())
     }
 
+    /// 2FD's gradient G of `t` into `out.gradient` from the stored gradient vectors (the
+    /// radiation model's ∇E, streamed instead of evaluated on the fly); None when this cache
+    /// is not 2FD's. It is the first pass of [`Self::rate`], so the same numbers.
+    pub fn gradient(&self, ctx: &Context, t: &[f64], out: &mut Rates) -> Option<Result<()>> {
+        let Stored::TwoFirst { gradient, .. } = &self.stored else {
+            return None;
+        };
+        let n = ctx.set.len();
+        if t.len() != n || gradient.len() != self.dim * ctx.neighbours.pairs() {
+            return Some(Err(Error::Operator(
+                "cached gradient: the field or neighbour list is not the one the cache was built on"
+                    .into(),
+            )));
+        }
+        match self.dim {
+            1 => two_first_gradient::<1>(ctx, gradient, t, out),
+            2 => two_first_gradient::<2>(ctx, gradient, t, out),
+            _ => two_first_gradient::<3>(ctx, gradient, t, out),
+        }
+        Some(Ok(()))
+    }
+
     /// The monotone (flux-limited) 2FD rate of a stage of length `dt` over the cached pair
     /// data, in at most `passes` limiter passes: the on-the-fly fast path's scheme and bounds
     /// ([`super::limited_rate`]), with the pair fluxes streamed from the cache; a field the
@@ -324,11 +346,21 @@ fn two_first_gradient_and_flux<const D: usize>(
     t: &[f64],
     out: &mut Rates,
 ) {
-    let nb = ctx.neighbours;
-    let n = t.len();
+    two_first_gradient::<D>(ctx, gradient, t, out);
     let k = ctx.conductivity.tensor();
-    out.gradient.resize(n, [0.0; 3]);
-    out.flux.resize(n, [0.0; 3]);
+    out.flux.resize(t.len(), [0.0; 3]);
+    let g = &out.gradient;
+    parallel(&mut out.flux, |start, o| {
+        for (i, q) in o.iter_mut().enumerate() {
+            *q = apply(&k[start + i], g[start + i]);
+        }
+    });
+}
+
+/// 2FD's cached gradient pass: G_a = Σ_b (T_b − T_a) w_ab r̂_ab into `out.gradient`.
+fn two_first_gradient<const D: usize>(ctx: &Context, gradient: &[f64], t: &[f64], out: &mut Rates) {
+    let nb = ctx.neighbours;
+    out.gradient.resize(t.len(), [0.0; 3]);
     parallel(&mut out.gradient, |start, o| {
         for (i, g) in o.iter_mut().enumerate() {
             let a = start + i;
@@ -340,12 +372,6 @@ fn two_first_gradient_and_flux<const D: usize>(
             });
             *g = [0.0; 3];
             g[..D].copy_from_slice(&s);
-        }
-    });
-    let g = &out.gradient;
-    parallel(&mut out.flux, |start, o| {
-        for (i, q) in o.iter_mut().enumerate() {
-            *q = apply(&k[start + i], g[start + i]);
         }
     });
 }

@@ -40,12 +40,13 @@ impl ConductivitySource {
     }
 
     /// K for the field `t` on `ctx`'s particles (a [`Context::geometry`]: its K is not read), with the largest
-    /// |F|/(cE) for radiation; `scratch.gradient` receives ∇E for radiation, computed on
-    /// `path`.
+    /// |F|/(cE) for radiation; `scratch.gradient` receives ∇E for radiation, streamed from
+    /// 2FD's `cache` where there is one, else computed on `path`.
     pub fn evaluate(
         &self,
         ctx: &Context,
         path: CodePath,
+        cache: Option<&CachedOperator>,
         t: &[f64],
         scratch: &mut Rates,
     ) -> Result<(Conductivity, Option<f64>)> {
@@ -55,11 +56,26 @@ impl ConductivitySource {
             ConductivitySource::Nonlinear(nl) => (nl.conductivity(t, set.dim())?, None),
             ConductivitySource::Dust(d) => (d.conductivity(set, t)?, None),
             ConductivitySource::Radiation(r) => {
-                crate::operator::gradient(path, ctx, t, scratch)?;
+                field_gradient(ctx, path, cache, t, scratch)?;
                 let (k, worst) = r.conductivity(set, t, &scratch.gradient)?;
                 (k, Some(worst))
             }
         })
+    }
+}
+
+/// 2FD's gradient of `t` into `scratch.gradient`: streamed from 2FD's cache where there is
+/// one (the same pair numbers), else on `path` on the fly.
+fn field_gradient(
+    ctx: &Context,
+    path: CodePath,
+    cache: Option<&CachedOperator>,
+    t: &[f64],
+    scratch: &mut Rates,
+) -> Result<()> {
+    match cache.and_then(|c| c.gradient(ctx, t, scratch)) {
+        Some(done) => done,
+        None => crate::operator::gradient(path, ctx, t, scratch),
     }
 }
 
@@ -163,7 +179,7 @@ impl<'a> Diffusion<'a> {
         let mut scratch = Rates::new(0);
         Ok(self
             .conductivity
-            .evaluate(&ctx, self.path, t, &mut scratch)?
+            .evaluate(&ctx, self.path, self.cache.as_ref(), t, &mut scratch)?
             .0)
     }
 
@@ -217,9 +233,13 @@ impl<'a> Diffusion<'a> {
         self.evaluations += 1;
         if self.conductivity.depends_on_field() {
             let ctx = Context::geometry(self.set, self.neighbours, self.kernel);
-            let (k, flux_ratio) =
-                self.conductivity
-                    .evaluate(&ctx, self.path, t, &mut self.rates)?;
+            let (k, flux_ratio) = self.conductivity.evaluate(
+                &ctx,
+                self.path,
+                self.cache.as_ref(),
+                t,
+                &mut self.rates,
+            )?;
             if let Some(f) = flux_ratio {
                 self.flux_ratio_max = Some(self.flux_ratio_max.map_or(f, |m| m.max(f)));
             }
@@ -300,7 +320,7 @@ impl<'a> Diffusion<'a> {
             Model::Radiation(r) => {
                 let ctx = Context::geometry(set, self.neighbours, self.kernel);
                 let mut scratch = Rates::new(0);
-                crate::operator::gradient(self.path, &ctx, t, &mut scratch)?;
+                field_gradient(&ctx, self.path, self.cache.as_ref(), t, &mut scratch)?;
                 let local: Vec<_> = (0..set.len())
                     .map(|a| {
                         r.local(

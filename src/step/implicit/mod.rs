@@ -502,7 +502,7 @@ impl<'a> Implicit<'a> {
         let mut scratch = Rates::new(0);
         Ok(self
             .source
-            .evaluate(&self.ctx(&self.k), self.path, t, &mut scratch)?
+            .evaluate(&self.ctx(&self.k), self.path, None, t, &mut scratch)?
             .0)
     }
 }
