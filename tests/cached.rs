@@ -267,8 +267,10 @@ fn the_automatic_cache_falls_back_when_the_budget_is_small() {
 /// The radiation model's ∇E (for R and λ) streams from 2FD's cache when there is one: a
 /// cached front run reaches the on-the-fly run's field, flux ratio and front. The two differ
 /// only in how each gradient's and rate's terms are rounded (≤ (2N + 64) ε of their scale per
-/// evaluation, tests/operators.rs); diffusion does not amplify such differences, so over the
-/// run's ~300 steps of E ≤ 1 they stay below 300 · (2·4 + 64) ε ≈ 5e-12.
+/// evaluation, tests/operators.rs, N = 4 in 1D). A stable step does not amplify a
+/// perturbation of E (K's dependence on ∇E is bounded, dlnλ/dR ∈ [−0.2, 0]), so the
+/// differences add at most linearly over the run's ~560 evaluations (278 RK2 steps) of a
+/// field E ≤ 1: 560 · 72 ε ≈ 9e-12.
 #[test]
 fn a_cached_radiation_run_streams_its_gradient_and_reaches_the_same_field() {
     let base = std::fs::read_to_string(concat!(
@@ -292,8 +294,10 @@ fn a_cached_radiation_run_streams_its_gradient_and_reaches_the_same_field() {
             .zip(&off.1)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-    assert!(worst <= 5e-12, "final fields differ by {worst:e}");
+    assert!(worst <= 1e-11, "final fields differ by {worst:e}");
     let (f_on, f_off) = (on.0.flux_ratio_max.unwrap(), off.0.flux_ratio_max.unwrap());
     assert!((f_on - f_off).abs() <= 1e-12, "{f_on} vs {f_off}");
-    assert_eq!(on.0.front_radius, off.0.front_radius);
+    // The front is a threshold crossing: the same particle, or its neighbour (spacing 1/128).
+    let (r_on, r_off) = (on.0.front_radius.unwrap(), off.0.front_radius.unwrap());
+    assert!((r_on - r_off).abs() <= 1.0 / 128.0, "{r_on} vs {r_off}");
 }

@@ -212,13 +212,16 @@ fn fast_and_reference_paths_agree_on_the_models() {
 }
 
 /// Rough (per-particle random) or smooth initial data, 20 SSP-RK2 steps of the monotone 2FD
-/// at 0.9 of the stable step re-estimated as K changes: every step keeps the reported field
-/// inside its initial range (the limiter's discrete maximum principle, so E ≥ 0 and ε in
-/// [0, 1]) to round-off, and Σ m c_v T (Σ m ξ, Σ m (ε − 1)) moves by round-off only.
+/// at 0.9 of the stable step re-estimated as K changes: every step keeps the evolved
+/// u = c_v T (ξ = E/ρ, ε − 1) inside its initial range (the limiter's discrete maximum
+/// principle), so E ≥ 0 and ε in [0, 1], to round-off, and Σ m c_v T (Σ m ξ, Σ m (ε − 1))
+/// moves by round-off only.
 ///
-/// The limiter bounds the evolved u = c_v T (ξ = E/ρ, ε − 1), not the operator's field: for
-/// dust T = (ε − 1) ρ c_s² orders like ε only where ρ is uniform, and bounding T let ε reach
-/// −4.5e-7 on this jittered set (a denser neighbour pulls dust out of an empty particle).
+/// The limiter bounds u, not the operator's field: for dust T = (ε − 1) ρ c_s² orders like ε
+/// only where ρ is uniform, and bounding T let ε reach −4.5e-7 on this jittered set (a denser
+/// neighbour pulls dust out of an empty particle). For radiation the range of E = ρξ itself is
+/// not kept where ρ varies (a denser particle may reach its neighbour's ξ: seed 394, rough,
+/// took E from 0.9975 to 1.0117), but E ≥ 0 is, because ξ ≥ its initial minimum ≥ 0.
 fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError> {
     let p = prepared(Lattice::Square, 16, 0.15, seed, KernelName::M4, 1.2);
     let mut rng = SplitMix64::new(seed);
@@ -240,7 +243,14 @@ fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError
         .collect();
     let mut sys = model_system(&p, OperatorName::TwoFirstDerivatives, CodePath::Fast, model);
     sys.monotone = true;
-    let (lo0, hi0) = sys.primary_range(&t);
+    let u_range = |sys: &Diffusion, t: &[f64]| {
+        (0..t.len())
+            .map(|a| sys.c_v.at(a) * t[a])
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), u| {
+                (l.min(u), h.max(u))
+            })
+    };
+    let (lo0, hi0) = u_range(&sys, &t);
     let energy0 = sys.energy(&t);
     let scale = sys.energy_scale(&t);
     let mut ws = explicit::Workspace::new(t.len());
@@ -250,11 +260,18 @@ fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError
             dt = 0.9 * 2.0 / timestep::estimate(&mut sys, &t, 30).unwrap().radius;
         }
         explicit::step(&mut sys, Integrator::Rk2, &mut t, dt, &mut ws).unwrap();
-        let (l, h) = sys.primary_range(&t);
-        let slack = 64.0 * EPS * (hi0.abs() + 1.0);
+        let (l, h) = u_range(&sys, &t);
+        let slack = 64.0 * EPS * (hi0.abs().max(lo0.abs()) + 1.0);
         prop_assert!(
             l >= lo0 - slack && h <= hi0 + slack,
-            "{} step {step}: [{l:e}, {h:e}] left [{lo0:e}, {hi0:e}]",
+            "{} step {step}: u in [{l:e}, {h:e}] left [{lo0:e}, {hi0:e}]",
+            model.name()
+        );
+        // What the model needs of it: E ≥ 0, 0 ≤ ε ≤ 1.
+        let (pl, ph) = sys.primary_range(&t);
+        prop_assert!(
+            pl >= -slack && (model.name() != "dust" || ph <= 1.0 + slack),
+            "{} step {step}: reported field in [{pl:e}, {ph:e}]",
             model.name()
         );
         // Each step adds n terms of size ≤ scale: the sum's round-off is ≤ n ε scale.
@@ -482,7 +499,8 @@ fn leaving_the_models_range_is_warned_about() {
         "{warnings}"
     );
     let limited = run_text("limited", &text);
-    assert!(number(&limited, "field_min") >= 0.0, "{limited}");
+    // The limiter bounds each stage to round-off (the warning's slack is 1e-12 of ε).
+    assert!(number(&limited, "field_min") >= -1e-12, "{limited}");
     assert!(
         !limited["warnings"].to_string().contains("left"),
         "{limited}"

@@ -153,7 +153,7 @@ pub fn flops_per_pair(op: OperatorName) -> f64 {
 }
 
 /// Bytes held per particle by an explicit RK2 run with `op`: the plan's count
-/// ([`crate::plan::stepping_bytes_per_particle`]), so the bench and `check` print one figure.
+/// ([`crate::plan::stepping_bytes_per_particle`]), which `check` prints too.
 pub fn bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
     crate::plan::stepping_bytes_per_particle(op, neighbours)
 }

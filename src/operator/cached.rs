@@ -84,7 +84,7 @@ pub fn cannot_cache(op: OperatorName, fixed_k: bool, artificial: bool) -> Option
     refusal(CodePath::Fast, op, fixed_k, artificial)
 }
 
-/// Why the cache cannot serve a run's unlimited evaluations, or None: the one rule behind
+/// Why the cache cannot serve a run's evaluations, or None: the one rule behind
 /// `[operator] cache = "on"`'s refusal, the automatic choice ([`crate::plan`]) and
 /// [`crate::step::Diffusion::enable_cache`]. The reference path is the definition and
 /// evaluates every pair; the pairwise operators fold K into their coefficients, so only 2FD
@@ -266,7 +266,10 @@ impl CachedOperator {
             return None;
         };
         let n = ctx.set.len();
-        if t.len() != n || gradient.len() != self.dim * ctx.neighbours.pairs() {
+        if t.len() != n
+            || ctx.neighbours.len() != n
+            || gradient.len() != self.dim * ctx.neighbours.pairs()
+        {
             return Some(Err(Error::Operator(
                 "cached gradient: the field or neighbour list is not the one the cache was built on"
                     .into(),

@@ -32,7 +32,9 @@ const BASE_BYTES: f64 = 8.5e6;
 /// The density solve's per-particle iterates beyond the stepping's arrays (h, ρ, Ω and the
 /// bracket of each particle's h iteration, and the allocator's slack on the candidate lists):
 /// calibrated with the measured peaks of `tests/plan.rs`, where the total per particle was
-/// 300 + 8ν B before the stepping's part was counted separately (it is 212 + 4ν for 2FD).
+/// 300 + 8ν B for every operator before the stepping's part was counted separately (it is
+/// 212 + 4ν for 2FD; Brookshaw, ER and direct hold no G and Q, so their total is now 40 B
+/// lower, and the fixtures' estimate/measured stays 0.87–1.28).
 const DENSITY_SOLVE_BYTES: f64 = 88.0;
 
 /// The estimate of one scene.

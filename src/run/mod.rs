@@ -216,7 +216,12 @@ pub fn run_with_field(
     let mut stepping = Stepping::new(scene, &mut sys, &t)?;
     let mut prev_variance = variance(set, &t);
     let mut growth_reported = false;
-    let mut bounds_warned = false;
+    // A resumed run whose field had already left the range warned before the checkpoint.
+    let mut bounds_warned = opts.resume
+        && scene
+            .model
+            .bounds()
+            .is_some_and(|(min, max, _)| outside_bounds((min, max), state.field_range));
     // Time inside the steps of this process (a resumed run reports its own part).
     let mut stepping_seconds = 0.0;
     let (steps_before, time_before) = (state.steps, state.time);
@@ -242,7 +247,6 @@ pub fn run_with_field(
             stable,
             wanted,
             step: dt,
-            ..
         } = StepPlan::new(scene, state.spectrum.radius, to_output);
         let lands_on_output = state.time + dt >= state.next_output * (1.0 - 1e-14);
         let step_start = Instant::now();
@@ -282,11 +286,9 @@ pub fn run_with_field(
         prev_variance = now;
         let (lo, hi) = range;
         if let (Some((min, max, what)), false) = (scene.model.bounds(), bounds_warned) {
-            // Round-off of the order of the field's scale is not a violation.
-            let slack = 1e-12 * state.field_range.1.abs().max(1.0);
-            if lo < min - slack || hi > max + slack {
+            if outside_bounds((min, max), range) {
                 let cure = if sys.monotone {
-                    "the limiter bounds each stage to its neighbourhood's range, so this is the initial field's own excursion or round-off".to_string()
+                    "the limiter bounds each stage to its neighbourhood's range, so this is round-off beyond 1e-12 of the field or a bug: please report it".to_string()
                 } else {
                     format!("{what}; [operator] monotone = true (two_first_derivatives with euler or rk2) keeps it")
                 };
@@ -350,6 +352,13 @@ pub fn run_with_field(
     drop(stepping);
     drop(sys);
     Ok((summary, p, t))
+}
+
+/// Whether the field's range (`lo`, `hi`) leaves [`min`, `max`] by more than round-off:
+/// 1e-12 of the range's own magnitude (E in cgs units is ~1e-15, so no absolute slack).
+fn outside_bounds((min, max): (f64, f64), (lo, hi): (f64, f64)) -> bool {
+    let slack = 1e-12 * lo.abs().max(hi.abs());
+    lo < min - slack || hi > max + slack
 }
 
 /// Σ m (T − T̄)² with T̄ the mass-weighted mean.

@@ -102,7 +102,8 @@ pub struct Diffusion<'a> {
     pub evaluations: usize,
     /// The last evaluation's output (du/dt, and G for 2FD).
     pub rates: Rates,
-    /// Explicit stages use the monotone (flux-limited) rate ([`limited_rate`]).
+    /// Explicit stages use the monotone (flux-limited) rate ([`limited_rate`], or
+    /// [`CachedOperator::limited_rate`] over the cache).
     pub monotone: bool,
     /// Limiter passes per limited evaluation.
     pub limiter_passes: usize,
@@ -112,8 +113,8 @@ pub struct Diffusion<'a> {
     pub model: Model,
     /// Radiation: the largest |F|/(cE) over every rate evaluation so far.
     pub flux_ratio_max: Option<f64>,
-    /// The stored pair data that unlimited evaluations stream over instead of evaluating
-    /// every pair ([`Self::enable_cache`]).
+    /// The stored pair data that evaluations (unlimited and limited) stream over instead of
+    /// evaluating every pair ([`Self::enable_cache`]).
     cache: Option<CachedOperator>,
     current_k: Option<Conductivity>,
 }
@@ -197,8 +198,8 @@ impl<'a> Diffusion<'a> {
     }
 
     /// Computes the pair data that the particles never change once (the operator's pair
-    /// coefficients for a fixed K, 2FD's pair geometry for any K); every later unlimited
-    /// evaluation streams over it. `t` gives K(T) its field for the checks. Returns the bytes
+    /// coefficients for a fixed K, 2FD's pair geometry for any K); every later evaluation,
+    /// limited or not, streams over it. `t` gives K(T) its field for the checks. Returns the bytes
     /// held. Refused on the reference path, which is the definition and evaluates each pair.
     pub fn enable_cache(&mut self, t: &[f64]) -> Result<usize> {
         let fixed = !self.conductivity.depends_on_field();

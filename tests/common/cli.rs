@@ -415,6 +415,8 @@ for t, f in entries:
         sys.exit(f"{f}: TimeValue {None if tv is None else tv.GetValue(0)!r}, the .pvd says {t}")
     if exact:
         last_error = vtk_to_numpy(pd.GetArray("error"))
+    elif pd.GetArray("error") is not None:
+        sys.exit(f"{f}: an 'error' array, but the preset has no exact solution")
     a = {name: vtk_to_numpy(pd.GetArray(name)) for name in want}
     if model == "radiation":
         if abs(a["E"] - a["T"]).max() != 0.0:
@@ -431,6 +433,8 @@ for t, f in entries:
         eps, d = a["epsilon"], a["dust_coefficient"]
         if eps.min() < -1e-12 or eps.max() > 1.0 + 1e-12:
             sys.exit(f"{f}: epsilon in [{eps.min()}, {eps.max()}], not [0, 1]")
+        if not (eps > 1e-3).any():
+            sys.exit(f"{f}: no particle with epsilon > 1e-3 to check the coefficient on")
         ts = d[eps > 1e-3] / eps[eps > 1e-3]
         if d.min() < 0.0 or ts.max() - ts.min() > 1e-12 * ts.max():
             sys.exit(f"{f}: dust_coefficient is not eps t_s with one t_s ({ts.min()}..{ts.max()})")

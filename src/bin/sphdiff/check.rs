@@ -211,7 +211,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let cache_bytes = cache_cost(&mut sys, &t, &cache);
     let limiter_bytes = if sc.monotone {
         // The stage length the limiter works with: the run's step (1 if none is known).
-        let dt = plan.map_or(1.0, |p| p.wanted);
+        let dt = plan.map_or(1.0, |p| p.step);
         monotone_cost(&mut sys, &t, dt)
     } else {
         out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");
@@ -227,12 +227,11 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         sc.every,
         fields.join(", ")
     );
-    // SoA state (pos 3, m, ρ, h, Ω, id) + neighbour list + T, K (6), rates and stepper work.
-    let per_particle = 8.0 * (3.0 + 4.0 + 1.0 + 6.0 + 8.0)
-        + 4.0 * p.neighbours.mean_count()
-        + 8.0
-        + limiter_bytes
-        + cache_bytes / n as f64;
+    // What the stepping holds (the plan's and the bench's count) with the measured neighbours.
+    let per_particle =
+        sph_diffusion::plan::stepping_bytes_per_particle(sc.operator, p.neighbours.mean_count())
+            + limiter_bytes
+            + cache_bytes / n as f64;
     out!(
         "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
         per_particle * n as f64 / 1048576.0,
