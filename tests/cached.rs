@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::prepared;
+use common::{max_abs_diff, prepared};
 use sph_diffusion::conductivity::{Conductivity, Mean, NonlinearK};
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::{
@@ -209,11 +209,7 @@ fn a_cached_run_reaches_the_on_the_fly_runs_field() {
     assert_eq!(off.0.cache_bytes, 0);
     assert_eq!(on.0.steps, off.0.steps);
     assert!(on.0.steps > 20, "{} steps", on.0.steps);
-    let worst =
-        on.1.iter()
-            .zip(&off.1)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+    let worst = max_abs_diff(&on.1, &off.1);
     assert!(worst <= 1e-11, "final fields differ by {worst:e}");
 }
 
@@ -289,11 +285,7 @@ fn a_cached_radiation_run_streams_its_gradient_and_reaches_the_same_field() {
     let (on, off) = (&runs[0], &runs[1]);
     assert_eq!((on.0.cache.as_str(), off.0.cache.as_str()), ("on", "off"));
     assert_eq!(on.0.steps, off.0.steps);
-    let worst =
-        on.1.iter()
-            .zip(&off.1)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+    let worst = max_abs_diff(&on.1, &off.1);
     assert!(worst <= 1e-11, "final fields differ by {worst:e}");
     let (f_on, f_off) = (on.0.flux_ratio_max.unwrap(), off.0.flux_ratio_max.unwrap());
     assert!((f_on - f_off).abs() <= 1e-12, "{f_on} vs {f_off}");

@@ -101,7 +101,7 @@ pub(crate) struct Particle {
     bounds: [f64; 2],
     /// Rate let through so far.
     accepted: f64,
-    /// The fast path's unlimited sum (2FD's rate bit for bit).
+    /// The path's own unlimited sum (2FD's rate bit for bit).
     unlimited: f64,
     /// Pairs of the row with a non-zero flux.
     flowing: u32,
@@ -160,16 +160,18 @@ fn ratios(
     [ratio(room_up, inflow), ratio(room_down, outflow)]
 }
 
-/// Particle a before the first pass: its state (the bounds of u = c_v T over a and its
-/// neighbours), and its ratios with nothing accepted.
+/// Particle a before the first pass, once its row of shares f_ab is kept in `row`: its state
+/// (the bounds of u = c_v T over a and its neighbours, and `unlimited`, the rate it gets if
+/// nothing is held back), and its ratios with nothing accepted.
 #[inline(always)]
-fn start(
+pub(crate) fn kept(
     c_v: &SpecificHeat,
     dt: f64,
     t: &[f64],
     nb: &[u32],
     a: usize,
     row: &[f64],
+    unlimited: f64,
 ) -> (Particle, [f64; 2]) {
     let ua = c_v.at(a) * t[a];
     let (mut lo, mut hi) = (ua, ua);
@@ -182,7 +184,7 @@ fn start(
     let p = Particle {
         bounds: [lo, hi],
         accepted: 0.0,
-        unlimited: 0.0,
+        unlimited,
         flowing: row.iter().map(|&f| (f != 0.0) as u32).sum(),
         cut: false,
     };
@@ -279,8 +281,7 @@ pub(crate) fn reference<F: Form>(
 ) -> LimiterCount {
     two_first_derivatives::reference(form, ctx, t, out);
     let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
-    let unlimited = out.du_dt.clone();
-    let q = &out.flux;
+    let (q, unlimited) = (&out.flux, &out.du_dt);
     let mut held = vec![0.0; nl.pairs()];
     let mut particles = Vec::with_capacity(n);
     let mut ratios = [Vec::with_capacity(n), vec![[1.0; 2]; n]];
@@ -291,7 +292,7 @@ pub(crate) fn reference<F: Form>(
             let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, &q[a], &q[b], a, b);
             *g = ta + tb;
         }
-        let (p, r) = start(c_v, dt, t, nl.of(a), a, row);
+        let (p, r) = kept(c_v, dt, t, nl.of(a), a, row, unlimited[a]);
         particles.push(p);
         ratios[0].push(r);
     }
@@ -306,8 +307,8 @@ pub(crate) fn reference<F: Form>(
         }
         total
     });
-    for ((d, p), u) in out.du_dt.iter_mut().zip(&particles).zip(unlimited) {
-        *d = if p.cut { p.accepted } else { u };
+    for (d, p) in out.du_dt.iter_mut().zip(&particles) {
+        *d = if p.cut { p.accepted } else { p.unlimited };
     }
     LimiterCount {
         pairs: particles.iter().map(|p| p.flowing as u64).sum(),
@@ -358,22 +359,6 @@ pub(crate) fn fast<K: Kernel>(
     );
     out.tables = tables;
     count
-}
-
-/// Particle a's state and first ratios once its row of shares f_ab is kept in `row`, with
-/// its unlimited sum `unlimited` (the rate it gets if nothing is held back).
-#[inline(always)]
-pub(crate) fn kept(
-    c_v: &SpecificHeat,
-    dt: f64,
-    t: &[f64],
-    nb: &[u32],
-    a: usize,
-    row: &[f64],
-    unlimited: f64,
-) -> (Particle, [f64; 2]) {
-    let (p, r) = start(c_v, dt, t, nb, a, row);
-    (Particle { unlimited, ..p }, r)
 }
 
 /// The fast paths' limiter (on the fly, and over the cached pair data,
