@@ -147,6 +147,22 @@ const BAD_CASES: &[BadCase] = &[
         says: "unknown problem `wave`",
     },
     BadCase {
+        what: "loops in 3D (its κ_⊥,eff is a 2D measure)",
+        fixture: "loops",
+        edits: &[("", "dim", "dim = 3")],
+        at: ("", "problem"),
+        key: Some("problem"),
+        says: "`loops` is a 2D problem",
+    },
+    BadCase {
+        what: "the ring in 1D",
+        fixture: "ring",
+        edits: &[("", "dim", "dim = 1")],
+        at: ("", "problem"),
+        key: Some("problem"),
+        says: "set dim = 2 or 3",
+    },
+    BadCase {
         what: "unknown lattice",
         fixture: "sine_2d",
         edits: &[("particles", "lattice", "lattice = \"hexagon\"")],

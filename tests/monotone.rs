@@ -33,6 +33,8 @@ struct Case {
     dt_factor: f64,
     /// Limiter passes (every pass keeps the bounds).
     passes: usize,
+    /// Artificial conductivity joins the limited fluxes (on the fly only: no cache).
+    artificial: bool,
 }
 
 fn case() -> impl Strategy<Value = Case> {
@@ -46,9 +48,10 @@ fn case() -> impl Strategy<Value = Case> {
         0u8..4,
         prop::sample::select(vec![0.5, 1.0, 10.0]),
         1usize..=3,
+        prop::bool::weighted(0.25),
     )
         .prop_map(
-            |(dim, li, kernel, jit, seed, tensor, data, dt_factor, passes)| {
+            |(dim, li, kernel, jit, seed, tensor, data, dt_factor, passes, artificial)| {
                 let ls = lattices(dim);
                 Case {
                     lattice: ls[li % ls.len()],
@@ -59,6 +62,7 @@ fn case() -> impl Strategy<Value = Case> {
                     data,
                     dt_factor,
                     passes,
+                    artificial,
                 }
             },
         )
@@ -103,7 +107,10 @@ proptest! {
         let p = prepared(c.lattice, n, c.jitter, c.seed, c.kernel, 1.2);
         let dim = p.set.dim();
         let k = Conductivity::constant_tensor(p.set.len(), psd_from(&c.tensor, dim)).unwrap();
-        let ctx = Context::new(&p.set, &p.neighbours, c.kernel, &k);
+        let mut ctx = Context::new(&p.set, &p.neighbours, c.kernel, &k);
+        if c.artificial {
+            ctx.artificial = Some(ARTIFICIAL);
+        }
         let t = rough_field(&p, c.data, c.seed);
         let dt = c.dt_factor * stable_dt(&p, &k, c.kernel, &t);
         let mut r = Rates::new(t.len());
@@ -111,8 +118,13 @@ proptest! {
         let mut cached = Rates::new(t.len());
         limited_rate(OP, CodePath::Reference, &ctx, &t, dt, c.passes, &mut r).unwrap();
         limited_rate(OP, CodePath::Fast, &ctx, &t, dt, c.passes, &mut f).unwrap();
-        CachedOperator::new(OP, &ctx).unwrap()
-            .limited_rate(&ctx, &t, dt, c.passes, &mut cached).unwrap();
+        if c.artificial {
+            // The cache holds 2FD's geometry only; compare the on-the-fly paths.
+            cached.du_dt.clone_from(&f.du_dt);
+        } else {
+            CachedOperator::new(OP, &ctx).unwrap()
+                .limited_rate(&ctx, &t, dt, c.passes, &mut cached).unwrap();
+        }
         let nb = &p.neighbours;
         let n_ngb = (0..t.len()).map(|a| nb.of(a).len()).max().unwrap() as f64;
         // 2FD's own fast/reference bound (tests/operators.rs: reordering plus term evaluation).
@@ -300,28 +312,134 @@ fn limited_rate_refuses_what_it_cannot_bound() {
             .to_string();
         assert!(e.contains("positive finite dt"), "dt {dt}: {e}");
     }
+    // Artificial conductivity is limited with 2FD on the fly; the cache does not hold it.
     let mut with_ac = ctx;
-    with_ac.artificial = Some(sph_diffusion::operator::ArtificialConductivity {
-        alpha: 1.0,
-        v_sig: 1.0,
-    });
-    let e = limited_rate(OP, CodePath::Fast, &with_ac, &t, 1e-3, PASSES, &mut r)
+    with_ac.artificial = Some(ARTIFICIAL);
+    limited_rate(OP, CodePath::Fast, &with_ac, &t, 1e-3, PASSES, &mut r).unwrap();
+    let e = CachedOperator::new(OP, &with_ac).unwrap_err().to_string();
+    assert!(e.contains("artificial conductivity"), "{e}");
+    let e = CachedOperator::new(OP, &ctx)
+        .unwrap()
+        .limited_rate(&with_ac, &t, 1e-3, PASSES, &mut r)
         .unwrap_err()
         .to_string();
     assert!(e.contains("artificial conductivity"), "{e}");
 }
 
+const ARTIFICIAL: sph_diffusion::operator::ArtificialConductivity =
+    sph_diffusion::operator::ArtificialConductivity {
+        alpha: 1.0,
+        v_sig: 1.0,
+    };
+
+/// 2FD's checkerboard null mode (T = 10 ± 2 on alternate particles of a perfect lattice,
+/// where every G_a is 0) is left alone by the limiter, which has no flux to act on, and is
+/// damped once artificial conductivity joins the limited fluxes: its pair terms are
+/// antisymmetric fluxes like 2FD's, so the step stays inside the local bounds and
+/// conservative. K = b bᵀ along x (κ_⊥ = 0) as on the ring.
+#[test]
+fn artificial_conductivity_damps_the_checkerboard_inside_the_bounds() {
+    for (lattice, n) in [(Lattice::Square, 32), (Lattice::Cubic, 12)] {
+        let p = prepared(lattice, n, 0.0, 1, KernelName::M4, 1.2);
+        let dim = p.set.dim();
+        let spacing = p.set.domain.len[0] / n as f64;
+        let k = Conductivity::constant_tensor(
+            p.set.len(),
+            psd_from(&[[1, 0, 0], [0, 0, 0], [0, 0, 0]], dim),
+        )
+        .unwrap();
+        let board: Vec<f64> = (0..p.set.len())
+            .map(|a| {
+                let parity: i64 = (0..dim)
+                    .map(|d| ((p.set.pos[d][a] - p.set.domain.lo[d]) / spacing).floor() as i64)
+                    .sum();
+                10.0 + if parity % 2 == 0 { 2.0 } else { -2.0 }
+            })
+            .collect();
+        let amplitude = |t: &[f64]| t.iter().map(|x| (x - 10.0).abs()).fold(0.0, f64::max);
+        let energy = |t: &[f64]| (0..t.len()).map(|a| p.set.mass[a] * t[a]).sum::<f64>();
+        for with_ac in [false, true] {
+            let mut ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+            if with_ac {
+                ctx.artificial = Some(ARTIFICIAL);
+            }
+            // The stable forward-Euler step of the unlimited operator, AC included.
+            let mut sys = Diffusion::fixed(
+                OP,
+                CodePath::Fast,
+                &p.set,
+                &p.neighbours,
+                KernelName::M4,
+                k.clone(),
+            );
+            sys.artificial = ctx.artificial;
+            let dt = 0.9 * 2.0 / estimate(&mut sys, &board, 40).unwrap().radius;
+            for path in [CodePath::Reference, CodePath::Fast] {
+                let mut t = board.clone();
+                let mut r = Rates::new(t.len());
+                for _ in 0..20 {
+                    limited_rate(OP, path, &ctx, &t, dt, PASSES, &mut r).unwrap();
+                    for a in 0..t.len() {
+                        t[a] += dt * r.du_dt[a];
+                    }
+                    // Inside [8, 12] to the round-off of T (the local bounds are these).
+                    let (lo, hi) = t
+                        .iter()
+                        .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+                    assert!(
+                        lo >= 8.0 - 1e-13 && hi <= 12.0 + 1e-13,
+                        "{dim}D {path:?} AC {with_ac}: [{lo}, {hi}]"
+                    );
+                }
+                let drift = (energy(&t) - energy(&board)).abs() / energy(&board);
+                // The conservation target (measured ≤ 7.7e-15 over the 20 steps).
+                assert!(
+                    drift <= 1e-12,
+                    "{dim}D {path:?} AC {with_ac}: drift {drift:e}"
+                );
+                let left = amplitude(&t) / 2.0;
+                eprintln!("{dim}D {path:?} AC {with_ac}: amplitude left {left:e}, drift {drift:e}");
+                if with_ac {
+                    // Measured 6.0e-4 (2D) and 1.4e-3 (3D) of the amplitude left after 20
+                    // steps: the mode decays at about the operator's fastest rate, so anything
+                    // above half means it is not damped.
+                    assert!(left < 0.5, "{dim}D {path:?}: the checkerboard kept {left}");
+                } else {
+                    // 2FD's rate on the mode is round-off: the amplitude stays.
+                    assert!(
+                        (left - 1.0).abs() < 1e-10,
+                        "{dim}D {path:?}: 2FD alone changed it to {left}"
+                    );
+                }
+            }
+        }
+    }
+}
+
 fn ring_scene(extra: &str) -> String {
-    let base = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/scenes/ring.toml"
+    ring_scene_from("ring", "n = 64 ", "n = 32 ", extra)
+}
+
+/// A fixture with `monotone = true` and `extra` in [operator], n replaced, and t_end = 50.
+fn ring_scene_from(fixture: &str, n_from: &str, n_to: &str, extra: &str) -> String {
+    let base = std::fs::read_to_string(format!(
+        "{}/fixtures/scenes/{fixture}.toml",
+        env!("CARGO_MANIFEST_DIR")
     ))
     .unwrap();
+    // The fixture's own `monotone` and `cache` lines (a template writes them) give way to
+    // these.
+    let base: String = base
+        .lines()
+        .filter(|l| !l.starts_with("monotone =") && !l.starts_with("cache ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let base = base.replace(
         "path = \"fast\"",
         &format!("path = \"fast\"\nmonotone = true\n{extra}"),
     );
-    base.replace("n = 64 ", "n = 32 ")
+    assert!(base.contains(n_from), "{fixture}: no `{n_from}`");
+    base.replace(n_from, n_to)
         .replace("t_end = 200.0", "t_end = 50.0")
 }
 
@@ -337,11 +455,6 @@ fn the_scene_refuses_combinations_without_a_bound() {
         ),
         ("", "[time]\nstepper = \"rkl2\"", "RKL2"),
         ("", "[time]\nstepper = \"implicit\"\ndt = 1.0", "implicit"),
-        (
-            "",
-            "[conductivity]\nartificial_conductivity = { alpha = 1.0, v_sig = 1.0 }",
-            "artificial_conductivity",
-        ),
     ];
     for passes in ["limiter_passes = 0", "limiter_passes = 17"] {
         let src = format!(
@@ -373,6 +486,10 @@ fn the_scene_refuses_combinations_without_a_bound() {
         assert!(e.contains("m.toml:6: operator.monotone"), "{needle}: {e}");
         assert!(e.contains(needle), "{needle}: {e}");
     }
+    // Artificial conductivity is limited with 2FD's fluxes (it damps the checkerboard).
+    let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nmonotone = true\n[conductivity]\nartificial_conductivity = { alpha = 1.0, v_sig = 1.0 }\n";
+    let sc = sph_diffusion::scene::parse("m.toml", src).unwrap();
+    assert!(sc.monotone && sc.artificial.is_some());
     // The option is off unless asked for, and the ring fixture parses with it on.
     let sc = sph_diffusion::scene::load(std::path::Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -393,10 +510,21 @@ fn the_scene_refuses_combinations_without_a_bound() {
 /// conserved, the summary reports the limiter, and the three give the same l1.
 #[test]
 fn monotone_ring_runs_stay_in_the_initial_range() {
+    monotone_ring_runs("ring", "n = 64 ", "n = 32 ");
+}
+
+/// The same in 3D: the ring extruded along z (n = 24: 6 layers, 3456 particles).
+#[test]
+fn monotone_ring_runs_stay_in_the_initial_range_in_3d() {
+    monotone_ring_runs("ring_3d", "n = 32 ", "n = 24 ");
+}
+
+fn monotone_ring_runs(fixture: &str, n_from: &str, n_to: &str) {
+    let scene = |extra: &str| ring_scene_from(fixture, n_from, n_to, extra);
     let mut l1 = Vec::new();
     for integrator in ["euler", "rk2"] {
         for (path, cache) in [("fast", "auto"), ("fast", "off"), ("reference", "off")] {
-            let src = ring_scene(&format!("cache = \"{cache}\""))
+            let src = scene(&format!("cache = \"{cache}\""))
                 .replace(
                     "integrator = \"rk2\"",
                     &format!("integrator = \"{integrator}\""),
@@ -404,8 +532,8 @@ fn monotone_ring_runs_stay_in_the_initial_range() {
                 .replace("path = \"fast\"", &format!("path = \"{path}\""));
             let sc = sph_diffusion::scene::parse("ring.toml", &src).unwrap();
             let (s, _, _) =
-                common::try_run(&sc, &format!("monotone_{integrator}_{path}_{cache}")).unwrap();
-            let tag = format!("{integrator} {path} cache {cache}");
+                common::try_run(&sc, &format!("{fixture}_{integrator}_{path}_{cache}")).unwrap();
+            let tag = format!("{fixture} {integrator} {path} cache {cache}");
             assert_eq!(s.cache == "on", cache == "auto", "{tag}: cache {}", s.cache);
             // Bounds hold to the round-off of T ≈ 12 over the run's steps.
             assert!(
@@ -429,10 +557,9 @@ fn monotone_ring_runs_stay_in_the_initial_range() {
             l1.push((tag, s.l1.unwrap()));
         }
     }
-    let plain =
-        sph_diffusion::scene::parse("ring.toml", &ring_scene("").replace("monotone = true", ""))
-            .unwrap();
-    let (s, _, _) = common::try_run(&plain, "monotone_off").unwrap();
+    let plain = sph_diffusion::scene::parse("ring.toml", &scene("").replace("monotone = true", ""))
+        .unwrap();
+    let (s, _, _) = common::try_run(&plain, &format!("{fixture}_off")).unwrap();
     assert!(
         s.field_min.unwrap() < 10.0 - 1e-3,
         "unlimited 2FD should undershoot here: {:?}",

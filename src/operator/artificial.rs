@@ -67,12 +67,41 @@ fn ac_chunk<F: Form>(
     out: &mut [f64],
 ) {
     for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let nb = ctx.neighbours.of(a);
-        let [s] = sum_lanes(nb.len(), |j| {
-            let b = nb[j] as usize;
-            [ac.conduction_term(form, ctx, a, b, t[a] - t[b])]
-        });
-        *o += s;
+        *o += particle_sum(ac, form, ctx, t, start + i, |_, _| {});
     }
+}
+
+/// Particle a's term, Σ_b c_ab (T_a − T_b), with each pair's summand handed to `each(j, c)`
+/// (j its place in a's neighbour list) as it is added.
+#[inline(always)]
+fn particle_sum<F: Form>(
+    ac: ArtificialConductivity,
+    form: F,
+    ctx: &Context,
+    t: &[f64],
+    a: usize,
+    mut each: impl FnMut(usize, f64),
+) -> f64 {
+    let nb = ctx.neighbours.of(a);
+    let [s] = sum_lanes(nb.len(), |j| {
+        let b = nb[j] as usize;
+        let c = ac.conduction_term(form, ctx, a, b, t[a] - t[b]);
+        each(j, c);
+        [c]
+    });
+    s
+}
+
+/// Adds a's pair terms to `row` (a's entries of the neighbour list: the monotone limiter's
+/// shares) and returns their sum, bit for bit the fast path's term for a.
+#[inline(always)]
+pub(crate) fn add_to_row<F: Form>(
+    ac: ArtificialConductivity,
+    form: F,
+    ctx: &Context,
+    t: &[f64],
+    a: usize,
+    row: &mut [f64],
+) -> f64 {
+    particle_sum(ac, form, ctx, t, a, |j, c| row[j] += c)
 }

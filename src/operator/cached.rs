@@ -296,6 +296,12 @@ impl CachedOperator {
         out: &mut Rates,
     ) -> Result<super::LimiterCount> {
         super::limiter_checks(self.op, ctx, dt, passes)?;
+        if ctx.artificial.is_some() {
+            return Err(Error::Operator(
+                "cached rate: the cache stores 2FD's pair geometry only, not artificial conductivity"
+                    .into(),
+            ));
+        }
         let n = super::check_field(ctx, t)?;
         let Stored::TwoFirst {
             gradient,

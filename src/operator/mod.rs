@@ -456,9 +456,10 @@ pub fn limited_rate(
     }))
 }
 
-/// What every limited rate requires (the operator has a monotone form, no artificial
-/// conductivity, a pass count in range, a positive finite stage step): one statement for the
-/// on-the-fly paths and the cached one.
+/// What every limited rate requires (the operator has a monotone form, a pass count in range,
+/// a positive finite stage step): one statement for the on-the-fly paths and the cached one.
+/// Artificial conductivity is limited with 2FD's fluxes: its pair terms are antisymmetric
+/// fluxes too.
 pub(crate) fn limiter_checks(
     op: OperatorName,
     ctx: &Context,
@@ -470,11 +471,6 @@ pub(crate) fn limiter_checks(
         return Err(Error::Operator(format!(
             "{op} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
         )));
-    }
-    if ctx.artificial.is_some() {
-        return Err(Error::Operator(
-            "the monotone limiter does not combine with artificial conductivity".into(),
-        ));
     }
     if !(1..=monotone::MAX_PASSES).contains(&passes) {
         return Err(Error::Operator(format!(

@@ -32,12 +32,17 @@
 //! (each path returns its own unlimited sum). Everything here is divided by m_a (the shares
 //! f_ab = F_ab/m_a that 2FD's divergence pass sums), which leaves every R and α unchanged.
 //!
+//! Artificial conductivity, where the scene adds it, is limited with 2FD: its pair terms are
+//! antisymmetric fluxes too, so they join f_ab before step 2 (the one way to damp 2FD's
+//! checkerboard null mode, whose 2FD fluxes are zero).
+//!
 //! Why this form (`verification/monotonicity.md` has the measurements): a linear stencil
 //! cannot be monotone for κ_⊥ = 0 (Huang 2015), so the limiter is nonlinear; a zero low-order
 //! flux adds no diffusion across the field, unlike a Brookshaw-type low-order flux, and keeps
 //! 2FD's stable step. The cost is 8 bytes per pair and, per rate evaluation, one pass that
 //! keeps the pair fluxes plus a light pass (two gathers per pair) per limiter pass.
 
+use super::artificial;
 use super::two_first_derivatives::{self, DivergenceLanes};
 use super::{Context, FastForm, Form, Rates, CHUNK};
 use crate::kernel::Kernel;
@@ -105,6 +110,10 @@ pub(crate) struct Particle {
     unlimited: f64,
     /// Pairs of the row with a non-zero flux.
     flowing: u32,
+    /// Some share of the row is non-zero (still to be limited): a pass over a row of zeros
+    /// lets nothing through and leaves its ratios at [1, 1], so it is skipped. Most rows
+    /// settle in the first pass, and rows in a uniform field have nothing to limit at all.
+    open: bool,
     /// Some share of the row is still held back: the rate is what went through. Otherwise
     /// every share went through and the rate is 2FD's own sum (the same number up to its
     /// order of addition), so a field the limiter leaves alone gets 2FD's rate exactly.
@@ -122,14 +131,14 @@ fn ratio(room: f64, flow: f64) -> f64 {
     }
 }
 
-/// α_ab for a's share `f` of the pair flux, from a's and b's [R^+, R^−].
+/// α_ab for a's share `f` of the pair flux, from a's and b's [R^+, R^−]: min(R_a^+, R_b^−)
+/// where f > 0, min(R_a^−, R_b^+) otherwise, written as selects (no branch).
 #[inline(always)]
 fn alpha(f: f64, ra: [f64; 2], rb: [f64; 2]) -> f64 {
-    if f > 0.0 {
-        ra[0].min(rb[1])
-    } else {
-        ra[1].min(rb[0])
-    }
+    let positive = f > 0.0;
+    let from_a = if positive { ra[0] } else { ra[1] };
+    let from_b = if positive { rb[1] } else { rb[0] };
+    from_a.min(from_b)
 }
 
 /// [P^+, P^−] of a row of shares.
@@ -174,18 +183,23 @@ pub(crate) fn kept(
     unlimited: f64,
 ) -> (Particle, [f64; 2]) {
     let ua = c_v.at(a) * t[a];
+    let flowing: u32 = row.iter().map(|&f| (f != 0.0) as u32).sum();
     let (mut lo, mut hi) = (ua, ua);
-    for &b in nb {
-        let b = b as usize;
-        let ub = c_v.at(b) * at(t, b);
-        lo = lo.min(ub);
-        hi = hi.max(ub);
+    // A row without flux never reads its bounds (its ratios are [1, 1] whatever they are).
+    if flowing > 0 {
+        for &b in nb {
+            let b = b as usize;
+            let ub = c_v.at(b) * at(t, b);
+            lo = lo.min(ub);
+            hi = hi.max(ub);
+        }
     }
     let p = Particle {
         bounds: [lo, hi],
         accepted: 0.0,
         unlimited,
-        flowing: row.iter().map(|&f| (f != 0.0) as u32).sum(),
+        flowing,
+        open: flowing > 0,
         cut: false,
     };
     (p, ratios(dt, ua, [lo, hi], 0.0, flows(row)))
@@ -224,15 +238,18 @@ fn pass_particle(
     p: &mut Particle,
     old: &[[f64; 2]],
 ) -> ([f64; 2], Pass) {
+    let mut pass = Pass::default();
+    if !p.open {
+        // What the loop below gives for a row of zeros, without reading it.
+        return ([1.0; 2], pass);
+    }
     let ra = old[a];
     let (mut through, mut inflow, mut outflow) = (0.0, 0.0, 0.0);
-    let mut pass = Pass::default();
     for (g, &b) in row.iter_mut().zip(nb) {
         let f = *g;
-        // Most shares are zero (settled, or nothing flows there): nothing to gather.
-        if f == 0.0 {
-            continue;
-        }
+        // No branch on f: its sign and whether it is 0 vary from pair to pair, and a
+        // mispredicted branch cost more than the gather (a zero share moves 0 and holds 0,
+        // the same numbers as skipping it).
         let moved = alpha(f, ra, at(old, b as usize)) * f;
         through += moved;
         pass.moved |= moved != 0.0;
@@ -244,6 +261,7 @@ fn pass_particle(
     }
     p.accepted += through;
     p.cut = pass.held > 0;
+    p.open = p.cut;
     let next = ratios(dt, c_v * t[a], p.bounds, p.accepted, [inflow, outflow]);
     (next, pass)
 }
@@ -280,6 +298,9 @@ pub(crate) fn reference<F: Form>(
     out: &mut Rates,
 ) -> LimiterCount {
     two_first_derivatives::reference(form, ctx, t, out);
+    if let Some(ac) = ctx.artificial {
+        ac.add_reference(form, ctx, t, out);
+    }
     let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
     let (q, unlimited) = (&out.flux, &out.du_dt);
     let mut held = vec![0.0; nl.pairs()];
@@ -291,6 +312,9 @@ pub(crate) fn reference<F: Form>(
             let b = b as usize;
             let [ta, tb] = two_first_derivatives::divergence_term(form, ctx, &q[a], &q[b], a, b);
             *g = ta + tb;
+            if let Some(ac) = ctx.artificial {
+                *g += ac.conduction_term(form, ctx, a, b, t[a] - t[b]);
+            }
         }
         let (p, r) = kept(c_v, dt, t, nl.of(a), a, row, unlimited[a]);
         particles.push(p);
@@ -355,7 +379,15 @@ pub(crate) fn fast<K: Kernel>(
         max_passes,
         du_dt,
         limiter,
-        |first, o, r, rows| keep_chunk(form.0, ctx, &tables, q, t, dt, first, o, r, rows),
+        // Two instances: the artificial-conductivity branch in the loop, even untaken, made
+        // the plain one 2.6× slower (measured, 2D 1e5 on the Xeon).
+        |first, o, r, rows| {
+            if ctx.artificial.is_some() {
+                keep_chunk::<K, true>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+            } else {
+                keep_chunk::<K, false>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+            }
+        },
     );
     out.tables = tables;
     count
@@ -424,7 +456,7 @@ impl PairSink<2> for Keep<'_> {
 
 #[allow(clippy::too_many_arguments)]
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn keep_chunk<K: Kernel>(
+fn keep_chunk<K: Kernel, const ARTIFICIAL: bool>(
     kern: crate::kernel::Normalised<K>,
     ctx: &Context,
     tab: &super::KernelTables,
@@ -445,7 +477,12 @@ fn keep_chunk<K: Kernel>(
         let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
         // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
         let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
-        (*o, out_ratios[i]) = kept(ctx.c_v, dt, t, nb, a, row, sa + sb);
+        let mut unlimited = sa + sb;
+        if let (true, Some(ac)) = (ARTIFICIAL, ctx.artificial) {
+            // Its pair terms join the limited shares; the sum is the unlimited term's own.
+            unlimited += artificial::add_to_row(ac, FastForm(kern), ctx, t, a, row);
+        }
+        (*o, out_ratios[i]) = kept(ctx.c_v, dt, t, nb, a, row, unlimited);
     }
 }
 

@@ -55,15 +55,22 @@ fn in_annulus(r: f64) -> bool {
 }
 
 /// Heat outside the annulus, Σ_{r ∉ (0.5, 0.7)} V_a (T_a − 10), and the same with |T_a − 10|:
-/// the first lets undershoots below 10 cancel heat that leaked out, the second does not.
+/// the first lets undershoots below 10 cancel heat that leaked out, the second does not. In 3D
+/// (the ring extruded along z) both are per unit length in z, so they compare with 2D's.
 pub fn leak(set: &crate::particles::ParticleSet, t: &[f64]) -> (f64, f64) {
-    (0..set.len())
+    let length = if set.dim() == 3 {
+        set.domain.len[2]
+    } else {
+        1.0
+    };
+    let (s, m) = (0..set.len())
         .filter(|&a| !in_annulus(radius(set.position(a))))
         .map(|a| {
             let e = set.volume(a) * (t[a] - T_BACKGROUND);
             (e, e.abs())
         })
-        .fold((0.0, 0.0), |(s, m), (e, ea)| (s + e, m + ea))
+        .fold((0.0, 0.0), |(s, m), (e, ea)| (s + e, m + ea));
+    (s / length, m / length)
 }
 
 /// Initial condition: 12 where 0.5 < r < 0.7 and |φ| < π/12, else 10.

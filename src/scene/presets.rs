@@ -6,7 +6,7 @@
 //! | sine | 1–3 | [0, 1]^ν | k = 1 (or any K) | 0.01 |
 //! | slab | 1–3 | x ∈ [−1, 1], others [−0.25, 0.25] | κ b bᵀ, κ = 0.01, b at angle_deg | 10 |
 //! | gaussian_pulse | 1–3 | [−1, 1]^ν | κ b bᵀ, κ = 0.01 | 1 |
-//! | ring | 2 | [−1, 1]² | κ_∥ φ̂φ̂ᵀ, κ_∥ = 0.01, κ_⊥ = 0 | 200 |
+//! | ring | 2–3 | [−1, 1]² (3D: extruded along z over [−0.25, 0.25]) | κ_∥ φ̂φ̂ᵀ, κ_∥ = 0.01, κ_⊥ = 0 | 200 |
 //! | loops | 2 | [−1, 1]² | κ_∥ φ̂φ̂ᵀ, κ_∥ = 1, κ_⊥ = 0 | 1 |
 //! | barenblatt | 1–3 | [−1, 1]^ν | η T, η = 1 | front from 0.3 to 0.8 |
 //! | radiation_diffusion | 1–3 | [0, 1]^ν | radiation, c = given, κ = 100 | 3 |
@@ -64,9 +64,21 @@ impl Preset {
             "custom" => Preset::Custom,
             _ => return Err(format!("unknown problem `{name}`; expected one of {NAMES}")),
         };
-        if matches!(p, Preset::Ring | Preset::Loops) && dim != 2 {
+        // The ring extrudes along z (b = φ̂ has no z part, the exact solution none either); the
+        // loops' κ_⊥,eff is measured from a 2D second moment.
+        let dims_ok = match p {
+            Preset::Ring => dim >= 2,
+            Preset::Loops => dim == 2,
+            _ => true,
+        };
+        if !dims_ok {
+            let (dims, set) = if p == Preset::Ring {
+                ("2D or 3D", "2 or 3")
+            } else {
+                ("2D", "2")
+            };
             return Err(format!(
-                "`{name}` is a 2D problem (the field loops in the x–y plane); set dim = 2"
+                "`{name}` is a {dims} problem (the field loops in the x–y plane); set dim = {set}"
             ));
         }
         Ok(p)
@@ -97,8 +109,9 @@ impl Preset {
     pub fn n(self, dim: usize) -> usize {
         match (self, dim) {
             (_, 1) => 128,
-            (_, 3) if self != Preset::Slab => 24,
             (Preset::Slab, 3) => 48,
+            (Preset::Ring, 3) => 32,
+            (_, 3) => 24,
             _ => 64,
         }
     }
@@ -112,6 +125,9 @@ impl Preset {
                 b[0] = [-1.0, 1.0];
                 b
             }
+            // A quarter of the width along z: n/4 layers, at least the 4.8 spacings that a
+            // periodic axis needs at h_fact 1.2 for n ≥ 20.
+            Preset::Ring if dim == 3 => vec![[-1.0, 1.0], [-1.0, 1.0], [-0.25, 0.25]],
             _ => vec![[-1.0, 1.0]; dim],
         }
     }

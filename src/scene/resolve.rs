@@ -64,14 +64,8 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         && crate::operator::has_monotone_form(operator)
         && matches!(stepper, Stepper::Explicit(_))
         && artificial.is_none();
-    let (monotone, limiter_passes) = monotone(
-        &raw.operator,
-        r,
-        operator,
-        artificial.is_some(),
-        stepper,
-        default_monotone,
-    )?;
+    let (monotone, limiter_passes) =
+        monotone(&raw.operator, r, operator, stepper, default_monotone)?;
     let nonlinear = matches!(conductivity, ConductivitySpec::PorousMedium { .. })
         || model != crate::physics::Model::Heat;
     let cache = cache(
@@ -448,7 +442,6 @@ fn monotone(
     o: &OperatorSection,
     r: &Reporter,
     operator: OperatorName,
-    artificial: bool,
     stepper: Stepper,
     default: bool,
 ) -> Result<(bool, usize)> {
@@ -474,9 +467,6 @@ fn monotone(
             return refuse(format!(
                 "{operator} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
             ));
-        }
-        if artificial {
-            return refuse("does not combine with conductivity.artificial_conductivity (the limiter bounds 2FD's pair fluxes only)".into());
         }
         match stepper {
             Stepper::Explicit(_) => {}
