@@ -49,19 +49,22 @@ fn new_prints_a_scene_check_accepts_for_every_preset_and_dimension() {
 }
 
 #[test]
-fn new_refuses_ring_and_loops_outside_2d_and_unknown_problems() {
+fn new_refuses_ring_and_loops_outside_their_dimensions_and_unknown_problems() {
     let dir = TempDir::new("new-bad");
-    for problem in ["ring", "loops"] {
-        for dim in ["1", "3"] {
-            let o = sphdiff(dir.path(), &["new", problem, "--dim", dim]);
-            let what = format!("sphdiff new {problem} --dim {dim}");
-            let line = assert_bad_input(&what, &o);
-            assert!(o.stdout.is_empty(), "{what} printed a scene:\n{}", o.stdout);
-            assert!(
-                line.contains(&format!("`{problem}`")) && line.contains("dim = 2"),
-                "{what}: the message should name the problem and the dimension it needs: {line}"
-            );
-        }
+    // The ring extrudes along z (3D is accepted, above); the loops are 2D only.
+    for (problem, dim, needs) in [
+        ("ring", "1", "dim = 2 or 3"),
+        ("loops", "1", "dim = 2"),
+        ("loops", "3", "dim = 2"),
+    ] {
+        let o = sphdiff(dir.path(), &["new", problem, "--dim", dim]);
+        let what = format!("sphdiff new {problem} --dim {dim}");
+        let line = assert_bad_input(&what, &o);
+        assert!(o.stdout.is_empty(), "{what} printed a scene:\n{}", o.stdout);
+        assert!(
+            line.contains(&format!("`{problem}`")) && line.contains(needs),
+            "{what}: the message should name the problem and the dimension it needs: {line}"
+        );
     }
     let o = sphdiff(dir.path(), &["new", "heat_wave"]);
     let line = assert_bad_input("sphdiff new heat_wave", &o);
@@ -274,5 +277,30 @@ fn check_announces_the_steps_the_run_takes() {
                 "{name}: check {dt}, run {run_dt}"
             );
         }
+    }
+}
+
+/// The scene of the PySPH comparison (BENCHMARKS.md §12) is the run the PySPH script makes:
+/// 128² particles, Brookshaw, forward Euler, 656 steps of 0.01/656.
+#[test]
+fn the_pysph_comparison_scene_takes_pysphs_steps() {
+    let dir = TempDir::new("pysph");
+    let scene = repo().join("scripts/pysph_sine_2d.toml");
+    let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+    assert_ok("check scripts/pysph_sine_2d.toml", &o);
+    for want in [
+        "particles    16384 on a square lattice",
+        "operator     brookshaw (fast path)",
+        "stepper      explicit to t = 0.01: about 656 steps of dt = 1.5244e-5",
+    ] {
+        assert!(
+            o.stdout.lines().any(|l| l.starts_with(want)),
+            "no `{want}` in:\n{}",
+            o.stdout
+        );
+    }
+    let script = fs::read_to_string(repo().join("scripts/pysph_brookshaw.py")).unwrap();
+    for want in ["N = 128", "HFACT = 1.2", "T_END = 0.01", "STEPS = 656"] {
+        assert!(script.contains(want), "pysph_brookshaw.py lacks `{want}`");
     }
 }

@@ -28,15 +28,15 @@ fn template_parses_to_the_defaults_of_a_minimal_file() {
     for p in PRESETS {
         for dim in 1..=3 {
             let Ok(minimal) = template::minimal(p, dim) else {
-                continue; // ring and loops are 2D only
+                continue; // the ring is 2D or 3D, the loops 2D only
             };
             let t = template::template(p, dim).unwrap();
             assert_eq!(resolved(&t), resolved(&minimal), "{p} in {dim}D:\n{t}");
             checked += 1;
         }
     }
-    // 5 presets in 3 dimensions, ring and loops in 2D.
-    assert_eq!(checked, 17);
+    // 5 presets in 3 dimensions, the ring in 2D and 3D, the loops in 2D.
+    assert_eq!(checked, 18);
 }
 
 /// The keys a user looks for (compress was once missing) are written as assignments, not

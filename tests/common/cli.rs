@@ -24,7 +24,7 @@ pub const PRESETS: [(&str, &[usize]); 6] = [
     ("sine", &[1, 2, 3]),
     ("slab", &[1, 2, 3]),
     ("gaussian_pulse", &[1, 2, 3]),
-    ("ring", &[2]),
+    ("ring", &[2, 3]),
     ("loops", &[2]),
     ("barenblatt", &[1, 2, 3]),
 ];
