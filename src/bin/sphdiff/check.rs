@@ -135,6 +135,9 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         sc.model.primary_name()
     );
     let mut sys = sph_diffusion::run::system(&sc, &p, source);
+    // The cache is enabled before the spectrum estimate, as the run does, so the printed dt
+    // is the run's to the bit; its line is printed after the steps.
+    let (cache_bytes, cache_line) = cache_cost(&mut sys, &t, &cache);
     let plan = match sph_diffusion::step::timestep::estimate(
         &mut sys,
         &t,
@@ -208,7 +211,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             None
         }
     };
-    let cache_bytes = cache_cost(&mut sys, &t, &cache);
+    out!("{cache_line}");
     let limiter_bytes = if sc.monotone {
         // The stage length the limiter works with: the run's step (1 if none is known).
         let dt = plan.map_or(1.0, |p| p.step);
@@ -240,22 +243,22 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// Prints whether the run caches its operator and, when it does, what that saves: one
-/// cached rate evaluation against one on the fly (medians of 5, this machine, the initial
-/// field) and the build time. Returns the cache's bytes (0 when off).
+/// Enables the cache where the run would, and says so with what it saves: one cached rate
+/// evaluation against one on the fly (medians of 5, this machine, the initial field) and the
+/// build time. Returns the cache's bytes (0 when off) and the line to print.
 fn cache_cost(
     sys: &mut sph_diffusion::step::Diffusion,
     t: &[f64],
     choice: &sph_diffusion::plan::CacheChoice,
-) -> f64 {
+) -> (f64, String) {
     let b = sph_diffusion::plan::bytes;
     if !choice.on {
-        out!(
+        let line = format!(
             "cache        off: {} (it would take {}; [operator] cache = \"on\" forces it where it can serve)",
             choice.reason,
             b(choice.bytes)
         );
-        return 0.0;
+        return (0.0, line);
     }
     let mut out = vec![0.0; t.len()];
     let mut median = |sys: &mut sph_diffusion::step::Diffusion| -> Option<f64> {
@@ -272,16 +275,13 @@ fn cache_cost(
     let start = Instant::now();
     let built = match sys.enable_cache(t) {
         Ok(bytes) => bytes,
-        Err(e) => {
-            out!("cache        on, but it could not be built: {e}");
-            return 0.0;
-        }
+        Err(e) => return (0.0, format!("cache        on, but it could not be built: {e}")),
     };
     let build = start.elapsed().as_secs_f64();
     let cached = median(sys);
     let what = sys.cache().map(|c| c.describe()).unwrap_or_default();
-    match (plain, cached) {
-        (Some(plain), Some(cached)) => out!(
+    let line = match (plain, cached) {
+        (Some(plain), Some(cached)) => format!(
             "cache        on ({}): {what}, {}, built in {:.2} s; a rate evaluation takes {:.2} ms cached against {:.2} ms on the fly ({:.2}× faster)",
             choice.reason,
             b(built as f64),
@@ -290,9 +290,9 @@ fn cache_cost(
             1e3 * plain,
             plain / cached
         ),
-        _ => out!("cache        on ({}): {what}, {}", choice.reason, b(built as f64)),
-    }
-    built as f64
+        _ => format!("cache        on ({}): {what}, {}", choice.reason, b(built as f64)),
+    };
+    (built as f64, line)
 }
 
 /// Prints what the monotone option costs on this scene: one limited rate evaluation against
