@@ -86,7 +86,19 @@ fn rough_field(p: &Prepared, data: u8, seed: u64) -> Vec<f64> {
 }
 
 fn stable_dt(p: &Prepared, k: &Conductivity, kernel: KernelName, t: &[f64]) -> f64 {
+    stable_dt_with(p, k, kernel, t, None)
+}
+
+/// The stable forward-Euler step of 2FD plus the artificial conductivity `ac`, if any.
+fn stable_dt_with(
+    p: &Prepared,
+    k: &Conductivity,
+    kernel: KernelName,
+    t: &[f64],
+    ac: Option<sph_diffusion::operator::ArtificialConductivity>,
+) -> f64 {
     let mut sys = Diffusion::fixed(OP, CodePath::Fast, &p.set, &p.neighbours, kernel, k.clone());
+    sys.artificial = ac;
     let s = estimate(&mut sys, t, 40).unwrap();
     if s.radius > 0.0 {
         2.0 / s.radius
@@ -172,10 +184,10 @@ proptest! {
 
 /// On a smooth mode and on a linear field away from the periodic seam the limiter holds
 /// nothing back, and the rate is 2FD's bit for bit on every path (the cached limited rate is
-/// the cached rate's).
+/// the cached rate's); with artificial conductivity, 2FD + AC's on the on-the-fly paths.
 #[test]
 fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
-    for dim in 1..=3 {
+    for (dim, with_ac) in [1, 2, 3].into_iter().flat_map(|d| [(d, false), (d, true)]) {
         let l = lattices(dim)[0];
         let n = [64, 32, 32][dim - 1];
         let p = prepared(l, n, 0.0, 1, KernelName::M4, 1.2);
@@ -184,7 +196,10 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
             psd_from(&[[4, 1, 0], [1, 3, 1], [0, 1, 2]], dim),
         )
         .unwrap();
-        let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+        let mut ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+        if with_ac {
+            ctx.artificial = Some(ARTIFICIAL);
+        }
         let support = 2.0 * p.set.h.iter().copied().fold(0.0, f64::max);
         let sine: Vec<f64> = (0..p.set.len())
             .map(|a| (std::f64::consts::PI * p.set.pos[0][a]).sin())
@@ -197,12 +212,18 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
             })
             .collect();
         for (name, t, reach) in [("sine", &sine, 0.0), ("linear", &linear, 5.0 * support)] {
-            let dt = stable_dt(&p, &k, KernelName::M4, t) * 0.9;
-            let cache = CachedOperator::new(OP, &ctx).unwrap();
-            for path in ["reference", "fast", "cached"] {
+            let dt = stable_dt_with(&p, &k, KernelName::M4, t, ctx.artificial) * 0.9;
+            // The cache holds 2FD only: with AC the on-the-fly paths.
+            let paths: &[&str] = if with_ac {
+                &["reference", "fast"]
+            } else {
+                &["reference", "fast", "cached"]
+            };
+            let cache = (!with_ac).then(|| CachedOperator::new(OP, &ctx).unwrap());
+            for &path in paths {
                 let mut plain = Rates::new(t.len());
                 let mut limited = Rates::new(t.len());
-                let count = if path == "cached" {
+                let count = if let (Some(cache), "cached") = (&cache, path) {
                     cache.rate(&ctx, t, &mut plain).unwrap();
                     cache
                         .limited_rate(&ctx, t, dt, PASSES, &mut limited)
@@ -227,7 +248,7 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                         assert_eq!(
                             limited.du_dt[a].to_bits(),
                             plain.du_dt[a].to_bits(),
-                            "{dim}D {name} {path} particle {a}: {} vs {}",
+                            "{dim}D {name} {path} AC {with_ac} particle {a}: {} vs {}",
                             limited.du_dt[a],
                             plain.du_dt[a]
                         );
@@ -235,7 +256,10 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                 }
                 assert!(checked > 0, "{dim}D {name}: no particle checked");
                 if name == "sine" {
-                    assert_eq!(count.limited, 0, "{dim}D sine {path}: {count:?}");
+                    assert_eq!(
+                        count.limited, 0,
+                        "{dim}D sine {path} AC {with_ac}: {count:?}"
+                    );
                 }
             }
         }
@@ -364,16 +388,7 @@ fn artificial_conductivity_damps_the_checkerboard_inside_the_bounds() {
                 ctx.artificial = Some(ARTIFICIAL);
             }
             // The stable forward-Euler step of the unlimited operator, AC included.
-            let mut sys = Diffusion::fixed(
-                OP,
-                CodePath::Fast,
-                &p.set,
-                &p.neighbours,
-                KernelName::M4,
-                k.clone(),
-            );
-            sys.artificial = ctx.artificial;
-            let dt = 0.9 * 2.0 / estimate(&mut sys, &board, 40).unwrap().radius;
+            let dt = 0.9 * stable_dt_with(&p, &k, KernelName::M4, &board, ctx.artificial);
             for path in [CodePath::Reference, CodePath::Fast] {
                 let mut t = board.clone();
                 let mut r = Rates::new(t.len());

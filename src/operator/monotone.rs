@@ -28,8 +28,9 @@
 //! through. Every pass keeps the bound and the symmetry of α, so the stage stays bounded and
 //! conservative.
 //!
-//! A particle whose shares all went through by the last pass gets 2FD's rate bit for bit
-//! (each path returns its own unlimited sum). Everything here is divided by m_a (the shares
+//! A particle whose shares all went through by the last pass gets the unlimited rate (2FD's,
+//! plus artificial conductivity's where the scene adds it) bit for bit (each path returns its
+//! own unlimited sum). Everything here is divided by m_a (the shares
 //! f_ab = F_ab/m_a that 2FD's divergence pass sums), which leaves every R and α unchanged.
 //!
 //! Artificial conductivity, where the scene adds it, is limited with 2FD: its pair terms are
@@ -106,7 +107,8 @@ pub(crate) struct Particle {
     bounds: [f64; 2],
     /// Rate let through so far.
     accepted: f64,
-    /// The path's own unlimited sum (2FD's rate bit for bit).
+    /// The path's own unlimited sum (the unlimited rate bit for bit: 2FD's, plus artificial
+    /// conductivity's where there is one).
     unlimited: f64,
     /// Pairs of the row with a non-zero flux.
     flowing: u32,
@@ -115,8 +117,8 @@ pub(crate) struct Particle {
     /// settle in the first pass, and rows in a uniform field have nothing to limit at all.
     open: bool,
     /// Some share of the row is still held back: the rate is what went through. Otherwise
-    /// every share went through and the rate is 2FD's own sum (the same number up to its
-    /// order of addition), so a field the limiter leaves alone gets 2FD's rate exactly.
+    /// every share went through and the rate is the unlimited sum (the same number up to its
+    /// order of addition), so a field the limiter leaves alone gets the unlimited rate exactly.
     cut: bool,
 }
 

@@ -275,7 +275,12 @@ fn cache_cost(
     let start = Instant::now();
     let built = match sys.enable_cache(t) {
         Ok(bytes) => bytes,
-        Err(e) => return (0.0, format!("cache        on, but it could not be built: {e}")),
+        Err(e) => {
+            return (
+                0.0,
+                format!("cache        on, but it could not be built: {e}"),
+            )
+        }
     };
     let build = start.elapsed().as_secs_f64();
     let cached = median(sys);
@@ -319,7 +324,12 @@ fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -
     };
     match (median(false), median(true)) {
         (Some(plain), Some(limited)) => out!(
-            "monotone     on: 2FD pair fluxes limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+            if sys.artificial.is_some() {
+                " and artificial conductivity's"
+            } else {
+                ""
+            },
             sys.limiter_passes,
             1e3 * limited,
             1e3 * plain,
