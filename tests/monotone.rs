@@ -342,11 +342,14 @@ fn limited_rate_refuses_what_it_cannot_bound() {
     limited_rate(OP, CodePath::Fast, &with_ac, &t, 1e-3, PASSES, &mut r).unwrap();
     let e = CachedOperator::new(OP, &with_ac).unwrap_err().to_string();
     assert!(e.contains("artificial conductivity"), "{e}");
-    let e = CachedOperator::new(OP, &ctx)
-        .unwrap()
+    let cache = CachedOperator::new(OP, &ctx).unwrap();
+    let e = cache
         .limited_rate(&with_ac, &t, 1e-3, PASSES, &mut r)
         .unwrap_err()
         .to_string();
+    assert!(e.contains("artificial conductivity"), "{e}");
+    // Nor does the unlimited cached rate drop it silently.
+    let e = cache.rate(&with_ac, &t, &mut r).unwrap_err().to_string();
     assert!(e.contains("artificial conductivity"), "{e}");
 }
 

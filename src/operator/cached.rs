@@ -241,6 +241,7 @@ impl CachedOperator {
                 divergence,
                 own,
             } => {
+                no_artificial_beside_two_first(ctx)?;
                 if gradient.len() != self.dim * nb.pairs() {
                     return Err(Error::Operator(
                         "cached rate: the neighbour list is not the one the cache was built on"
@@ -296,12 +297,7 @@ impl CachedOperator {
         out: &mut Rates,
     ) -> Result<super::LimiterCount> {
         super::limiter_checks(self.op, ctx, dt, passes)?;
-        if ctx.artificial.is_some() {
-            return Err(Error::Operator(
-                "cached rate: the cache stores 2FD's pair geometry only, not artificial conductivity"
-                    .into(),
-            ));
-        }
+        no_artificial_beside_two_first(ctx)?;
         let n = super::check_field(ctx, t)?;
         let Stored::TwoFirst {
             gradient,
@@ -498,5 +494,17 @@ fn two_first<F: super::Form>(form: F, ctx: &Context) -> Stored {
         gradient,
         divergence,
         own,
+    }
+}
+
+/// 2FD's cache holds its pair geometry only: a context with artificial conductivity would
+/// have it silently dropped (the pairwise caches fold it into their coefficients instead).
+fn no_artificial_beside_two_first(ctx: &Context) -> Result<()> {
+    match ctx.artificial {
+        Some(_) => Err(Error::Operator(
+            "cached rate: the cache stores 2FD's pair geometry only, not artificial conductivity"
+                .into(),
+        )),
+        None => Ok(()),
     }
 }

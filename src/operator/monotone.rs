@@ -143,15 +143,16 @@ fn alpha(f: f64, ra: [f64; 2], rb: [f64; 2]) -> f64 {
     from_a.min(from_b)
 }
 
-/// [P^+, P^−] of a row of shares.
+/// [P^+, P^−] of a row of shares, and how many of them are non-zero (one pass over the row).
 #[inline(always)]
-fn flows(row: &[f64]) -> [f64; 2] {
-    let (mut inflow, mut outflow) = (0.0, 0.0);
+fn flows(row: &[f64]) -> ([f64; 2], u32) {
+    let (mut inflow, mut outflow, mut flowing) = (0.0, 0.0, 0);
     for &f in row {
         inflow += f.max(0.0);
         outflow += f.min(0.0);
+        flowing += (f != 0.0) as u32;
     }
-    [inflow, outflow]
+    ([inflow, outflow], flowing)
 }
 
 /// [R^+, R^−] of a particle at u_a = `u` once `accepted` of rate went through: its room
@@ -185,7 +186,7 @@ pub(crate) fn kept(
     unlimited: f64,
 ) -> (Particle, [f64; 2]) {
     let ua = c_v.at(a) * t[a];
-    let flowing: u32 = row.iter().map(|&f| (f != 0.0) as u32).sum();
+    let ([inflow, outflow], flowing) = flows(row);
     let (mut lo, mut hi) = (ua, ua);
     // A row without flux never reads its bounds (its ratios are [1, 1] whatever they are).
     if flowing > 0 {
@@ -204,7 +205,7 @@ pub(crate) fn kept(
         open: flowing > 0,
         cut: false,
     };
-    (p, ratios(dt, ua, [lo, hi], 0.0, flows(row)))
+    (p, ratios(dt, ua, [lo, hi], 0.0, [inflow, outflow]))
 }
 
 /// What one pass did over some rows.
