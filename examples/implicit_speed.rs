@@ -5,7 +5,7 @@
 //! `cargo run --release --example implicit_speed -- DIM [MAX_N [MIN_N]]`
 //! (environment: `SERIES=OPERATOR/SOLVER,…` for some series only, `ROW_SECONDS` for the time
 //! stop, `DT_FACTOR` for dt against the explicit limit (100), `TOL` for the Krylov tolerance
-//! (1e-10))
+//! (1e-10), `JITTER` for the lattice's jitter (0.1))
 //!
 //! DIM 2: square lattice, sides 32…1024 (1e3 … 1e6 particles); DIM 3: cubic, sides 10…100
 //! (1e3 … 1e6). M4, h_fact 1.2, K = I, jitter 0.1, dt = 100 × the forward-Euler limit 2/ρ.
@@ -70,6 +70,9 @@ fn main() {
     let dt_factor: f64 = std::env::var("DT_FACTOR")
         .ok()
         .map_or(100.0, |s| s.parse().expect("DT_FACTOR"));
+    let jitter: f64 = std::env::var("JITTER")
+        .ok()
+        .map_or(0.1, |s| s.parse().expect("JITTER"));
     let tolerance: f64 = std::env::var("TOL")
         .ok()
         .map_or(1e-10, |s| s.parse().expect("TOL"));
@@ -82,7 +85,7 @@ fn main() {
     // Krylov steps ~N × iterations, the iterations roughly fixed at a fixed dt/limit.
     let p_direct = if dim == 2 { 1.5 } else { 2.0 };
     println!(
-        "Backward Euler, {dim}D {lattice:?} lattice, M4, h_fact 1.2, K = I, jitter 0.1, dt = {dt_factor} × explicit limit, Krylov tolerance {tolerance:e}; faer Par::Seq (1 core), assembly, the AMG cycle's products and the explicit step in parallel ({} threads). CPU: {}.\n",
+        "Backward Euler, {dim}D {lattice:?} lattice, M4, h_fact 1.2, K = I, jitter {jitter}, dt = {dt_factor} × explicit limit, Krylov tolerance {tolerance:e}; faer Par::Seq (1 core), assembly, the AMG cycle's products and the explicit step in parallel ({} threads). CPU: {}.\n",
         rayon::current_num_threads(),
         sph_diffusion::bench::cpu_model()
     );
@@ -95,7 +98,7 @@ fn main() {
             n: side,
             lo: [-1.0; 3],
             hi: [1.0; 3],
-            jitter: 0.1,
+            jitter,
             seed: 1,
             rho0: 1.0,
         };
@@ -151,7 +154,7 @@ fn main() {
                 tolerance,
                 ..ImplicitOptions::default()
             };
-            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER: the hierarchy's settings, for tuning.
+            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT: the hierarchy's settings, for tuning.
             let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().expect(k));
             let mut amg = sph_diffusion::step::implicit::amg_options(op);
             if let Some(v) = env("AMG_STRENGTH") {
@@ -162,6 +165,9 @@ fn main() {
             }
             if let Some(v) = env("AMG_LOWER") {
                 amg.smoother_lower = v;
+            }
+            if let Some(v) = env("AMG_QUOTIENT") {
+                amg.near_null_quotient = v;
             }
             opts.amg = Some(amg);
             let a_clock = Instant::now();
@@ -236,9 +242,10 @@ fn main() {
                 .hierarchy()
                 .map(|h| {
                     format!(
-                        "{:?} (complexity {:.2})",
+                        "{:?} (complexity {:.2}, {} near-null)",
                         h.level_sizes(),
-                        h.operator_complexity()
+                        h.operator_complexity(),
+                        h.near_null_vectors()
                     )
                 })
                 .unwrap_or_default();

@@ -63,7 +63,8 @@ fn lattice(dim: usize) -> (Lattice, usize) {
     match dim {
         1 => (Lattice::Line, 64),
         2 => (Lattice::Square, 20),
-        _ => (Lattice::Cubic, 9),
+        // Even, so that the lattice's parity patterns are periodic (2FD's null modes).
+        _ => (Lattice::Cubic, 10),
     }
 }
 
@@ -86,7 +87,9 @@ proptest! {
     fn the_v_cycle_is_symmetric_positive_definite(
         dim in 1usize..=3,
         two_fd in any::<bool>(),
-        jitter in 0.0f64..0.3,
+        // Exactly 0 in a third of the cases: there 2FD's parity patterns are null vectors
+        // and the hierarchy carries them (multi-vector aggregation).
+        jitter in prop_oneof![Just(0.0), 0.0f64..0.3, 0.0f64..0.3],
         aligned in any::<bool>(),
         angle in 0.0f64..std::f64::consts::PI,
         log_factor in 0.0f64..4.0,
@@ -132,9 +135,10 @@ proptest! {
 
 #[test]
 fn amg_cg_reaches_the_cholesky_step_on_every_operator_and_dimension() {
-    for dim in 1..=3 {
+    // Jitter 0 too: there 2FD's hierarchy carries the parity patterns from 1e4× on.
+    for (dim, jitter) in [(1, 0.1), (2, 0.1), (3, 0.1), (1, 0.0), (2, 0.0), (3, 0.0)] {
         let (l, n) = lattice(dim);
-        let p = prepared(l, n, 0.1, 5, KernelName::M4, 1.2);
+        let p = prepared(l, n, jitter, 5, KernelName::M4, 1.2);
         for op in [OperatorName::Brookshaw, OperatorName::TwoFirstDerivatives] {
             let mut sys = system(&p, op, iso(&p));
             let t0 = random(p.set.len(), 9);
@@ -149,6 +153,7 @@ fn amg_cg_reaches_the_cholesky_step_on_every_operator_and_dimension() {
                 let mut imp = Implicit::new(&mut sys, &t0, dt, with(Solver::Amg)).unwrap();
                 let r = imp.step(&mut t_amg).unwrap();
                 let levels = imp.hierarchy().unwrap().level_sizes();
+                let vectors = imp.hierarchy().unwrap().near_null_vectors();
                 let diff = t_amg
                     .iter()
                     .zip(&t_chol)
@@ -157,7 +162,7 @@ fn amg_cg_reaches_the_cholesky_step_on_every_operator_and_dimension() {
                     .sqrt()
                     / norm(&t_chol);
                 println!(
-                    "{dim}D {op} dt = {factor:e} × limit: {} iterations, ‖x_amg − x_chol‖/‖x‖ = {diff:.1e}, levels {levels:?}",
+                    "{dim}D jitter {jitter} {op} dt = {factor:e} × limit: {} iterations, ‖x_amg − x_chol‖/‖x‖ = {diff:.1e}, levels {levels:?}, {vectors} near-null vectors",
                     r.iterations
                 );
                 // ‖e‖/‖x‖ ≤ cond(A) ‖r‖/‖b‖ with cond(A) ≤ (C_max + θ dt ρ C_max)/C_min ≈
@@ -177,6 +182,52 @@ fn amg_cg_reaches_the_cholesky_step_on_every_operator_and_dimension() {
                     r.residual
                 );
             }
+        }
+    }
+}
+
+/// 2FD's parity patterns are null vectors on an unjittered lattice. At 10⁴× the explicit
+/// limit the hierarchy carries them (with the envelopes of the all-axes one) and CG needs
+/// far fewer iterations than with constants alone (measured 43 against 264 at 128², 97
+/// against 292 at 22³; here see the printout: 47 against 204 at 48², 121 against 298 at
+/// 16³). Brookshaw's parity pattern is its highest-energy mode, and on a jittered
+/// lattice 2FD's sit where the smoother reaches: both are left out.
+#[test]
+fn the_parity_patterns_join_the_hierarchy_where_they_are_null() {
+    let iterations = |dim: usize, side: usize, jitter: f64, op: OperatorName, quotient: f64| {
+        let l = if dim == 2 {
+            Lattice::Square
+        } else {
+            Lattice::Cubic
+        };
+        let p = prepared(l, side, jitter, 3, KernelName::M4, 1.2);
+        let mut sys = system(&p, op, iso(&p));
+        let t0 = random(p.set.len(), 4);
+        let dt = dt_at(&mut sys, &t0, 1e4);
+        let mut options = with(Solver::Amg);
+        if let Some(amg) = options.amg.as_mut() {
+            amg.near_null_quotient = quotient;
+        }
+        let mut imp = Implicit::new(&mut sys, &t0, dt, options).unwrap();
+        let mut t = t0.clone();
+        let r = imp.step(&mut t).unwrap();
+        (r.iterations, imp.hierarchy().unwrap().near_null_vectors())
+    };
+    let default = AmgOptions::default().near_null_quotient;
+    for (dim, side) in [(2, 48), (3, 16)] {
+        let two_fd = OperatorName::TwoFirstDerivatives;
+        let (with_parity, kept) = iterations(dim, side, 0.0, two_fd, default);
+        let (constants, one) = iterations(dim, side, 0.0, two_fd, 0.0);
+        println!("{dim}D 2FD, {side}^{dim}, 1e4× the limit: {with_parity} iterations with the parity patterns ({kept} vectors), {constants} with constants only ({one})");
+        // 2^ν − 1 patterns, 2ν envelopes of the all-axes one, and the constant.
+        assert_eq!((kept, one), ((1 << dim) + 2 * dim, 1));
+        assert!(
+            2 * with_parity <= constants,
+            "{dim}D: {with_parity} iterations with the parity patterns, {constants} without"
+        );
+        for (jitter, op) in [(0.0, OperatorName::Brookshaw), (0.1, two_fd)] {
+            let (_, kept) = iterations(dim, side, jitter, op, default);
+            assert_eq!(kept, 1, "{dim}D {op} jitter {jitter}");
         }
     }
 }
@@ -242,12 +293,30 @@ fn the_hierarchy_is_kept_while_dt_stays_and_rebuilt_when_it_changes() {
 
 #[test]
 fn amg_and_bicgstab_steps_are_identical_for_any_thread_count() {
-    let p = prepared(Lattice::Square, 40, 0.1, 4, KernelName::M4, 1.2);
-    let t0 = random(p.set.len(), 8);
-    for (op, solver) in [
-        (OperatorName::TwoFirstDerivatives, Solver::Amg),
-        (OperatorName::Brookshaw, Solver::Amg),
-        (OperatorName::DirectSecondDerivative, Solver::Bicgstab),
+    let jittered = prepared(Lattice::Square, 40, 0.1, 4, KernelName::M4, 1.2);
+    // Unjittered at 10⁴×: 2FD's hierarchy carries the parity patterns there.
+    let lattice = prepared(Lattice::Square, 40, 0.0, 4, KernelName::M4, 1.2);
+    let t0 = random(jittered.set.len(), 8);
+    for (p, factor, op, solver) in [
+        (
+            &jittered,
+            100.0,
+            OperatorName::TwoFirstDerivatives,
+            Solver::Amg,
+        ),
+        (
+            &lattice,
+            1e4,
+            OperatorName::TwoFirstDerivatives,
+            Solver::Amg,
+        ),
+        (&jittered, 100.0, OperatorName::Brookshaw, Solver::Amg),
+        (
+            &jittered,
+            100.0,
+            OperatorName::DirectSecondDerivative,
+            Solver::Bicgstab,
+        ),
     ] {
         let run = |threads: usize| -> Vec<f64> {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -255,8 +324,8 @@ fn amg_and_bicgstab_steps_are_identical_for_any_thread_count() {
                 .build()
                 .unwrap();
             pool.install(|| {
-                let mut sys = system(&p, op, iso(&p));
-                let dt = dt_at(&mut sys, &t0, 100.0);
+                let mut sys = system(p, op, iso(p));
+                let dt = dt_at(&mut sys, &t0, factor);
                 let mut imp = Implicit::new(&mut sys, &t0, dt, with(solver)).unwrap();
                 let mut t = t0.clone();
                 for _ in 0..3 {
@@ -272,7 +341,7 @@ fn amg_and_bicgstab_steps_are_identical_for_any_thread_count() {
                 one.iter()
                     .zip(&other)
                     .all(|(a, b)| a.to_bits() == b.to_bits()),
-                "{op} {solver}: {threads} threads differ from 1"
+                "{op} {solver} at {factor}×: {threads} threads differ from 1"
             );
         }
     }

@@ -392,6 +392,8 @@ fn implicit_runs_report_preconditioner_and_setup_seconds() {
         if solver == "amg" {
             let levels = s["amg_levels"].as_array().expect("amg_levels");
             assert_eq!(levels[0], 48 * 48);
+            // The ring's κ_⊥ = 0 leaves the parity patterns high-energy at dt = 2.
+            assert_eq!(s["amg_near_null_vectors"], 1);
         }
         fields.push((num(&s, "l1"), num(&s, "field_min")));
     }

@@ -115,6 +115,10 @@ pub struct Summary {
     /// Implicit AMG-CG: levels of the hierarchy, finest first, as unknowns per level.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub amg_levels: Option<Vec<usize>>,
+    /// Implicit AMG-CG: near-null vectors the hierarchy represents, the constant included
+    /// (more than 1 where the lattice's parity patterns are near-null, as for 2FD).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub amg_near_null_vectors: Option<usize>,
     /// Implicit: bytes of the factor or preconditioner (0 for Jacobi).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub preconditioner_bytes: Option<usize>,
@@ -227,6 +231,9 @@ pub(super) fn summarise(
         amg_levels: implicit
             .and_then(|i| i.hierarchy())
             .map(|h| h.level_sizes()),
+        amg_near_null_vectors: implicit
+            .and_then(|i| i.hierarchy())
+            .map(|h| h.near_null_vectors()),
         preconditioner_bytes: implicit.map(|i| i.preconditioner_bytes()),
         limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
         cache: if sys.cache().is_some() { "on" } else { "off" }.into(),

@@ -31,6 +31,7 @@ use sph_sparse::{
     Lu, SolveError,
 };
 
+mod near_null;
 mod solver;
 
 pub use solver::{amg_options, ImplicitOptions, Solver};
@@ -287,9 +288,10 @@ impl<'a> Implicit<'a> {
         }
         let start = std::time::Instant::now();
         let result = match (&mut self.factor, self.solver) {
-            (_, Solver::Amg) => Amg::new(
+            (_, Solver::Amg) => Amg::with_near_null(
                 &self.a,
                 self.options.amg.unwrap_or_else(|| amg_options(self.op)),
+                &near_null::lattice_parity(self.set),
             )
             .map(|h| {
                 self.factor = Factor::Amg(h);

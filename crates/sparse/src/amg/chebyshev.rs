@@ -25,6 +25,12 @@ impl Chebyshev {
         })
     }
 
+    /// The lower end of the interval: below it the smoother leaves the error to the
+    /// coarse levels.
+    pub(super) fn lower(&self) -> f64 {
+        self.lower
+    }
+
     /// x += q(D⁻¹A) D⁻¹ r, with r = b − A x on entry (Chebyshev's three-term recurrence):
     /// `degree` − 1 products with A, and one more to leave r = b − A x on exit when
     /// `residual` is asked for (pre-smoothing; post-smoothing does not need it).

@@ -30,7 +30,7 @@ mod chebyshev;
 
 use crate::names::AMG_CG;
 use crate::{Cholesky, Csc, SolveError};
-use aggregation::{aggregate, prolongation, symmetrised, Strength};
+use aggregation::{aggregate, prolongation, symmetrised, NearNull, Nodes, Strength};
 use chebyshev::Chebyshev;
 
 /// Settings of the hierarchy.
@@ -47,6 +47,14 @@ pub struct AmgOptions {
     /// Lower end of the Chebyshev interval, as a fraction of the upper end: the smoother
     /// damps the part of the spectrum above it, the coarse levels the part below.
     pub smoother_lower: f64,
+    /// A near-null vector offered to [`Amg::with_near_null`] is kept when its Rayleigh
+    /// quotient xᵀAx / xᵀDx is at most this fraction of the smoother's lower end. Nearer
+    /// that end the smoother damps the vector, slowly, and representing it on the coarse
+    /// levels costs more than it saves (2FD on a lattice with jitter 0.1: its parity
+    /// patterns sit at 0.6–1.6% of λ_max(D⁻¹A); kept, they cut the iterations at 10⁴× the
+    /// explicit limit from 56 to 43 in 2D and 79 to 76 in 3D, at up to 1.7× the time per
+    /// iteration. Without jitter they are exact null vectors: 264 to 72 in 2D).
+    pub near_null_quotient: f64,
 }
 
 impl Default for AmgOptions {
@@ -57,6 +65,7 @@ impl Default for AmgOptions {
             max_levels: 20,
             smoother_degree: 2,
             smoother_lower: 1.0 / 30.0,
+            near_null_quotient: 0.1,
         }
     }
 }
@@ -85,36 +94,91 @@ pub struct Amg {
     /// Matrices of levels 1..L.
     coarse: Vec<Csc>,
     coarsest: Coarsest,
+    /// Near-null vectors kept (the constant included).
+    near_null_vectors: usize,
 }
 
 impl Amg {
-    /// Builds the hierarchy of `a`, which must be symmetric with a positive diagonal.
+    /// Builds the hierarchy of `a`, which must be symmetric with a positive diagonal, with
+    /// the constant vector as the only near-null vector.
     pub fn new(a: &Csc, options: AmgOptions) -> Result<Amg, SolveError> {
+        Amg::with_near_null(a, options, &[])
+    }
+
+    /// Builds the hierarchy of `a` with the constant vector and those of `offered` whose
+    /// Rayleigh quotient is low (`AmgOptions::near_null_quotient`) as near-null vectors, so
+    /// that the coarse levels can represent low-energy modes that are not smooth (2FD's
+    /// lattice parity modes). Each aggregate then carries one coarse unknown per kept
+    /// vector (multi-vector smoothed aggregation).
+    pub fn with_near_null(
+        a: &Csc,
+        options: AmgOptions,
+        offered: &[Vec<f64>],
+    ) -> Result<Amg, SolveError> {
         a.check_square(AMG_CG, None)?;
         check_symmetric_positive_diagonal(a)?;
-        let mut smoothers = Vec::new();
+        let n = a.nrows();
+        if let Some(v) = offered.iter().find(|v| v.len() != n) {
+            return Err(SolveError::Invalid {
+                solver: AMG_CG,
+                message: format!(
+                    "a near-null vector has {} entries for a {n}-row matrix",
+                    v.len()
+                ),
+            });
+        }
+        let finest = Chebyshev::new(a, &options)?;
+        let lower = finest.lower();
+        let mut vectors = vec![vec![1.0; n]];
+        vectors.extend(
+            offered
+                .iter()
+                .filter(|v| rayleigh_quotient(a, v) <= options.near_null_quotient * lower)
+                .cloned(),
+        );
+        Amg::build(a, options, finest, &vectors)
+    }
+
+    /// The hierarchy for the given near-null vectors (the constant first).
+    fn build(
+        a: &Csc,
+        options: AmgOptions,
+        finest: Chebyshev,
+        vectors: &[Vec<f64>],
+    ) -> Result<Amg, SolveError> {
+        let n = a.nrows();
+        let mut smoothers = vec![finest];
+        let k = vectors.len();
+        let mut near_null = NearNull {
+            k,
+            values: (0..n * k).map(|e| vectors[e % k][e / k]).collect(),
+        };
+        let mut nodes = Nodes::singletons(n);
         let mut prolongations = Vec::new();
         let mut coarse: Vec<Csc> = Vec::new();
-        let mut near_null = vec![1.0; a.nrows()];
         let mut strength = options.strength;
         loop {
             let m = coarse.last().unwrap_or(a);
-            smoothers.push(Chebyshev::new(m, &options)?);
             if m.nrows() <= options.max_coarse || smoothers.len() == options.max_levels {
                 break;
             }
-            let graph = Strength::new(m, strength);
+            let graph = Strength::new(m, &nodes, strength);
             let (aggregate, count) = aggregate(&graph);
             // Coarsening that keeps over 90% of the unknowns would only add cost.
-            if count as f64 > 0.9 * m.nrows() as f64 {
+            if count as f64 > 0.9 * nodes.count() as f64 {
                 break;
             }
-            let (p, next_null) = prolongation(m, &graph, &aggregate, count, &near_null)?;
-            let pt = p.transpose();
-            let ac = symmetrised(&pt.matmul(&m.matmul(&p)?)?)?;
-            prolongations.push((p, pt));
+            let next = prolongation(m, &graph, &nodes, &aggregate, count, &near_null)?;
+            if next.p.ncols() as f64 > 0.9 * m.nrows() as f64 {
+                break;
+            }
+            let pt = next.p.transpose();
+            let ac = symmetrised(&pt.matmul(&m.matmul(&next.p)?)?)?;
+            smoothers.push(Chebyshev::new(&ac, &options)?);
+            prolongations.push((next.p, pt));
             coarse.push(ac);
-            near_null = next_null;
+            nodes = next.nodes;
+            near_null = next.near_null;
             strength *= 0.5;
         }
         let last = coarse.last().unwrap_or(a);
@@ -134,7 +198,13 @@ impl Amg {
             prolongations,
             coarse,
             coarsest,
+            near_null_vectors: k,
         })
+    }
+
+    /// Near-null vectors the hierarchy represents (the constant included).
+    pub fn near_null_vectors(&self) -> usize {
+        self.near_null_vectors
     }
 
     /// Levels, the finest included.
@@ -228,6 +298,15 @@ impl Amg {
         }
         smoother.smooth(a, x, &mut r, false);
     }
+}
+
+/// xᵀAx / xᵀDx, D = diag(A): where x sits in the spectrum of D⁻¹A.
+fn rayleigh_quotient(a: &Csc, x: &[f64]) -> f64 {
+    let mut ax = vec![0.0; x.len()];
+    a.matvec_transpose(x, &mut ax);
+    let energy: f64 = x.iter().zip(&ax).map(|(p, q)| p * q).sum();
+    let diagonal: f64 = x.iter().zip(a.diagonal()).map(|(p, d)| p * p * d).sum();
+    energy / diagonal
 }
 
 fn check_symmetric_positive_diagonal(a: &Csc) -> Result<(), SolveError> {
