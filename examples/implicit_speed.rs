@@ -154,7 +154,8 @@ fn main() {
                 tolerance,
                 ..ImplicitOptions::default()
             };
-            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT: the hierarchy's settings, for tuning.
+            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT: the hierarchy's settings, for tuning;
+            // AMG_F64 (set): the cycle multiplies by the f64 matrix, not its f32 copy.
             let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().expect(k));
             let mut amg = sph_diffusion::step::implicit::amg_options(op);
             if let Some(v) = env("AMG_STRENGTH") {
@@ -168,6 +169,9 @@ fn main() {
             }
             if let Some(v) = env("AMG_QUOTIENT") {
                 amg.near_null_quotient = v;
+            }
+            if std::env::var("AMG_F64").is_ok() {
+                amg.single_precision = false;
             }
             opts.amg = Some(amg);
             let a_clock = Instant::now();

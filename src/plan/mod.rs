@@ -231,9 +231,11 @@ pub fn estimate(scene: &Scene) -> Estimate {
             Solver::Cholesky => lower * fill * 16.0,
             Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
             Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
-            // The hierarchy (measured below the finest matrix's size for Brookshaw and 2FD,
-            // BENCHMARKS.md) and the Krylov vectors.
-            Solver::Amg => n * row * 16.0 + n * 8.0 * 12.0,
+            // The hierarchy (measured below the finest matrix's size for Brookshaw and 2FD
+            // with constants; up to 1.9× it with 2FD's parity vectors on an unjittered
+            // lattice at 10⁴× the limit, BENCHMARKS.md §10), the finest matrix's f32 copy
+            // (8 bytes per entry) and the Krylov vectors.
+            Solver::Amg => n * row * (16.0 + 8.0) + n * 8.0 * 12.0,
             // ILU(0) on A's pattern, and the transposed copy it is built from.
             Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
         };

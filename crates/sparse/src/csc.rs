@@ -176,11 +176,14 @@ impl Csc {
             "matvec_transpose: y has the wrong length"
         );
         let column = |j: usize| -> f64 {
-            let mut s = 0.0;
-            for k in self.col_ptr[j]..self.col_ptr[j + 1] {
-                s += self.values[k] * x[self.row_idx[k]];
-            }
-            s
+            let range = self.col_ptr[j]..self.col_ptr[j + 1];
+            lanes_dot(
+                &self.row_idx[range.clone()],
+                &self.values[range],
+                x,
+                |i| i,
+                |v| v,
+            )
         };
         // Below a few thousand entries the fork costs more than the sums.
         if self.nnz() < 1 << 15 {
@@ -443,4 +446,30 @@ fn counting_sort(
         start[b] += 1;
     }
     out
+}
+
+/// Σ_k value_k x[index_k] in four interleaved partial sums, added in a fixed order at the
+/// end. One running sum makes every entry wait for the previous addition (the gather
+/// products were latency-bound on that chain, `perf annotate`); four hide the latency, and
+/// the order is still the same for any thread count.
+#[inline(always)]
+pub(crate) fn lanes_dot<I: Copy, V: Copy>(
+    index: &[I],
+    value: &[V],
+    x: &[f64],
+    to_index: impl Fn(I) -> usize,
+    to_f64: impl Fn(V) -> f64,
+) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (mut ci, mut cv) = (index.chunks_exact(4), value.chunks_exact(4));
+    for (i4, v4) in (&mut ci).zip(&mut cv) {
+        for l in 0..4 {
+            acc[l] += to_f64(v4[l]) * x[to_index(i4[l])];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (&i, &v) in ci.remainder().iter().zip(cv.remainder()) {
+        s += to_f64(v) * x[to_index(i)];
+    }
+    s
 }

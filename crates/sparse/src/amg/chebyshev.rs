@@ -1,5 +1,6 @@
 //! The Chebyshev smoother of one level and the bound of λ_max(D⁻¹A) it needs.
 
+use super::compact::Product;
 use super::AmgOptions;
 use crate::{Csc, SolveError};
 
@@ -34,7 +35,7 @@ impl Chebyshev {
     /// x += q(D⁻¹A) D⁻¹ r, with r = b − A x on entry (Chebyshev's three-term recurrence):
     /// `degree` − 1 products with A, and one more to leave r = b − A x on exit when
     /// `residual` is asked for (pre-smoothing; post-smoothing does not need it).
-    pub(super) fn smooth(&self, a: &Csc, x: &mut [f64], r: &mut [f64], residual: bool) {
+    pub(super) fn smooth(&self, a: &dyn Product, x: &mut [f64], r: &mut [f64], residual: bool) {
         let n = x.len();
         let theta = 0.5 * (self.upper + self.lower);
         let delta = 0.5 * (self.upper - self.lower);
@@ -49,7 +50,7 @@ impl Chebyshev {
             if k + 1 == self.degree && !residual {
                 break;
             }
-            a.matvec_transpose(&d, &mut ad);
+            a.product(&d, &mut ad);
             for i in 0..n {
                 r[i] -= ad[i];
             }

@@ -27,11 +27,13 @@
 
 mod aggregation;
 mod chebyshev;
+mod compact;
 
 use crate::names::AMG_CG;
 use crate::{Cholesky, Csc, SolveError};
 use aggregation::{aggregate, prolongation, symmetrised, NearNull, Nodes, Strength};
 use chebyshev::Chebyshev;
+use compact::{Compact, Product};
 
 /// Settings of the hierarchy.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -55,6 +57,10 @@ pub struct AmgOptions {
     /// explicit limit from 56 to 43 in 2D and 79 to 76 in 3D, at up to 1.7× the time per
     /// iteration. Without jitter they are exact null vectors: 264 to 72 in 2D).
     pub near_null_quotient: f64,
+    /// The cycle multiplies by an f32 copy of the finest matrix with 32-bit indices (8 bytes
+    /// per entry instead of 16; the products are bandwidth-bound). CG itself multiplies by
+    /// the f64 matrix, so the solution's tolerance is unchanged.
+    pub single_precision: bool,
 }
 
 impl Default for AmgOptions {
@@ -66,6 +72,7 @@ impl Default for AmgOptions {
             smoother_degree: 2,
             smoother_lower: 1.0 / 30.0,
             near_null_quotient: 0.1,
+            single_precision: true,
         }
     }
 }
@@ -96,6 +103,8 @@ pub struct Amg {
     coarsest: Coarsest,
     /// Near-null vectors kept (the constant included).
     near_null_vectors: usize,
+    /// The finest matrix in f32 for the cycle's products (`AmgOptions::single_precision`).
+    compact: Option<Compact>,
 }
 
 impl Amg {
@@ -199,6 +208,11 @@ impl Amg {
             coarse,
             coarsest,
             near_null_vectors: k,
+            compact: if options.single_precision {
+                Compact::new(a)
+            } else {
+                None
+            },
         })
     }
 
@@ -227,7 +241,7 @@ impl Amg {
     }
 
     /// Bytes the hierarchy holds (coarse matrices, prolongations, smoothers, the coarsest
-    /// factor), not counting the finest matrix, which the caller owns.
+    /// factor, the finest matrix's f32 copy), not counting the finest matrix, which the caller owns.
     pub fn bytes(&self) -> usize {
         let matrices: usize = self.coarse.iter().map(Csc::bytes).sum::<usize>()
             + self
@@ -240,7 +254,7 @@ impl Amg {
             Coarsest::Direct(c) => 16 * c.factor_nnz(),
             Coarsest::Smoother => 0,
         };
-        matrices + smoothers + factor
+        matrices + smoothers + factor + self.compact.as_ref().map_or(0, Compact::bytes)
     }
 
     /// z = M⁻¹ r, one V-cycle from a zero start, for the matrix `a` the hierarchy was built
@@ -260,11 +274,15 @@ impl Amg {
                 ),
             });
         }
-        self.cycle(0, a, r, z);
+        let finest: &dyn Product = match &self.compact {
+            Some(c) => c,
+            None => a,
+        };
+        self.cycle(0, finest, r, z);
         Ok(())
     }
 
-    fn cycle(&self, level: usize, a: &Csc, b: &[f64], x: &mut [f64]) {
+    fn cycle(&self, level: usize, a: &dyn Product, b: &[f64], x: &mut [f64]) {
         let smoother = &self.smoothers[level];
         if level == self.prolongations.len() {
             match &self.coarsest {
@@ -292,7 +310,7 @@ impl Amg {
             *xi += ci;
         }
         // Post-smoothing: the same polynomial, from the residual of the corrected x.
-        a.matvec_transpose(x, &mut r);
+        a.product(x, &mut r);
         for (ri, bi) in r.iter_mut().zip(b) {
             *ri = bi - *ri;
         }
