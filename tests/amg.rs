@@ -128,6 +128,13 @@ proptest! {
         // neighbours) Brookshaw's largest coupling reaches ε = 0.08 between 11× and 30×
         // (measured; CI found 11.4× with one level). From 100× on every case here coarsens.
         prop_assert!(h.levels() >= 2 || log_factor < 2.0, "one level only: {:?}", h.level_sizes());
+        // Unjittered 2FD far past the limit: the parity patterns are exact null vectors, so
+        // the cycle under test is the multi-vector one (2, 8 and 14 vectors measured at
+        // 10⁴× in 1D–3D; their quotient is the constant's, ~1e-4 of λ_max at 10⁴×, against
+        // the threshold of 1e-3 of λ_max).
+        if two_fd && jitter == 0.0 && log_factor >= 3.8 {
+            prop_assert!(h.near_null_vectors() > 1, "{dim}D: the parity patterns were dropped");
+        }
         prop_assert!(asymmetry <= 1e-10 * scale, "{op} {dim}D: |yᵀM⁻¹x − xᵀM⁻¹y| = {asymmetry:e} of {scale:e}, levels {:?}", h.level_sizes());
         prop_assert!(dot(&x, &mx) > 0.0 && dot(&y, &my) > 0.0, "{op} {dim}D: xᵀM⁻¹x ≤ 0");
     }
@@ -330,6 +337,10 @@ fn amg_and_bicgstab_steps_are_identical_for_any_thread_count() {
                 let mut t = t0.clone();
                 for _ in 0..3 {
                     imp.step(&mut t).unwrap();
+                }
+                if factor > 100.0 {
+                    let vectors = imp.hierarchy().map_or(0, |h| h.near_null_vectors());
+                    assert!(vectors > 1, "the parity patterns were dropped");
                 }
                 t
             })

@@ -18,6 +18,7 @@ pub use cache::{cache_choice, CacheChoice, CACHE_BUDGET, CACHE_PART};
 pub use step::{step_warnings, wanted_step, StepPlan};
 
 use crate::operator::OperatorName;
+use crate::particles::Lattice;
 use crate::scene::{Scene, SceneError, Stepper};
 use crate::step::implicit::Solver;
 use std::path::Path;
@@ -231,11 +232,23 @@ pub fn estimate(scene: &Scene) -> Estimate {
             Solver::Cholesky => lower * fill * 16.0,
             Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
             Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
-            // The hierarchy (measured below the finest matrix's size for Brookshaw and 2FD
-            // with constants; up to 1.9× it with 2FD's parity vectors on an unjittered
-            // lattice at 10⁴× the limit, BENCHMARKS.md §10), the finest matrix's f32 copy
-            // (8 bytes per entry) and the Krylov vectors.
-            Solver::Amg => n * row * (16.0 + 8.0) + n * 8.0 * 12.0,
+            // The hierarchy (BENCHMARKS.md §10), the finest matrix's f32 copy (8 bytes per
+            // entry) and the Krylov vectors.
+            Solver::Amg => {
+                // Against the finest matrix: below it with constants alone (0.46–0.64
+                // Brookshaw, 0.05–0.17 2FD); where 2FD's parity patterns can be null (an
+                // unjittered square or cubic lattice) operator complexity 1.9 (2D), 3.0 (3D).
+                let parity = scene.operator == OperatorName::TwoFirstDerivatives
+                    && scene.particle_file.is_none()
+                    && scene.lattice.jitter == 0.0
+                    && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
+                let hierarchy = match (parity, dim) {
+                    (true, 3) => 3.0,
+                    (true, _) => 2.0,
+                    (false, _) => 1.0,
+                };
+                n * row * (16.0 * hierarchy + 8.0) + n * 8.0 * 12.0
+            }
             // ILU(0) on A's pattern, and the transposed copy it is built from.
             Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
         };

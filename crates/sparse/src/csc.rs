@@ -160,9 +160,10 @@ impl Csc {
         }
     }
 
-    /// y = Aᵀ x, one column of A per entry of y: each y_j is a sequential sum over column j
-    /// (rows ascending), so the bits do not depend on how rayon splits the columns. For a
-    /// symmetric A this is A x, computed as a gather that runs in parallel.
+    /// y = Aᵀ x, one column of A per entry of y: each y_j is summed over column j in a fixed
+    /// order (four interleaved partial sums, [`lanes_dot`]), so the bits do not depend on
+    /// how rayon splits the columns. For a symmetric A this is A x, computed as a gather that
+    /// runs in parallel.
     pub fn matvec_transpose(&self, x: &[f64], y: &mut [f64]) {
         use rayon::prelude::*;
         assert_eq!(

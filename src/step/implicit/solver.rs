@@ -174,7 +174,8 @@ impl Default for ImplicitOptions {
 /// The AMG settings for an operator. 2FD's matrix has low-energy modes that are not smooth
 /// (the lattice's parity modes, which its two-hop stencil barely sees, docs/theory.md §3):
 /// aggregation of constants cannot represent them, so the smoother must damp them down to
-/// low energies. A degree-3 Chebyshev smoother over [λ/100, λ] took 26 iterations where
+/// low energies (on an unjittered lattice at large dt the hierarchy carries them instead,
+/// `near_null.rs`). A degree-3 Chebyshev smoother over [λ/100, λ] took 26 iterations where
 /// degree 2 over [λ/30, λ] took 39 (2D, 1.6e4 particles, dt = 100× the explicit limit,
 /// BENCHMARKS.md §10). Brookshaw's first-neighbour matrix is a plain Laplacian-like
 /// matrix: degree 2 gives 17 iterations.

@@ -419,29 +419,17 @@ pub(super) fn symmetrised(a: &Csc) -> Result<Csc, SolveError> {
 mod tests {
     use super::*;
 
-    /// The 1D periodic Laplacian plus a small shift: SPD, strong couplings between
-    /// neighbours, so the aggregates are runs of three.
-    fn laplacian(n: usize) -> Csc {
-        let mut t = Vec::new();
-        for i in 0..n {
-            t.push((i, i, 2.01));
-            t.push((i, (i + 1) % n, -1.0));
-            t.push((i, (i + n - 1) % n, -1.0));
-        }
-        Csc::from_triplets(n, n, &t).unwrap()
-    }
-
-    /// B = P_tent B_c on every unknown and the columns of P_tent are orthonormal, for a
-    /// candidate set with a dependent vector (dropped) and aggregates smaller than k (fewer
-    /// coarse unknowns). Round-off: a k-term QR of at most a few entries, 1e-14 of |B|.
+    /// B = P_tent B_c on every unknown and the columns of P_tent are orthonormal, on
+    /// aggregates of 1, 2 and 5 unknowns with four vectors of which the fourth is in the span
+    /// of the first two: each keeps min(size, 3) (the size limit on the first two, the
+    /// dependence test on the third). Round-off: a four-column QR of at most five entries of
+    /// size ≤ 7, a few ε of |B| (1e-14 allows 45 ε).
     #[test]
     fn the_tentative_prolongator_reproduces_the_near_null_vectors() {
-        let n = 30;
-        let a = laplacian(n);
+        let n = 8;
         let nodes = Nodes::singletons(n);
-        let graph = Strength::new(&a, &nodes, 0.08);
-        let (agg, count) = aggregate(&graph);
-        assert!(count > 1 && count < n, "{count} aggregates");
+        let agg = [0, 1, 1, 2, 2, 2, 2, 2];
+        let count = 3;
         // 1, (−1)^i, i, and 2·1 − (−1)^i (in the span of the first two: dropped).
         let k = 4;
         let b = |i: usize, c: usize| -> f64 {
@@ -453,10 +441,13 @@ mod tests {
             values: (0..n * k).map(|e| b(e / k, e % k)).collect(),
         };
         let t = tentative(&nodes, &agg, count, &near_null);
+        assert_eq!(
+            t.coarse.ptr,
+            vec![0, 1, 3, 6],
+            "coarse unknowns per aggregate"
+        );
         for c in 0..count {
             let kept = t.coarse.ptr[c + 1] - t.coarse.ptr[c];
-            let size = t.aggregate.iter().filter(|&&x| x == c).count();
-            assert_eq!(kept, size.min(3), "aggregate {c} of {size} unknowns");
             for p in 0..kept {
                 for q in 0..kept {
                     let dot: f64 = (0..n)
@@ -476,7 +467,7 @@ mod tests {
                     .map(|(p, row)| t.values[i * k + p] * t.coarse_null[row * k + col])
                     .sum();
                 assert!(
-                    (rebuilt - b(i, col)).abs() < 1e-14 * (1.0 + b(i, col).abs()) * n as f64,
+                    (rebuilt - b(i, col)).abs() < 1e-14 * (1.0 + b(i, col).abs()),
                     "B[{i},{col}] = {} rebuilt as {rebuilt}",
                     b(i, col)
                 );

@@ -3,7 +3,8 @@
 //! A V-cycle's products are bandwidth-bound, and on the finest level they stream the whole
 //! matrix: 16 bytes per entry in [`Csc`] (a usize index and an f64 value), 8 here. The
 //! preconditioner only has to be a fixed symmetric positive definite operator, not A itself:
-//! rounding A's values to f32 keeps it symmetric (equal values round alike) and moves its
+//! the copy holds (a_ij + a_ji)/2 rounded to f32, exactly symmetric even where the assembly
+//! left a round-off asymmetry (2FD's L = D K G is a matrix product), and it moves the
 //! spectrum by about 6e-8 relative, far inside the 10% margin of the Chebyshev interval's
 //! upper end. CG still multiplies by A in double precision, so the solution and its
 //! tolerance are unchanged; only the preconditioner differs, by that relative 6e-8.
@@ -19,14 +20,22 @@ pub(super) struct Compact {
 }
 
 impl Compact {
-    /// The compact copy of `a`, or `None` when its rows do not fit 32-bit indices.
+    /// The compact copy of `a` (square, with a symmetric pattern, as the hierarchy's
+    /// matrices are), or `None` when its rows do not fit 32-bit indices.
     pub(super) fn new(a: &Csc) -> Option<Compact> {
         u32::try_from(a.nrows()).ok()?;
         Some(Compact {
             col_ptr: a.col_ptr().to_vec(),
             // In range: every row index is below nrows, which fits in u32 (checked above).
             row_idx: a.row_idx().iter().map(|&i| i as u32).collect(),
-            values: a.values().iter().map(|&v| v as f32).collect(),
+            values: (0..a.ncols())
+                .flat_map(|j| {
+                    let (rows, vals) = a.column(j);
+                    rows.iter()
+                        .zip(vals)
+                        .map(move |(&i, &v)| (0.5 * (v + a.get(j, i))) as f32)
+                })
+                .collect(),
         })
     }
 

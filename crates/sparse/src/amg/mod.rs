@@ -5,14 +5,19 @@
 //!   symmetric and scale-free, so along a field line of an anisotropic K (κ_⊥ = 0) the
 //!   coupling is strong and across it weak: aggregates follow the field, which is what
 //!   keeps the iteration count low for the ring. ε halves on each coarser level (Vaněk et al.).
-//! - **Aggregation.** The three greedy passes of Vaněk et al.: whole free neighbourhoods
-//!   first, then leftovers join a neighbouring aggregate, then what is still free forms new
-//!   ones. Serial and in index order, so the hierarchy is the same for any thread count.
-//! - **Prolongation.** The tentative P interpolates the near-null vector (constants on the
-//!   finest level: C − θ dt L → −θ dt L as dt grows, and L 1 = 0), then one damped-Jacobi
-//!   step on the filtered matrix (weak entries lumped onto the diagonal) smooths it, with
-//!   ω = 4/(3 ρ(D⁻¹A_F)). Filtering keeps P as sparse as the strong graph: 2FD's matrix
-//!   couples neighbours of neighbours, most of them weakly.
+//!   A coarse level with several unknowns per node (one per near-null vector of an
+//!   aggregate) tests the Frobenius norms of the node blocks instead.
+//! - **Aggregation.** The three greedy passes of Vaněk et al. over the nodes: whole free
+//!   neighbourhoods first, then leftovers join a neighbouring aggregate, then what is still
+//!   free forms new ones. Serial and in index order, so the hierarchy is the same for any
+//!   thread count.
+//! - **Near-null vectors.** The constant (C − θ dt L → −θ dt L as dt grows, and L 1 = 0) and
+//!   those offered vectors whose Rayleigh quotient is low ([`Amg::with_near_null`]).
+//! - **Prolongation.** The tentative P is the QR of the near-null vectors on each aggregate
+//!   (one coarse unknown per kept vector; with the constant alone, Vaněk's b_i / ‖b_I‖), then
+//!   one damped-Jacobi step on the filtered matrix (weak entries lumped onto the diagonal)
+//!   smooths it, with ω = 4/(3 ρ(D⁻¹A_F)). Filtering keeps P as sparse as the strong graph:
+//!   2FD's matrix couples neighbours of neighbours, most of them weakly.
 //! - **Coarse levels.** A_c = Pᵀ A P (Galerkin), symmetrised to the last bit, down to
 //!   `max_coarse` unknowns, solved there by sparse Cholesky (faer).
 //! - **Smoother.** Chebyshev polynomials in D⁻¹A (Adams et al. 2003): a fixed polynomial
@@ -23,7 +28,8 @@
 //!   (1.1 × the top Lanczos Ritz value, capped by Gershgorin's bound) ensures.
 //!
 //! Files: `mod.rs` the hierarchy and its cycle, `aggregation.rs` strength, aggregates and
-//! prolongation, `chebyshev.rs` the smoother and its spectral bound.
+//! prolongation, `chebyshev.rs` the smoother and its spectral bound, `compact.rs` the finest
+//! matrix's f32 copy for the cycle's products.
 
 mod aggregation;
 mod chebyshev;
@@ -53,9 +59,10 @@ pub struct AmgOptions {
     /// quotient xᵀAx / xᵀDx is at most this fraction of the smoother's lower end. Nearer
     /// that end the smoother damps the vector, slowly, and representing it on the coarse
     /// levels costs more than it saves (2FD on a lattice with jitter 0.1: its parity
-    /// patterns sit at 0.6–1.6% of λ_max(D⁻¹A); kept, they cut the iterations at 10⁴× the
-    /// explicit limit from 56 to 43 in 2D and 79 to 76 in 3D, at up to 1.7× the time per
-    /// iteration. Without jitter they are exact null vectors: 264 to 72 in 2D).
+    /// patterns sit at 0.6–1.6% of λ_max(D⁻¹A); kept with their envelopes, they cut the
+    /// iterations at 10⁴× the explicit limit from 56 to 28 in 2D and 79 to 61 in 3D, at
+    /// about 2× the time per iteration, BENCHMARKS.md §10. Without jitter they are exact
+    /// null vectors: 264 to 43 in 2D).
     pub near_null_quotient: f64,
     /// The cycle multiplies by an f32 copy of the finest matrix with 32-bit indices (8 bytes
     /// per entry instead of 16; the products are bandwidth-bound). CG itself multiplies by
