@@ -19,8 +19,8 @@ use crate::kernel::{with_kernel, Kernel, KernelName, Normalised};
 use crate::lanes::sum_lanes;
 use crate::neighbours::{cell_list, distance2, Criterion, NeighbourList};
 use crate::particles::ParticleSet;
+use crate::simd::simd_versions;
 use crate::CodePath;
-use multiversion::multiversion;
 use rayon::prelude::*;
 
 /// Options of the h–ρ iteration.
@@ -353,13 +353,14 @@ fn solve_with<K: Kernel>(
     })
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn sums_fast_dispatch<K: Kernel>(
-    kern: &Normalised<K>,
-    m_self: f64,
-    mass: &[f64],
-    r: &[f64],
-    h: f64,
-) -> (f64, f64) {
-    sums_lanes(kern, m_self, mass, r, h)
+simd_versions! {
+    fn sums_fast_dispatch<K: Kernel>(
+        kern: &Normalised<K>,
+        m_self: f64,
+        mass: &[f64],
+        r: &[f64],
+        h: f64,
+    ) -> (f64, f64) {
+        sums_lanes(kern, m_self, mass, r, h)
+    }
 }

@@ -4,7 +4,7 @@
 //! reorder the additions). Here the order is chosen explicitly: term i goes to lane i mod
 //! [`LANES`], the lanes are added in a fixed tree at the end and the tail is added last. The
 //! straight-line body over one chunk of lanes is what the SLP vectoriser turns into vector
-//! instructions inside a [`multiversion`](multiversion::multiversion) function. The order
+//! instructions inside each SIMD version of a fast-path function ([`crate::simd`]). The order
 //! depends only on the list, never on the thread count, so results are deterministic.
 
 /// Lanes per chunk: one AVX-512 register of f64, or two AVX2 registers.

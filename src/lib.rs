@@ -35,6 +35,7 @@ pub mod problem;
 pub mod run;
 pub mod scene;
 pub mod setup;
+pub mod simd;
 pub mod step;
 pub mod verify;
 

@@ -1,13 +1,13 @@
 //! Batch evaluation of a kernel shape over many q values.
 //!
 //! The reference is a plain loop over [`Kernel::f`] and friends. The fast path maps the
-//! branch-free forms over the slice; [`multiversion`] compiles it for AVX-512 and AVX2 and picks
-//! one at run time, so the loop becomes SIMD code without `-C target-cpu` (which would
+//! branch-free forms over the slice, compiled for AVX-512, AVX2 and the baseline and picked at
+//! run time ([`crate::simd`]), so the loop becomes SIMD code without `-C target-cpu` (which would
 //! vectorise the reference too). No multiply-add is fused (Rust never contracts `a * b + c`), so
 //! each lane computes exactly what the scalar fast form computes.
 
 use super::Kernel;
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 
 /// Values of f, f', f'' at a batch of q.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -46,12 +46,13 @@ pub fn eval_fast<K: Kernel>(q: &[f64], out: &mut ShapeValues) {
     eval_fast_lanes::<K>(q, &mut out.f, &mut out.df, &mut out.d2f);
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn eval_fast_lanes<K: Kernel>(q: &[f64], f: &mut [f64], df: &mut [f64], d2f: &mut [f64]) {
-    let (f, df, d2f) = (&mut f[..q.len()], &mut df[..q.len()], &mut d2f[..q.len()]);
-    for i in 0..q.len() {
-        f[i] = K::f_fast(q[i]);
-        df[i] = K::df_fast(q[i]);
-        d2f[i] = K::d2f_fast(q[i]);
+simd_versions! {
+    fn eval_fast_lanes<K: Kernel>(q: &[f64], f: &mut [f64], df: &mut [f64], d2f: &mut [f64]) {
+        let (f, df, d2f) = (&mut f[..q.len()], &mut df[..q.len()], &mut d2f[..q.len()]);
+        for i in 0..q.len() {
+            f[i] = K::f_fast(q[i]);
+            df[i] = K::df_fast(q[i]);
+            d2f[i] = K::d2f_fast(q[i]);
+        }
     }
 }

@@ -4,7 +4,7 @@
 
 use super::{parallel, sum_pairs_reference, Context, Form, Pair, Rates};
 use crate::lanes::sum_lanes;
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 
 /// The term's parameters; v_sig is a constant signal speed (pure diffusion).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,17 +57,18 @@ impl ArtificialConductivity {
     }
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn ac_chunk<F: Form>(
-    ac: ArtificialConductivity,
-    form: F,
-    ctx: &Context,
-    t: &[f64],
-    start: usize,
-    out: &mut [f64],
-) {
-    for (i, o) in out.iter_mut().enumerate() {
-        *o += particle_sum(ac, form, ctx, t, start + i, |_, _| {});
+simd_versions! {
+    fn ac_chunk<F: Form>(
+        ac: ArtificialConductivity,
+        form: F,
+        ctx: &Context,
+        t: &[f64],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += particle_sum(ac, form, ctx, t, start + i, |_, _| {});
+        }
     }
 }
 

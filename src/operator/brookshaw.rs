@@ -7,7 +7,7 @@ use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables
 use crate::conductivity::Mean;
 use crate::kernel::{Kernel, Normalised};
 use crate::lanes::{at, gather_sum, PairLanes};
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 
 /// Pair numbers: c_ab from the pair's numbers (F_a, F_b = ∂W/∂r at h_a, h_b), the one
 /// definition that the reference, the fast lanes and the matrix assembly all evaluate.
@@ -141,33 +141,34 @@ impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, 
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn rate_chunk<K: Kernel, M: MeanRule>(
-    kern: Normalised<K>,
-    mean: M,
-    ctx: &Context,
-    k: &[f64],
-    tab: &KernelTables,
-    t: &[f64],
-    start: usize,
-    out: &mut [f64],
-) {
-    let set = ctx.set;
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let lanes = RateLanes {
-            kern,
-            ctx,
-            k,
-            tab,
-            t,
-            side: PairSide::of(set, tab, a),
-            ka: k[a],
-            ta: t[a],
-            _mean: mean,
-        };
-        let [s] = gather_sum(ctx.neighbours.of(a), &lanes);
-        *o = s;
+simd_versions! {
+    #[allow(clippy::too_many_arguments)]
+    fn rate_chunk<K: Kernel, M: MeanRule>(
+        kern: Normalised<K>,
+        mean: M,
+        ctx: &Context,
+        k: &[f64],
+        tab: &KernelTables,
+        t: &[f64],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        let set = ctx.set;
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = start + i;
+            let lanes = RateLanes {
+                kern,
+                ctx,
+                k,
+                tab,
+                t,
+                side: PairSide::of(set, tab, a),
+                ka: k[a],
+                ta: t[a],
+                _mean: mean,
+            };
+            let [s] = gather_sum(ctx.neighbours.of(a), &lanes);
+            *o = s;
+        }
     }
 }

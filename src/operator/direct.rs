@@ -8,7 +8,7 @@ use super::{parallel, serial, Context, FastForm, Form, Pair, Rates};
 use crate::conductivity::{apply, quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
 use crate::lanes::{at, gather_position, gather_sum, PairLanes};
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 
 /// Pair term: one pair's contributions [∇K·∇W (3), (T_b − T_a)∇W (3), (T_b − T_a) K_a:∇∇W],
 /// each × V_b, with the difference `diff` = T_b − T_a given: with 1 (exact in every product)
@@ -188,37 +188,38 @@ impl<K: Kernel> PairLanes<{ slot::FIELD_COUNT }, 4> for FieldLanes<'_, K> {
     }
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn rate_chunk<K: Kernel>(
-    kern: Normalised<K>,
-    ctx: &Context,
-    t: &[f64],
-    start: usize,
-    out: &mut [f64],
-) {
-    let set = ctx.set;
-    let uniform = ctx.conductivity.is_uniform();
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let h = set.h[a];
-        let lanes = FieldLanes {
-            kern,
-            ctx,
-            t,
-            xa: set.position(a),
-            inv_h: 1.0 / h,
-            dw_scale: kern.dw_scale(h),
-            d2w_scale: kern.scale(h) / (h * h),
-            ka: ctx.conductivity.tensor()[a],
-            ta: t[a],
-        };
-        let nb = ctx.neighbours.of(a);
-        let [t0, t1, t2, t3] = gather_sum(nb, &lanes);
-        let [g0, g1, g2] = if uniform {
-            [0.0; 3]
-        } else {
-            gather_sum(nb, &ConductivityLanes(lanes))
-        };
-        *o = combine(&[g0, g1, g2, t0, t1, t2, t3], set.rho[a]);
+simd_versions! {
+    fn rate_chunk<K: Kernel>(
+        kern: Normalised<K>,
+        ctx: &Context,
+        t: &[f64],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        let set = ctx.set;
+        let uniform = ctx.conductivity.is_uniform();
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = start + i;
+            let h = set.h[a];
+            let lanes = FieldLanes {
+                kern,
+                ctx,
+                t,
+                xa: set.position(a),
+                inv_h: 1.0 / h,
+                dw_scale: kern.dw_scale(h),
+                d2w_scale: kern.scale(h) / (h * h),
+                ka: ctx.conductivity.tensor()[a],
+                ta: t[a],
+            };
+            let nb = ctx.neighbours.of(a);
+            let [t0, t1, t2, t3] = gather_sum(nb, &lanes);
+            let [g0, g1, g2] = if uniform {
+                [0.0; 3]
+            } else {
+                gather_sum(nb, &ConductivityLanes(lanes))
+            };
+            *o = combine(&[g0, g1, g2, t0, t1, t2, t3], set.rho[a]);
+        }
     }
 }

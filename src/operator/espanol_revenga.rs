@@ -8,7 +8,7 @@ use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables
 use crate::conductivity::{quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
 use crate::lanes::{at, gather_sum, PairLanes};
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 
 /// Pair numbers: c_ab from the pair's numbers, the one definition both paths and the
 /// assembly evaluate.
@@ -154,34 +154,35 @@ impl<K: Kernel> PairLanes<{ slot::COMMON }, 1> for UniformLanes<'_, K> {
     }
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn rate_chunk<K: Kernel>(
-    kern: Normalised<K>,
-    ctx: &Context,
-    tab: &KernelTables,
-    t: &[f64],
-    start: usize,
-    out: &mut [f64],
-) {
-    let set = ctx.set;
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let lanes = RateLanes {
-            kern,
-            ctx,
-            tab,
-            t,
-            nu: kern.dim as f64,
-            side: PairSide::of(set, tab, a),
-            ka: ctx.conductivity.tensor()[a],
-            ta: t[a],
-        };
-        let nb = ctx.neighbours.of(a);
-        let [s] = if ctx.conductivity.is_uniform() {
-            gather_sum(nb, &UniformLanes(lanes))
-        } else {
-            gather_sum(nb, &lanes)
-        };
-        *o = s;
+simd_versions! {
+    fn rate_chunk<K: Kernel>(
+        kern: Normalised<K>,
+        ctx: &Context,
+        tab: &KernelTables,
+        t: &[f64],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        let set = ctx.set;
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = start + i;
+            let lanes = RateLanes {
+                kern,
+                ctx,
+                tab,
+                t,
+                nu: kern.dim as f64,
+                side: PairSide::of(set, tab, a),
+                ka: ctx.conductivity.tensor()[a],
+                ta: t[a],
+            };
+            let nb = ctx.neighbours.of(a);
+            let [s] = if ctx.conductivity.is_uniform() {
+                gather_sum(nb, &UniformLanes(lanes))
+            } else {
+                gather_sum(nb, &lanes)
+            };
+            *o = s;
+        }
     }
 }

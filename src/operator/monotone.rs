@@ -49,7 +49,7 @@ use super::{Context, FastForm, Form, Rates, CHUNK};
 use crate::kernel::Kernel;
 use crate::lanes::{at, gather_sum_each, PairSink};
 use crate::physics::SpecificHeat;
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 use rayon::prelude::*;
 
 /// Limiter passes at most per rate evaluation unless a scene says otherwise; each lets through
@@ -386,9 +386,9 @@ pub(crate) fn fast<K: Kernel>(
         // the plain one 2.6× slower (measured, 2D 1e5 on the Xeon).
         |first, o, r, rows| {
             if ctx.artificial.is_some() {
-                keep_chunk::<K, true>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+                keep_chunk::<K, WithArtificial>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
             } else {
-                keep_chunk::<K, false>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+                keep_chunk::<K, Without>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
             }
         },
     );
@@ -457,59 +457,81 @@ impl PairSink<2> for Keep<'_> {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn keep_chunk<K: Kernel, const ARTIFICIAL: bool>(
-    kern: crate::kernel::Normalised<K>,
-    ctx: &Context,
-    tab: &super::KernelTables,
-    q: &[[f64; 3]],
-    t: &[f64],
-    dt: f64,
-    first: usize,
-    out: &mut [Particle],
-    out_ratios: &mut [[f64; 2]],
-    rows: &mut [f64],
-) {
-    let offsets = &ctx.neighbours.offsets;
-    let base = offsets[first];
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = first + i;
-        let nb = ctx.neighbours.of(a);
-        let row = &mut rows[offsets[a] - base..offsets[a + 1] - base];
-        let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
-        // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
-        let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
-        let mut unlimited = sa + sb;
-        if let (true, Some(ac)) = (ARTIFICIAL, ctx.artificial) {
-            // Its pair terms join the limited shares; the sum is the unlimited term's own.
-            unlimited += artificial::add_to_row(ac, FastForm(kern), ctx, t, a, row);
+/// Whether [`keep_chunk`] adds artificial conductivity's pair terms, as a type so that each
+/// case is compiled on its own.
+trait ArtificialTerms {
+    const ON: bool;
+}
+
+/// With artificial conductivity's pair terms.
+struct WithArtificial;
+
+impl ArtificialTerms for WithArtificial {
+    const ON: bool = true;
+}
+
+/// 2FD's pair terms alone.
+struct Without;
+
+impl ArtificialTerms for Without {
+    const ON: bool = false;
+}
+
+simd_versions! {
+    #[allow(clippy::too_many_arguments)]
+    fn keep_chunk<K: Kernel, A: ArtificialTerms>(
+        kern: crate::kernel::Normalised<K>,
+        ctx: &Context,
+        tab: &super::KernelTables,
+        q: &[[f64; 3]],
+        t: &[f64],
+        dt: f64,
+        first: usize,
+        out: &mut [Particle],
+        out_ratios: &mut [[f64; 2]],
+        rows: &mut [f64],
+    ) {
+        let offsets = &ctx.neighbours.offsets;
+        let base = offsets[first];
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = first + i;
+            let nb = ctx.neighbours.of(a);
+            let row = &mut rows[offsets[a] - base..offsets[a + 1] - base];
+            let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
+            // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
+            let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
+            let mut unlimited = sa + sb;
+            if let (true, Some(ac)) = (A::ON, ctx.artificial) {
+                // Its pair terms join the limited shares; the sum is the unlimited term's own.
+                unlimited += artificial::add_to_row(ac, FastForm(kern), ctx, t, a, row);
+            }
+            (*o, out_ratios[i]) = kept(ctx.c_v, dt, t, nb, a, row, unlimited);
         }
-        (*o, out_ratios[i]) = kept(ctx.c_v, dt, t, nb, a, row, unlimited);
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn pass_chunk(
-    c_v: &SpecificHeat,
-    dt: f64,
-    t: &[f64],
-    nl: &crate::neighbours::NeighbourList,
-    old: &[[f64; 2]],
-    first: usize,
-    particles: &mut [Particle],
-    new: &mut [[f64; 2]],
-    rows: &mut [f64],
-) -> Pass {
-    let base = nl.offsets[first];
-    let mut total = Pass::default();
-    for (i, (p, r)) in particles.iter_mut().zip(new.iter_mut()).enumerate() {
-        let a = first + i;
-        let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
-        let (next, pass) = pass_particle(c_v.at(a), dt, t, nl.of(a), a, row, p, old);
-        *r = next;
-        total = total.join(pass);
+simd_versions! {
+    #[allow(clippy::too_many_arguments)]
+    fn pass_chunk(
+        c_v: &SpecificHeat,
+        dt: f64,
+        t: &[f64],
+        nl: &crate::neighbours::NeighbourList,
+        old: &[[f64; 2]],
+        first: usize,
+        particles: &mut [Particle],
+        new: &mut [[f64; 2]],
+        rows: &mut [f64],
+    ) -> Pass {
+        let base = nl.offsets[first];
+        let mut total = Pass::default();
+        for (i, (p, r)) in particles.iter_mut().zip(new.iter_mut()).enumerate() {
+            let a = first + i;
+            let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
+            let (next, pass) = pass_particle(c_v.at(a), dt, t, nl.of(a), a, row, p, old);
+            *r = next;
+            total = total.join(pass);
+        }
+        total
     }
-    total
 }

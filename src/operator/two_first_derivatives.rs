@@ -11,7 +11,7 @@ use super::{parallel, serial, Context, FastForm, Form, KernelTables, Pair, Rates
 use crate::conductivity::apply;
 use crate::kernel::{Kernel, Normalised};
 use crate::lanes::{at, gather_position, gather_sum, PairLanes};
-use multiversion::multiversion;
+use crate::simd::simd_versions;
 
 /// Pair term of the gradient: m_b (T_b − T_a) ∇_a W_ab(h_a) before the 1/(Ω_a ρ_a) factor,
 /// with `diff` = T_b − T_a given (1 gives the gradient matrix's entries exactly).
@@ -326,46 +326,48 @@ impl<K: Kernel> PairLanes<{ divergence_slot::COUNT }, 2> for DivergenceLanes<'_,
     }
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn gradient_chunk<K: Kernel>(
-    kern: Normalised<K>,
-    ctx: &Context,
-    tab: &KernelTables,
-    t: &[f64],
-    start: usize,
-    out: &mut [[f64; 3]],
-) {
-    let set = ctx.set;
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let lanes = GradientLanes {
-            kern,
-            ctx,
-            t,
-            xa: set.position(a),
-            inv_ha: tab.inv_h[a],
-            scale_a: tab.dw_scale[a],
-            ta: t[a],
-        };
-        let g = gather_sum(ctx.neighbours.of(a), &lanes);
-        let s = 1.0 / (set.omega[a] * set.rho[a]);
-        *o = [g[0] * s, g[1] * s, g[2] * s];
+simd_versions! {
+    fn gradient_chunk<K: Kernel>(
+        kern: Normalised<K>,
+        ctx: &Context,
+        tab: &KernelTables,
+        t: &[f64],
+        start: usize,
+        out: &mut [[f64; 3]],
+    ) {
+        let set = ctx.set;
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = start + i;
+            let lanes = GradientLanes {
+                kern,
+                ctx,
+                t,
+                xa: set.position(a),
+                inv_ha: tab.inv_h[a],
+                scale_a: tab.dw_scale[a],
+                ta: t[a],
+            };
+            let g = gather_sum(ctx.neighbours.of(a), &lanes);
+            let s = 1.0 / (set.omega[a] * set.rho[a]);
+            *o = [g[0] * s, g[1] * s, g[2] * s];
+        }
     }
 }
 
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-fn divergence_chunk<K: Kernel>(
-    kern: Normalised<K>,
-    ctx: &Context,
-    tab: &KernelTables,
-    q: &[[f64; 3]],
-    start: usize,
-    out: &mut [f64],
-) {
-    for (i, o) in out.iter_mut().enumerate() {
-        let a = start + i;
-        let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
-        let [sa, sb] = gather_sum(ctx.neighbours.of(a), &lanes);
-        *o = sa + sb;
+simd_versions! {
+    fn divergence_chunk<K: Kernel>(
+        kern: Normalised<K>,
+        ctx: &Context,
+        tab: &KernelTables,
+        q: &[[f64; 3]],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let a = start + i;
+            let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
+            let [sa, sb] = gather_sum(ctx.neighbours.of(a), &lanes);
+            *o = sa + sb;
+        }
     }
 }

@@ -132,6 +132,9 @@ pub struct Summary {
     pub cache_bytes: usize,
     /// Why the cache is on or off (the scene's setting, the stepper, the memory budget).
     pub cache_reason: String,
+    /// The SIMD version the fast paths ran (`avx512`, `avx2`, `portable`: the CPU's best
+    /// unless `SPHDIFF_SIMD` forced a lower one; the numbers are the same).
+    pub simd_version: String,
     /// Mean wall seconds inside one step (the stepper alone: no setup, snapshots or
     /// checkpoints), over the steps this process took.
     pub seconds_per_step: Option<f64>,
@@ -239,6 +242,7 @@ pub(super) fn summarise(
         cache: if sys.cache().is_some() { "on" } else { "off" }.into(),
         cache_bytes: sys.cache().map_or(0, |c| c.bytes()),
         cache_reason: measured.cache_reason,
+        simd_version: crate::simd::selected().to_string(),
         seconds_per_step: finite(measured.stepping_seconds / measured.steps_here.max(1) as f64),
         peak_memory_bytes: crate::bench::peak_rss(),
         snapshots: state.snapshots,

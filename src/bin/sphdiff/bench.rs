@@ -59,12 +59,14 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     use sph_diffusion::bench;
     let cpu = bench::cpu_model();
     out!(
-        "sphdiff bench: {}D, {}, h_fact {}, jitter {}, K = I; {} threads on {cpu}; median of {} runs; release build: {}\n",
+        "sphdiff bench: {}D, {}, h_fact {}, jitter {}, K = I; {} threads on {cpu}; SIMD version {} (this CPU's best: {}); median of {} runs; release build: {}\n",
         opts.dim,
         opts.kernel,
         opts.hfact,
         opts.jitter,
         rayon::current_num_threads(),
+        sph_diffusion::simd::selected(),
+        sph_diffusion::simd::detected(),
         opts.runs,
         !cfg!(debug_assertions)
     );

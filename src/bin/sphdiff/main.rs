@@ -42,6 +42,9 @@ mod verify;
                   hydrodynamics (Biriukov & Price 2019).\n\n\
                   A scene (TOML) names a problem preset, particles, kernel, operator, conductivity, \
                   stepper and output; `sphdiff new PROBLEM` prints one with every default written out.\n\n\
+                  Environment: SPHDIFF_SIMD = avx512 | avx2 | portable forces a lower SIMD version of \
+                  the fast paths than the CPU's best (the same numbers, bit for bit; for testing and \
+                  timing).\n\n\
                   Exit status: 0 success, 1 the run failed (NaN, solver, I/O), 2 bad input (scene, flags)."
 )]
 struct Cli {
@@ -188,6 +191,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = sph_diffusion::simd::from_env() {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     match cli.command {
         Command::New { problem, dim } => match scene::template::template(&problem, dim) {
             Ok(t) => {
