@@ -93,6 +93,9 @@ pub struct Implicit<'a> {
     steps: usize,
     /// Wall seconds spent building factors and preconditioners.
     setup_seconds: f64,
+    /// The near-null vectors offered to AMG (the lattice's parity patterns): from the
+    /// positions alone, so computed at the first AMG setup and kept for every later one.
+    near_null: Option<Vec<Vec<f64>>>,
 }
 
 impl<'a> Implicit<'a> {
@@ -146,6 +149,7 @@ impl<'a> Implicit<'a> {
             k: k.clone(),
             steps: 0,
             setup_seconds: 0.0,
+            near_null: None,
         };
         if let Some(why) = me.solver.refusal(me.op) {
             return Err(Error::Parameter(format!("implicit step: {why}")));
@@ -291,7 +295,8 @@ impl<'a> Implicit<'a> {
             (_, Solver::Amg) => Amg::with_near_null(
                 &self.a,
                 self.options.amg.unwrap_or_else(|| amg_options(self.op)),
-                &near_null::lattice_parity(self.set),
+                self.near_null
+                    .get_or_insert_with(|| near_null::lattice_parity(self.set)),
             )
             .map(|h| {
                 self.factor = Factor::Amg(h);

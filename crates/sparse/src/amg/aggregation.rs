@@ -2,6 +2,7 @@
 //! several near-null vectors per unknown (multi-vector smoothed aggregation: Vaněk, Mandel
 //! & Brezina 1996 §4; the QR of the tentative prolongator as in Brezina et al. 2004).
 
+use crate::krylov::norm;
 use crate::{Csc, SolveError};
 
 /// The unknowns of a level grouped into nodes: node a owns unknowns `ptr[a]..ptr[a + 1]`.
@@ -382,19 +383,14 @@ fn filtered_radius(graph: &Strength) -> f64 {
     let mut rho = 1.0;
     for _ in 0..15 {
         filtered(&x, &mut y);
-        let norm = norm(&y);
-        let before = self::norm(&x);
-        if !(norm > 0.0 && before > 0.0) {
+        let (after, before) = (norm(&y), norm(&x));
+        if !(after > 0.0 && before > 0.0) {
             break;
         }
-        rho = norm / before;
-        x.iter_mut().zip(&y).for_each(|(p, q)| *p = q / norm);
+        rho = after / before;
+        x.iter_mut().zip(&y).for_each(|(p, q)| *p = q / after);
     }
     rho
-}
-
-fn norm(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 /// (A + Aᵀ)/2 on A's pattern (which is symmetric for a Galerkin product of a symmetric A).

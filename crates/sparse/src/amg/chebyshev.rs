@@ -2,6 +2,7 @@
 
 use super::compact::Product;
 use super::AmgOptions;
+use crate::krylov::norm;
 use crate::{Csc, SolveError};
 
 /// A Chebyshev smoother on one level: D⁻¹ and the interval [lower, upper] of D⁻¹A it damps.
@@ -120,10 +121,6 @@ fn spectral_bound(a: &Csc, dinv: &[f64]) -> f64 {
     (1.1 * largest_eigenvalue(&alpha, &beta))
         .min(gershgorin)
         .max(f64::MIN_POSITIVE)
-}
-
-fn norm(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum::<f64>().sqrt()
 }
 
 /// The largest eigenvalue of the symmetric tridiagonal matrix with diagonal `alpha` and

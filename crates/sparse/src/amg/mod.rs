@@ -145,11 +145,14 @@ impl Amg {
         }
         let finest = Chebyshev::new(a, &options)?;
         let lower = finest.lower();
+        let diagonal = a.diagonal();
         let mut vectors = vec![vec![1.0; n]];
         vectors.extend(
             offered
                 .iter()
-                .filter(|v| rayleigh_quotient(a, v) <= options.near_null_quotient * lower)
+                .filter(|v| {
+                    rayleigh_quotient(a, &diagonal, v) <= options.near_null_quotient * lower
+                })
                 .cloned(),
         );
         Amg::build(a, options, finest, &vectors)
@@ -325,13 +328,13 @@ impl Amg {
     }
 }
 
-/// xᵀAx / xᵀDx, D = diag(A): where x sits in the spectrum of D⁻¹A.
-fn rayleigh_quotient(a: &Csc, x: &[f64]) -> f64 {
+/// xᵀAx / xᵀDx, D = diag(A) (`diagonal`): where x sits in the spectrum of D⁻¹A.
+fn rayleigh_quotient(a: &Csc, diagonal: &[f64], x: &[f64]) -> f64 {
     let mut ax = vec![0.0; x.len()];
     a.matvec_transpose(x, &mut ax);
     let energy: f64 = x.iter().zip(&ax).map(|(p, q)| p * q).sum();
-    let diagonal: f64 = x.iter().zip(a.diagonal()).map(|(p, d)| p * p * d).sum();
-    energy / diagonal
+    let weight: f64 = x.iter().zip(diagonal).map(|(p, d)| p * p * d).sum();
+    energy / weight
 }
 
 fn check_symmetric_positive_diagonal(a: &Csc) -> Result<(), SolveError> {
