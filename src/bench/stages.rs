@@ -239,25 +239,67 @@ pub(super) fn stage_rows(
     Ok(())
 }
 
-/// The monotone stage: a step T = 10 + 2 (x > 0) with K = b bᵀ at 30° (κ_⊥ = 0).
+/// The monotone stage on two fields where the limiter acts: a step T = 10 + 2 (x > 0) with
+/// K = b bᵀ at 30° (κ_⊥ = 0), where it acts near the step only, and in 2D the ring at t = 50
+/// (the exact solution, K = φ̂φ̂ᵀ about the box's centre, which is mapped to [−1, 1]²), where
+/// it acts over the whole annulus.
 fn monotone_rows(
     opts: &BenchOptions,
     p: &Prepared,
     row: &dyn Fn(String, f64, Option<f64>, Option<f64>) -> Row,
     rows: &mut Vec<Row>,
 ) -> Result<()> {
-    let op = OperatorName::TwoFirstDerivatives;
     let (n, dim) = (p.set.len(), p.set.dim());
     let th = 30f64.to_radians();
-    let k = Conductivity::constant_tensor(
+    let step_k = Conductivity::constant_tensor(
         n,
         crate::conductivity::field_aligned(1.0, 0.0, [th.cos(), th.sin(), 0.0], dim),
     )?;
-    let ctx = Context::new(&p.set, &p.neighbours, opts.kernel, &k);
-    let t: Vec<f64> = (0..n)
+    let step_t: Vec<f64> = (0..n)
         .map(|a| 10.0 + 2.0 * ((p.set.pos[0][a] > 0.0) as u8 as f64))
         .collect();
-    let mut sys = fast_system(op, p, opts, &k);
+    monotone_field_rows(opts, p, "", &step_k, &step_t, row, rows)?;
+    if dim == 2 {
+        let (lo, hi): (Vec<f64>, Vec<f64>) = (0..2)
+            .map(|d| {
+                let x = &p.set.pos[d];
+                (
+                    x.iter().fold(f64::INFINITY, |m, &v| m.min(v)),
+                    x.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v)),
+                )
+            })
+            .unzip();
+        let centre = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        let ring_k = Conductivity::azimuthal(&p.set, 1.0, 0.0, centre)?;
+        let ring_t: Vec<f64> = (0..n)
+            .map(|a| {
+                let x = p.set.position(a);
+                let unit = |d: usize| 2.0 * (x[d] - centre[d]) / (hi[d] - lo[d]);
+                crate::problem::ring::exact([unit(0), unit(1), 0.0], 50.0, 0.01)
+            })
+            .collect();
+        monotone_field_rows(opts, p, ", ring at t = 50", &ring_k, &ring_t, row, rows)?;
+    }
+    Ok(())
+}
+
+/// The monotone stage's rows for one field `t` and conductivity `k` (`what` names the field):
+/// the limited rate on both paths and a whole RK2 step at the stable dt, on the fly and over
+/// the cache, each with its ratio to the unlimited one timed in the same run.
+fn monotone_field_rows(
+    opts: &BenchOptions,
+    p: &Prepared,
+    what: &str,
+    k: &Conductivity,
+    t: &[f64],
+    row: &dyn Fn(String, f64, Option<f64>, Option<f64>) -> Row,
+    rows: &mut Vec<Row>,
+) -> Result<()> {
+    let op = OperatorName::TwoFirstDerivatives;
+    let n = p.set.len();
+    let ctx = Context::new(&p.set, &p.neighbours, opts.kernel, k);
+    let t = t.to_vec();
+    let mut sys = fast_system(op, p, opts, k);
     let spectrum = crate::step::timestep::estimate(&mut sys, &t, 40)?;
     let dt = 0.9 * 2.0 / spectrum.radius;
     let mut out = Rates::new(n);
@@ -271,7 +313,10 @@ fn monotone_rows(
     };
     let unlimited = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
     rows.push(row(
-        format!("{op} rate, monotone ({:.2}× unlimited)", fast / unlimited),
+        format!(
+            "{op} rate{what}, monotone ({:.2}× unlimited)",
+            fast / unlimited
+        ),
         fast,
         reference,
         None,
@@ -289,7 +334,7 @@ fn monotone_rows(
     let limited = step_time(&mut sys, true)?;
     rows.push(row(
         format!(
-            "{op} RK2 step, monotone ({:.2}× unlimited)",
+            "{op} RK2 step{what}, monotone ({:.2}× unlimited)",
             limited / plain
         ),
         limited,
@@ -306,7 +351,7 @@ fn monotone_rows(
     let cached_plain = time(opts.runs, || cache.rate(&ctx, &t, &mut out))?;
     rows.push(row(
         format!(
-            "{op} rate, monotone, cached ({:.2}× cached unlimited; {:.2}× faster than on the fly)",
+            "{op} rate{what}, monotone, cached ({:.2}× cached unlimited; {:.2}× faster than on the fly)",
             cached_limited / cached_plain,
             fast / cached_limited
         ),
@@ -319,7 +364,7 @@ fn monotone_rows(
     let limited = step_time(&mut sys, true)?;
     rows.push(row(
         format!(
-            "{op} RK2 step, monotone, cached ({:.2}× cached unlimited)",
+            "{op} RK2 step{what}, monotone, cached ({:.2}× cached unlimited)",
             limited / plain
         ),
         limited,
