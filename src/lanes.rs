@@ -40,7 +40,7 @@ pub fn sum_lanes<const M: usize>(n: usize, mut term: impl FnMut(usize) -> [f64; 
 /// A pair term evaluated in two phases, for [`gather_sum`]: `gather(b)` copies the `G`
 /// numbers the pair needs from neighbour b (scalar, bounds-checked loads), `term` computes the
 /// `M` summands from those numbers alone. A trait with `#[inline(always)]` methods rather than
-/// closures: closures inside a `multiversion` function are compiled once, without its target
+/// closures: closures inside a SIMD-versioned function (`simd_versions!`) are compiled once, without its target
 /// features, and called instead of inlined (measured: that alone kept the lanes scalar).
 pub trait PairLanes<const G: usize, const M: usize> {
     /// The numbers of neighbour `b`.

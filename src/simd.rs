@@ -8,8 +8,12 @@
 //! not only the one it would pick (`tests/simd_versions.rs`).
 //!
 //! The versions compute the same numbers bit for bit: the lanes fix the order of every sum
-//! ([`crate::lanes`]), no code asks for a fused multiply–add, and IEEE arithmetic is the same
-//! in a vector register as in a scalar one. Only their speed differs.
+//! ([`crate::lanes`]), no code asks for a fused multiply–add, and IEEE add, multiply, divide
+//! and sqrt round the same in a vector register as in a scalar one (min and max may pick
+//! either zero of ±0, which no sum can tell apart). Only their speed differs.
+//!
+//! Which versions a machine tests is which it can run: AVX-512 only on AVX-512 hardware. The
+//! cached operator's streaming loops (`operator::cached`) are plain code outside the switch.
 
 use std::fmt;
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -17,7 +21,8 @@ use std::sync::atomic::{AtomicU8, Ordering};
 /// A compiled version of the fast paths, from the most capable to the baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum SimdVersion {
-    /// x86-64 baseline (SSE2), or the target's baseline elsewhere: runs on every CPU.
+    /// The build's baseline target features (SSE2 on x86-64 without `-C target-cpu`): runs on
+    /// every CPU the build runs on.
     Portable,
     /// x86-64 with AVX2 and FMA.
     Avx2,
@@ -46,7 +51,7 @@ impl SimdVersion {
     pub fn parse(s: &str) -> Result<SimdVersion, String> {
         SimdVersion::ALL
             .into_iter()
-            .find(|v| v.as_str() == s.trim())
+            .find(|v| v.as_str().eq_ignore_ascii_case(s.trim()))
             .ok_or_else(|| format!("unknown SIMD version `{s}`; expected portable, avx2 or avx512"))
     }
 
@@ -70,8 +75,15 @@ pub fn detected() -> SimdVersion {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::is_x86_feature_detected as has;
-        let avx2 = has!("avx2") && has!("fma");
-        if avx2 && has!("avx512f") && has!("avx512vl") {
+        // Every feature the versions enable, implied ones included, as multiversion's own
+        // check of each clone has them.
+        let avx2 = has!("sse3")
+            && has!("ssse3")
+            && has!("sse4.1")
+            && has!("avx")
+            && has!("avx2")
+            && has!("fma");
+        if avx2 && has!("f16c") && has!("avx512f") && has!("avx512vl") {
             return SimdVersion::Avx512;
         }
         if avx2 {
@@ -99,22 +111,34 @@ static SELECTED: AtomicU8 = AtomicU8::new(0);
 pub fn selected() -> SimdVersion {
     match SELECTED.load(Ordering::Relaxed) {
         0 => {
-            let v = from_env().ok().flatten().unwrap_or_else(detected);
-            SELECTED.store(v.code(), Ordering::Relaxed);
-            v
+            let v = from_env()
+                .unwrap_or_else(|e| {
+                    eprintln!("warning: {e}; running the CPU's best version");
+                    None
+                })
+                .unwrap_or_else(detected);
+            // A `force` between the load and here wins: keep what is stored.
+            match SELECTED.compare_exchange(0, v.code(), Ordering::Relaxed, Ordering::Relaxed) {
+                Ok(_) => v,
+                Err(c) => SimdVersion::from_code(c),
+            }
         }
         c => SimdVersion::from_code(c),
     }
 }
 
 /// The version `SPHDIFF_SIMD` asks for (None when it is unset or empty), or why it cannot be
-/// used: an unknown name, or a version this CPU cannot run.
+/// used: an unknown name (case is ignored), a version this CPU cannot run, or a value that is
+/// not UTF-8.
 pub fn from_env() -> Result<Option<SimdVersion>, String> {
     match std::env::var("SPHDIFF_SIMD") {
         Ok(s) if !s.trim().is_empty() => {
             let v = SimdVersion::parse(&s).map_err(|e| format!("SPHDIFF_SIMD: {e}"))?;
             check(v).map_err(|e| format!("SPHDIFF_SIMD: {e}"))?;
             Ok(Some(v))
+        }
+        Err(std::env::VarError::NotUnicode(_)) => {
+            Err("SPHDIFF_SIMD is not UTF-8; expected portable, avx2 or avx512".into())
         }
         _ => Ok(None),
     }

@@ -65,6 +65,16 @@ fn run_and_check(fixture_name: &str) {
         );
     }
     assert_eq!(s["schema_version"], 1);
+    // The time before the first step is part of the run, and the spectrum estimate part of it.
+    let (wall, before) = (
+        num(&s, "wall_seconds"),
+        num(&s, "seconds_before_first_step"),
+    );
+    let spectrum = num(&s, "spectrum_seconds");
+    assert!(
+        before > 0.0 && before <= wall && spectrum > 0.0 && spectrum <= before,
+        "{fixture_name}: before the first step {before} s, spectrum {spectrum} s, wall {wall} s"
+    );
     assert_eq!(s["name"].as_str(), scene["name"].as_str());
     assert_eq!(s["dim"].as_i64(), scene["dim"].as_integer());
     assert_eq!(s["operator"], scene["operator"]["name"].as_str().unwrap());
@@ -267,7 +277,7 @@ fn max_wall_fails_with_exit_1_and_keeps_the_first_snapshot() {
 // ---------------------------------------------------------------------------------------
 
 /// summary.json without its wall-clock and memory fields (wall_seconds, seconds_per_step,
-/// setup_seconds, peak_memory_bytes). Numbers are written in shortest round-trip form, so equal text means
+/// seconds_before_first_step, spectrum_seconds, setup_seconds, peak_memory_bytes). Numbers are written in shortest round-trip form, so equal text means
 /// bit-identical numbers.
 fn summary_without_wall(dir: &Path) -> String {
     let text = fs::read_to_string(dir.join("summary.json")).unwrap();
@@ -276,6 +286,8 @@ fn summary_without_wall(dir: &Path) -> String {
             let l = l.trim_start();
             !l.starts_with("\"wall_seconds\"")
                 && !l.starts_with("\"seconds_per_step\"")
+                && !l.starts_with("\"seconds_before_first_step\"")
+                && !l.starts_with("\"spectrum_seconds\"")
                 && !l.starts_with("\"setup_seconds\"")
                 && !l.starts_with("\"peak_memory_bytes\"")
         })

@@ -17,9 +17,9 @@ mod common;
 
 use common::{n_for, operator_case, psd_from, OperatorCase};
 use proptest::prelude::*;
-use sph_diffusion::conductivity::Conductivity;
+use sph_diffusion::conductivity::{Conductivity, Mean};
 use sph_diffusion::kernel::batch::{eval_fast, ShapeValues};
-use sph_diffusion::kernel::with_kernel;
+use sph_diffusion::kernel::{with_kernel, KernelName};
 use sph_diffusion::operator::{
     limited_rate, rate, ArtificialConductivity, CachedOperator, Context, OperatorName, Rates,
 };
@@ -68,7 +68,8 @@ fn outputs(c: &OperatorCase) -> Outputs {
     o.put("rho", set.rho.iter().copied());
     o.put("omega", set.omega.iter().copied());
 
-    let q: Vec<f64> = (0..203).map(|i| i as f64 * 0.0125).collect();
+    // Past radius 3 (M6, Gaussian), so every kernel's zero region is in.
+    let q: Vec<f64> = (0..257).map(|i| i as f64 * 0.0125).collect();
     let mut shape = ShapeValues::zeros(q.len());
     with_kernel!(c.kernel, K => eval_fast::<K>(&q, &mut shape));
     o.put("kernel f", shape.f);
@@ -78,11 +79,24 @@ fn outputs(c: &OperatorCase) -> Outputs {
     let t = field(&set.pos, c.seed);
     let isotropic = Conductivity::isotropic(set.len(), dim, 0.7).unwrap();
     let tensor = Conductivity::constant_tensor(set.len(), psd_from(&c.tensor, dim)).unwrap();
+    // Varying K takes other lane branches: Brookshaw's harmonic mean, direct's ∇K pass,
+    // Español–Revenga's per-pair K.
+    let varying = (0..set.len())
+        .map(|a| 10f64.powf((set.pos[0][a] * 3.0 + set.pos[1][a]).sin()))
+        .collect();
+    let harmonic = Conductivity::isotropic_field(varying, dim, Mean::Harmonic).unwrap();
+    let ring = (dim >= 2).then(|| Conductivity::azimuthal(set, 1.0, 0.05, [0.1, -0.05]).unwrap());
     let artificial = c.artificial.then_some(ArtificialConductivity {
         alpha: 0.5,
         v_sig: 0.3,
     });
-    for (k_name, k) in [("K = 0.7 I", &isotropic), ("K tensor", &tensor)] {
+    let mut fields = vec![
+        ("K = 0.7 I", &isotropic),
+        ("K tensor", &tensor),
+        ("K harmonic field", &harmonic),
+    ];
+    fields.extend(ring.as_ref().map(|k| ("K ring", k)));
+    for (k_name, k) in fields {
         let ctx = Context {
             artificial,
             ..Context::new(set, &p.neighbours, c.kernel, k)
@@ -99,11 +113,16 @@ fn outputs(c: &OperatorCase) -> Outputs {
                     format!("{k_name} 2FD gradient"),
                     out.gradient.iter().flatten().copied(),
                 );
-                // A dt well past 2FD's stable step, so the bounds bind.
-                let dt = 1e-2 * set.h[0] * set.h[0];
+                // About 100× 2FD's stable step for K = 0.7 I (~h²/K), so the bounds bind.
+                let dt = 100.0 * set.h[0] * set.h[0];
                 for passes in [1, 2] {
                     let count =
                         limited_rate(op, CodePath::Fast, &ctx, &t, dt, passes, &mut out).unwrap();
+                    if k_name == "K = 0.7 I" {
+                        // The rough field has fluxes everywhere: the limiter must act, or
+                        // its passes are not under test.
+                        assert!(count.limited > 0, "{k_name}: nothing limited");
+                    }
                     o.put(
                         format!("{k_name} monotone, {passes} passes"),
                         out.du_dt.iter().copied(),
@@ -138,21 +157,48 @@ fn compare_versions(c: &OperatorCase) -> Result<usize, TestCaseError> {
             None => baseline = Some(out),
             Some(base) => {
                 let base: &Outputs = base;
-                for ((what, a), (_, b)) in base.0.iter().zip(&out.0) {
-                    let differ = a.iter().zip(b).position(|(x, y)| x != y);
-                    prop_assert!(
-                        differ.is_none() && a.len() == b.len(),
-                        "{v} differs from portable in {what} at entry {differ:?}: {:e} against {:e}",
-                        f64::from_bits(b[differ.unwrap_or(0)]),
-                        f64::from_bits(a[differ.unwrap_or(0)])
-                    );
-                }
                 prop_assert_eq!(base.0.len(), out.0.len());
+                for ((what, a), (what_v, b)) in base.0.iter().zip(&out.0) {
+                    prop_assert_eq!(what, what_v);
+                    prop_assert_eq!(a.len(), b.len(), "{}", what);
+                    if let Some(i) = a.iter().zip(b).position(|(x, y)| x != y) {
+                        prop_assert!(
+                            false,
+                            "{v} differs from portable in {what} at entry {i}: {:e} against {:e}",
+                            f64::from_bits(b[i]),
+                            f64::from_bits(a[i])
+                        );
+                    }
+                }
             }
         }
     }
     simd::force(None).unwrap();
     Ok(versions.len())
+}
+
+/// Every kernel on one lattice of each dimension (the random cases need not reach each pair).
+#[test]
+fn every_kernel_and_dimension_gives_the_portable_bits() {
+    let _switch = SWITCH.lock().unwrap_or_else(|e| e.into_inner());
+    if simd::available().len() == 1 {
+        eprintln!("warning: this CPU runs the portable version only; nothing to compare");
+    }
+    for kernel in KernelName::ALL {
+        for dim in 1..=3 {
+            let c = OperatorCase {
+                lattice: common::lattices(dim)[0],
+                kernel,
+                hfact: 1.2,
+                jitter: 0.2,
+                seed: 7,
+                field: 0,
+                tensor: [[2, 1, 0], [-1, 1, 1], [0, 2, 1]],
+                artificial: dim == 2,
+            };
+            compare_versions(&c).unwrap_or_else(|e| panic!("{kernel} {dim}D: {e}"));
+        }
+    }
 }
 
 proptest! {
@@ -184,7 +230,7 @@ fn the_switch_forces_what_the_cpu_can_run_and_refuses_the_rest() {
             let e = forced.unwrap_err();
             assert!(e.contains("cannot run") && e.contains(v.as_str()), "{e}");
             // A refused version leaves the last one in force.
-            assert!(simd::selected() <= best);
+            assert_eq!(simd::selected(), best);
         }
     }
     simd::force(None).unwrap();
@@ -225,6 +271,8 @@ fn the_cli_takes_the_version_from_the_environment() {
                     ![
                         "\"wall_seconds\"",
                         "\"seconds_per_step\"",
+                        "\"seconds_before_first_step\"",
+                        "\"spectrum_seconds\"",
                         "\"peak_memory_bytes\"",
                         "\"simd_version\"",
                     ]

@@ -241,7 +241,8 @@ pub(super) fn stage_rows(
 
 /// The monotone stage on two fields where the limiter acts: a step T = 10 + 2 (x > 0) with
 /// K = b bᵀ at 30° (κ_⊥ = 0), where it acts near the step only, and in 2D the ring at t = 50
-/// (the exact solution, K = φ̂φ̂ᵀ about the box's centre, which is mapped to [−1, 1]²), where
+/// (the exact solution, K = φ̂φ̂ᵀ about the periodic box's centre, the box mapped to
+/// [−1, 1]²), where
 /// it acts over the whole annulus.
 fn monotone_rows(
     opts: &BenchOptions,
@@ -260,21 +261,13 @@ fn monotone_rows(
         .collect();
     monotone_field_rows(opts, p, "", &step_k, &step_t, row, rows)?;
     if dim == 2 {
-        let (lo, hi): (Vec<f64>, Vec<f64>) = (0..2)
-            .map(|d| {
-                let x = &p.set.pos[d];
-                (
-                    x.iter().fold(f64::INFINITY, |m, &v| m.min(v)),
-                    x.iter().fold(f64::NEG_INFINITY, |m, &v| m.max(v)),
-                )
-            })
-            .unzip();
-        let centre = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
+        let domain = &p.set.domain;
+        let centre = [0, 1].map(|d| domain.lo[d] + 0.5 * domain.len[d]);
         let ring_k = Conductivity::azimuthal(&p.set, 1.0, 0.0, centre)?;
         let ring_t: Vec<f64> = (0..n)
             .map(|a| {
                 let x = p.set.position(a);
-                let unit = |d: usize| 2.0 * (x[d] - centre[d]) / (hi[d] - lo[d]);
+                let unit = |d: usize| 2.0 * (x[d] - centre[d]) / domain.len[d];
                 crate::problem::ring::exact([unit(0), unit(1), 0.0], 50.0, 0.01)
             })
             .collect();

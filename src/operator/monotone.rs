@@ -388,7 +388,7 @@ pub(crate) fn fast<K: Kernel>(
             if ctx.artificial.is_some() {
                 keep_chunk::<K, WithArtificial>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
             } else {
-                keep_chunk::<K, Without>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+                keep_chunk::<K, NoArtificial>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
             }
         },
     );
@@ -471,9 +471,9 @@ impl ArtificialTerms for WithArtificial {
 }
 
 /// 2FD's pair terms alone.
-struct Without;
+struct NoArtificial;
 
-impl ArtificialTerms for Without {
+impl ArtificialTerms for NoArtificial {
     const ON: bool = false;
 }
 

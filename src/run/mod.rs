@@ -172,6 +172,7 @@ pub fn run_with_field(
         count: 0,
     };
     // Before a resume replaces the field: the paper's step is that of K at t = 0.
+    let mut spectrum_seconds = 0.0;
     let dt_paper = paper_dt(scene, &p, &sys, &t);
     let mut state = if opts.resume {
         let cp = Checkpoint::read(&state_path)?;
@@ -187,7 +188,9 @@ pub fn run_with_field(
         RunState::resume(&cp, &mut sys)
     } else {
         let energy_abs = sys.energy_scale(&t);
+        let spectrum_start = Instant::now();
         let spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+        spectrum_seconds = spectrum_start.elapsed().as_secs_f64();
         let energy = (sys.energy(&t), energy_abs);
         let range = sys.primary_range(&t);
         RunState::start(scene.every.min(scene.t_end), energy, range, spectrum)
@@ -236,6 +239,7 @@ pub fn run_with_field(
         }
     }
     let stepping_start = Instant::now();
+    let before_first_step = start.elapsed().as_secs_f64();
     let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
     while unfinished(state.time) {
         if nonlinear && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
@@ -338,6 +342,8 @@ pub fn run_with_field(
     let measured = Measured {
         wall_seconds: start.elapsed().as_secs_f64(),
         stepping_seconds,
+        before_first_step,
+        spectrum_seconds,
         steps_here: state.steps - steps_before,
         dt_paper,
         cache_reason: admission.cache.reason,

@@ -135,6 +135,14 @@ pub struct Summary {
     /// The SIMD version the fast paths ran (`avx512`, `avx2`, `portable`: the CPU's best
     /// unless `SPHDIFF_SIMD` forced a lower one; the numbers are the same).
     pub simd_version: String,
+    /// Wall seconds from the start of the run to its first step: admission, particles,
+    /// density, conductivity, the cache, the spectrum estimate, the first snapshot and
+    /// checkpoint.
+    pub seconds_before_first_step: Option<f64>,
+    /// Wall seconds of the initial spectrum estimate (Lanczos; made even where a dt is given,
+    /// for the stability warning and `dt_stable`), part of `seconds_before_first_step`; 0 on
+    /// a resumed run, which reads the saved spectrum.
+    pub spectrum_seconds: Option<f64>,
     /// Mean wall seconds inside one step (the stepper alone: no setup, snapshots or
     /// checkpoints), over the steps this process took.
     pub seconds_per_step: Option<f64>,
@@ -157,6 +165,10 @@ pub(super) struct Measured {
     pub wall_seconds: f64,
     /// Wall seconds inside steps in this process.
     pub stepping_seconds: f64,
+    /// Wall seconds from the start of the run to its first step.
+    pub before_first_step: f64,
+    /// Wall seconds of the initial spectrum estimate (0 on a resume, which reads it).
+    pub spectrum_seconds: f64,
     /// Steps this process took (a resumed run counts its own).
     pub steps_here: usize,
     /// The paper's step at t = 0 (K of the initial field).
@@ -243,6 +255,8 @@ pub(super) fn summarise(
         cache_bytes: sys.cache().map_or(0, |c| c.bytes()),
         cache_reason: measured.cache_reason,
         simd_version: crate::simd::selected().to_string(),
+        seconds_before_first_step: finite(measured.before_first_step),
+        spectrum_seconds: finite(measured.spectrum_seconds),
         seconds_per_step: finite(measured.stepping_seconds / measured.steps_here.max(1) as f64),
         peak_memory_bytes: crate::bench::peak_rss(),
         snapshots: state.snapshots,

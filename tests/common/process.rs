@@ -82,10 +82,13 @@ pub fn same_outputs(a: &Path, b: &Path) {
                 String::from_utf8_lossy(v)
                     .lines()
                     // The wall-clock and memory fields (wall_seconds, seconds_per_step,
-                    // setup_seconds, peak_memory_bytes) differ by run.
+                    // seconds_before_first_step, spectrum_seconds, setup_seconds,
+                    // peak_memory_bytes) differ by run.
                     .filter(|l| {
                         !l.contains("wall_seconds")
                             && !l.contains("seconds_per_step")
+                            && !l.contains("seconds_before_first_step")
+                            && !l.contains("spectrum_seconds")
                             && !l.contains("setup_seconds")
                             && !l.contains("peak_memory_bytes")
                     })

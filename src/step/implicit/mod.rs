@@ -93,9 +93,6 @@ pub struct Implicit<'a> {
     steps: usize,
     /// Wall seconds spent building factors and preconditioners.
     setup_seconds: f64,
-    /// The near-null vectors offered to AMG (the lattice's parity patterns): from the
-    /// positions alone, so computed at the first AMG setup and kept for every later one.
-    near_null: Option<Vec<Vec<f64>>>,
 }
 
 impl<'a> Implicit<'a> {
@@ -149,7 +146,6 @@ impl<'a> Implicit<'a> {
             k: k.clone(),
             steps: 0,
             setup_seconds: 0.0,
-            near_null: None,
         };
         if let Some(why) = me.solver.refusal(me.op) {
             return Err(Error::Parameter(format!("implicit step: {why}")));
@@ -295,8 +291,10 @@ impl<'a> Implicit<'a> {
             (_, Solver::Amg) => Amg::with_near_null(
                 &self.a,
                 self.options.amg.unwrap_or_else(|| amg_options(self.op)),
-                self.near_null
-                    .get_or_insert_with(|| near_null::lattice_parity(self.set)),
+                // Recomputed at each setup rather than kept: 2^ν − 1 + 2ν vectors (100 MB at
+                // 1e6 particles in 3D) against a pass over the positions, small beside the
+                // hierarchy's setup.
+                &near_null::lattice_parity(self.set),
             )
             .map(|h| {
                 self.factor = Factor::Amg(h);
