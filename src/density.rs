@@ -252,9 +252,10 @@ fn solve_with<K: Kernel>(
     let mut pending: Vec<usize> = (0..n).collect();
     let mut max_iterations = 0;
     let mut rounds = 0;
+    let mut candidates = NeighbourList::default();
     while !pending.is_empty() {
         rounds += 1;
-        let candidates = cell_list(set, Criterion::Fixed(search))?;
+        candidates = cell_list(set, Criterion::Fixed(search))?;
         let results: Vec<(usize, Solved)> = {
             let set_ref = &*set;
             let solve_one = |a: usize| -> (usize, Solved) {
@@ -340,12 +341,13 @@ fn solve_with<K: Kernel>(
         }
         pending = again;
     }
-    let neighbours = cell_list(
-        set,
-        Criterion::Symmetric {
-            kernel_radius: K::RADIUS,
-        },
-    )?;
+    // Every solved h has R h ≤ the last round's search radius, which every particle's
+    // candidates were found with, so the symmetric list is those candidates filtered (the same
+    // sorted rows a fresh cell list gives, without a second search).
+    let symmetric = Criterion::Symmetric {
+        kernel_radius: K::RADIUS,
+    };
+    let neighbours = candidates.filtered(set, symmetric, search)?;
     Ok(DensityReport {
         max_iterations,
         search_rounds: rounds,

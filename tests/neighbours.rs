@@ -94,6 +94,23 @@ proptest! {
             }
         }
     }
+
+    /// A fixed-radius list filtered by the symmetric rule is the symmetric list the brute force
+    /// finds, both when the radius covers every R h (the filter) and when it does not (the
+    /// fresh search it falls back to), and a narrow box is refused as before.
+    #[test]
+    fn a_filtered_candidate_list_is_the_symmetric_list((set, min_len) in random_set(), radius_frac in 1u32..50) {
+        let symmetric = Criterion::Symmetric { kernel_radius: 2.0 };
+        let radius = min_len * radius_frac as f64 / 100.0;
+        let Ok(candidates) = cell_list(&set, Criterion::Fixed(radius)) else {
+            return Ok(());
+        };
+        match (candidates.filtered(&set, symmetric, radius), brute_force(&set, symmetric)) {
+            (Ok(f), Ok(s)) => prop_assert_eq!(f, s),
+            (Err(Error::BoxTooNarrow { .. }), Err(Error::BoxTooNarrow { .. })) => {}
+            (f, s) => prop_assert!(false, "filtered {:?} vs brute force {:?}", f.err(), s.err()),
+        }
+    }
 }
 
 #[test]
@@ -119,4 +136,30 @@ fn pair_at_exactly_the_support_is_excluded_by_both() {
     set.h[1] = 0.125 * (1.0 + 1e-15); // now max(h) R > r: both see the pair, both ways
     assert_eq!(cell_list(&set, c).unwrap().pairs(), 2);
     assert_eq!(brute_force(&set, c).unwrap().pairs(), 2);
+}
+
+/// The density solve's list (its last candidate list, filtered) is the list a fresh symmetric
+/// search gives, on jittered lattices of each dimension and kernels of radius 2 and 3.
+#[test]
+fn the_density_solves_list_is_a_fresh_symmetric_search() {
+    use sph_diffusion::kernel::KernelName;
+    for (dim, lattice) in [
+        (1, Lattice::Line),
+        (2, Lattice::Square),
+        (3, Lattice::Cubic),
+    ] {
+        for kernel in [KernelName::M4, KernelName::Gaussian] {
+            let n = [64, 24, 10][dim - 1];
+            let p = common::prepared(lattice, n, 0.3, 5, kernel, 1.3);
+            let fresh = cell_list(
+                &p.set,
+                Criterion::Symmetric {
+                    kernel_radius: kernel.radius(),
+                },
+            )
+            .unwrap();
+            assert_eq!(p.neighbours, fresh, "{dim}D {kernel}");
+            assert!(p.neighbours.pairs() > 0);
+        }
+    }
 }

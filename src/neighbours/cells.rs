@@ -1,13 +1,18 @@
 //! Periodic cell list, parallel over particles.
 //!
-//! Cells are at least the search radius wide, so a particle's neighbours lie in its own cell
-//! and the 3^ν around it. With fewer than three cells on an axis those 3^ν cells repeat; the
-//! stencil is de-duplicated so no pair is seen twice.
+//! Cells are at least half the search radius wide, so a particle's neighbours lie in its own
+//! cell and the two layers around it, 5^ν cells: (5/2)^ν r^ν of candidates against 3^ν r^ν
+//! with cells a whole radius wide (1.7× fewer distance tests in 3D, 1.4× in 2D). With fewer
+//! than five cells on an axis those cells repeat; the stencil is de-duplicated so no pair is
+//! seen twice.
 
 use super::{distance2, Criterion, NeighbourList};
 use crate::error::Result;
 use crate::particles::ParticleSet;
 use rayon::prelude::*;
+
+/// Cells per search radius along each axis (the stencil reaches this many cells each way).
+const CELLS_PER_RADIUS: usize = 2;
 
 /// Builds the neighbour list of `set` under `criterion`.
 pub fn cell_list(set: &ParticleSet, criterion: Criterion) -> Result<NeighbourList> {
@@ -15,7 +20,7 @@ pub fn cell_list(set: &ParticleSet, criterion: Criterion) -> Result<NeighbourLis
     let d = set.domain;
     let mut nc = [1usize; 3];
     for k in 0..d.dim {
-        nc[k] = ((d.len[k] / radius).floor() as usize).max(1);
+        nc[k] = ((d.len[k] * CELLS_PER_RADIUS as f64 / radius).floor() as usize).max(1);
     }
     let n_cells = nc[0] * nc[1] * nc[2];
     let cell_of = |a: usize| -> [usize; 3] {
@@ -48,9 +53,10 @@ pub fn cell_list(set: &ParticleSet, criterion: Criterion) -> Result<NeighbourLis
     }
 
     let offsets_1d: Vec<[isize; 3]> = {
+        let reach = CELLS_PER_RADIUS as isize;
         let range = |k: usize| -> Vec<isize> {
             if k < d.dim {
-                vec![-1, 0, 1]
+                (-reach..=reach).collect()
             } else {
                 vec![0]
             }
@@ -66,32 +72,42 @@ pub fn cell_list(set: &ParticleSet, criterion: Criterion) -> Result<NeighbourLis
         v
     };
 
+    // Each worker keeps the last cell's stencil: particles sorted by cell (as a run sorts
+    // them) mostly follow one another within a cell.
     let rows: Vec<Vec<u32>> = (0..set.len())
         .into_par_iter()
-        .map_init(Vec::new, |stencil: &mut Vec<usize>, a| {
-            let c = cell_of(a);
-            stencil.clear();
-            for o in &offsets_1d {
-                let mut cc = [0usize; 3];
-                for k in 0..3 {
-                    cc[k] = (c[k] as isize + o[k]).rem_euclid(nc[k] as isize) as usize;
+        .map_init(
+            || (usize::MAX, Vec::new(), 0),
+            |(last, stencil, width): &mut (usize, Vec<usize>, usize), a| {
+                let c = cell_of(a);
+                if flat(c) != *last {
+                    *last = flat(c);
+                    stencil.clear();
+                    for o in &offsets_1d {
+                        let mut cc = [0usize; 3];
+                        for k in 0..3 {
+                            cc[k] = (c[k] as isize + o[k]).rem_euclid(nc[k] as isize) as usize;
+                        }
+                        stencil.push(flat(cc));
+                    }
+                    stencil.sort_unstable();
+                    stencil.dedup();
                 }
-                stencil.push(flat(cc));
-            }
-            stencil.sort_unstable();
-            stencil.dedup();
-            let mut row = Vec::new();
-            for &cell in stencil.iter() {
-                for &b in &members[start[cell]..start[cell + 1]] {
-                    let b = b as usize;
-                    if b != a && criterion.accepts(distance2(set, a, b), set.h[a], set.h[b]) {
-                        row.push(b as u32);
+                // The last row's length: rows grow once or not at all instead of doubling.
+                let mut row = Vec::with_capacity(*width + 8);
+                for &cell in stencil.iter() {
+                    for &b in &members[start[cell]..start[cell + 1]] {
+                        let b = b as usize;
+                        if b != a && criterion.accepts(distance2(set, a, b), set.h[a], set.h[b]) {
+                            row.push(b as u32);
+                        }
                     }
                 }
-            }
-            row.sort_unstable();
-            row
-        })
+                row.sort_unstable();
+                *width = row.len();
+                row
+            },
+        )
         .collect();
     Ok(NeighbourList::from_rows(rows))
 }

@@ -119,6 +119,39 @@ impl NeighbourList {
         }
     }
 
+    /// The pairs of this list that `criterion` accepts, when this list holds every pair
+    /// closer than `radius` (a [`Criterion::Fixed`] list): the same list [`cell_list`] builds
+    /// for `criterion`, without searching again. Where `criterion` could accept a pair at
+    /// `radius` or beyond (some R h_a reaches it), the list is searched afresh instead.
+    pub fn filtered(
+        &self,
+        set: &ParticleSet,
+        criterion: Criterion,
+        radius: f64,
+    ) -> Result<NeighbourList> {
+        let widest = criterion.check_box(set)?;
+        // accepts() compares r² < s²: s² ≤ radius² means every accepted pair has
+        // r² < radius², so it is in this list (the comparison in the same floating point).
+        if self.len() != set.len() || widest * widest > radius * radius {
+            return cell_list(set, criterion);
+        }
+        use rayon::prelude::*;
+        let rows: Vec<Vec<u32>> = (0..set.len())
+            .into_par_iter()
+            .map(|a| {
+                self.of(a)
+                    .iter()
+                    .copied()
+                    .filter(|&b| {
+                        let b = b as usize;
+                        criterion.accepts(distance2(set, a, b), set.h[a], set.h[b])
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(NeighbourList::from_rows(rows))
+    }
+
     /// Builds the list from per-particle vectors (each already sorted).
     pub(crate) fn from_rows(rows: impl IntoIterator<Item = Vec<u32>>) -> Self {
         let mut offsets = vec![0];
