@@ -125,12 +125,34 @@ pub fn gather_sum_each<const G: usize, const M: usize, P: PairLanes<G, M>, S: Pa
         }
     }
     let mut out = reduce(&acc);
-    let first = neighbours.len() - tail.len();
-    for (i, &b) in tail.iter().enumerate() {
-        let t = pair.term(&pair.gather(b as usize));
-        sink.put(first + i, &t);
-        for m in 0..M {
-            out[m] += t[m];
+    if !tail.is_empty() {
+        // The tail's terms in lanes too, the spare lanes repeating its first pair (finite
+        // numbers, dropped), so they run as vector code like a chunk's. They are added one by
+        // one in list order after the lanes, as scalar terms would be: the same bits, where a
+        // scalar tail was up to a fifth of a 2D list (about 20 neighbours) at several times a
+        // lane's cost.
+        let mut lanes = [[0.0; LANES]; G];
+        for l in 0..LANES {
+            let b = if l < tail.len() { tail[l] } else { tail[0] };
+            let v = pair.gather(b as usize);
+            for g in 0..G {
+                lanes[g][l] = v[g];
+            }
+        }
+        let mut terms = [[0.0; M]; LANES];
+        for (l, t) in terms.iter_mut().enumerate() {
+            let mut v = [0.0; G];
+            for g in 0..G {
+                v[g] = lanes[g][l];
+            }
+            *t = pair.term(&v);
+        }
+        let first = neighbours.len() - tail.len();
+        for (i, t) in terms.iter().take(tail.len()).enumerate() {
+            sink.put(first + i, t);
+            for m in 0..M {
+                out[m] += t[m];
+            }
         }
     }
     out
