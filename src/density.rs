@@ -76,27 +76,6 @@ pub fn sums_reference<K: Kernel>(
     (rho, drho)
 }
 
-/// ρ_sum(h) and ∂ρ_sum/∂h from precomputed distances, fast path (SIMD lanes).
-#[inline(always)]
-fn sums_lanes<K: Kernel>(
-    kern: &Normalised<K>,
-    m_self: f64,
-    mass: &[f64],
-    r: &[f64],
-    h: f64,
-) -> (f64, f64) {
-    let [rho, drho] = sum_lanes(r.len(), |i| {
-        [
-            mass[i] * kern.w_fast(r[i], h),
-            mass[i] * kern.dw_dh_fast(r[i], h),
-        ]
-    });
-    (
-        m_self * kern.w_fast(0.0, h) + rho,
-        m_self * kern.dw_dh_fast(0.0, h) + drho,
-    )
-}
-
 /// ρ_sum(h) and ∂ρ_sum/∂h at particle `a`, fast path.
 pub fn sums_fast<K: Kernel>(
     kern: &Normalised<K>,
@@ -106,7 +85,7 @@ pub fn sums_fast<K: Kernel>(
     h: f64,
 ) -> (f64, f64) {
     let (mass, r) = gather(set, a, candidates);
-    sums_fast_dispatch(kern, set.mass[a], &mass, &r, h)
+    sums_lanes(kern, set.mass[a], &mass, &r, h)
 }
 
 fn gather(set: &ParticleSet, a: usize, candidates: &[u32]) -> (Vec<f64>, Vec<f64>) {
@@ -273,7 +252,7 @@ fn solve_with<K: Kernel>(
                     CodePath::Fast => {
                         let (mass, r) = gather(set_ref, a, cand);
                         iterate(
-                            |h| sums_fast_dispatch(&kern, set_ref.mass[a], &mass, &r, h),
+                            |h| sums_lanes(&kern, set_ref.mass[a], &mass, &r, h),
                             set_ref.mass[a],
                             set_ref.h[a],
                             dim,
@@ -356,13 +335,23 @@ fn solve_with<K: Kernel>(
 }
 
 simd_versions! {
-    fn sums_fast_dispatch<K: Kernel>(
+    /// ρ_sum(h) and ∂ρ_sum/∂h from precomputed distances, fast path (SIMD lanes).
+    fn sums_lanes<K: Kernel>(
         kern: &Normalised<K>,
         m_self: f64,
         mass: &[f64],
         r: &[f64],
         h: f64,
     ) -> (f64, f64) {
-        sums_lanes(kern, m_self, mass, r, h)
+        let [rho, drho] = sum_lanes(r.len(), |i| {
+            [
+                mass[i] * kern.w_fast(r[i], h),
+                mass[i] * kern.dw_dh_fast(r[i], h),
+            ]
+        });
+        (
+            m_self * kern.w_fast(0.0, h) + rho,
+            m_self * kern.dw_dh_fast(0.0, h) + drho,
+        )
     }
 }

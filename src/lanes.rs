@@ -105,20 +105,9 @@ pub fn gather_sum_each<const G: usize, const M: usize, P: PairLanes<G, M>, S: Pa
     let chunks = neighbours.chunks_exact(LANES);
     let tail = chunks.remainder();
     for (c, chunk) in chunks.enumerate() {
-        let mut lanes = [[0.0; LANES]; G];
-        for (l, &b) in chunk.iter().enumerate() {
-            let v = pair.gather(b as usize);
-            for g in 0..G {
-                lanes[g][l] = v[g];
-            }
-        }
-        for l in 0..LANES {
-            let mut v = [0.0; G];
-            for g in 0..G {
-                v[g] = lanes[g][l];
-            }
-            let t = pair.term(&v);
-            sink.put(c * LANES + l, &t);
+        let terms = lane_terms(pair, chunk.try_into().expect("a chunk of LANES"));
+        for (l, t) in terms.iter().enumerate() {
+            sink.put(c * LANES + l, t);
             for m in 0..M {
                 acc[m][l] += t[m];
             }
@@ -126,29 +115,19 @@ pub fn gather_sum_each<const G: usize, const M: usize, P: PairLanes<G, M>, S: Pa
     }
     let mut out = reduce(&acc);
     if !tail.is_empty() {
-        // The tail's terms in lanes too, the spare lanes repeating its first pair (finite
-        // numbers, dropped), so they run as vector code like a chunk's. They are added one by
-        // one in list order after the lanes, as scalar terms would be: the same bits, where a
-        // scalar tail was up to a fifth of a 2D list (about 20 neighbours) at several times a
-        // lane's cost.
-        let mut lanes = [[0.0; LANES]; G];
-        for l in 0..LANES {
-            let b = if l < tail.len() { tail[l] } else { tail[0] };
-            let v = pair.gather(b as usize);
-            for g in 0..G {
-                lanes[g][l] = v[g];
-            }
-        }
-        let mut terms = [[0.0; M]; LANES];
-        for (l, t) in terms.iter_mut().enumerate() {
-            let mut v = [0.0; G];
-            for g in 0..G {
-                v[g] = lanes[g][l];
-            }
-            *t = pair.term(&v);
-        }
+        // The tail in lanes too, the spare lanes repeating its first pair (finite numbers,
+        // dropped), so it runs as vector code like a chunk. Its terms are added one by one in
+        // list order after the lanes, as scalar terms would be: the same bits, where a scalar
+        // tail was up to a fifth of a 2D list (about 20 neighbours) at several times a lane's
+        // cost.
+        let mut padded = [tail[0]; LANES];
+        padded[..tail.len()].copy_from_slice(tail);
         let first = neighbours.len() - tail.len();
-        for (i, t) in terms.iter().take(tail.len()).enumerate() {
+        for (i, t) in lane_terms(pair, &padded)
+            .iter()
+            .take(tail.len())
+            .enumerate()
+        {
             sink.put(first + i, t);
             for m in 0..M {
                 out[m] += t[m];
@@ -156,6 +135,33 @@ pub fn gather_sum_each<const G: usize, const M: usize, P: PairLanes<G, M>, S: Pa
         }
     }
     out
+}
+
+/// The terms of the pairs with neighbours `chunk`, one per lane: every lane's numbers
+/// gathered first, then the term on the lane arrays (no loads through indices, no bounds
+/// checks, no branches: what the compiler turns into vector instructions).
+#[inline(always)]
+fn lane_terms<const G: usize, const M: usize, P: PairLanes<G, M>>(
+    pair: &P,
+    chunk: &[u32; LANES],
+) -> [[f64; M]; LANES] {
+    let mut lanes = [[0.0; LANES]; G];
+    for (l, &b) in chunk.iter().enumerate() {
+        let v = pair.gather(b as usize);
+        for g in 0..G {
+            lanes[g][l] = v[g];
+        }
+    }
+    // Plain loops, not `array::from_fn`: a closure is not inlined into the SIMD versions.
+    let mut terms = [[0.0; M]; LANES];
+    for (l, t) in terms.iter_mut().enumerate() {
+        let mut v = [0.0; G];
+        for g in 0..G {
+            v[g] = lanes[g][l];
+        }
+        *t = pair.term(&v);
+    }
+    terms
 }
 
 /// The lanes of each sum added in a fixed tree.

@@ -276,23 +276,9 @@ fn max_wall_fails_with_exit_1_and_keeps_the_first_snapshot() {
 // 7. Thread count does not change results
 // ---------------------------------------------------------------------------------------
 
-/// summary.json without its wall-clock and memory fields (wall_seconds, seconds_per_step,
-/// seconds_before_first_step, spectrum_seconds, setup_seconds, peak_memory_bytes). Numbers are written in shortest round-trip form, so equal text means
-/// bit-identical numbers.
+/// summary.json without its wall-clock and memory fields ([`common::MACHINE_FIELDS`]).
 fn summary_without_wall(dir: &Path) -> String {
-    let text = fs::read_to_string(dir.join("summary.json")).unwrap();
-    text.lines()
-        .filter(|l| {
-            let l = l.trim_start();
-            !l.starts_with("\"wall_seconds\"")
-                && !l.starts_with("\"seconds_per_step\"")
-                && !l.starts_with("\"seconds_before_first_step\"")
-                && !l.starts_with("\"spectrum_seconds\"")
-                && !l.starts_with("\"setup_seconds\"")
-                && !l.starts_with("\"peak_memory_bytes\"")
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
+    common::summary_numbers(&fs::read_to_string(dir.join("summary.json")).unwrap(), &[])
 }
 
 #[test]

@@ -146,7 +146,7 @@ fn outputs(c: &OperatorCase) -> Outputs {
 
 /// Every version's outputs beside the portable one's; the version in force afterwards is the
 /// detected one again.
-fn compare_versions(c: &OperatorCase) -> Result<usize, TestCaseError> {
+fn compare_versions(c: &OperatorCase) -> Result<(), TestCaseError> {
     let versions = simd::available();
     let mut baseline = None;
     for &v in &versions {
@@ -174,7 +174,7 @@ fn compare_versions(c: &OperatorCase) -> Result<usize, TestCaseError> {
         }
     }
     simd::force(None).unwrap();
-    Ok(versions.len())
+    Ok(())
 }
 
 /// Every kernel on one lattice of each dimension (the random cases need not reach each pair).
@@ -209,8 +209,7 @@ proptest! {
     #[test]
     fn every_version_gives_the_portable_bits(c in operator_case(150)) {
         let _switch = SWITCH.lock().unwrap_or_else(|e| e.into_inner());
-        let versions = compare_versions(&c)?;
-        prop_assert!(versions >= 1);
+        compare_versions(&c)?;
     }
 }
 
@@ -264,24 +263,7 @@ fn the_cli_takes_the_version_from_the_environment() {
             text.contains(&format!("\"simd_version\": \"{ran}\"")),
             "{text}"
         );
-        texts.push(
-            text.lines()
-                .filter(|l| {
-                    let l = l.trim_start();
-                    ![
-                        "\"wall_seconds\"",
-                        "\"seconds_per_step\"",
-                        "\"seconds_before_first_step\"",
-                        "\"spectrum_seconds\"",
-                        "\"peak_memory_bytes\"",
-                        "\"simd_version\"",
-                    ]
-                    .iter()
-                    .any(|k| l.starts_with(k))
-                })
-                .collect::<Vec<_>>()
-                .join("\n"),
-        );
+        texts.push(common::summary_numbers(&text, &["simd_version"]));
     }
     assert_eq!(
         texts[0], texts[1],

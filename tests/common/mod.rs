@@ -11,6 +11,31 @@ use sph_diffusion::particles::{Lattice, LatticeSpec};
 use sph_diffusion::setup::{prepare, Prepared};
 use sph_diffusion::CodePath;
 
+/// The summary.json fields that measure the machine (wall clock, memory), not the run.
+pub const MACHINE_FIELDS: [&str; 6] = [
+    "wall_seconds",
+    "seconds_per_step",
+    "seconds_before_first_step",
+    "spectrum_seconds",
+    "setup_seconds",
+    "peak_memory_bytes",
+];
+
+/// summary.json's text without the lines of [`MACHINE_FIELDS`] and of `also`. Numbers are
+/// written in shortest round-trip form, so equal text means bit-identical numbers.
+pub fn summary_numbers(text: &str, also: &[&str]) -> String {
+    text.lines()
+        .filter(|l| {
+            let l = l.trim_start();
+            !MACHINE_FIELDS
+                .iter()
+                .chain(also)
+                .any(|k| l.starts_with(&format!("\"{k}\"")))
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// A lattice in [−1, 1]^ν (other sides rounded to whole periods), density solved.
 pub fn prepared(
     l: Lattice,

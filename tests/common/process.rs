@@ -78,23 +78,7 @@ pub fn same_outputs(a: &Path, b: &Path) {
             std::fs::read(b.join(&n)).unwrap_or_default(),
         );
         if n == "summary.json" {
-            let strip = |v: &[u8]| -> String {
-                String::from_utf8_lossy(v)
-                    .lines()
-                    // The wall-clock and memory fields (wall_seconds, seconds_per_step,
-                    // seconds_before_first_step, spectrum_seconds, setup_seconds,
-                    // peak_memory_bytes) differ by run.
-                    .filter(|l| {
-                        !l.contains("wall_seconds")
-                            && !l.contains("seconds_per_step")
-                            && !l.contains("seconds_before_first_step")
-                            && !l.contains("spectrum_seconds")
-                            && !l.contains("setup_seconds")
-                            && !l.contains("peak_memory_bytes")
-                    })
-                    .collect::<Vec<_>>()
-                    .join("\n")
-            };
+            let strip = |v: &[u8]| super::summary_numbers(&String::from_utf8_lossy(v), &[]);
             assert_eq!(strip(&x), strip(&y), "summary.json differs");
         } else {
             assert!(
