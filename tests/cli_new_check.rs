@@ -148,6 +148,37 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             !out.contains("growing modes"),
             "{name}: a fixture must be stable:\n{out}"
         );
+        // The estimate takes its 40 iterations where it sets the step, and fewer (at least
+        // 12) where a Brookshaw or 2FD run on Euler or the implicit stepper is given its dt,
+        // which the estimate then only checks (plan::spectrum_iterations).
+        let estimate_line = out
+            .lines()
+            .find(|l| l.trim_start().starts_with("from ") && l.contains(" rate evaluations"))
+            .unwrap_or_else(|| panic!("{name}: no estimate line:\n{out}"));
+        let evaluations: usize = estimate_line
+            .split_whitespace()
+            .nth(1)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{name}: {estimate_line}"));
+        let time = &scene["time"];
+        let op = scene
+            .get("operator")
+            .and_then(|o| o.get("name"))
+            .and_then(|v| v.as_str());
+        let checks_given_dt = time.get("dt").is_some()
+            && time.get("stepper").and_then(|v| v.as_str()) != Some("rkl2")
+            && matches!(op, Some("two_first_derivatives" | "brookshaw"));
+        if checks_given_dt {
+            assert!(
+                (12..40).contains(&evaluations) && estimate_line.contains("time.dt is given"),
+                "{name}: {estimate_line}"
+            );
+        } else {
+            assert!(
+                evaluations == 40 && !estimate_line.contains("time.dt"),
+                "{name}: {estimate_line}"
+            );
+        }
 
         // No fixture is monotone (the model fixtures in fixtures/scenes/models are tested in tests/models.rs), on the reference path or with artificial conductivity, so
         // the cache is on for every explicit and RKL2 fixture and off for the implicit ones.

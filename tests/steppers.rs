@@ -135,6 +135,17 @@ fn spectral_radius_estimate_is_close_below_the_exact_one() {
                 "{l} {op}: estimate above the spectrum ({ratio})"
             );
             assert!(ratio > 0.97, "{l} {op}: estimate too low ({ratio})");
+            // A given step's check takes fewer iterations (plan::spectrum_iterations); its
+            // floor must still resolve the radius to within 5%, so that a dt 5% above the
+            // limit is flagged.
+            let check = sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK;
+            let quick = estimate(&mut sys, &t0, check).unwrap().radius / exact;
+            println!("{l} {op}: {check} Lanczos steps give ratio {quick:.5}");
+            assert!(
+                quick <= ratio + 1e-10 && quick > 1.0 / 1.05,
+                "{l} {op}: {check} iterations give {quick}, {} give {ratio}",
+                sph_diffusion::run::SPECTRUM_ITERATIONS
+            );
             // 2FD and Brookshaw have no positive eigenvalue (docs/theory.md §8).
             if op != OperatorName::EspanolRevenga {
                 assert!(

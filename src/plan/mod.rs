@@ -15,7 +15,7 @@ mod cache;
 mod step;
 
 pub use cache::{cache_choice, CacheChoice, CACHE_BUDGET, CACHE_PART};
-pub use step::{step_warnings, wanted_step, StepPlan};
+pub use step::*;
 
 use crate::operator::OperatorName;
 use crate::particles::Lattice;

@@ -84,3 +84,91 @@ pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
     }
     w
 }
+
+/// Lanczos iterations (rate evaluations) of the spectrum estimate where it sets the step.
+pub const SPECTRUM_ITERATIONS: usize = 40;
+
+/// The fewest a given step's check takes: within 1.6% of the 40-iteration λ_min on the
+/// fixtures (sine 2D/3D, ring n = 128, 3D slab), so a step 5% above the limit is still flagged.
+pub const SPECTRUM_ITERATIONS_CHECK: usize = 12;
+
+/// The share of a run's planned rate evaluations that the estimate may cost where it only
+/// checks a given step.
+pub const SPECTRUM_SHARE: f64 = 0.05;
+
+/// Rate evaluations the spectrum estimate takes. Where it sets the step (no `time.dt`, RKL2's
+/// stage count) or the operator has growing modes (Español–Revenga's top Ritz value and the
+/// direct operator's power iteration need every iteration to find them),
+/// [`SPECTRUM_ITERATIONS`]. Where an explicit Euler or RK2 run or an
+/// implicit one is given its dt, the estimate only checks that step and reports ρ(A): it is
+/// held to [`SPECTRUM_SHARE`] of the run's planned rate evaluations (an implicit step is
+/// counted as one, the least a solve costs), and at least [`SPECTRUM_ITERATIONS_CHECK`].
+/// Lanczos's extreme Ritz values converge from inside the spectrum, so fewer iterations can
+/// only under-estimate ρ, by what the check's floor allows.
+pub fn spectrum_iterations(scene: &Scene, op: crate::operator::OperatorName) -> usize {
+    use crate::step::explicit::Integrator;
+    let p = op.properties();
+    let (Some(dt), true) = (scene.dt, p.symmetric && !p.growing_modes) else {
+        return SPECTRUM_ITERATIONS;
+    };
+    let stages = match scene.stepper {
+        Stepper::Explicit(Integrator::Euler) | Stepper::Implicit { .. } => 1.0,
+        Stepper::Explicit(Integrator::Rk2) => 2.0,
+        Stepper::Rkl2 => return SPECTRUM_ITERATIONS,
+    };
+    let steps = (scene.t_end / dt)
+        .ceil()
+        .max((scene.t_end / scene.every).ceil());
+    let budget = (SPECTRUM_SHARE * stages * steps).floor();
+    if budget >= SPECTRUM_ITERATIONS as f64 {
+        SPECTRUM_ITERATIONS
+    } else {
+        (budget as usize).max(SPECTRUM_ITERATIONS_CHECK)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::operator::OperatorName::{Brookshaw, DirectSecondDerivative, EspanolRevenga};
+
+    fn scene(time: &str) -> Scene {
+        let text = format!(
+            "name = \"s\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 16\n[operator]\nname = \"brookshaw\"\n[time]\nt_end = 1.0\n{time}\n[output]\nevery = 0.5\n"
+        );
+        crate::scene::parse("test.toml", &text).unwrap()
+    }
+
+    #[test]
+    fn a_given_step_is_checked_with_fewer_iterations_on_short_runs_only() {
+        // No dt: the estimate sets the step and takes every iteration.
+        assert_eq!(
+            spectrum_iterations(&scene(""), Brookshaw),
+            SPECTRUM_ITERATIONS
+        );
+        // 1000 Euler steps: 5% is 50 evaluations, more than the 40 that set a step.
+        let long = scene("integrator = \"euler\"\ndt = 1e-3");
+        assert_eq!(spectrum_iterations(&long, Brookshaw), SPECTRUM_ITERATIONS);
+        // 500 RK2 steps plan 1000 evaluations: the same.
+        let rk2 = scene("integrator = \"rk2\"\ndt = 2e-3");
+        assert_eq!(spectrum_iterations(&rk2, Brookshaw), SPECTRUM_ITERATIONS);
+        // 500 Euler steps: 25 evaluations; 100 steps: 5, raised to the floor.
+        let short = scene("integrator = \"euler\"\ndt = 2e-3");
+        assert_eq!(spectrum_iterations(&short, Brookshaw), 25);
+        let shorter = scene("integrator = \"euler\"\ndt = 1e-2");
+        assert_eq!(
+            spectrum_iterations(&shorter, Brookshaw),
+            SPECTRUM_ITERATIONS_CHECK
+        );
+        // Operators with growing modes keep every iteration to find them.
+        for op in [EspanolRevenga, DirectSecondDerivative] {
+            assert_eq!(spectrum_iterations(&short, op), SPECTRUM_ITERATIONS);
+        }
+        // RKL2's stage count follows the estimate; an implicit step is counted as one
+        // evaluation.
+        let rkl2 = scene("stepper = \"rkl2\"\ndt = 1e-2");
+        assert_eq!(spectrum_iterations(&rkl2, Brookshaw), SPECTRUM_ITERATIONS);
+        let implicit = scene("stepper = \"implicit\"\ndt = 2e-3");
+        assert_eq!(spectrum_iterations(&implicit, Brookshaw), 25);
+    }
+}

@@ -36,8 +36,7 @@ use crate::step::timestep::estimate;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// Lanczos iterations for the spectral radius (each one rate evaluation).
-pub const SPECTRUM_ITERATIONS: usize = 40;
+pub use crate::plan::SPECTRUM_ITERATIONS;
 /// Steps between re-estimates of the spectrum when K depends on T.
 pub const RESTIMATE_EVERY: usize = 20;
 
@@ -173,6 +172,7 @@ pub fn run_with_field(
     };
     // Before a resume replaces the field: the paper's step is that of K at t = 0.
     let mut spectrum_seconds = 0.0;
+    let spectrum_iterations = crate::plan::spectrum_iterations(scene, sys.op);
     let dt_paper = paper_dt(scene, &p, &sys, &t);
     let mut state = if opts.resume {
         let cp = Checkpoint::read(&state_path)?;
@@ -189,7 +189,7 @@ pub fn run_with_field(
     } else {
         let energy_abs = sys.energy_scale(&t);
         let spectrum_start = Instant::now();
-        let spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+        let spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
         spectrum_seconds = spectrum_start.elapsed().as_secs_f64();
         let energy = (sys.energy(&t), energy_abs);
         let range = sys.primary_range(&t);
@@ -243,7 +243,7 @@ pub fn run_with_field(
     let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
     while unfinished(state.time) {
         if nonlinear && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
-            state.spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS)?;
+            state.spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
         }
         let to_output = state.next_output - state.time;
         let StepPlan {

@@ -138,11 +138,8 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     // The cache is enabled before the spectrum estimate, as the run does, so the printed dt
     // is the run's to the bit; its line is printed after the steps.
     let (cache_bytes, cache_line) = cache_cost(&mut sys, &t, &cache);
-    let plan = match sph_diffusion::step::timestep::estimate(
-        &mut sys,
-        &t,
-        sph_diffusion::run::SPECTRUM_ITERATIONS,
-    ) {
+    let iterations = sph_diffusion::plan::spectrum_iterations(&sc, sys.op);
+    let plan = match sph_diffusion::step::timestep::estimate(&mut sys, &t, iterations) {
         Ok(s) => {
             // The run's own steps at this spectrum, the first snapshot `every` away.
             let plan = sph_diffusion::plan::StepPlan::new(&sc, s.radius, sc.every);
@@ -152,6 +149,16 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 s.lambda_min,
                 s.lambda_max
             );
+            let why = if iterations < sph_diffusion::plan::SPECTRUM_ITERATIONS {
+                format!(
+                    " (time.dt is given, so the estimate only checks it: held to {:.0}% of the run's planned rate evaluations, at least {})",
+                    100.0 * sph_diffusion::plan::SPECTRUM_SHARE,
+                    sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK
+                )
+            } else {
+                String::new()
+            };
+            out!("             from {} rate evaluations{why}", s.evaluations);
             if s.lambda_max > 1e-8 * s.radius {
                 out!(
                     "warning      growing modes: largest eigenvalue {:+.3e}",
