@@ -242,8 +242,10 @@ pub(super) fn stage_rows(
 /// The monotone stage on two fields where the limiter acts: a step T = 10 + 2 (x > 0) with
 /// K = b bᵀ at 30° (κ_⊥ = 0), where it acts near the step only, and in 2D the ring at t = 50
 /// (the exact solution, K = φ̂φ̂ᵀ about the periodic box's centre, the box mapped to
-/// [−1, 1]²), where
-/// it acts over the whole annulus.
+/// [−1, 1]²), where it acts over the whole annulus. The exact state is 10 to the bit outside
+/// the annulus, where a run's field never is (after a few steps no particle is exactly at 10,
+/// so every row has a flux): over the cache, where rows without flux are skipped, its ratio
+/// is a lower bound on a run's (`verification/monotonicity.md` has a run's).
 fn monotone_rows(
     opts: &BenchOptions,
     p: &Prepared,

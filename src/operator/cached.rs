@@ -287,7 +287,8 @@ impl CachedOperator {
     /// The monotone (flux-limited) 2FD rate of a stage of length `dt` over the cached pair
     /// data, in at most `passes` limiter passes: the on-the-fly fast path's scheme and bounds
     /// ([`super::limited_rate`]), with the pair fluxes streamed from the cache; a field the
-    /// limiter leaves alone gets the cached rate bit for bit.
+    /// limiter leaves alone gets the cached rate bit for bit (but for the sign of a zero rate
+    /// where Q is zero over a neighbourhood).
     pub fn limited_rate(
         &self,
         ctx: &Context,
@@ -433,12 +434,24 @@ fn two_first_limited<const D: usize>(
         ..
     } = out;
     let (nb, q, rho) = (ctx.neighbours, &*flux, &ctx.set.rho);
+    // Rows whose Q_a and every Q_b are zero carry no flux (a uniform neighbourhood: on the
+    // ring three quarters of the rows): one byte per neighbour read instead of its pair data.
+    let mut still = vec![false; q.len()];
+    parallel(&mut still, |start, o| {
+        for (i, s) in o.iter_mut().enumerate() {
+            *s = q[start + i] == [0.0; 3];
+        }
+    });
     super::monotone::limit_kept(ctx, t, dt, passes, du_dt, limiter, |first, ps, rs, rows| {
         let base = nb.offsets[first];
         for (i, (p, r)) in ps.iter_mut().zip(rs.iter_mut()).enumerate() {
             let a = first + i;
-            let row_a = &mut rows[nb.offsets[a] - base..nb.offsets[a + 1] - base];
             let ((idx, w), (_, v)) = (row::<D>(nb, a, gradient), row::<D>(nb, a, divergence));
+            if still[a] && idx.iter().all(|&b| still[b as usize]) {
+                (*p, *r) = super::monotone::without_flux(ctx.c_v, t, a);
+                continue;
+            }
+            let row_a = &mut rows[nb.offsets[a] - base..nb.offsets[a + 1] - base];
             let (qa, inv_rho) = (&q[a], 1.0 / rho[a]);
             // b's halves first, summed in the cached rate's lane order (its bits, without
             // gathering Q_b twice), then a's halves added (f64 addition commutes).

@@ -134,13 +134,17 @@ fn ratio(room: f64, flow: f64) -> f64 {
 }
 
 /// α_ab for a's share `f` of the pair flux, from a's and b's [R^+, R^−]: min(R_a^+, R_b^−)
-/// where f > 0, min(R_a^−, R_b^+) otherwise, written as selects (no branch).
+/// where f > 0, min(R_a^−, R_b^+) otherwise. The choice is a bit mask, not an `if`: the sign
+/// of f varies from pair to pair, and the compiler had turned the `if` into a branch over
+/// which of b's ratios to load, whose mispredictions took a third of a limiter pass (`perf
+/// annotate`, the n = 128 ring).
 #[inline(always)]
 fn alpha(f: f64, ra: [f64; 2], rb: [f64; 2]) -> f64 {
-    let positive = f > 0.0;
-    let from_a = if positive { ra[0] } else { ra[1] };
-    let from_b = if positive { rb[1] } else { rb[0] };
-    from_a.min(from_b)
+    let up = 0u64.wrapping_sub((f > 0.0) as u64);
+    let pick = |when_up: f64, otherwise: f64| {
+        f64::from_bits((when_up.to_bits() & up) | (otherwise.to_bits() & !up))
+    };
+    pick(ra[0], ra[1]).min(pick(rb[1], rb[0]))
 }
 
 /// [P^+, P^−] of a row of shares, and how many of them are non-zero (one pass over the row).
@@ -208,6 +212,24 @@ pub(crate) fn kept(
     (p, ratios(dt, ua, [lo, hi], 0.0, [inflow, outflow]))
 }
 
+/// What [`kept`] gives particle a when its row of shares is all zero because Q is zero at a
+/// and at every neighbour (a uniform neighbourhood, like the ring's field outside the
+/// annulus), without the row: never limited, and a rate of zero (of either sign in the
+/// unlimited sum; this one is +0).
+#[inline(always)]
+pub(crate) fn without_flux(c_v: &SpecificHeat, t: &[f64], a: usize) -> (Particle, [f64; 2]) {
+    let ua = c_v.at(a) * t[a];
+    let p = Particle {
+        bounds: [ua, ua],
+        accepted: 0.0,
+        unlimited: 0.0,
+        flowing: 0,
+        open: false,
+        cut: false,
+    };
+    (p, [1.0; 2])
+}
+
 /// What one pass did over some rows.
 #[derive(Clone, Copy, Debug, Default)]
 struct Pass {
@@ -228,10 +250,14 @@ impl Pass {
 
 /// One limiter pass over particle a's row (`row`, the shares still held back, keeps what
 /// this pass holds back): α from a's and its neighbours' ratios in `old`; updates a's state
-/// `p` and returns a's ratios for the next pass.
+/// `p` and returns a's ratios for the next pass. The row's pairs are taken `W` at a time, each
+/// of the `W` lanes summing its own pairs, the lanes added in order at the end: `W = 1` is
+/// the reference path's one pair at a time in list order; the fast path's `W = 4` lets the
+/// compiler run the lanes in vector registers (its sums are as deterministic, in another
+/// order).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn pass_particle(
+fn pass_particle<const W: usize>(
     c_v: f64,
     dt: f64,
     t: &[f64],
@@ -241,31 +267,54 @@ fn pass_particle(
     p: &mut Particle,
     old: &[[f64; 2]],
 ) -> ([f64; 2], Pass) {
-    let mut pass = Pass::default();
     if !p.open {
         // What the loop below gives for a row of zeros, without reading it.
-        return ([1.0; 2], pass);
+        return ([1.0; 2], Pass::default());
     }
     let ra = old[a];
-    let (mut through, mut inflow, mut outflow) = (0.0, 0.0, 0.0);
-    for (g, &b) in row.iter_mut().zip(nb) {
+    let (mut through, mut inflow, mut outflow) = ([0.0; W], [0.0; W], [0.0; W]);
+    let (mut held, mut moved_any) = ([0u64; W], [false; W]);
+    // No branch on f: its sign and whether it is 0 vary from pair to pair, and a
+    // mispredicted branch cost more than the gather (a zero share moves 0 and holds 0, the
+    // same numbers as skipping it).
+    let mut pair = |k: usize, g: &mut f64, rb: [f64; 2]| {
         let f = *g;
-        // No branch on f: its sign and whether it is 0 vary from pair to pair, and a
-        // mispredicted branch cost more than the gather (a zero share moves 0 and holds 0,
-        // the same numbers as skipping it).
-        let moved = alpha(f, ra, at(old, b as usize)) * f;
-        through += moved;
-        pass.moved |= moved != 0.0;
+        let moved = alpha(f, ra, rb) * f;
+        through[k] += moved;
+        moved_any[k] |= moved != 0.0;
         let rest = f - moved;
         *g = rest;
-        pass.held += (rest != 0.0) as u64;
-        inflow += rest.max(0.0);
-        outflow += rest.min(0.0);
+        held[k] += (rest != 0.0) as u64;
+        inflow[k] += rest.max(0.0);
+        outflow[k] += rest.min(0.0);
+    };
+    let mut rows = row.chunks_exact_mut(W);
+    let mut lists = nb.chunks_exact(W);
+    for (fs, bs) in (&mut rows).zip(&mut lists) {
+        let rb: [[f64; 2]; W] = std::array::from_fn(|k| at(old, bs[k] as usize));
+        for (k, (g, rb)) in fs.iter_mut().zip(rb).enumerate() {
+            pair(k, g, rb);
+        }
     }
-    p.accepted += through;
+    let tail = rows.into_remainder().iter_mut().zip(lists.remainder());
+    for (k, (g, &b)) in tail.enumerate() {
+        pair(k, g, at(old, b as usize));
+    }
+    let add = |x: [f64; W]| x.into_iter().fold(0.0, |s, v| s + v);
+    let pass = Pass {
+        held: held.iter().sum(),
+        moved: moved_any.iter().any(|&m| m),
+    };
+    p.accepted += add(through);
     p.cut = pass.held > 0;
     p.open = p.cut;
-    let next = ratios(dt, c_v * t[a], p.bounds, p.accepted, [inflow, outflow]);
+    let next = ratios(
+        dt,
+        c_v * t[a],
+        p.bounds,
+        p.accepted,
+        [add(inflow), add(outflow)],
+    );
     (next, pass)
 }
 
@@ -328,7 +377,7 @@ pub(crate) fn reference<F: Form>(
         for a in 0..n {
             let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
             let (r, pass) =
-                pass_particle(c_v.at(a), dt, t, nl.of(a), a, row, &mut particles[a], old);
+                pass_particle::<1>(c_v.at(a), dt, t, nl.of(a), a, row, &mut particles[a], old);
             new[a] = r;
             total = total.join(pass);
         }
@@ -528,7 +577,7 @@ simd_versions! {
         for (i, (p, r)) in particles.iter_mut().zip(new.iter_mut()).enumerate() {
             let a = first + i;
             let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
-            let (next, pass) = pass_particle(c_v.at(a), dt, t, nl.of(a), a, row, p, old);
+            let (next, pass) = pass_particle::<4>(c_v.at(a), dt, t, nl.of(a), a, row, p, old);
             *r = next;
             total = total.join(pass);
         }
