@@ -46,9 +46,10 @@ fn norm(x: &[f64]) -> f64 {
 fn with(solver: Solver) -> ImplicitOptions {
     ImplicitOptions {
         solver: Some(solver),
-        amg: Some(AmgOptions {
-            max_coarse: 40,
-            ..amg_options(OperatorName::TwoFirstDerivatives)
+        amg: Some({
+            let mut o = amg_options(OperatorName::TwoFirstDerivatives);
+            o.max_coarse = 40;
+            o
         }),
         ..ImplicitOptions::default()
     }

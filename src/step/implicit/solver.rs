@@ -180,13 +180,10 @@ impl Default for ImplicitOptions {
 /// BENCHMARKS.md §10). Brookshaw's first-neighbour matrix is a plain Laplacian-like
 /// matrix: degree 2 gives 17 iterations.
 pub fn amg_options(op: OperatorName) -> AmgOptions {
+    let mut options = AmgOptions::default();
     if op == OperatorName::TwoFirstDerivatives {
-        AmgOptions {
-            smoother_degree: 3,
-            smoother_lower: 0.01,
-            ..AmgOptions::default()
-        }
-    } else {
-        AmgOptions::default()
+        options.smoother_degree = 3;
+        options.smoother_lower = 0.01;
     }
+    options
 }

@@ -41,8 +41,10 @@ use aggregation::{aggregate, prolongation, symmetrised, NearNull, Nodes, Strengt
 use chebyshev::Chebyshev;
 use compact::{Compact, Product};
 
-/// Settings of the hierarchy.
+/// Settings of the hierarchy. Non-exhaustive, so a later setting is not a breaking change:
+/// start from [`AmgOptions::default`] and set the fields you need.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct AmgOptions {
     /// Strength threshold ε on the finest level (halved on each coarser one).
     pub strength: f64,
