@@ -13,7 +13,7 @@
 //! either zero of ±0, which no sum can tell apart). Only their speed differs.
 //!
 //! Which versions a machine tests is which it can run: AVX-512 only on AVX-512 hardware. The
-//! cached operator's streaming loops (`operator::cached`) are plain code outside the switch.
+//! cached operator's streaming loops (`operator::cached`) are behind the switch too.
 
 use std::fmt;
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -176,8 +176,40 @@ fn check(v: SimdVersion) -> Result<(), String> {
 /// The body is an `#[inline(always)]` function, so each version inlines it, and with it every
 /// `#[inline(always)]` helper it calls, under that version's target features (closures are
 /// not inlined that way: the lane code uses traits). Generic parameters are written
-/// `<K: Bound, …>` with one path bound each; arguments are plain `name: Type`.
+/// `<K: Bound, …>` with one path bound each, or a single `<const D: usize>`; arguments are
+/// plain `name: Type`.
 macro_rules! simd_versions {
+    // One const generic (the cached operator's dimension), the same three versions.
+    (
+        $(#[$meta:meta])*
+        $vis:vis fn $name:ident <const $c:ident: usize>
+            ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block
+    ) => {
+        $(#[$meta])*
+        $vis fn $name<const $c: usize>($($arg: $ty),*) $(-> $ret)? {
+            #[allow(clippy::too_many_arguments)]
+            #[inline(always)]
+            fn body<const $c: usize>($($arg: $ty),*) $(-> $ret)? $body
+
+            #[allow(clippy::too_many_arguments)]
+            #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma"))]
+            fn avx512<const $c: usize>($($arg: $ty),*) $(-> $ret)? {
+                body::<$c>($($arg),*)
+            }
+
+            #[allow(clippy::too_many_arguments)]
+            #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+            fn avx2<const $c: usize>($($arg: $ty),*) $(-> $ret)? {
+                body::<$c>($($arg),*)
+            }
+
+            match $crate::simd::selected() {
+                $crate::simd::SimdVersion::Avx512 => avx512::<$c>($($arg),*),
+                $crate::simd::SimdVersion::Avx2 => avx2::<$c>($($arg),*),
+                $crate::simd::SimdVersion::Portable => body::<$c>($($arg),*),
+            }
+        }
+    };
     (
         $(#[$meta:meta])*
         $vis:vis fn $name:ident $(<$($g:ident: $b:path),* $(,)?>)?

@@ -137,6 +137,23 @@ fn outputs(c: &OperatorCase) -> Outputs {
                 if let Ok(cache) = CachedOperator::new(op, &ctx) {
                     cache.rate(&ctx, &t, &mut out).unwrap();
                     o.put(format!("{k_name} {op} cached"), out.du_dt.iter().copied());
+                    if op == OperatorName::TwoFirstDerivatives {
+                        cache.gradient(&ctx, &t, &mut out).unwrap().unwrap();
+                        o.put(
+                            format!("{k_name} 2FD cached gradient"),
+                            out.gradient.iter().flatten().copied(),
+                        );
+                        let dt = 100.0 * set.h[0] * set.h[0];
+                        let count = cache.limited_rate(&ctx, &t, dt, 2, &mut out).unwrap();
+                        o.put(
+                            format!("{k_name} monotone cached"),
+                            out.du_dt.iter().copied(),
+                        );
+                        o.put(
+                            format!("{k_name} monotone cached, limited pairs"),
+                            [count.limited as f64, count.pairs as f64],
+                        );
+                    }
                 }
             }
         }

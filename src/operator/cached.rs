@@ -31,6 +31,7 @@ use crate::conductivity::apply;
 use crate::error::{Error, Result};
 use crate::kernel::{with_kernel, Normalised};
 use crate::lanes::sum_lanes;
+use crate::simd::simd_versions;
 use crate::CodePath;
 use std::fmt;
 use std::str::FromStr;
@@ -226,14 +227,7 @@ impl CachedOperator {
                     ));
                 }
                 parallel(&mut out.du_dt, |start, o| {
-                    for (i, d) in o.iter_mut().enumerate() {
-                        let a = start + i;
-                        let range = nb.offsets[a]..nb.offsets[a + 1];
-                        let (idx, l) = (&nb.indices[range.clone()], &entries[range]);
-                        let ta = t[a];
-                        let [s] = sum_lanes(idx.len(), |j| [l[j] * (t[idx[j] as usize] - ta)]);
-                        *d = s * inv_mass[a];
-                    }
+                    pairwise_chunk(nb, entries, inv_mass, t, start, o)
                 });
             }
             Stored::TwoFirst {
@@ -368,7 +362,44 @@ fn two_first_gradient<const D: usize>(ctx: &Context, gradient: &[f64], t: &[f64]
     let nb = ctx.neighbours;
     out.gradient.resize(t.len(), [0.0; 3]);
     parallel(&mut out.gradient, |start, o| {
-        for (i, g) in o.iter_mut().enumerate() {
+        gradient_chunk::<D>(nb, gradient, t, start, o)
+    });
+}
+
+// The streaming loops, each compiled for every SIMD version (`crate::simd`), so the cached
+// path runs the CPU's vector width like the on-the-fly one; the same numbers in each.
+
+simd_versions! {
+    /// The pairwise operators' rows from `start`: du_a/dt = Σ_b L_ab (T_b − T_a) / m_a.
+    fn pairwise_chunk(
+        nb: &crate::neighbours::NeighbourList,
+        entries: &[f64],
+        inv_mass: &[f64],
+        t: &[f64],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        for (i, d) in out.iter_mut().enumerate() {
+            let a = start + i;
+            let range = nb.offsets[a]..nb.offsets[a + 1];
+            let (idx, l) = (&nb.indices[range.clone()], &entries[range]);
+            let ta = t[a];
+            let [s] = sum_lanes(idx.len(), |j| [l[j] * (t[idx[j] as usize] - ta)]);
+            *d = s * inv_mass[a];
+        }
+    }
+}
+
+simd_versions! {
+    /// 2FD's gradient rows from `start`: G_a = Σ_b (T_b − T_a) w_ab r̂_ab.
+    fn gradient_chunk<const D: usize>(
+        nb: &crate::neighbours::NeighbourList,
+        gradient: &[f64],
+        t: &[f64],
+        start: usize,
+        out: &mut [[f64; 3]],
+    ) {
+        for (i, g) in out.iter_mut().enumerate() {
             let a = start + i;
             let ta = t[a];
             let (idx, w) = row::<D>(nb, a, gradient);
@@ -379,7 +410,23 @@ fn two_first_gradient<const D: usize>(ctx: &Context, gradient: &[f64], t: &[f64]
             *g = [0.0; 3];
             g[..D].copy_from_slice(&s);
         }
-    });
+    }
+}
+
+simd_versions! {
+    /// 2FD's unlimited rate rows from `start` ([`two_first_divergence`]).
+    fn divergence_chunk<const D: usize>(
+        nb: &crate::neighbours::NeighbourList,
+        divergence: &[f64],
+        own: &[[f64; 3]],
+        q: &[[f64; 3]],
+        start: usize,
+        out: &mut [f64],
+    ) {
+        for (i, du) in out.iter_mut().enumerate() {
+            *du = two_first_divergence::<D>(nb, (divergence, own), q, start + i);
+        }
+    }
 }
 
 /// Particle a's unlimited 2FD rate from the cache: Q_a·c_a + Σ_b Q_b·v_ab r̂_ab, the sum in
@@ -408,9 +455,7 @@ fn two_first_rate<const D: usize>(
     two_first_gradient_and_flux::<D>(ctx, gradient, t, out);
     let (nb, q) = (ctx.neighbours, &out.flux);
     parallel(&mut out.du_dt, |start, o| {
-        for (i, du) in o.iter_mut().enumerate() {
-            *du = two_first_divergence::<D>(nb, (divergence, own), q, start + i);
-        }
+        divergence_chunk::<D>(nb, divergence, own, q, start, o)
     });
 }
 
@@ -433,7 +478,7 @@ fn two_first_limited<const D: usize>(
         limiter,
         ..
     } = out;
-    let (nb, q, rho) = (ctx.neighbours, &*flux, &ctx.set.rho);
+    let q = &*flux;
     // Rows whose Q_a and every Q_b are zero carry no flux (a uniform neighbourhood: on the
     // ring three quarters of the rows): one byte per neighbour read instead of its pair data.
     let mut still = vec![false; q.len()];
@@ -443,6 +488,31 @@ fn two_first_limited<const D: usize>(
         }
     });
     super::monotone::limit_kept(ctx, t, dt, passes, du_dt, limiter, |first, ps, rs, rows| {
+        keep_chunk::<D>(
+            ctx, gradient, divergence, own, q, &still, t, dt, first, ps, rs, rows,
+        )
+    })
+}
+
+simd_versions! {
+    /// The limiter's first pass over the rows from `first` ([`two_first_limited`]): each
+    /// pair's share, a's state and first ratios.
+    #[allow(clippy::too_many_arguments)]
+    fn keep_chunk<const D: usize>(
+        ctx: &Context,
+        gradient: &[f64],
+        divergence: &[f64],
+        own: &[[f64; 3]],
+        q: &[[f64; 3]],
+        still: &[bool],
+        t: &[f64],
+        dt: f64,
+        first: usize,
+        ps: &mut [super::monotone::Particle],
+        rs: &mut [[f64; 2]],
+        rows: &mut [f64],
+    ) {
+        let (nb, rho) = (ctx.neighbours, &ctx.set.rho);
         let base = nb.offsets[first];
         for (i, (p, r)) in ps.iter_mut().zip(rs.iter_mut()).enumerate() {
             let a = first + i;
@@ -465,7 +535,7 @@ fn two_first_limited<const D: usize>(
             }
             (*p, *r) = super::monotone::kept(ctx.c_v, dt, t, idx, a, row_a, unlimited);
         }
-    })
+    }
 }
 
 /// 2FD's stored pair data from its pair numbers.
