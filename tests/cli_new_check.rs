@@ -118,6 +118,7 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
     fixtures.sort();
     assert!(fixtures.len() >= 6, "expected a fixture per preset");
     let tol = 2e-4;
+    let mut checks_given_dt = 0;
     for path in &fixtures {
         let name = path.display().to_string();
         let scene = parse_toml(&fs::read_to_string(path).unwrap());
@@ -148,9 +149,9 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             !out.contains("growing modes"),
             "{name}: a fixture must be stable:\n{out}"
         );
-        // The estimate takes its 40 iterations where it sets the step, and fewer (at least
-        // 12) where a Brookshaw or 2FD run on Euler or the implicit stepper is given its dt,
-        // which the estimate then only checks (plan::spectrum_iterations).
+        // The estimate takes what plan::spectrum_iterations says: its 40 iterations where it
+        // sets the step, fewer (12–39) where a Brookshaw or 2FD run on Euler or the implicit
+        // stepper is given its dt, which the estimate then only checks; check says why.
         let estimate_line = out
             .lines()
             .find(|l| l.trim_start().starts_with("from ") && l.contains(" rate evaluations"))
@@ -160,26 +161,16 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             .nth(1)
             .and_then(|v| v.parse().ok())
             .unwrap_or_else(|| panic!("{name}: {estimate_line}"));
-        let time = &scene["time"];
-        let op = scene
-            .get("operator")
-            .and_then(|o| o.get("name"))
-            .and_then(|v| v.as_str());
-        let checks_given_dt = time.get("dt").is_some()
-            && time.get("stepper").and_then(|v| v.as_str()) != Some("rkl2")
-            && matches!(op, Some("two_first_derivatives" | "brookshaw"));
-        if checks_given_dt {
-            assert!(
-                (12..40).contains(&evaluations) && estimate_line.contains("time.dt is given"),
-                "{name}: {estimate_line}"
-            );
-        } else {
-            assert!(
-                evaluations == 40 && !estimate_line.contains("time.dt"),
-                "{name}: {estimate_line}"
-            );
-        }
-
+        let sc = sph_diffusion::scene::load(path).unwrap();
+        let want = sph_diffusion::plan::spectrum_iterations(&sc, sc.operator);
+        assert_eq!(evaluations, want, "{name}: {estimate_line}");
+        let full = sph_diffusion::plan::SPECTRUM_ITERATIONS;
+        assert_eq!(
+            estimate_line.contains("time.dt is given"),
+            want < full,
+            "{name}: {estimate_line}"
+        );
+        checks_given_dt += (want < full) as usize;
         // No fixture is monotone (the model fixtures in fixtures/scenes/models are tested in tests/models.rs), on the reference path or with artificial conductivity, so
         // the cache is on for every explicit and RKL2 fixture and off for the implicit ones.
         let cache = out
@@ -236,6 +227,11 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             );
         }
     }
+    // sine_2d_euler_dt_0_95 and _1_05, ring_n128_cn and ring_n128_implicit.
+    assert!(
+        checks_given_dt >= 4,
+        "only {checks_given_dt} fixtures check a given dt"
+    );
 }
 
 /// `check` measures on the run's own initial field: a particle file's T column (it once used

@@ -182,3 +182,26 @@ fn a_field_that_overflows_stops_the_run_and_keeps_earlier_snapshots() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A given dt just below the limit that the given-dt check's 12 Lanczos steps report
+/// (2.3913e-3 for this scene, 1.2% above the 40-step 2.3623e-3) is warned about: the check
+/// may over-estimate the limit by up to 2% (plan::SPECTRUM_CHECK_MARGIN); 0.95 of it is not.
+#[test]
+fn a_given_dt_within_the_checks_margin_of_the_limit_is_warned_about() {
+    let fixture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/sine_2d_euler_dt_0_95.toml");
+    let text = std::fs::read_to_string(fixture).unwrap();
+    for (dt, warned) in [("2.3793e-3", true), ("2.2442e-3", false)] {
+        let dir = temp(&format!("near_limit_{warned}"));
+        let body = text
+            .replace("dt = 0.00224420", &format!("dt = {dt}"))
+            .replace("t_end = 0.5", "t_end = 0.02")
+            .replace("every = 0.5", "every = 0.02");
+        assert_ne!(body, text);
+        let (code, err) = run_scene(&scene(&dir, &body), "--out", &dir.join("out"), &[]);
+        assert_eq!(code, 0, "{err}");
+        let said = err.contains("which 12 Lanczos steps may over-estimate by that much");
+        assert_eq!(said, warned, "dt = {dt}: {err}");
+        assert!(!err.contains("above the stable explicit step"), "{err}");
+    }
+}

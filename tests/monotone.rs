@@ -211,7 +211,15 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                     .sum()
             })
             .collect();
-        for (name, t, reach) in [("sine", &sine, 0.0), ("linear", &linear, 5.0 * support)] {
+        // A uniform field: every rate is zero, and the cached limited rate skips every row
+        // (Q is zero at each particle and its neighbours), which must still be the cached
+        // rate's +0.
+        let uniform = vec![3.0; p.set.len()];
+        for (name, t, reach) in [
+            ("sine", &sine, 0.0),
+            ("linear", &linear, 5.0 * support),
+            ("uniform", &uniform, 0.0),
+        ] {
             let dt = stable_dt_with(&p, &k, KernelName::M4, t, ctx.artificial) * 0.9;
             // The cache holds 2FD only: with AC the on-the-fly paths.
             let paths: &[&str] = if with_ac {
@@ -266,8 +274,9 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
     }
 }
 
-/// The rate does not depend on the thread count: every sum runs over one particle's row in
-/// list order, and the pass count is an integer reduction.
+/// The rate does not depend on the thread count: every sum runs over one particle's row in a
+/// fixed order (list order, or the fast passes' four lanes), and the pass count is an integer
+/// reduction.
 #[test]
 fn the_limited_rate_is_the_same_for_any_thread_count() {
     let p = prepared(Lattice::Square, 48, 0.2, 7, KernelName::M4, 1.2);

@@ -145,6 +145,9 @@ fn outputs(c: &OperatorCase) -> Outputs {
                         );
                         let dt = 100.0 * set.h[0] * set.h[0];
                         let count = cache.limited_rate(&ctx, &t, dt, 2, &mut out).unwrap();
+                        if k_name == "K = 0.7 I" {
+                            assert!(count.limited > 0, "{k_name} cached: nothing limited");
+                        }
                         o.put(
                             format!("{k_name} monotone cached"),
                             out.du_dt.iter().copied(),

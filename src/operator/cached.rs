@@ -281,8 +281,7 @@ impl CachedOperator {
     /// The monotone (flux-limited) 2FD rate of a stage of length `dt` over the cached pair
     /// data, in at most `passes` limiter passes: the on-the-fly fast path's scheme and bounds
     /// ([`super::limited_rate`]), with the pair fluxes streamed from the cache; a field the
-    /// limiter leaves alone gets the cached rate bit for bit (but for the sign of a zero rate
-    /// where Q is zero over a neighbourhood).
+    /// limiter leaves alone gets the cached rate bit for bit.
     pub fn limited_rate(
         &self,
         ctx: &Context,
@@ -366,8 +365,10 @@ fn two_first_gradient<const D: usize>(ctx: &Context, gradient: &[f64], t: &[f64]
     });
 }
 
-// The streaming loops, each compiled for every SIMD version (`crate::simd`), so the cached
-// path runs the CPU's vector width like the on-the-fly one; the same numbers in each.
+// The streaming loops, each compiled for every SIMD version (`crate::simd`) like the
+// on-the-fly chunks, the same numbers in each. Their closures are inlined into each version
+// (no call in the AVX2 code's disassembly); the loops stay mostly scalar or two-wide, as
+// their gathers set the pace, so the gain is small (BENCHMARKS.md §13).
 
 simd_versions! {
     /// The pairwise operators' rows from `start`: du_a/dt = Σ_b L_ab (T_b − T_a) / m_a.

@@ -41,7 +41,10 @@
 //! cannot be monotone for κ_⊥ = 0 (Huang 2015), so the limiter is nonlinear; a zero low-order
 //! flux adds no diffusion across the field, unlike a Brookshaw-type low-order flux, and keeps
 //! 2FD's stable step. The cost is 8 bytes per pair and, per rate evaluation, one pass that
-//! keeps the pair fluxes plus a light pass (two gathers per pair) per limiter pass.
+//! keeps the pair fluxes plus a light pass (two gathers per pair) per limiter pass: measured
+//! (BENCHMARKS.md §8) 1.3–1.5× an unlimited step on the fly, 3.4–3.8× over the cache, whose
+//! unlimited rate is much cheaper (a cached row whose Q is zero at a and every neighbour is
+//! skipped, [`without_flux`]).
 
 use super::artificial;
 use super::two_first_derivatives::{self, DivergenceLanes};
@@ -214,8 +217,8 @@ pub(crate) fn kept(
 
 /// What [`kept`] gives particle a when its row of shares is all zero because Q is zero at a
 /// and at every neighbour (a uniform neighbourhood, like the ring's field outside the
-/// annulus), without the row: never limited, and a rate of zero (of either sign in the
-/// unlimited sum; this one is +0).
+/// annulus), without the row: never limited, and a rate of +0 (what the cached unlimited sum
+/// of such a row gives: its sums start at +0, and +0 + −0 = +0).
 #[inline(always)]
 pub(crate) fn without_flux(c_v: &SpecificHeat, t: &[f64], a: usize) -> (Particle, [f64; 2]) {
     let ua = c_v.at(a) * t[a];
@@ -252,9 +255,9 @@ impl Pass {
 /// this pass holds back): α from a's and its neighbours' ratios in `old`; updates a's state
 /// `p` and returns a's ratios for the next pass. The row's pairs are taken `W` at a time, each
 /// of the `W` lanes summing its own pairs, the lanes added in order at the end: `W = 1` is
-/// the reference path's one pair at a time in list order; the fast path's `W = 4` lets the
-/// compiler run the lanes in vector registers (its sums are as deterministic, in another
-/// order).
+/// the reference path's one pair at a time in list order; the fast path's `W = 4` gives the
+/// CPU four independent chains of additions to overlap (the code stays mostly scalar: the
+/// gather and the selects do not vectorise), its sums as deterministic, in another order.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn pass_particle<const W: usize>(
@@ -449,8 +452,8 @@ pub(crate) fn fast<K: Kernel>(
 /// [`super::cached`]): `keep(first, particles, ratios, rows)` fills, for the chunk of
 /// [`CHUNK`] particles from `first`, each particle's row of shares (its entries of the
 /// neighbour list), its state and first ratios ([`kept`]); then the limiter passes, rayon over
-/// particle chunks, and the rate into `du_dt`. Every sum runs over one particle's row in list
-/// order, so the result is the same for any thread count.
+/// particle chunks, and the rate into `du_dt`. Every sum runs over one particle's row in a
+/// fixed order (the passes' four lanes), so the result is the same for any thread count.
 pub(crate) fn limit_kept(
     ctx: &Context,
     t: &[f64],

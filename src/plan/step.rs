@@ -96,6 +96,17 @@ pub const SPECTRUM_ITERATIONS_CHECK: usize = 12;
 /// checks a given step.
 pub const SPECTRUM_SHARE: f64 = 0.05;
 
+/// How much the check's fewer iterations may under-estimate ρ (1.6% measured at the floor):
+/// a given dt this close below the limit they report is warned about too.
+pub const SPECTRUM_CHECK_MARGIN: f64 = 0.02;
+
+/// Whether the spectrum estimate only checks a step the scene gives (explicit Euler/RK2 or
+/// implicit with `time.dt`) rather than setting one (no dt, or RKL2's stage count). Then a
+/// K(T) run does not re-estimate it as K changes: nothing but a warning would use it.
+pub fn estimate_checks_only(scene: &Scene) -> bool {
+    scene.dt.is_some() && !matches!(scene.stepper, Stepper::Rkl2)
+}
+
 /// Rate evaluations the spectrum estimate takes. Where it sets the step (no `time.dt`, RKL2's
 /// stage count) or the operator has growing modes (Español–Revenga's top Ritz value and the
 /// direct operator's power iteration need every iteration to find them),
@@ -108,13 +119,18 @@ pub const SPECTRUM_SHARE: f64 = 0.05;
 pub fn spectrum_iterations(scene: &Scene, op: crate::operator::OperatorName) -> usize {
     use crate::step::explicit::Integrator;
     let p = op.properties();
-    let (Some(dt), true) = (scene.dt, p.symmetric && !p.growing_modes) else {
+    let (Some(dt), true, true) = (
+        scene.dt,
+        estimate_checks_only(scene),
+        p.symmetric && !p.growing_modes,
+    ) else {
         return SPECTRUM_ITERATIONS;
     };
     let stages = match scene.stepper {
-        Stepper::Explicit(Integrator::Euler) | Stepper::Implicit { .. } => 1.0,
         Stepper::Explicit(Integrator::Rk2) => 2.0,
-        Stepper::Rkl2 => return SPECTRUM_ITERATIONS,
+        // Euler, and an implicit step counted as one (RKL2's estimate sets its stage count,
+        // so it does not get here).
+        _ => 1.0,
     };
     let steps = (scene.t_end / dt)
         .ceil()
@@ -133,8 +149,12 @@ mod tests {
     use crate::operator::OperatorName::{Brookshaw, DirectSecondDerivative, EspanolRevenga};
 
     fn scene(time: &str) -> Scene {
+        scene_every(time, 0.5)
+    }
+
+    fn scene_every(time: &str, every: f64) -> Scene {
         let text = format!(
-            "name = \"s\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 16\n[operator]\nname = \"brookshaw\"\n[time]\nt_end = 1.0\n{time}\n[output]\nevery = 0.5\n"
+            "name = \"s\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 16\n[operator]\nname = \"brookshaw\"\n[time]\nt_end = 1.0\n{time}\n[output]\nevery = {every}\n"
         );
         crate::scene::parse("test.toml", &text).unwrap()
     }
@@ -170,5 +190,11 @@ mod tests {
         assert_eq!(spectrum_iterations(&rkl2, Brookshaw), SPECTRUM_ITERATIONS);
         let implicit = scene("stepper = \"implicit\"\ndt = 2e-3");
         assert_eq!(spectrum_iterations(&implicit, Brookshaw), 25);
+        // Snapshots closer than the step cut every step at one: 500 snapshots of 100-step
+        // Euler are 500 steps, 25 evaluations.
+        let cut = scene_every("integrator = \"euler\"\ndt = 1e-2", 2e-3);
+        assert_eq!(spectrum_iterations(&cut, Brookshaw), 25);
+        assert!(estimate_checks_only(&cut) && !estimate_checks_only(&rkl2));
+        assert!(!estimate_checks_only(&scene("")));
     }
 }

@@ -228,12 +228,24 @@ pub fn run_with_field(
     // Time inside the steps of this process (a resumed run reports its own part).
     let mut stepping_seconds = 0.0;
     let (steps_before, time_before) = (state.steps, state.time);
-    let nonlinear = sys.conductivity.depends_on_field();
+    // K(T) moves the spectrum: re-estimated where it sets the step.
+    let re_estimate =
+        sys.conductivity.depends_on_field() && !crate::plan::estimate_checks_only(scene);
     if let (Some(dt), true) = (scene.dt, stepping.is_explicit()) {
         let limit = StepPlan::new(scene, state.spectrum.radius, scene.every).limit;
         if dt > limit {
             warn(
                 format!("dt = {dt:e} is above the stable explicit step {limit:.3e}: expect growth"),
+                opts,
+            );
+        } else if spectrum_iterations < SPECTRUM_ITERATIONS
+            && dt > (1.0 - crate::plan::SPECTRUM_CHECK_MARGIN) * limit
+        {
+            warn(
+                format!(
+                    "dt = {dt:e} is within {:.0}% of the stable explicit step {limit:.3e}, which {spectrum_iterations} Lanczos steps may over-estimate by that much: it may be above the limit",
+                    100.0 * crate::plan::SPECTRUM_CHECK_MARGIN
+                ),
                 opts,
             );
         }
@@ -242,7 +254,7 @@ pub fn run_with_field(
     let before_first_step = start.elapsed().as_secs_f64();
     let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
     while unfinished(state.time) {
-        if nonlinear && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
+        if re_estimate && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
             state.spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
         }
         let to_output = state.next_output - state.time;
