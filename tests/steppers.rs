@@ -136,13 +136,14 @@ fn spectral_radius_estimate_is_close_below_the_exact_one() {
             );
             assert!(ratio > 0.97, "{l} {op}: estimate too low ({ratio})");
             // A given step's check takes fewer iterations (plan::spectrum_iterations); its
-            // floor must still resolve the radius to within 5%, so that a dt 5% above the
-            // limit is flagged.
+            // floor must under-estimate the radius by less than the margin within which
+            // the run warns that a given dt may be above the limit (measured ≤ 0.85% here).
             let check = sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK;
             let quick = estimate(&mut sys, &t0, check).unwrap().radius / exact;
             println!("{l} {op}: {check} Lanczos steps give ratio {quick:.5}");
+            let margin = sph_diffusion::plan::SPECTRUM_CHECK_MARGIN;
             assert!(
-                quick <= ratio + 1e-10 && quick > 1.0 / 1.05,
+                quick <= ratio + 1e-10 && quick > 1.0 - margin,
                 "{l} {op}: {check} iterations give {quick}, {} give {ratio}",
                 sph_diffusion::run::SPECTRUM_ITERATIONS
             );

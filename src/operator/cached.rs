@@ -482,17 +482,21 @@ fn two_first_limited<const D: usize>(
     let q = &*flux;
     // Rows whose Q_a and every Q_b are zero carry no flux (a uniform neighbourhood: on the
     // ring three quarters of the rows): one byte per neighbour read instead of its pair data.
-    let mut still = vec![false; q.len()];
+    let mut still = std::mem::take(&mut limiter.still);
+    still.resize(q.len(), false);
     parallel(&mut still, |start, o| {
         for (i, s) in o.iter_mut().enumerate() {
             *s = q[start + i] == [0.0; 3];
         }
     });
-    super::monotone::limit_kept(ctx, t, dt, passes, du_dt, limiter, |first, ps, rs, rows| {
-        keep_chunk::<D>(
-            ctx, gradient, divergence, own, q, &still, t, dt, first, ps, rs, rows,
-        )
-    })
+    let count =
+        super::monotone::limit_kept(ctx, t, dt, passes, du_dt, limiter, |first, ps, rs, rows| {
+            keep_chunk::<D>(
+                ctx, gradient, divergence, own, q, &still, t, dt, first, ps, rs, rows,
+            )
+        });
+    limiter.still = still;
+    count
 }
 
 simd_versions! {

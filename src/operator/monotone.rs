@@ -101,6 +101,9 @@ pub(crate) struct LimiterScratch {
     particles: Vec<Particle>,
     /// Each particle's [R^+, R^−], and the next pass's (its neighbours read the old ones).
     ratios: [Vec<[f64; 2]>; 2],
+    /// Q is zero at the particle, for the cached path's rows without flux
+    /// ([`without_flux`]), kept here so an evaluation does not allocate it.
+    pub(crate) still: Vec<bool>,
 }
 
 /// A particle's side of the limiter.
