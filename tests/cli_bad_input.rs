@@ -456,18 +456,66 @@ fn check_of_a_huge_rkl2_super_step_finishes() {
     assert!(o.code == Some(0) || o.code == Some(2), "{o:?}");
 }
 
+/// Found by the mutation test below on CI: κ_∥ = 1e308 made the slab's exact solution sum
+/// about 14 w ≈ 1e155 image pairs (a hang), and t_end = 1e300 did the same through w. The
+/// exact solution now switches to its Fourier series at large w, and an overflowing rate
+/// (κ/h² beyond f64) is refused by `check` with exit 2 instead of a dt of ∞.
+#[test]
+fn check_of_extreme_slab_conductivity_and_time_finishes() {
+    let dir = TempDir::new("slab-extreme");
+    let base = fixture_text("slab_1d");
+    let huge_k = set_line(
+        &base,
+        "conductivity",
+        "kappa_parallel",
+        "kappa_parallel = 1e308",
+    );
+    let scene = dir.write("huge_k.toml", &huge_k);
+    let o = sphdiff_timeout(
+        dir.path(),
+        &["check", utf8(&scene)],
+        Duration::from_secs(30),
+    );
+    assert!(!o.timed_out, "check did not finish in 30 s");
+    let err = assert_bad_input("κ = 1e308", &o);
+    assert!(err.contains("not finite"), "{err}");
+    let long = set_line(&base, "time", "t_end", "t_end = 1e300");
+    let scene = dir.write("long.toml", &long);
+    let o = sphdiff_timeout(
+        dir.path(),
+        &["check", utf8(&scene)],
+        Duration::from_secs(30),
+    );
+    assert!(!o.timed_out, "check did not finish in 30 s");
+    // 4e299 snapshots do not fit any disk: a clear refusal, its size in a short figure.
+    let err = assert_bad_input("t_end = 1e300", &o);
+    assert!(err.contains("snapshots") && err.len() < 400, "{err}");
+}
+
 // ---------------------------------------------------------------------------------------
 // 8. Mutated scenes never crash or hang `check`
 // ---------------------------------------------------------------------------------------
 
-/// Fixtures that `check` handles in well under a second (1D and small 2D).
-const MUTATED_FIXTURES: [&str; 6] = [
+/// Fixtures that `check` handles in well under a second (1D and small 2D): every problem's
+/// exact solution, the models and each stepper (a hang in one exact solution was found here).
+const MUTATED_FIXTURES: [&str; 17] = [
     "sine_1d",
     "slab_1d",
     "barenblatt_1d",
     "slab_30deg",
     "slab_30deg_rkl2",
     "ring_rkl2",
+    "sine_2d",
+    "gaussian_pulse_2d",
+    "barenblatt_2d",
+    "ring",
+    "loops",
+    "custom_2d",
+    "two_material_2fd_n128",
+    "ring_n128_implicit",
+    "models/dust_diffusion_1d",
+    "models/radiation_front_1d",
+    "models/radiation_pulse_2d",
 ];
 
 /// Damaged values, the numeric extremes among them: every one must give exit 0 or
@@ -550,7 +598,9 @@ proptest! {
         let text = lines.join("\n") + "\n";
         let dir = TempDir::new("mutated");
         let scene = dir.write("scene.toml", &text);
-        let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+        // These fixtures check in well under a second: 20 s is a hang, and a shorter limit
+        // keeps a found hang's shrinking (one limit per step) from taking the CI's hour.
+        let o = sphdiff_timeout(dir.path(), &["check", utf8(&scene)], Duration::from_secs(20));
         prop_assert!(!o.timed_out, "check hung on:\n{}", text);
         prop_assert!(!o.stderr.contains("panicked"), "panic on:\n{}\n{}", text, o.stderr);
         prop_assert!(

@@ -287,8 +287,11 @@ pub fn bytes(b: f64) -> String {
         v /= 1000.0;
         u += 1;
     }
-    if b.is_finite() {
+    if b.is_finite() && v < 1e6 {
         format!("{v:.3} {}", units[u])
+    } else if b.is_finite() {
+        // Beyond 1e6 EB a fixed-point figure is hundreds of digits (t_end = 1e300).
+        format!("{v:.3e} {}", units[u])
     } else {
         format!("{b}")
     }

@@ -16,6 +16,16 @@
 //! C = ln 10¹⁷ whenever |y_i| > R_i = √(C Σ_ii) on some axis (the extent of the ellipsoid
 //! yᵀΣ⁻¹y ≤ C along axis i), so all n with |y_i + n_i L_i| ≤ R_i on every axis are summed and
 //! every image left out is below 1e-17 A. The cost is Π_i (2R_i/L_i + 1) exponentials.
+//!
+//! **Late times.** R_i grows as √(κt): t_end = 1e4 at κ = 1 would be ~10¹⁰ images per particle
+//! in 3D, and κt = 1e300 (legal in a scene) ~10¹⁵⁰. Poisson summation gives the same periodic
+//! sum over the reciprocal lattice, k_i = m_i/L_i:
+//! Σ_n e^{−(y+nL)ᵀΣ⁻¹(y+nL)} = π^{ν/2} (det Σ)^{1/2}/V · Σ_k e^{−π² kᵀΣk} cos(2π k·y),
+//! whose terms are below e^{−C} outside |k_i| ≤ √(C (Σ⁻¹)_ii)/π. That box shrinks as κt grows
+//! ((Σ⁻¹)_ii = (1 − b̂_i²)/σ² + b̂_i²/(σ² + 4κt|b|²)), so whichever of the two boxes holds
+//! fewer points is summed: the cost stays bounded for every t.
+
+use std::f64::consts::PI;
 
 /// ln(10¹⁷): images whose Gaussian exponent exceeds this are below 1e-17 of A.
 pub const LN_CUTOFF: f64 = 39.143_946_580_898_08;
@@ -75,6 +85,51 @@ pub fn exact(
         p2 / s2 + xi * xi / s_par
     };
 
+    // Σ⁻¹ = P/σ² + b̂b̂ᵀ/s_par: its diagonal bounds the reciprocal box (module doc). The
+    // counts are f64: at huge κt or tiny σ the saturated i64 bounds would overflow.
+    let mut waves = [0.0; 3];
+    let (mut image_count, mut wave_count) = (1.0, 1.0);
+    for i in 0..dim {
+        let inv_ii = (1.0 - bhat[i] * bhat[i]) / s2 + bhat[i] * bhat[i] / s_par;
+        waves[i] = wave_reach(box_len[i], inv_ii);
+        image_count *= hi[i] as f64 - lo[i] as f64 + 1.0;
+        wave_count *= 2.0 * waves[i] + 1.0;
+    }
+    if image_count <= 0.0 {
+        // No image within reach on some axis: every term is below e^{−C} (and the loops over
+        // the other axes, however long, would add nothing).
+        return t0;
+    }
+    if image_count.min(wave_count) > MAX_TERMS {
+        return f64::NAN;
+    }
+    if wave_count < image_count {
+        let waves = waves.map(|w| w as i64);
+        // kᵀΣk = σ²|k|² + 4κt (b·k)²; T − T₀ = A (πσ²)^{ν/2}/V Σ_k e^{−π² kᵀΣk} cos(2πk·y).
+        let mut volume = 1.0;
+        for i in 0..dim {
+            volume *= box_len[i];
+        }
+        let mut sum = 0.0;
+        for m0 in -waves[0]..=waves[0] {
+            for m1 in -waves[1]..=waves[1] {
+                for m2 in -waves[2]..=waves[2] {
+                    let m = [m0 as f64, m1 as f64, m2 as f64];
+                    let (mut k2, mut bk, mut phase) = (0.0, 0.0, 0.0);
+                    for i in 0..dim {
+                        let k = m[i] / box_len[i];
+                        k2 += k * k;
+                        bk += b[i] * k;
+                        phase += k * d[i];
+                    }
+                    let q = s2 * k2 + spread * bk * bk;
+                    sum += (-PI * PI * q).exp() * (2.0 * PI * phase).cos();
+                }
+            }
+        }
+        return t0 + amplitude * (PI * s2).powf(0.5 * dim as f64) / volume * sum;
+    }
+
     let mut sum = 0.0;
     for n0 in lo[0]..=hi[0] {
         for n1 in lo[1]..=hi[1] {
@@ -90,6 +145,18 @@ pub fn exact(
     }
     t0 + amplitude * peak * sum
 }
+
+/// The reciprocal box's half-width M on an axis of length `len`: |m/len| ≤ √(C inv_ii)/π, where
+/// inv_ii is that axis's diagonal entry of Σ⁻¹ (module doc).
+fn wave_reach(len: f64, inv_ii: f64) -> f64 {
+    (len * (LN_CUTOFF * inv_ii).sqrt() / PI).floor()
+}
+
+/// Beyond this many terms per point (images or waves, whichever is fewer) the exact pulse is
+/// not evaluated and is NaN: only a σ far below the particle spacing with a late time gets
+/// there (σ = 0.2 in a box of 2 needs at most 39³ waves in 3D), and a hang in the exact
+/// solution would stall `check` and every snapshot.
+pub const MAX_TERMS: f64 = 1e7;
 
 /// The images n with |d + n L| ≤ `reach` on one axis, as the range lo..=hi.
 fn images_within(d: f64, reach: f64, len: f64) -> (i64, i64) {
@@ -121,13 +188,32 @@ pub fn exact_isotropic(
     let mut product = 1.0;
     for i in 0..dim.min(3) {
         let d = x[i] - (box_lo[i] + 0.5 * box_len[i]);
-        let (lo, hi) = images_within(d, reach, box_len[i]);
-        let images: f64 = (lo..=hi)
-            .map(|n| {
-                let y = d + n as f64 * box_len[i];
-                (-y * y / s).exp()
-            })
-            .sum();
+        let len = box_len[i];
+        let (lo, hi) = images_within(d, reach, len);
+        let waves = wave_reach(len, 1.0 / s);
+        let (image_count, wave_count) = (hi as f64 - lo as f64 + 1.0, 2.0 * waves + 1.0);
+        if image_count.min(wave_count) > MAX_TERMS {
+            return f64::NAN;
+        }
+        let images: f64 = if wave_count < image_count {
+            let waves = waves as i64;
+            // Poisson: Σ_n e^{−(d+nL)²/S} = √(πS)/L Σ_m e^{−π²m²S/L²} cos(2πmd/L) (module doc).
+            (-waves..=waves)
+                .map(|m| {
+                    let k = m as f64 / len;
+                    (-PI * PI * k * k * s).exp() * (2.0 * PI * k * d).cos()
+                })
+                .sum::<f64>()
+                * (PI * s).sqrt()
+                / len
+        } else {
+            (lo..=hi)
+                .map(|n| {
+                    let y = d + n as f64 * len;
+                    (-y * y / s).exp()
+                })
+                .sum()
+        };
         product *= (s2 / s).sqrt() * images;
     }
     t0 + amplitude * product
@@ -169,6 +255,119 @@ mod tests {
                 kappa * lap
             );
         }
+    }
+
+    /// The image sum of the module doc by brute force over |n_i| ≤ 20 (every image the tests'
+    /// parameters leave out is below e^{−(2·20 − 1)²/(σ² + 4κt)} ≈ e^{−124} at 4κt ≤ 12).
+    fn brute_force(x: [f64; 3], t: f64, sigma: f64, kappa: f64, b: [f64; 3], dim: usize) -> f64 {
+        let (t0, amp) = (1.0, 0.5);
+        let s2 = sigma * sigma;
+        let spread = 4.0 * kappa * t;
+        let b2: f64 = b[..dim].iter().map(|v| v * v).sum();
+        let s_par = s2 + spread * b2;
+        let range = |i: usize| if i < dim { -20..=20 } else { 0..=0 };
+        let mut sum = 0.0;
+        for n0 in range(0) {
+            for n1 in range(1) {
+                for n2 in range(2) {
+                    let n = [n0, n1, n2];
+                    let mut y = [0.0; 3];
+                    for i in 0..dim {
+                        y[i] = x[i] - (LO[i] + 0.5 * LEN[i]) + n[i] as f64 * LEN[i];
+                    }
+                    // yᵀΣ⁻¹y with Σ⁻¹ = I/σ² − spread b bᵀ/(σ² s_par) (Sherman–Morrison).
+                    let by: f64 = (0..dim).map(|i| b[i] * y[i]).sum();
+                    let yy: f64 = y.iter().map(|v| v * v).sum();
+                    sum += (-(yy / s2 - spread * by * by / (s2 * s_par))).exp();
+                }
+            }
+        }
+        t0 + amp * (s2 / s_par).sqrt() * sum
+    }
+
+    #[test]
+    fn image_and_reciprocal_sums_agree_and_late_times_finish() {
+        // The code sums whichever of the image and reciprocal boxes is smaller. σ = 0.1 at
+        // κt ≤ 0.3 takes the images; σ = 0.5 at κt = 3 takes the waves everywhere below
+        // (1D: 3 waves against 22 images, 2D at 30°: 117 against 209, b = ŷ: 45 against 88),
+        // and κt = 0.5, 1 sit on either side per case. Every case must be the brute-force image
+        // sum to its round-off (≤ 41³ terms of ≤ 1, relative 1e-12). A wrong Poisson
+        // prefactor, phase or Σ would be off by O(1e-3) or more.
+        let b30 = [0.75f64.sqrt(), 0.5, 0.0];
+        let directions = [
+            (b30, 2),
+            ([0.6, 0.0, 0.8], 3),
+            ([1.0, 0.0, 0.0], 1),
+            ([0.0, 1.0, 0.0], 2),
+            ([0.0, 0.0, 1.0], 3),
+            ([0.0; 3], 2),
+        ];
+        let cases = [
+            (0.1, 0.01),
+            (0.1, 0.5),
+            (0.1, 30.0),
+            (0.5, 50.0),
+            (0.5, 100.0),
+            (0.5, 300.0),
+        ];
+        for &(sigma, t) in &cases {
+            for &x in &[[0.05, -0.3, 0.2], [0.9, 0.95, -0.7], [-0.4, 0.1, 0.0]] {
+                for &(b, dim) in &directions {
+                    let got = exact(x, t, 1.0, 0.5, sigma, 0.01, b, LO, LEN, dim);
+                    let want = brute_force(x, t, sigma, 0.01, b, dim);
+                    assert!(
+                        (got - want).abs() < 1e-12,
+                        "σ {sigma} t {t} b {b:?} {dim}D: {got} vs {want}"
+                    );
+                }
+                let iso = exact_isotropic(x, t, 1.0, 0.5, sigma, 0.01, LO, LEN, 3);
+                let want = brute_isotropic(x, t, sigma, 0.01);
+                assert!(
+                    (iso - want).abs() < 1e-12,
+                    "isotropic σ {sigma} t {t}: {iso} vs {want}"
+                );
+            }
+        }
+        // κt = 1e300: the images would be ~10¹⁵⁰ per axis. Every wave but k ⊥ b has died. For
+        // the isotropic pulse that leaves the mean T₀ + A(πσ²)^{3/2}/V. For b at 30° in the
+        // x-y plane (tan 30° irrational: no k in that plane is ⊥ b but 0) the waves along z
+        // survive: uniform in x-y, the unspread Gaussian in z, T₀ + A πσ²/(L_x L_y) Σ_n
+        // e^{−(z + nL)²/σ²} (Poisson back). Both to round-off of a few terms near 1.
+        let x = [0.3, 0.1, -0.2];
+        let mean3 = 1.0 + 0.5 * (PI * 0.01f64).powf(1.5) / (LEN[0] * LEN[1] * LEN[2]);
+        let late = exact_isotropic(x, 1e300, 1.0, 0.5, 0.1, 1.0, LO, LEN, 3);
+        assert!((late - mean3).abs() < 1e-15, "{late} vs {mean3}");
+        let z_images: f64 = (-3..=3)
+            .map(|n| (-(x[2] + n as f64 * LEN[2]).powi(2) / 0.01).exp())
+            .sum();
+        let sheet = 1.0 + 0.5 * PI * 0.01 / (LEN[0] * LEN[1]) * z_images;
+        let late = exact(x, 1e300, 1.0, 0.5, 0.1, 1.0, b30, LO, LEN, 3);
+        assert!((late - sheet).abs() < 1e-15, "{late} vs {sheet}");
+        // σ = 1e-300 (σ² underflows to 0: a pulse without heat) gives T₀ without summing
+        // ~10³⁰⁰ waves, and a σ whose waves and images both pass MAX_TERMS is NaN, not a hang.
+        assert_eq!(
+            exact_isotropic(x, 1.0, 1.0, 0.5, 1e-300, 0.01, LO, LEN, 3),
+            1.0
+        );
+        assert_eq!(exact(x, 1.0, 1.0, 0.5, 1e-300, 0.01, b30, LO, LEN, 3), 1.0);
+        // At z = 0.2 from the centre no z-image of a σ = 1e-4 sheet is within reach: T₀.
+        assert_eq!(exact(x, 1e300, 1.0, 0.5, 1e-4, 1.0, b30, LO, LEN, 3), 1.0);
+        assert!(exact([0.3, 0.1, 0.0], 1e300, 1.0, 0.5, 1e-4, 1.0, b30, LO, LEN, 3).is_nan());
+    }
+
+    /// The isotropic pulse by brute force: the product over axes of the 1D image sums.
+    fn brute_isotropic(x: [f64; 3], t: f64, sigma: f64, kappa: f64) -> f64 {
+        let s2 = sigma * sigma;
+        let s = s2 + 4.0 * kappa * t;
+        let mut product = 1.0;
+        for i in 0..3 {
+            let d = x[i] - (LO[i] + 0.5 * LEN[i]);
+            let images: f64 = (-20..=20)
+                .map(|n| (-(d + n as f64 * LEN[i]).powi(2) / s).exp())
+                .sum();
+            product *= (s2 / s).sqrt() * images;
+        }
+        1.0 + 0.5 * product
     }
 
     const EPS: f64 = f64::EPSILON;

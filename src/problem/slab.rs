@@ -77,8 +77,13 @@ pub fn initial(x: f64) -> f64 {
 /// w = √(4 κ t cos²θ).
 ///
 /// x may lie outside [−1, 1): it is wrapped first. w = 0 (t = 0, κ = 0 or θ = 90°, with
-/// |cos θ| < [`COS_ZERO`] counted as 0) returns [`initial`]. Needs t ≥ 0, κ ≥ 0. The number of
-/// image pairs summed is about 14 w + 2 (erfc underflows beyond 27).
+/// |cos θ| < [`COS_ZERO`] counted as 0) returns [`initial`]. Needs t ≥ 0, κ ≥ 0.
+///
+/// The image sum needs about 14 w + 2 pairs (erfc underflows beyond 27), so a huge w
+/// (κ = 1e308, or t_end = 1e300, both legal in a scene) would never finish it. Beyond
+/// [`FOURIER_FROM`] the same function is summed as its Fourier series instead,
+/// T = 11 + Σ_{k odd} 4/(kπ) sin(kπx) e^{−(kπw)²/4} (mode k decays as e^{−D k²π² t} and
+/// D t = w²/4), whose terms fall faster the larger w is: at most three are needed.
 pub fn exact(x: f64, t: f64, kappa: f64, theta_rad: f64) -> f64 {
     let c = theta_rad.cos();
     let cos2 = if c.abs() < COS_ZERO { 0.0 } else { c * c };
@@ -87,18 +92,48 @@ pub fn exact(x: f64, t: f64, kappa: f64, theta_rad: f64) -> f64 {
         return initial(x);
     }
     let xw = wrap_lower(x);
+    if w > FOURIER_FROM {
+        fourier_sum(xw, w)
+    } else {
+        image_sum(xw, w)
+    }
+}
+
+/// Above this w the Fourier series is summed, below it the image sum: at w = 1 the images
+/// need 16 pairs and the series 3 terms (the 5th mode's e^{−(5π/2)²} ≈ 2e-27 is dropped).
+pub const FOURIER_FROM: f64 = 1.0;
+
+/// The image sum of [`exact`] for 0 < w ≤ [`FOURIER_FROM`], x wrapped into [−1, 1). The pair
+/// count is bounded (a NaN w must end too); 40 pairs is more than twice what w = 1 needs.
+fn image_sum(xw: f64, w: f64) -> f64 {
     let image = |n: f64| erf_diff((xw - 2.0 * n) / w, (xw - 1.0 - 2.0 * n) / w);
     let mut sum = image(0.0);
-    let mut m = 1.0;
-    loop {
+    for m in 1..=40 {
+        let m = f64::from(m);
         let pair = image(m) + image(-m);
         sum += pair;
         if pair.abs() < IMAGE_CUTOFF {
             break;
         }
-        m += 1.0;
     }
     T_COLD + sum
+}
+
+/// The Fourier series of [`exact`] for w > [`FOURIER_FROM`]: odd modes k until the next
+/// mode's amplitude 4/(kπ) e^{−(kπw)²/4} is below [`IMAGE_CUTOFF`].
+fn fourier_sum(xw: f64, w: f64) -> f64 {
+    use std::f64::consts::PI;
+    let mean = 0.5 * (T_COLD + T_HOT);
+    let mut sum = 0.0;
+    for k in (1..=15).step_by(2) {
+        let kpi = f64::from(k) * PI;
+        let amplitude = 4.0 / kpi * (-(kpi * w).powi(2) / 4.0).exp();
+        if amplitude < IMAGE_CUTOFF {
+            break;
+        }
+        sum += amplitude * (kpi * xw).sin();
+    }
+    mean + sum
 }
 
 /// AthenaPK's three-term form 11 + erf(x/w) − erf((x−1)/w) − erf((x+1)/w) (not periodic;
@@ -256,6 +291,32 @@ mod tests {
             let v = exact(x, t, 0.01, 0.0);
             assert!((v - 11.0).abs() < 1e-12, "{v}");
         }
+    }
+
+    #[test]
+    fn image_sum_and_fourier_series_agree_where_they_meet() {
+        // Both sums are the same function; around the switch w = 1 both converge to below
+        // 1e-17 per dropped term, so they differ by their round-off only: a dozen terms each
+        // good to a few ulps of 12, tolerance 1e-13. A wrong exponent (kπw/2 for (kπw)²/4) or
+        // a wrong amplitude would differ by ≥ 1e-3 here.
+        for &w in &[0.6, 0.8, 1.0, 1.2, 1.6] {
+            for i in 0..40 {
+                let x = -1.0 + 0.05 * i as f64 + 0.011;
+                let (a, b) = (image_sum(x, w), fourier_sum(x, w));
+                assert!((a - b).abs() < 1e-13, "w {w} x {x}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn huge_and_non_finite_w_finish() {
+        // κ = 1e308 or t = 1e300 are legal in a scene: w = 1e154 or ∞ is the late-time mean
+        // 11 to the bit (every mode's e^{−(kπw)²/4} is 0). A NaN w must return, not loop.
+        for &(t, kappa) in &[(10.0, 1e308), (1e300, 0.01), (1e300, 1e300)] {
+            assert_eq!(exact(0.3, t, kappa, 0.0), 11.0);
+        }
+        assert!(image_sum(0.3, f64::NAN).is_nan());
+        assert!(exact(0.3, 1.0, f64::NAN, 0.0).is_nan());
     }
 
     #[test]

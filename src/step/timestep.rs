@@ -131,6 +131,19 @@ pub fn estimate(sys: &mut Diffusion, t_frozen: &[f64], iterations: usize) -> Res
         }
     };
     sys.conductivity = saved;
+    // An overflowing rate (κ = 1e308 is a legal f64) would give dt = 2/ρ = ∞ or NaN and a run
+    // that fails only at its first step: said here, before anything runs.
+    if !(result.radius.is_finite()
+        && result.lambda_min.is_finite()
+        && result.lambda_max.is_finite())
+    {
+        return Err(crate::error::Error::Operator(format!(
+            "the rate's spectrum estimate is not finite (λ ∈ [{}, {}]): the rate overflows f64 \
+             at this conductivity and spacing (K/h² must stay well below 1e308); rescale K, \
+             the box or the time unit",
+            result.lambda_min, result.lambda_max
+        )));
+    }
     Ok(result)
 }
 

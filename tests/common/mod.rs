@@ -102,7 +102,8 @@ pub fn try_run(
 
 /// proptest's configuration for these tests: failing cases are kept beside the test file
 /// (`tests/NAME.regressions`, replayed first on the next run), with `cases` cases (`None`:
-/// proptest's default, which `PROPTEST_CASES` sets).
+/// proptest's default, which `PROPTEST_CASES` sets). `SPHDIFF_SOAK_CASES=N` overrides both, for
+/// a long local soak of a test whose CI count is fixed (each run draws a new seed).
 pub fn proptest_config(cases: Option<u32>) -> proptest::test_runner::Config {
     use proptest::test_runner::{Config, FileFailurePersistence};
     let mut c = Config {
@@ -110,6 +111,12 @@ pub fn proptest_config(cases: Option<u32>) -> proptest::test_runner::Config {
         ..Config::default()
     };
     if let Some(n) = cases {
+        c.cases = n;
+    }
+    if let Some(n) = std::env::var("SPHDIFF_SOAK_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
         c.cases = n;
     }
     c

@@ -139,6 +139,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     // is the run's to the bit; its line is printed after the steps.
     let (cache_bytes, cache_line) = cache_cost(&mut sys, &t, &cache);
     let iterations = sph_diffusion::plan::spectrum_iterations(&sc, sys.op);
+    let mut refused = None;
     let plan = match sph_diffusion::step::timestep::estimate(&mut sys, &t, iterations) {
         Ok(s) => {
             // The run's own steps at this spectrum, the first snapshot `every` away.
@@ -214,7 +215,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             Some(plan)
         }
         Err(e) => {
-            out!("spectrum     could not be estimated: {e}");
+            // The run would refuse this scene with the same error: the report goes on (the
+            // cache, memory and output lines still say something), and check exits 2.
+            out!("spectrum     could not be estimated (the run refuses the scene)");
+            refused = Some(e);
             None
         }
     };
@@ -247,6 +251,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         per_particle * n as f64 / 1048576.0,
         start.elapsed().as_secs_f64()
     );
+    if let Some(e) = refused {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     ExitCode::SUCCESS
 }
 
