@@ -456,10 +456,11 @@ fn check_of_a_huge_rkl2_super_step_finishes() {
     assert!(o.code == Some(0) || o.code == Some(2), "{o:?}");
 }
 
-/// Found by the mutation test below on CI: κ_∥ = 1e308 made the slab's exact solution sum
-/// about 14 w ≈ 1e155 image pairs (a hang), and t_end = 1e300 did the same through w. The
-/// exact solution now switches to its Fourier series at large w, and an overflowing rate
-/// (κ/h² beyond f64) is refused by `check` with exit 2 instead of a dt of ∞.
+/// Found by the mutation test below on CI: with κ_∥ = 1e308 the slab's exact solution at
+/// t = 0 formed w = √(4κ·t·cos²θ) = √(∞·0) = NaN, and its image loop never ended on a NaN.
+/// The exact solution now returns the step at t = 0 before forming w, its image loop is
+/// bounded, and an overflowing rate (κ/h² beyond f64) is refused by `check` with exit 2
+/// instead of a dt of ∞.
 #[test]
 fn check_of_extreme_slab_conductivity_and_time_finishes() {
     let dir = TempDir::new("slab-extreme");
@@ -487,17 +488,24 @@ fn check_of_extreme_slab_conductivity_and_time_finishes() {
         Duration::from_secs(30),
     );
     assert!(!o.timed_out, "check did not finish in 30 s");
-    // 4e299 snapshots do not fit any disk: a clear refusal, its size in a short figure.
+    // 4e299 snapshots do not fit any disk: a clear refusal, its sizes in short figures (it
+    // printed a 290-digit one).
     let err = assert_bad_input("t_end = 1e300", &o);
-    assert!(err.contains("snapshots") && err.len() < 400, "{err}");
+    let longest_number = err
+        .split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(err.contains("snapshots") && longest_number < 20, "{err}");
 }
 
 // ---------------------------------------------------------------------------------------
 // 8. Mutated scenes never crash or hang `check`
 // ---------------------------------------------------------------------------------------
 
-/// Fixtures that `check` handles in well under a second (1D and small 2D): every problem's
-/// exact solution, the models and each stepper (a hang in one exact solution was found here).
+/// Fixtures that `check` handles in well under a second (1D and 2D up to the 16 384 particles
+/// of ring_n128_implicit, 0.1 s): every problem's exact solution, the models and each stepper
+/// (hangs in two exact solutions were found here).
 const MUTATED_FIXTURES: [&str; 17] = [
     "sine_1d",
     "slab_1d",
@@ -584,7 +592,7 @@ proptest! {
     #![proptest_config(common::proptest_config(Some(32)))]
 
     /// `check` on a damaged scene either accepts it (exit 0) or refuses it with exit 2 and
-    /// one `error:` line; it never panics (exit 101) and never hangs (60 s).
+    /// one `error:` line; it never panics (exit 101) and never hangs (20 s).
     #[test]
     fn mutated_scenes_never_crash_check(
         which in 0..MUTATED_FIXTURES.len(),

@@ -599,5 +599,6 @@ mod tests {
         assert_eq!(bytes(999.0), "999.000 B");
         assert_eq!(bytes(1.5e9), "1.500 GB");
         assert_eq!(bytes(2.4e16), "24.000 PB");
+        assert_eq!(bytes(1.48e305), "1.480e287 EB");
     }
 }

@@ -24,7 +24,8 @@ use std::f64::consts::PI;
 /// s = 2(ν+2) η t + B.
 fn s_of(t: f64, eta: f64, b: f64, dim: usize) -> f64 {
     let nu = dim as f64;
-    2.0 * (nu + 2.0) * eta * t + b
+    // η·t first: at t = 0 that is 0 for any finite η (2(ν+2)·1e308 would be ∞, and ∞·0 NaN).
+    2.0 * (nu + 2.0) * (eta * t) + b
 }
 
 /// Barenblatt profile T = max(0, A s^{−ν/(ν+2)} − r²/s), s = 2(ν+2)ηt + B.

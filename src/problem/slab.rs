@@ -79,18 +79,19 @@ pub fn initial(x: f64) -> f64 {
 /// x may lie outside [−1, 1): it is wrapped first. w = 0 (t = 0, κ = 0 or θ = 90°, with
 /// |cos θ| < [`COS_ZERO`] counted as 0) returns [`initial`]. Needs t ≥ 0, κ ≥ 0.
 ///
-/// The image sum needs about 14 w + 2 pairs (erfc underflows beyond 27), so a huge w
-/// (κ = 1e308, or t_end = 1e300, both legal in a scene) would never finish it. Beyond
-/// [`FOURIER_FROM`] the same function is summed as its Fourier series instead,
+/// The image sum needs about 3 w + 1 pairs (a pair is below 1e-17 once (2m − 1)/w > 5.9), so
+/// a huge w (κt = 1e307 is legal in a scene) would take forever. Beyond [`FOURIER_FROM`] the
+/// same function is summed as its Fourier series instead,
 /// T = 11 + Σ_{k odd} 4/(kπ) sin(kπx) e^{−(kπw)²/4} (mode k decays as e^{−D k²π² t} and
-/// D t = w²/4), whose terms fall faster the larger w is: at most three are needed.
+/// D t = w²/4), whose terms fall faster the larger w is: at most two are needed.
 pub fn exact(x: f64, t: f64, kappa: f64, theta_rad: f64) -> f64 {
     let c = theta_rad.cos();
     let cos2 = if c.abs() < COS_ZERO { 0.0 } else { c * c };
-    let w = (4.0 * kappa * t * cos2).sqrt();
-    if w == 0.0 {
+    // Before w: 4κ at κ = 1e308 is ∞, and ∞·0 would make the t = 0 field NaN.
+    if t == 0.0 || kappa == 0.0 || cos2 == 0.0 {
         return initial(x);
     }
+    let w = (4.0 * (kappa * t) * cos2).sqrt();
     let xw = wrap_lower(x);
     if w > FOURIER_FROM {
         fourier_sum(xw, w)
@@ -100,11 +101,12 @@ pub fn exact(x: f64, t: f64, kappa: f64, theta_rad: f64) -> f64 {
 }
 
 /// Above this w the Fourier series is summed, below it the image sum: at w = 1 the images
-/// need 16 pairs and the series 3 terms (the 5th mode's e^{−(5π/2)²} ≈ 2e-27 is dropped).
+/// need 4 pairs and the series 2 terms (the 5th mode's e^{−(5π/2)²} ≈ 2e-27 is dropped).
 pub const FOURIER_FROM: f64 = 1.0;
 
 /// The image sum of [`exact`] for 0 < w ≤ [`FOURIER_FROM`], x wrapped into [−1, 1). The pair
-/// count is bounded (a NaN w must end too); 40 pairs is more than twice what w = 1 needs.
+/// count is bounded, so a NaN w ends too (an unbounded loop on a NaN w was the hang that CI
+/// found); 40 pairs is ten times what w = 1 needs.
 fn image_sum(xw: f64, w: f64) -> f64 {
     let image = |n: f64| erf_diff((xw - 2.0 * n) / w, (xw - 1.0 - 2.0 * n) / w);
     let mut sum = image(0.0);
@@ -314,6 +316,12 @@ mod tests {
         // 11 to the bit (every mode's e^{−(kπw)²/4} is 0). A NaN w must return, not loop.
         for &(t, kappa) in &[(10.0, 1e308), (1e300, 0.01), (1e300, 1e300)] {
             assert_eq!(exact(0.3, t, kappa, 0.0), 11.0);
+        }
+        // The case CI hit: `check` evaluates the field at t = 0 with κ = 1e308, where
+        // 4κ·t·cos²θ was ∞·0 = NaN and the old unbounded image loop never ended.
+        for &x in &[-0.7, 0.3, 1.0] {
+            assert_eq!(exact(x, 0.0, 1e308, 0.0), initial(x));
+            assert_eq!(exact(x, 10.0, 1e308, FRAC_PI_2), initial(x));
         }
         assert!(image_sum(0.3, f64::NAN).is_nan());
         assert!(exact(0.3, 1.0, f64::NAN, 0.0).is_nan());

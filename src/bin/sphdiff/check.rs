@@ -252,7 +252,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         start.elapsed().as_secs_f64()
     );
     if let Some(e) = refused {
-        eprintln!("error: {e}");
+        eprintln!("error: {}", e.to_string().replace('\n', " "));
         return ExitCode::from(2);
     }
     ExitCode::SUCCESS
