@@ -120,6 +120,11 @@ proptest! {
         let (mut mx, mut my) = (vec![0.0; x.len()], vec![0.0; y.len()]);
         h.apply(a, &x, &mut mx).unwrap();
         h.apply(a, &y, &mut my).unwrap();
+        // The cycle keeps its vectors between applications, each written before it is read:
+        // x applied again, after y and the step's own cycles, gives the same bits.
+        let mut again = vec![0.0; x.len()];
+        h.apply(a, &x, &mut again).unwrap();
+        prop_assert!(again == mx, "{op} {dim}D: a second application of x differs");
         let asymmetry = (dot(&y, &mx) - dot(&x, &my)).abs();
         let scale = norm(&y) * norm(&mx) + norm(&x) * norm(&my);
         // Near the explicit limit C dominates, no coupling is strong and the cycle is the

@@ -5,6 +5,13 @@ use super::AmgOptions;
 use crate::krylov::norm;
 use crate::{Csc, SolveError};
 
+/// The smoother's vectors kept between calls: the search direction and its product with A.
+#[derive(Debug, Default)]
+pub(super) struct SmootherScratch {
+    d: Vec<f64>,
+    ad: Vec<f64>,
+}
+
 /// A Chebyshev smoother on one level: D⁻¹ and the interval [lower, upper] of D⁻¹A it damps.
 #[derive(Clone, Debug)]
 pub(super) struct Chebyshev {
@@ -36,14 +43,24 @@ impl Chebyshev {
     /// x += q(D⁻¹A) D⁻¹ r, with r = b − A x on entry (Chebyshev's three-term recurrence):
     /// `degree` − 1 products with A, and one more to leave r = b − A x on exit when
     /// `residual` is asked for (pre-smoothing; post-smoothing does not need it).
-    pub(super) fn smooth(&self, a: &dyn Product, x: &mut [f64], r: &mut [f64], residual: bool) {
+    /// `scratch` holds the direction and its product between calls (written before read).
+    pub(super) fn smooth(
+        &self,
+        a: &dyn Product,
+        x: &mut [f64],
+        r: &mut [f64],
+        residual: bool,
+        scratch: &mut SmootherScratch,
+    ) {
         let n = x.len();
         let theta = 0.5 * (self.upper + self.lower);
         let delta = 0.5 * (self.upper - self.lower);
         let sigma = theta / delta;
         let mut rho = 1.0 / sigma;
-        let mut d: Vec<f64> = (0..n).map(|i| self.dinv[i] * r[i] / theta).collect();
-        let mut ad = vec![0.0; n];
+        let SmootherScratch { d, ad } = scratch;
+        d.clear();
+        d.extend((0..n).map(|i| self.dinv[i] * r[i] / theta));
+        ad.resize(n, 0.0);
         for k in 0..self.degree {
             for i in 0..n {
                 x[i] += d[i];
@@ -51,7 +68,7 @@ impl Chebyshev {
             if k + 1 == self.degree && !residual {
                 break;
             }
-            a.product(&d, &mut ad);
+            a.product(d, ad);
             for i in 0..n {
                 r[i] -= ad[i];
             }

@@ -38,8 +38,9 @@ mod compact;
 use crate::names::AMG_CG;
 use crate::{Cholesky, Csc, SolveError};
 use aggregation::{aggregate, prolongation, symmetrised, NearNull, Nodes, Strength};
-use chebyshev::Chebyshev;
+use chebyshev::{Chebyshev, SmootherScratch};
 use compact::{Compact, Product};
+use std::sync::Mutex;
 
 /// Settings of the hierarchy. Non-exhaustive, so a later setting is not a breaking change:
 /// start from [`AmgOptions::default`] and set the fields you need.
@@ -114,6 +115,25 @@ pub struct Amg {
     near_null_vectors: usize,
     /// The finest matrix in f32 for the cycle's products (`AmgOptions::single_precision`).
     compact: Option<Compact>,
+    /// The cycle's vectors, one set per level, kept between applications: a V-cycle at 1e6
+    /// unknowns would otherwise allocate (and the kernel zero) about six vectors of 8 MB each
+    /// on the finest level alone, every CG iteration. Behind a mutex so that `apply` keeps
+    /// `&self` (the hierarchy is shared, read-only, by the solver).
+    scratch: Mutex<Vec<LevelScratch>>,
+}
+
+/// One level's vectors of the V-cycle (see [`Amg::apply`]), sized on first use.
+#[derive(Debug, Default)]
+struct LevelScratch {
+    /// The residual on this level.
+    r: Vec<f64>,
+    /// The restricted residual and the coarse correction (the next level's b and x).
+    rc: Vec<f64>,
+    xc: Vec<f64>,
+    /// The prolonged correction.
+    correction: Vec<f64>,
+    /// The smoother's search direction and its product with A.
+    smoother: SmootherScratch,
 }
 
 impl Amg {
@@ -225,6 +245,7 @@ impl Amg {
             } else {
                 None
             },
+            scratch: Mutex::new(Vec::new()),
         })
     }
 
@@ -290,43 +311,61 @@ impl Amg {
             Some(c) => c,
             None => a,
         };
-        self.cycle(0, finest, r, z);
+        // A poisoned lock only means a panic elsewhere mid-cycle: the vectors are scratch,
+        // overwritten before they are read, so they are still fine to use.
+        let mut scratch = self.scratch.lock().unwrap_or_else(|e| e.into_inner());
+        scratch.resize_with(self.smoothers.len(), LevelScratch::default);
+        self.cycle(0, finest, r, z, &mut scratch);
         Ok(())
     }
 
-    fn cycle(&self, level: usize, a: &dyn Product, b: &[f64], x: &mut [f64]) {
+    /// x = one V-cycle for A x = b on `level` from x = 0; `scratch[0]` is this level's vectors,
+    /// the rest the coarser levels'. Every vector is written in full before it is read, so
+    /// what an earlier application left in them never matters.
+    fn cycle(
+        &self,
+        level: usize,
+        a: &dyn Product,
+        b: &[f64],
+        x: &mut [f64],
+        scratch: &mut [LevelScratch],
+    ) {
         let smoother = &self.smoothers[level];
+        let (mine, coarser) = scratch.split_first_mut().expect("one scratch per level");
+        let r = &mut mine.r;
+        r.clear();
+        r.extend_from_slice(b);
         if level == self.prolongations.len() {
             match &self.coarsest {
                 Coarsest::Direct(c) => x.copy_from_slice(&c.solve(b)),
                 Coarsest::Smoother => {
                     x.iter_mut().for_each(|v| *v = 0.0);
-                    let mut r = b.to_vec();
-                    smoother.smooth(a, x, &mut r, false);
+                    smoother.smooth(a, x, r, false, &mut mine.smoother);
                 }
             }
             return;
         }
         // Pre-smoothing from x = 0 leaves the residual in r.
         x.iter_mut().for_each(|v| *v = 0.0);
-        let mut r = b.to_vec();
-        smoother.smooth(a, x, &mut r, true);
+        smoother.smooth(a, x, r, true, &mut mine.smoother);
         let (p, pt) = &self.prolongations[level];
-        let mut rc = vec![0.0; p.ncols()];
-        p.matvec_transpose(&r, &mut rc);
-        let mut xc = vec![0.0; p.ncols()];
-        self.cycle(level + 1, &self.coarse[level], &rc, &mut xc);
-        let mut correction = vec![0.0; p.nrows()];
-        pt.matvec_transpose(&xc, &mut correction);
-        for (xi, ci) in x.iter_mut().zip(&correction) {
+        let (rc, xc) = (&mut mine.rc, &mut mine.xc);
+        rc.resize(p.ncols(), 0.0);
+        xc.resize(p.ncols(), 0.0);
+        p.matvec_transpose(r, rc);
+        self.cycle(level + 1, &self.coarse[level], rc, xc, coarser);
+        let correction = &mut mine.correction;
+        correction.resize(p.nrows(), 0.0);
+        pt.matvec_transpose(xc, correction);
+        for (xi, ci) in x.iter_mut().zip(correction.iter()) {
             *xi += ci;
         }
         // Post-smoothing: the same polynomial, from the residual of the corrected x.
-        a.product(x, &mut r);
+        a.product(x, r);
         for (ri, bi) in r.iter_mut().zip(b) {
             *ri = bi - *ri;
         }
-        smoother.smooth(a, x, &mut r, false);
+        smoother.smooth(a, x, r, false, &mut mine.smoother);
     }
 }
 
