@@ -465,32 +465,27 @@ fn check_of_a_huge_rkl2_super_step_finishes() {
 fn check_of_extreme_slab_conductivity_and_time_finishes() {
     let dir = TempDir::new("slab-extreme");
     let base = fixture_text("slab_1d");
-    let huge_k = set_line(
-        &base,
+    // `check` of slab_1d with one line replaced: it must finish, and refuse the scene.
+    let refusal = |file: &str, section: &str, key: &str, line: &str| -> String {
+        let scene = dir.write(file, &set_line(&base, section, key, line));
+        let o = sphdiff_timeout(
+            dir.path(),
+            &["check", utf8(&scene)],
+            Duration::from_secs(30),
+        );
+        assert!(!o.timed_out, "check of {line} did not finish in 30 s");
+        assert_bad_input(line, &o).to_string()
+    };
+    let err = refusal(
+        "huge_k.toml",
         "conductivity",
         "kappa_parallel",
         "kappa_parallel = 1e308",
     );
-    let scene = dir.write("huge_k.toml", &huge_k);
-    let o = sphdiff_timeout(
-        dir.path(),
-        &["check", utf8(&scene)],
-        Duration::from_secs(30),
-    );
-    assert!(!o.timed_out, "check did not finish in 30 s");
-    let err = assert_bad_input("κ = 1e308", &o);
     assert!(err.contains("not finite"), "{err}");
-    let long = set_line(&base, "time", "t_end", "t_end = 1e300");
-    let scene = dir.write("long.toml", &long);
-    let o = sphdiff_timeout(
-        dir.path(),
-        &["check", utf8(&scene)],
-        Duration::from_secs(30),
-    );
-    assert!(!o.timed_out, "check did not finish in 30 s");
     // 4e299 snapshots do not fit any disk: a clear refusal, its sizes in short figures (it
     // printed a 290-digit one).
-    let err = assert_bad_input("t_end = 1e300", &o);
+    let err = refusal("long.toml", "time", "t_end", "t_end = 1e300");
     let longest_number = err
         .split(|c: char| !c.is_ascii_digit())
         .map(str::len)

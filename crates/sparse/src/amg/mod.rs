@@ -332,17 +332,17 @@ impl Amg {
     ) {
         let smoother = &self.smoothers[level];
         let (mine, coarser) = scratch.split_first_mut().expect("one scratch per level");
+        if let (true, Coarsest::Direct(c)) = (level == self.prolongations.len(), &self.coarsest) {
+            x.copy_from_slice(&c.solve(b));
+            return;
+        }
         let r = &mut mine.r;
         r.clear();
         r.extend_from_slice(b);
         if level == self.prolongations.len() {
-            match &self.coarsest {
-                Coarsest::Direct(c) => x.copy_from_slice(&c.solve(b)),
-                Coarsest::Smoother => {
-                    x.iter_mut().for_each(|v| *v = 0.0);
-                    smoother.smooth(a, x, r, false, &mut mine.smoother);
-                }
-            }
+            // The coarsest level, not solved directly: the smoother from x = 0.
+            x.iter_mut().for_each(|v| *v = 0.0);
+            smoother.smooth(a, x, r, false, &mut mine.smoother);
             return;
         }
         // Pre-smoothing from x = 0 leaves the residual in r.
