@@ -531,7 +531,7 @@ fn the_scene_refuses_combinations_without_a_bound() {
     );
 }
 
-/// A monotone run, forward Euler and SSP-RK2, on the reference path, the fast path on the
+/// A monotone run, forward Euler, SSP-RK2 and SSPRK(4,2), on the reference path, the fast path on the
 /// fly and the fast path over the cache (the default): T stays in the initial range
 /// [10, 12] over the whole run (field_min/field_max are over every step), Σ m u is
 /// conserved, the summary reports the limiter, and the three give the same l1.
@@ -549,7 +549,7 @@ fn monotone_ring_runs_stay_in_the_initial_range_in_3d() {
 fn monotone_ring_runs(fixture: &str, n_from: &str, n_to: &str) {
     let scene = |extra: &str| ring_scene_from(fixture, n_from, n_to, extra);
     let mut l1 = Vec::new();
-    for integrator in ["euler", "rk2"] {
+    for integrator in ["euler", "rk2", "ssprk42"] {
         for (path, cache) in [("fast", "auto"), ("fast", "off"), ("reference", "off")] {
             let src = scene(&format!("cache = \"{cache}\""))
                 .replace(

@@ -48,6 +48,9 @@ fn error(op: OperatorName, stepper: &str, steps: usize) -> f64 {
         match stepper {
             "euler" => explicit::step(&mut sys, Integrator::Euler, &mut t, dt, &mut ws).unwrap(),
             "rk2" => explicit::step(&mut sys, Integrator::Rk2, &mut t, dt, &mut ws).unwrap(),
+            "ssprk42" => {
+                explicit::step(&mut sys, Integrator::SspRk42, &mut t, dt, &mut ws).unwrap()
+            }
             // Eight stages for every step size: the same scheme at every resolution.
             _ => rkl2::super_step(&mut sys, &mut t, dt, 8, &mut wr).unwrap(),
         }
@@ -62,7 +65,12 @@ fn error(op: OperatorName, stepper: &str, steps: usize) -> f64 {
 #[test]
 fn integrators_converge_at_their_order() {
     for op in [OperatorName::TwoFirstDerivatives, OperatorName::Brookshaw] {
-        for (stepper, order) in [("euler", 1.0), ("rk2", 2.0), ("rkl2", 2.0)] {
+        for (stepper, order) in [
+            ("euler", 1.0),
+            ("rk2", 2.0),
+            ("ssprk42", 2.0),
+            ("rkl2", 2.0),
+        ] {
             // Step counts keep every run stable: the mode's λ is far below the spectral
             // radius (for RKL2 with 8 stages τ may be 17.5 forward-Euler limits).
             let errs: Vec<f64> = [200, 400, 800]
@@ -167,23 +175,28 @@ fn explicit_step_is_stable_below_and_grows_above_the_limit() {
         let mut rng = sph_diffusion::particles::SplitMix64::new(9);
         let t0: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
         let est = estimate(&mut sys, &t0, 80).unwrap();
-        let limit = 2.0 / est.radius;
-        let mut peak = |factor: f64| {
-            let mut t = t0.clone();
-            let mut ws = explicit::Workspace::new(t.len());
-            for _ in 0..400 {
-                explicit::step(&mut sys, Integrator::Euler, &mut t, factor * limit, &mut ws)
-                    .unwrap();
-            }
-            t.iter().map(|x| x.abs()).fold(0.0, f64::max)
-        };
-        let (below, above) = (peak(0.95), peak(1.05));
-        println!("{op}: max |T| after 400 Euler steps at 0.95 / 1.05 of the estimated limit: {below:.3e} / {above:.3e}");
-        // Below the limit every mode's amplification is ≤ 1: the field cannot exceed its start.
-        assert!(below <= 1.0, "{op}: grew at 0.95 of the limit");
-        // Above it the top mode grows by |1 − 1.05·2|ⁿ = 1.1⁴⁰⁰ ≈ 4e16 (less the estimate's
-        // shortfall); anything above 1e3 is unmistakable growth.
-        assert!(above > 1e3, "{op}: no growth at 1.05 of the limit");
+        for integrator in [Integrator::Euler, Integrator::SspRk42] {
+            let limit = integrator.stability_interval() / est.radius;
+            let mut peak = |factor: f64| {
+                let mut t = t0.clone();
+                let mut ws = explicit::Workspace::new(t.len());
+                for _ in 0..400 {
+                    explicit::step(&mut sys, integrator, &mut t, factor * limit, &mut ws).unwrap();
+                }
+                t.iter().map(|x| x.abs()).fold(0.0, f64::max)
+            };
+            let (below, above) = (peak(0.95), peak(1.05));
+            let name = integrator.as_str();
+            println!("{op} {name}: max |T| after 400 steps at 0.95 / 1.05 of the estimated limit: {below:.3e} / {above:.3e}");
+            // Below the limit every mode's amplification is ≤ 1 (Euler: |1 + z| for
+            // z ∈ [−1.9, 0]; SSPRK(4,2): 1/4 + 3/4 (1 + z/3)⁴ ∈ [1/4, 1] for z ∈ [−5.7, 0]):
+            // the field cannot exceed its start.
+            assert!(below <= 1.0, "{op} {name}: grew at 0.95 of the limit");
+            // Above it the top mode grows by |1 − 1.05·2|ⁿ = 1.1⁴⁰⁰ ≈ 4e16 (Euler) or
+            // (1/4 + 3/4 · 1.1⁴)ⁿ = 1.35⁴⁰⁰ (SSPRK(4,2); less the estimate's shortfall):
+            // anything above 1e3 is unmistakable growth.
+            assert!(above > 1e3, "{op} {name}: no growth at 1.05 of the limit");
+        }
     }
 }
 
@@ -250,4 +263,54 @@ fn the_default_rkl2_super_step_keeps_explicit_accuracy_on_the_ring() {
         rkl2_l1 <= 1.05 * explicit_l1,
         "RKL2 {rkl2_l1:e} against explicit {explicit_l1:e}"
     );
+}
+
+/// SSPRK(4,2) in a whole run: the 30° slab fixture (2D, 2FD, κ_⊥ = 0) to t_end with the
+/// default step. Its stable step is three times RK2's (6/ρ against 2/ρ, the same spectrum
+/// estimate), so it takes a third of RK2's steps for 4/2 of the evaluations each. Its
+/// per-step time error is 9× RK2's at 3× the step (z³/18 against z³/6 at z = 3z_RK2), 3× over
+/// the run, so the two agree where the spatial error dominates: on this slab RK2's l1 moves
+/// by 2e-5 (relative) from safety 0.9 to 0.2, so 1% is far above the time error of either and
+/// far below a broken stage (a wrong weight or stage length changes the answer at first
+/// order). (Where the time error shows, as on the sine fixture's 8 steps, SSPRK(4,2)'s l1 is
+/// 5% above RK2's.)
+#[test]
+fn ssprk42_runs_take_a_third_of_rk2_steps_at_the_same_error() {
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/scenes/slab_30deg.toml"
+    ))
+    .unwrap();
+    assert!(base.contains("integrator = \"rk2\""));
+    let run = |integrator: &str| {
+        let src = base.replace(
+            "integrator = \"rk2\"",
+            &format!("integrator = \"{integrator}\""),
+        );
+        let sc = sph_diffusion::scene::parse("slab_30deg.toml", &src).unwrap();
+        common::try_run(&sc, &format!("slab_30deg_{integrator}"))
+            .unwrap()
+            .0
+    };
+    let (rk2, ssp) = (run("rk2"), run("ssprk42"));
+    assert_eq!(ssp.stepper, "explicit(ssprk42)");
+    let ratio = ssp.dt_stable.unwrap() / rk2.dt_stable.unwrap();
+    assert!((ratio - 3.0).abs() < 1e-12, "dt_stable ratio {ratio}");
+    println!(
+        "slab_30deg: rk2 {} steps, l1 {:e}; ssprk42 {} steps, l1 {:e}",
+        rk2.steps,
+        rk2.l1.unwrap(),
+        ssp.steps,
+        ssp.l1.unwrap()
+    );
+    // A third of the steps, give or take the last step cut to land on each of 4 snapshots.
+    let cut = 3 * 4;
+    assert!(
+        3 * ssp.steps <= rk2.steps + cut && rk2.steps <= 3 * ssp.steps + cut,
+        "steps: rk2 {} ssprk42 {}",
+        rk2.steps,
+        ssp.steps
+    );
+    let (a, b) = (rk2.l1.unwrap(), ssp.l1.unwrap());
+    assert!((a - b).abs() <= 0.01 * a, "l1 rk2 {a:e} ssprk42 {b:e}");
 }

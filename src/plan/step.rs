@@ -8,7 +8,8 @@ use crate::scene::{Scene, Stepper};
 /// The steps of a scene at one spectrum estimate, as the run takes them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepPlan {
-    /// The stable forward-Euler (and RK2) step 2/ρ(A); infinite when ρ(A) = 0.
+    /// The stable explicit step: 2/ρ(A) for forward Euler, RK2 and the steppers that count
+    /// against it (RKL2, implicit), 6/ρ(A) for SSPRK(4,2); infinite when ρ(A) = 0.
     pub limit: f64,
     /// The scene's safety fraction of it: the explicit step, and the step RKL2's stage count
     /// is counted against.
@@ -22,8 +23,12 @@ pub struct StepPlan {
 impl StepPlan {
     /// The plan at spectral radius `radius` with the next snapshot `to_output` away.
     pub fn new(scene: &Scene, radius: f64, to_output: f64) -> Self {
+        let interval = match scene.stepper {
+            Stepper::Explicit(i) => i.stability_interval(),
+            Stepper::Rkl2 | Stepper::Implicit { .. } => 2.0,
+        };
         let limit = if radius > 0.0 {
-            2.0 / radius
+            interval / radius
         } else {
             f64::INFINITY
         };
@@ -117,7 +122,6 @@ pub fn estimate_checks_only(scene: &Scene) -> bool {
 /// Lanczos's extreme Ritz values converge from inside the spectrum, so fewer iterations can
 /// only under-estimate ρ, by what the check's floor allows.
 pub fn spectrum_iterations(scene: &Scene, op: crate::operator::OperatorName) -> usize {
-    use crate::step::explicit::Integrator;
     let p = op.properties();
     let (Some(dt), true, true) = (
         scene.dt,
@@ -127,9 +131,9 @@ pub fn spectrum_iterations(scene: &Scene, op: crate::operator::OperatorName) -> 
         return SPECTRUM_ITERATIONS;
     };
     let stages = match scene.stepper {
-        Stepper::Explicit(Integrator::Rk2) => 2.0,
-        // Euler, and an implicit step counted as one (RKL2's estimate sets its stage count,
-        // so it does not get here).
+        Stepper::Explicit(i) => i.evaluations() as f64,
+        // An implicit step counted as one (RKL2's estimate sets its stage count, so it does
+        // not get here).
         _ => 1.0,
     };
     let steps = (scene.t_end / dt)

@@ -306,7 +306,7 @@ pub fn run_with_field(
                 let cure = if sys.monotone {
                     "the limiter bounds each stage to its neighbourhood's range, so this is round-off beyond 1e-12 of the field or a bug: please report it".to_string()
                 } else {
-                    format!("{what}; [operator] monotone = true (two_first_derivatives with euler or rk2) keeps it")
+                    format!("{what}; [operator] monotone = true (two_first_derivatives with euler, rk2 or ssprk42) keeps it")
                 };
                 warn(
                     format!(

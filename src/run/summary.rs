@@ -5,7 +5,6 @@ use super::stepping::Stepping;
 use crate::particles::ParticleSet;
 use crate::scene::{ConductivitySpec, ProblemSpec, Scene, Stepper};
 use crate::setup::Prepared;
-use crate::step::explicit::Integrator;
 use crate::step::timestep::paper_coefficient;
 use crate::step::Diffusion;
 use serde::Serialize;
@@ -88,7 +87,8 @@ pub struct Summary {
     pub spectral_radius: Option<f64>,
     /// Largest eigenvalue estimate (> 0: growing modes).
     pub lambda_max: Option<f64>,
-    /// The stable explicit step 2/ρ(A) (forward Euler and RK2).
+    /// The stable explicit step of the scene's integrator: 2/ρ(A) for forward Euler and RK2
+    /// (and the step RKL2 and implicit runs are counted against), 6/ρ(A) for SSPRK(4,2).
     pub dt_stable: Option<f64>,
     /// The paper's C h²/κ_max for comparison (docs/theory.md §5).
     pub dt_paper: Option<f64>,
@@ -210,8 +210,7 @@ pub(super) fn summarise(
         hfact: scene.hfact,
         path: scene.path.as_str().into(),
         stepper: match scene.stepper {
-            Stepper::Explicit(Integrator::Euler) => "explicit(euler)".to_string(),
-            Stepper::Explicit(Integrator::Rk2) => "explicit(rk2)".to_string(),
+            Stepper::Explicit(i) => format!("explicit({})", i.as_str()),
             s => s.as_str().to_string(),
         },
         steps: state.steps,

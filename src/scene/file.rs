@@ -215,7 +215,7 @@ pub struct InitialSection {
 pub struct TimeSection {
     /// explicit | rkl2 | implicit.
     pub stepper: Option<String>,
-    /// euler | rk2.
+    /// euler | rk2 | ssprk42.
     pub integrator: Option<String>,
     /// End time.
     pub t_end: Option<f64>,

@@ -470,8 +470,8 @@ fn monotone(
         }
         match stepper {
             Stepper::Explicit(_) => {}
-            Stepper::Rkl2 => return refuse("needs the explicit stepper (euler or rk2): RKL2's stages are not convex combinations of forward-Euler steps, so no per-stage limit bounds them".into()),
-            Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler or rk2): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages".into()),
+            Stepper::Rkl2 => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): RKL2's stages are not convex combinations of forward-Euler steps, so no per-stage limit bounds them".into()),
+            Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages".into()),
         }
     }
     Ok((monotone, limiter_passes))

@@ -7,7 +7,6 @@ use super::presets::Preset;
 use super::{ConductivitySpec, ProblemSpec, Scene, Stepper};
 use crate::conductivity::Mean;
 use crate::physics::{Model, StoppingTime};
-use crate::step::explicit::Integrator;
 use std::fmt::Write as _;
 
 /// The smallest scene file for `problem` in `dim` dimensions: what the template's defaults
@@ -55,7 +54,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          [operator]\n\
          name = \"{}\"  # brookshaw | espanol_revenga | direct_second_derivative | two_first_derivatives\n\
          path = \"{}\"                 # fast | reference\n\
-         monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler or rk2)\n\
+         monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler, rk2 or ssprk42)\n\
          # limiter_passes = {}          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n\
          cache = \"{}\"                # auto | on | off: store the pair data the fixed particles never change (auto: where it serves the run and fits in memory)\n",
         sc.kernel,
@@ -306,8 +305,7 @@ fn sine(w: &mut String, mode: &ProblemSpec, dim: usize, forms: &str) -> std::fmt
 
 fn time(w: &mut String, sc: &Scene) {
     let (stepper, integrator) = match sc.stepper {
-        Stepper::Explicit(Integrator::Euler) => ("explicit", "euler"),
-        Stepper::Explicit(Integrator::Rk2) => ("explicit", "rk2"),
+        Stepper::Explicit(i) => ("explicit", i.as_str()),
         // A minimal file always resolves to the explicit stepper.
         _ => (sc.stepper.as_str(), "rk2"),
     };
@@ -315,7 +313,7 @@ fn time(w: &mut String, sc: &Scene) {
         w,
         "[time]\n\
          stepper = \"{stepper}\"          # explicit | rkl2 | implicit\n\
-         integrator = \"{integrator}\"            # euler | rk2 (explicit stepper)\n\
+         integrator = \"{integrator}\"            # euler | rk2 | ssprk42 (explicit stepper)\n\
          t_end = {:?}\n\
          safety = {:?}                  # fraction of the stable step\n\
          # dt = 1e-3                   # fixed step (explicit), super-step (rkl2); required for implicit\n",

@@ -145,8 +145,14 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             // The run's own steps at this spectrum, the first snapshot `every` away.
             let plan = sph_diffusion::plan::StepPlan::new(&sc, s.radius, sc.every);
             let dt_fe = plan.limit;
+            // 2/ρ for Euler and RK2 (and what RKL2 and implicit steps are counted against),
+            // 6/ρ for SSPRK(4,2).
+            let interval = match sc.stepper {
+                scene::Stepper::Explicit(i) => i.stability_interval(),
+                _ => 2.0,
+            };
             out!(
-                "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = 2/ρ = {dt_fe:.4e}",
+                "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = {interval}/ρ = {dt_fe:.4e}",
                 s.lambda_min,
                 s.lambda_max
             );
@@ -192,8 +198,12 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 }
                 _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
             };
+            let integrator = match sc.stepper {
+                scene::Stepper::Explicit(i) => format!(" (integrator {})", i.as_str()),
+                _ => String::new(),
+            };
             out!(
-                "stepper      {} to t = {}: about {steps}, {:.4e} snapshots",
+                "stepper      {} to t = {}: about {steps}, {:.4e} snapshots{integrator}",
                 sc.stepper.as_str(),
                 sc.t_end,
                 est.snapshots
@@ -228,7 +238,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         let dt = plan.map_or(1.0, |p| p.step);
         monotone_cost(&mut sys, &t, dt)
     } else {
-        out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler or rk2)");
+        out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler, rk2 or ssprk42)");
         0.0
     };
     let fields: Vec<&str> = sph_diffusion::plan::snapshot_field_names(&sc)
