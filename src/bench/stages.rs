@@ -243,9 +243,10 @@ pub(super) fn stage_rows(
 /// K = b bᵀ at 30° (κ_⊥ = 0), where it acts near the step only, and in 2D the ring at t = 50
 /// (the exact solution, K = φ̂φ̂ᵀ about the periodic box's centre, the box mapped to
 /// [−1, 1]²), where it acts over the whole annulus. The exact state is 10 to the bit outside
-/// the annulus, where a run's field never is (after a few steps no particle is exactly at 10,
-/// so every row has a flux): over the cache, where rows without flux are skipped, its ratio
-/// is a lower bound on a run's (`verification/monotonicity.md` has a run's).
+/// the annulus, where a run's field never is (after a few steps no particle is exactly at 10:
+/// at t = 50 of `ring_n128` every |T − 10| ≥ 1e-11, so every row has a flux); a seeded
+/// perturbation of 1e-10 is added so that the cached path, which skips rows without flux,
+/// does the work a run does (`verification/monotonicity.md` compares with a run's ratio).
 fn monotone_rows(
     opts: &BenchOptions,
     p: &Prepared,
@@ -266,11 +267,13 @@ fn monotone_rows(
         let domain = &p.set.domain;
         let centre = [0, 1].map(|d| domain.lo[d] + 0.5 * domain.len[d]);
         let ring_k = Conductivity::azimuthal(&p.set, 1.0, 0.0, centre)?;
+        let mut rng = crate::particles::SplitMix64::new(50);
         let ring_t: Vec<f64> = (0..n)
             .map(|a| {
                 let x = p.set.position(a);
                 let unit = |d: usize| 2.0 * (x[d] - centre[d]) / domain.len[d];
                 crate::problem::ring::exact([unit(0), unit(1), 0.0], 50.0, 0.01)
+                    + 1e-10 * rng.symmetric()
             })
             .collect();
         monotone_field_rows(opts, p, ", ring at t = 50", &ring_k, &ring_t, row, rows)?;

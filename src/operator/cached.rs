@@ -538,7 +538,7 @@ simd_versions! {
             for (j, f) in row_a.iter_mut().enumerate() {
                 *f += dot::<D>(qa, &w[D * j..]) * inv_rho;
             }
-            (*p, *r) = super::monotone::kept(ctx.c_v, dt, t, idx, a, row_a, unlimited);
+            (*p, *r) = super::monotone::kept::<4>(ctx.c_v, dt, t, idx, a, row_a, unlimited);
         }
     }
 }

@@ -50,10 +50,14 @@ use super::artificial;
 use super::two_first_derivatives::{self, DivergenceLanes};
 use super::{Context, FastForm, Form, Rates, CHUNK};
 use crate::kernel::Kernel;
-use crate::lanes::{at, gather_sum_each, PairSink};
+use crate::lanes::{gather_sum_each, PairSink};
 use crate::physics::SpecificHeat;
 use crate::simd::simd_versions;
 use rayon::prelude::*;
+pub(crate) use row::{kept, without_flux, Particle};
+use row::{pass_particle, passes_whole, Pass};
+
+mod row;
 
 /// Limiter passes at most per rate evaluation unless a scene says otherwise; each lets through
 /// a share of what the last one held back. Measured (`verification/monotonicity.md`): one pass
@@ -106,236 +110,18 @@ pub(crate) struct LimiterScratch {
     pub(crate) still: Vec<bool>,
 }
 
-/// A particle's side of the limiter.
-#[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Particle {
-    /// [u^min, u^max] of u = c_v T over the particle and its neighbours at the stage's start.
-    bounds: [f64; 2],
-    /// Rate let through so far.
-    accepted: f64,
-    /// The path's own unlimited sum (the unlimited rate bit for bit: 2FD's, plus artificial
-    /// conductivity's where there is one).
-    unlimited: f64,
-    /// Pairs of the row with a non-zero flux.
-    flowing: u32,
-    /// Some share of the row is non-zero (still to be limited): a pass over a row of zeros
-    /// lets nothing through and leaves its ratios at [1, 1], so it is skipped. Most rows
-    /// settle in the first pass, and rows in a uniform field have nothing to limit at all.
-    open: bool,
-    /// Some share of the row is still held back: the rate is what went through. Otherwise
-    /// every share went through and the rate is the unlimited sum (the same number up to its
-    /// order of addition), so a field the limiter leaves alone gets the unlimited rate exactly.
-    cut: bool,
-}
-
-/// min(1, room/flow), 1 where nothing flows: the share of a particle's inflow (or outflow)
-/// that fits inside its bound. `room` and `flow` have the same sign (or room is 0).
-#[inline(always)]
-fn ratio(room: f64, flow: f64) -> f64 {
-    if flow == 0.0 {
-        1.0
-    } else {
-        (room / flow).min(1.0)
-    }
-}
-
-/// α_ab for a's share `f` of the pair flux, from a's and b's [R^+, R^−]: min(R_a^+, R_b^−)
-/// where f > 0, min(R_a^−, R_b^+) otherwise. The choice is a bit mask, not an `if`: the sign
-/// of f varies from pair to pair, and the compiler had turned the `if` into a branch over
-/// which of b's ratios to load, whose mispredictions took a third of a limiter pass (`perf
-/// annotate`, the n = 128 ring).
-#[inline(always)]
-fn alpha(f: f64, ra: [f64; 2], rb: [f64; 2]) -> f64 {
-    let up = 0u64.wrapping_sub((f > 0.0) as u64);
-    let pick = |when_up: f64, otherwise: f64| {
-        f64::from_bits((when_up.to_bits() & up) | (otherwise.to_bits() & !up))
-    };
-    pick(ra[0], ra[1]).min(pick(rb[1], rb[0]))
-}
-
-/// [P^+, P^−] of a row of shares, and how many of them are non-zero (one pass over the row).
-#[inline(always)]
-fn flows(row: &[f64]) -> ([f64; 2], u32) {
-    let (mut inflow, mut outflow, mut flowing) = (0.0, 0.0, 0);
-    for &f in row {
-        inflow += f.max(0.0);
-        outflow += f.min(0.0);
-        flowing += (f != 0.0) as u32;
-    }
-    ([inflow, outflow], flowing)
-}
-
-/// [R^+, R^−] of a particle at u_a = `u` once `accepted` of rate went through: its room
-/// [Q^+, Q^−] = (bound − u_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
-/// where round-off in what was accepted would flip its sign) over the inflow and outflow
-/// [P^+, P^−] still held back.
-#[inline(always)]
-fn ratios(
-    dt: f64,
-    u: f64,
-    [lo, hi]: [f64; 2],
-    accepted: f64,
-    [inflow, outflow]: [f64; 2],
-) -> [f64; 2] {
-    let room_up = ((hi - u) / dt - accepted).max(0.0);
-    let room_down = ((lo - u) / dt - accepted).min(0.0);
-    [ratio(room_up, inflow), ratio(room_down, outflow)]
-}
-
-/// Particle a before the first pass, once its row of shares f_ab is kept in `row`: its state
-/// (the bounds of u = c_v T over a and its neighbours, and `unlimited`, the rate it gets if
-/// nothing is held back), and its ratios with nothing accepted.
-#[inline(always)]
-pub(crate) fn kept(
-    c_v: &SpecificHeat,
-    dt: f64,
-    t: &[f64],
-    nb: &[u32],
-    a: usize,
-    row: &[f64],
-    unlimited: f64,
-) -> (Particle, [f64; 2]) {
-    let ua = c_v.at(a) * t[a];
-    let ([inflow, outflow], flowing) = flows(row);
-    let (mut lo, mut hi) = (ua, ua);
-    // A row without flux never reads its bounds (its ratios are [1, 1] whatever they are).
-    if flowing > 0 {
-        for &b in nb {
-            let b = b as usize;
-            let ub = c_v.at(b) * at(t, b);
-            lo = lo.min(ub);
-            hi = hi.max(ub);
-        }
-    }
-    let p = Particle {
-        bounds: [lo, hi],
-        accepted: 0.0,
-        unlimited,
-        flowing,
-        open: flowing > 0,
-        cut: false,
-    };
-    (p, ratios(dt, ua, [lo, hi], 0.0, [inflow, outflow]))
-}
-
-/// What [`kept`] gives particle a when its row of shares is all zero because Q is zero at a
-/// and at every neighbour (a uniform neighbourhood, like the ring's field outside the
-/// annulus), without the row: never limited, and a rate of +0 (what the cached unlimited sum
-/// of such a row gives: its sums start at +0, and +0 + −0 = +0).
-#[inline(always)]
-pub(crate) fn without_flux(c_v: &SpecificHeat, t: &[f64], a: usize) -> (Particle, [f64; 2]) {
-    let ua = c_v.at(a) * t[a];
-    let p = Particle {
-        bounds: [ua, ua],
-        accepted: 0.0,
-        unlimited: 0.0,
-        flowing: 0,
-        open: false,
-        cut: false,
-    };
-    (p, [1.0; 2])
-}
-
-/// What one pass did over some rows.
-#[derive(Clone, Copy, Debug, Default)]
-struct Pass {
-    /// Pairs still held back in part.
-    held: u64,
-    /// Some share went through.
-    moved: bool,
-}
-
-impl Pass {
-    fn join(self, o: Pass) -> Pass {
-        Pass {
-            held: self.held + o.held,
-            moved: self.moved || o.moved,
-        }
-    }
-}
-
-/// One limiter pass over particle a's row (`row`, the shares still held back, keeps what
-/// this pass holds back): α from a's and its neighbours' ratios in `old`; updates a's state
-/// `p` and returns a's ratios for the next pass. The row's pairs are taken `W` at a time, each
-/// of the `W` lanes summing its own pairs, the lanes added in order at the end: `W = 1` is
-/// the reference path's one pair at a time in list order; the fast path's `W = 4` gives the
-/// CPU four independent chains of additions to overlap (the code stays mostly scalar: the
-/// gather and the selects do not vectorise), its sums as deterministic, in another order.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn pass_particle<const W: usize>(
-    c_v: f64,
-    dt: f64,
-    t: &[f64],
-    nb: &[u32],
-    a: usize,
-    row: &mut [f64],
-    p: &mut Particle,
-    old: &[[f64; 2]],
-) -> ([f64; 2], Pass) {
-    if !p.open {
-        // What the loop below gives for a row of zeros, without reading it.
-        return ([1.0; 2], Pass::default());
-    }
-    let ra = old[a];
-    let (mut through, mut inflow, mut outflow) = ([0.0; W], [0.0; W], [0.0; W]);
-    let (mut held, mut moved_any) = ([0u64; W], [false; W]);
-    // No branch on f: its sign and whether it is 0 vary from pair to pair, and a
-    // mispredicted branch cost more than the gather (a zero share moves 0 and holds 0, the
-    // same numbers as skipping it).
-    let mut pair = |k: usize, g: &mut f64, rb: [f64; 2]| {
-        let f = *g;
-        let moved = alpha(f, ra, rb) * f;
-        through[k] += moved;
-        moved_any[k] |= moved != 0.0;
-        let rest = f - moved;
-        *g = rest;
-        held[k] += (rest != 0.0) as u64;
-        inflow[k] += rest.max(0.0);
-        outflow[k] += rest.min(0.0);
-    };
-    let mut rows = row.chunks_exact_mut(W);
-    let mut lists = nb.chunks_exact(W);
-    for (fs, bs) in (&mut rows).zip(&mut lists) {
-        let rb: [[f64; 2]; W] = std::array::from_fn(|k| at(old, bs[k] as usize));
-        for (k, (g, rb)) in fs.iter_mut().zip(rb).enumerate() {
-            pair(k, g, rb);
-        }
-    }
-    let tail = rows.into_remainder().iter_mut().zip(lists.remainder());
-    for (k, (g, &b)) in tail.enumerate() {
-        pair(k, g, at(old, b as usize));
-    }
-    let add = |x: [f64; W]| x.into_iter().fold(0.0, |s, v| s + v);
-    let pass = Pass {
-        held: held.iter().sum(),
-        moved: moved_any.iter().any(|&m| m),
-    };
-    p.accepted += add(through);
-    p.cut = pass.held > 0;
-    p.open = p.cut;
-    let next = ratios(
-        dt,
-        c_v * t[a],
-        p.bounds,
-        p.accepted,
-        [add(inflow), add(outflow)],
-    );
-    (next, pass)
-}
-
 /// The passes over `ratios` (the particles' ratios, and room for the next pass's):
-/// `each_pass` runs one pass over every particle and reports it. Returns the pairs still held
-/// back after the last pass.
+/// `each_pass(old, new, first)` runs one pass over every particle and reports it (`first`:
+/// the first pass). Returns the pairs still held back after the last pass.
 fn iterate(
     max_passes: usize,
     state: &mut [Vec<[f64; 2]>; 2],
-    mut each_pass: impl FnMut(&[[f64; 2]], &mut [[f64; 2]]) -> Pass,
+    mut each_pass: impl FnMut(&[[f64; 2]], &mut [[f64; 2]], bool) -> Pass,
 ) -> u64 {
     let mut held = 0;
-    for _ in 0..max_passes.max(1) {
+    for i in 0..max_passes.max(1) {
         let [old, new] = state;
-        let pass = each_pass(old, new);
+        let pass = each_pass(old, new, i == 0);
         state.swap(0, 1);
         held = pass.held;
         if pass.held == 0 || !pass.moved {
@@ -374,11 +160,11 @@ pub(crate) fn reference<F: Form>(
                 *g += ac.conduction_term(form, ctx, a, b, t[a] - t[b]);
             }
         }
-        let (p, r) = kept(c_v, dt, t, nl.of(a), a, row, unlimited[a]);
+        let (p, r) = kept::<1>(c_v, dt, t, nl.of(a), a, row, unlimited[a]);
         particles.push(p);
         ratios[0].push(r);
     }
-    let limited = iterate(max_passes, &mut ratios, |old, new| {
+    let limited = iterate(max_passes, &mut ratios, |old, new, _| {
         let mut total = Pass::default();
         for a in 0..n {
             let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
@@ -481,13 +267,15 @@ pub(crate) fn limit_kept(
         .enumerate()
         .for_each(|(c, ((o, r), rows))| keep(c * CHUNK, o, r, rows));
     let (held, particles) = (&mut scratch.held, &mut scratch.particles);
-    let limited = iterate(max_passes, &mut scratch.ratios, |old, new| {
+    let limited = iterate(max_passes, &mut scratch.ratios, |old, new, first_pass| {
         particles
             .par_chunks_mut(CHUNK)
             .zip(new.par_chunks_mut(CHUNK))
             .zip(rows_by_chunk(held, &nl.offsets))
             .enumerate()
-            .map(|(c, ((p, r), rows))| pass_chunk(c_v, dt, t, nl, old, c * CHUNK, p, r, rows))
+            .map(|(c, ((p, r), rows))| {
+                pass_chunk(c_v, dt, t, nl, old, c * CHUNK, p, r, rows, first_pass)
+            })
             .reduce(Pass::default, Pass::join)
     });
     let state = &scratch.particles;
@@ -560,7 +348,7 @@ simd_versions! {
                 // Its pair terms join the limited shares; the sum is the unlimited term's own.
                 unlimited += artificial::add_to_row(ac, FastForm(kern), ctx, t, a, row);
             }
-            (*o, out_ratios[i]) = kept(ctx.c_v, dt, t, nb, a, row, unlimited);
+            (*o, out_ratios[i]) = kept::<4>(ctx.c_v, dt, t, nb, a, row, unlimited);
         }
     }
 }
@@ -577,13 +365,28 @@ simd_versions! {
         particles: &mut [Particle],
         new: &mut [[f64; 2]],
         rows: &mut [f64],
+        first_pass: bool,
     ) -> Pass {
         let base = nl.offsets[first];
         let mut total = Pass::default();
         for (i, (p, r)) in particles.iter_mut().zip(new.iter_mut()).enumerate() {
             let a = first + i;
             let row = &mut rows[nl.offsets[a] - base..nl.offsets[a + 1] - base];
-            let (next, pass) = pass_particle::<4>(c_v.at(a), dt, t, nl.of(a), a, row, p, old);
+            let (c, nb) = (c_v.at(a), nl.of(a));
+            // In the first pass, where it was measured (6% of the passes' time, same-run A/B
+            // on `ring_n128`); later passes are over the fewer rows still open, each holding
+            // some share back.
+            if first_pass && p.open && passes_whole(old, a, nb) {
+                // What pass_particle finds for such a row, without its shares: every α is
+                // 1, so every share goes through (α f = f, nothing held) and the rate is the
+                // unlimited sum; some share moved, since an open row holds a non-zero one.
+                p.cut = false;
+                p.open = false;
+                *r = [1.0; 2];
+                total.moved = true;
+                continue;
+            }
+            let (next, pass) = pass_particle::<4>(c, dt, t, nb, a, row, p, old);
             *r = next;
             total = total.join(pass);
         }
