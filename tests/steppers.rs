@@ -189,8 +189,10 @@ fn explicit_step_is_stable_below_and_grows_above_the_limit() {
             let name = integrator.as_str();
             println!("{op} {name}: max |T| after 400 steps at 0.95 / 1.05 of the estimated limit: {below:.3e} / {above:.3e}");
             // Below the limit every mode's amplification is ≤ 1 (Euler: |1 + z| for
-            // z ∈ [−1.9, 0]; SSPRK(4,2): 1/4 + 3/4 (1 + z/3)⁴ ∈ [1/4, 1] for z ∈ [−5.7, 0]):
-            // the field cannot exceed its start.
+            // z ∈ [−1.9, 0]; SSPRK(4,2): 1/4 + 3/4 (1 + z/3)⁴ ∈ [1/4, 1] for z ∈ [−5.7, 0]), so
+            // the mass-weighted norm cannot grow, and after 400 steps every mode but the
+            // near-constant ones has decayed: max |T| ends far below the start's 1 (measured
+            // ≤ 1.6e-2), where growth would give 1e15.
             assert!(below <= 1.0, "{op} {name}: grew at 0.95 of the limit");
             // Above it the top mode grows by |1 − 1.05·2|ⁿ = 1.1⁴⁰⁰ ≈ 4e16 (Euler) or
             // (1/4 + 3/4 · 1.1⁴)ⁿ = 1.35⁴⁰⁰ (SSPRK(4,2); less the estimate's shortfall):
@@ -313,4 +315,37 @@ fn ssprk42_runs_take_a_third_of_rk2_steps_at_the_same_error() {
     );
     let (a, b) = (rk2.l1.unwrap(), ssp.l1.unwrap());
     assert!((a - b).abs() <= 0.01 * a, "l1 rk2 {a:e} ssprk42 {b:e}");
+}
+
+/// A monotone SSPRK(4,2) run hands the limiter each stage's own length, dt/3: the 30° slab
+/// with `operator.monotone = true` stays in [10, 12], and the limiter clips what RK2's does at
+/// the same stage length (limited fraction 0.0201 against RK2's 0.0206 at safety 0.9, both
+/// with stages of 0.9 · 2/ρ). Counting a stage as the whole step dt would shrink every room
+/// three times over (Q^± = m (bound − u)/dt): measured with that mistake (the stages
+/// advancing dt/3, the limiter told dt), the limited fraction is 0.996 and the l1 0.114, so
+/// the bound 0.03 catches it.
+#[test]
+fn monotone_ssprk42_limits_each_stage_for_its_own_length() {
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/scenes/slab_30deg.toml"
+    ))
+    .unwrap()
+    .replace("integrator = \"rk2\"", "integrator = \"ssprk42\"")
+    .replace("[operator]", "[operator]\nmonotone = true");
+    let sc = sph_diffusion::scene::parse("slab_30deg.toml", &base).unwrap();
+    let s = common::try_run(&sc, "slab_30deg_ssprk42_monotone")
+        .unwrap()
+        .0;
+    println!(
+        "monotone ssprk42 slab: l1 {:e}, limited fraction {:?}, T in [{:?}, {:?}]",
+        s.l1.unwrap(),
+        s.limited_fraction,
+        s.field_min,
+        s.field_max
+    );
+    // The bounds to the round-off of T ≈ 12 over the run's stages.
+    assert!(s.field_min.unwrap() >= 10.0 - 1e-12 && s.field_max.unwrap() <= 12.0 + 1e-12);
+    let f = s.limited_fraction.unwrap();
+    assert!(f > 0.0 && f <= 0.03, "limited fraction {f}");
 }

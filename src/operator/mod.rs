@@ -427,7 +427,7 @@ pub fn has_monotone_form(op: OperatorName) -> bool {
     op == OperatorName::TwoFirstDerivatives
 }
 
-/// du/dt of `t` limited so that a forward-Euler step of `dt` (one SSP-RK2 stage) keeps every
+/// du/dt of `t` limited so that a forward-Euler step of `dt` (one explicit stage) keeps every
 /// particle inside the range of its neighbourhood ([`monotone`] has the scheme), in at most
 /// `passes` limiter passes ([`DEFAULT_LIMITER_PASSES`]). Conserves Σ m u like the operator
 /// itself; equals [`rate`] wherever every flux went through.

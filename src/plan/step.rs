@@ -23,12 +23,8 @@ pub struct StepPlan {
 impl StepPlan {
     /// The plan at spectral radius `radius` with the next snapshot `to_output` away.
     pub fn new(scene: &Scene, radius: f64, to_output: f64) -> Self {
-        let interval = match scene.stepper {
-            Stepper::Explicit(i) => i.stability_interval(),
-            Stepper::Rkl2 | Stepper::Implicit { .. } => 2.0,
-        };
         let limit = if radius > 0.0 {
-            interval / radius
+            scene.stepper.stability_interval() / radius
         } else {
             f64::INFINITY
         };
@@ -105,7 +101,7 @@ pub const SPECTRUM_SHARE: f64 = 0.05;
 /// a given dt this close below the limit they report is warned about too.
 pub const SPECTRUM_CHECK_MARGIN: f64 = 0.02;
 
-/// Whether the spectrum estimate only checks a step the scene gives (explicit Euler/RK2 or
+/// Whether the spectrum estimate only checks a step the scene gives (an explicit integrator or
 /// implicit with `time.dt`) rather than setting one (no dt, or RKL2's stage count). Then a
 /// K(T) run does not re-estimate it as K changes: nothing but a warning would use it.
 pub fn estimate_checks_only(scene: &Scene) -> bool {
@@ -115,7 +111,7 @@ pub fn estimate_checks_only(scene: &Scene) -> bool {
 /// Rate evaluations the spectrum estimate takes. Where it sets the step (no `time.dt`, RKL2's
 /// stage count) or the operator has growing modes (Español–Revenga's top Ritz value and the
 /// direct operator's power iteration need every iteration to find them),
-/// [`SPECTRUM_ITERATIONS`]. Where an explicit Euler or RK2 run or an
+/// [`SPECTRUM_ITERATIONS`]. Where an explicit (Euler, RK2, SSPRK(4,2)) run or an
 /// implicit one is given its dt, the estimate only checks that step and reports ρ(A): it is
 /// held to [`SPECTRUM_SHARE`] of the run's planned rate evaluations (an implicit step is
 /// counted as one, the least a solve costs), and at least [`SPECTRUM_ITERATIONS_CHECK`].
@@ -176,6 +172,9 @@ mod tests {
         // 500 RK2 steps plan 1000 evaluations: the same.
         let rk2 = scene("integrator = \"rk2\"\ndt = 2e-3");
         assert_eq!(spectrum_iterations(&rk2, Brookshaw), SPECTRUM_ITERATIONS);
+        // 100 SSPRK(4,2) steps plan 400 evaluations: 5% is 20.
+        let ssp = scene("integrator = \"ssprk42\"\ndt = 1e-2");
+        assert_eq!(spectrum_iterations(&ssp, Brookshaw), 20);
         // 500 Euler steps: 25 evaluations; 100 steps: 5, raised to the floor.
         let short = scene("integrator = \"euler\"\ndt = 2e-3");
         assert_eq!(spectrum_iterations(&short, Brookshaw), 25);

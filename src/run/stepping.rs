@@ -1,4 +1,4 @@
-//! One step of the scene's stepper: explicit (Euler, RK2), RKL2 super-steps or the θ-method,
+//! One step of the scene's stepper: explicit (Euler, RK2, SSPRK(4,2)), RKL2 super-steps or the θ-method,
 //! each with the workspace it keeps between steps.
 
 use crate::error::Result;
@@ -9,7 +9,7 @@ use crate::step::{rkl2, Diffusion};
 
 /// The scene's stepper and its workspace.
 pub(super) enum Stepping<'a> {
-    /// Forward Euler or SSP-RK2.
+    /// Forward Euler, SSP-RK2 or SSPRK(4,2).
     Explicit {
         integrator: Integrator,
         workspace: explicit::Workspace,
@@ -136,7 +136,7 @@ impl<'a> Stepping<'a> {
         }
     }
 
-    /// Whether this is an explicit (Euler / RK2) stepper, the one a step above the stable
+    /// Whether this is an explicit (Euler / RK2 / SSPRK(4,2)) stepper, the one a step above the stable
     /// limit makes grow.
     pub fn is_explicit(&self) -> bool {
         matches!(self, Stepping::Explicit { .. })

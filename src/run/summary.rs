@@ -90,7 +90,8 @@ pub struct Summary {
     /// The stable explicit step of the scene's integrator: 2/ρ(A) for forward Euler and RK2
     /// (and the step RKL2 and implicit runs are counted against), 6/ρ(A) for SSPRK(4,2).
     pub dt_stable: Option<f64>,
-    /// The paper's C h²/κ_max for comparison (docs/theory.md §5).
+    /// The paper's C h²/κ_max for comparison (docs/theory.md §5): a forward-Euler step, so
+    /// compare it with `dt_stable` of Euler or RK2 (SSPRK(4,2)'s is 3× that).
     pub dt_paper: Option<f64>,
     /// RKL2 stages per super-step (last one).
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -54,7 +54,7 @@ impl std::error::Error for SceneError {}
 /// How time is advanced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Stepper {
-    /// Explicit Euler or RK2 at the operator's stable step.
+    /// Explicit Euler, RK2 or SSPRK(4,2) at the operator's stable step.
     Explicit(Integrator),
     /// RKL2 super-time-stepping.
     Rkl2,
@@ -74,6 +74,17 @@ impl Stepper {
             Stepper::Explicit(_) => "explicit",
             Stepper::Rkl2 => "rkl2",
             Stepper::Implicit { .. } => "implicit",
+        }
+    }
+
+    /// The stable dt |λ| its explicit step is counted against: the explicit integrator's
+    /// ([`Integrator::stability_interval`]: 2, or 6 for SSPRK(4,2)); 2, forward Euler's, for
+    /// RKL2 (whose stages are counted in forward-Euler steps) and the implicit stepper (whose
+    /// dt is compared with it).
+    pub fn stability_interval(&self) -> f64 {
+        match self {
+            Stepper::Explicit(i) => i.stability_interval(),
+            Stepper::Rkl2 | Stepper::Implicit { .. } => 2.0,
         }
     }
 }

@@ -57,6 +57,15 @@ impl Integrator {
         }
     }
 
+    /// The length of each forward-Euler stage of a step `dt` (what the flux limiter's bound
+    /// is counted for): dt, or dt/3 for SSPRK(4,2).
+    pub fn stage_length(self, dt: f64) -> f64 {
+        match self {
+            Integrator::SspRk42 => dt / 3.0,
+            Integrator::Euler | Integrator::Rk2 => dt,
+        }
+    }
+
     /// Rate evaluations per step.
     pub fn evaluations(self) -> usize {
         match self {
@@ -94,11 +103,8 @@ pub fn step(
     dt: f64,
     ws: &mut Workspace,
 ) -> Result<()> {
-    // The first stage's forward-Euler length, which the flux limiter's room is counted for.
-    let h = match integrator {
-        Integrator::SspRk42 => dt / 3.0,
-        Integrator::Euler | Integrator::Rk2 => dt,
-    };
+    // Every stage's forward-Euler length, which the flux limiter's room is counted for.
+    let h = integrator.stage_length(dt);
     sys.dtdt_stage(t, h, &mut ws.k1)?;
     match integrator {
         Integrator::Euler => {

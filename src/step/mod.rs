@@ -1,5 +1,5 @@
 //! Time integration of C dT/dt = L T (C = diag(m c_v)): the rate evaluation shared by every
-//! stepper, the stable-step estimate, explicit forward Euler and SSP-RK2, RKL2
+//! stepper, the stable-step estimate, explicit forward Euler, SSP-RK2 and SSPRK(4,2), RKL2
 //! super-time-stepping, and the implicit θ-method on the assembled matrix.
 
 pub mod explicit;

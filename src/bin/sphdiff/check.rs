@@ -145,12 +145,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             // The run's own steps at this spectrum, the first snapshot `every` away.
             let plan = sph_diffusion::plan::StepPlan::new(&sc, s.radius, sc.every);
             let dt_fe = plan.limit;
-            // 2/ρ for Euler and RK2 (and what RKL2 and implicit steps are counted against),
-            // 6/ρ for SSPRK(4,2).
-            let interval = match sc.stepper {
-                scene::Stepper::Explicit(i) => i.stability_interval(),
-                _ => 2.0,
-            };
+            let interval = sc.stepper.stability_interval();
             out!(
                 "spectrum     λ ∈ [{:.4e}, {:.4e}]: stable explicit dt = {interval}/ρ = {dt_fe:.4e}",
                 s.lambda_min,
@@ -234,8 +229,12 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     };
     out!("{cache_line}");
     let limiter_bytes = if sc.monotone {
-        // The stage length the limiter works with: the run's step (1 if none is known).
-        let dt = plan.map_or(1.0, |p| p.step);
+        // The stage length the limiter works with: the run's step's forward-Euler stage (1 if
+        // no step is known).
+        let dt = plan.map_or(1.0, |p| match sc.stepper {
+            scene::Stepper::Explicit(i) => i.stage_length(p.step),
+            _ => p.step,
+        });
         monotone_cost(&mut sys, &t, dt)
     } else {
         out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler, rk2 or ssprk42)");

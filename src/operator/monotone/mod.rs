@@ -3,7 +3,7 @@
 //!
 //! 2FD's rate is a sum of antisymmetric pair fluxes: m_a du_a/dt = Σ_b F_ab with
 //! F_ab = m_a m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)] = −F_ba. A
-//! forward-Euler step of length dt (one stage of SSP-RK2) is limited pair by pair:
+//! forward-Euler step of length dt (one stage of an explicit integrator) is limited pair by pair:
 //! 1. the bounds u_a^max, u_a^min of u = c_v T over a and its neighbours at the start of the
 //!    stage (the evolved variable: T for heat, whose c_v is one number; ξ = E/ρ for radiation,
 //!    ε − 1 for dust, whose c_v differs per particle);
