@@ -183,10 +183,10 @@ fn main() {
                 }
             };
             let assemble = a_clock.elapsed().as_secs_f64();
-            let nnz_l = imp.matrix().nnz();
+            // L's pattern is the system's.
+            let nnz_l = imp.system_matrix().nnz();
             if solver == Solver::Cholesky {
-                let a = imp.matrix().diagonal_plus_scaled(&p.set.mass, -dt).unwrap();
-                let predicted = Cholesky::analyse(&a).unwrap().factor_nnz();
+                let predicted = Cholesky::analyse(imp.system_matrix()).unwrap().factor_nnz();
                 let bytes = predicted as f64 * 8.0;
                 if bytes > FACTOR_BYTES {
                     println!("| {op} | {solver} | {n} | {nnz_l} | {assemble:.2} | stops: the symbolic analysis predicts {predicted} factor entries ({:.1} GB > {:.0} GB) | | | | | | | |", bytes / 1e9, FACTOR_BYTES / 1e9);

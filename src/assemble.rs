@@ -75,14 +75,33 @@ pub fn apply(
     Ok(())
 }
 
-/// L for operator `op` on `path` (see the module notes for each operator's entries).
+/// L for operator `op` on `path` (see the module notes for each operator's entries), with
+/// 2FD's factors.
 pub fn operator_matrix(op: OperatorName, path: CodePath, ctx: &Context) -> Result<OperatorMatrix> {
+    assembled(op, path, ctx, true)
+}
+
+/// L alone, as [`operator_matrix`] gives it bit for bit, for the callers that need nothing
+/// else (the implicit stepper, the matrix export): 2FD's G and K are dropped once K G is
+/// formed and D and K G once L is, and every triplet list once its matrix is built, so the
+/// assembly's peak is D, K G and L together (measured, 3D, 2e5 particles: 3.88 GB peak
+/// resident with the factors kept to the end).
+pub fn operator_l(op: OperatorName, path: CodePath, ctx: &Context) -> Result<Csc> {
+    Ok(assembled(op, path, ctx, false)?.l)
+}
+
+fn assembled(
+    op: OperatorName,
+    path: CodePath,
+    ctx: &Context,
+    keep_factors: bool,
+) -> Result<OperatorMatrix> {
     check(op, ctx)?;
     crate::kernel::with_kernel!(ctx.kernel, K => {
         let kern = Normalised::<K>::new(ctx.set.dim());
         match path {
-            CodePath::Reference => build(ReferenceForm(kern), op, path, ctx),
-            CodePath::Fast => build(FastForm(kern), op, path, ctx),
+            CodePath::Reference => build(ReferenceForm(kern), op, path, ctx, keep_factors),
+            CodePath::Fast => build(FastForm(kern), op, path, ctx, keep_factors),
         }
     })
 }
@@ -129,6 +148,7 @@ fn build<F: Form>(
     op: OperatorName,
     path: CodePath,
     ctx: &Context,
+    keep_factors: bool,
 ) -> Result<OperatorMatrix> {
     let n = ctx.set.len();
     // The rows of the operators that are sums over pairs: L_ab from the shared entries,
@@ -149,21 +169,25 @@ fn build<F: Form>(
         | OperatorName::EspanolRevenga
         | OperatorName::DirectSecondDerivative => from_entries(&entries(form, op, path, ctx)),
         OperatorName::TwoFirstDerivatives => {
-            let factors = two_first_factors(form, path, ctx)?;
-            let kg = factors
-                .conductivity
-                .matmul(&factors.gradient)
-                .map_err(sparse_error)?;
-            let mut l = factors.divergence.matmul(&kg).map_err(sparse_error)?;
+            let gradient = gradient_matrix(form, path, ctx)?;
+            let conductivity = conductivity_matrix(ctx)?;
+            let kg = conductivity.matmul(&gradient).map_err(sparse_error)?;
+            // Dropped here unless asked for: D is built after them.
+            let kept = keep_factors.then_some((gradient, conductivity));
+            let divergence = divergence_matrix(form, path, ctx)?;
+            let mut l = divergence.matmul(&kg).map_err(sparse_error)?;
+            drop(kg);
+            let factors = kept.map(|(gradient, conductivity)| TwoFirstFactors {
+                gradient,
+                conductivity,
+                divergence,
+            });
             if ctx.artificial.is_some() {
                 let extra = from_entries(&artificial_entries(form, path, ctx));
                 let extra = Csc::from_triplets(n, n, &extra).map_err(sparse_error)?;
                 l = add(&l, &extra)?;
             }
-            return Ok(OperatorMatrix {
-                l,
-                factors: Some(factors),
-            });
+            return Ok(OperatorMatrix { l, factors });
         }
     };
     Ok(OperatorMatrix {
@@ -277,8 +301,9 @@ fn sym_index(i: usize, j: usize) -> usize {
     }
 }
 
-/// G, K and M D of the 2FD operator from its pair functions with unit differences.
-fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<TwoFirstFactors> {
+/// 2FD's G from its pair functions with unit differences (each factor in its own function,
+/// so that its triplets are freed as it returns).
+fn gradient_matrix<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<Csc> {
     let set = ctx.set;
     let n = set.len();
     let nu = set.dim();
@@ -298,7 +323,12 @@ fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<
             out.push((a * nu + d, a, diagonal[d]));
         }
     });
-    let gradient = Csc::from_triplets(nu * n, n, &gradient).map_err(sparse_error)?;
+    Csc::from_triplets(nu * n, n, &gradient).map_err(sparse_error)
+}
+
+/// 2FD's block-diagonal K.
+fn conductivity_matrix(ctx: &Context) -> Result<Csc> {
+    let (n, nu) = (ctx.set.len(), ctx.set.dim());
     let mut kt = Vec::with_capacity(n * nu * nu);
     for a in 0..n {
         let k = &ctx.conductivity.tensor()[a];
@@ -308,7 +338,14 @@ fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<
             }
         }
     }
-    let conductivity = Csc::from_triplets(nu * n, nu * n, &kt).map_err(sparse_error)?;
+    Csc::from_triplets(nu * n, nu * n, &kt).map_err(sparse_error)
+}
+
+/// 2FD's M D from its pair functions with unit fluxes.
+fn divergence_matrix<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<Csc> {
+    let set = ctx.set;
+    let n = set.len();
+    let nu = set.dim();
     let divergence = rows(n, path, |a, out| {
         let ma = set.mass[a];
         let mut own = [0.0; 3];
@@ -326,10 +363,5 @@ fn two_first_factors<F: Form>(form: F, path: CodePath, ctx: &Context) -> Result<
             out.push((a, a * nu + d, own[d]));
         }
     });
-    let divergence = Csc::from_triplets(n, nu * n, &divergence).map_err(sparse_error)?;
-    Ok(TwoFirstFactors {
-        gradient,
-        conductivity,
-        divergence,
-    })
+    Csc::from_triplets(n, nu * n, &divergence).map_err(sparse_error)
 }

@@ -290,7 +290,7 @@ fn ilu_bicgstab_reaches_the_lu_step_of_the_direct_operator() {
 }
 
 #[test]
-fn the_hierarchy_is_kept_while_dt_stays_and_rebuilt_when_it_changes() {
+fn the_hierarchy_is_built_once_and_serves_every_step_length() {
     let p = prepared(Lattice::Square, 24, 0.1, 2, KernelName::M4, 1.2);
     let mut sys = system(&p, OperatorName::TwoFirstDerivatives, iso(&p));
     let mut t = random(p.set.len(), 3);
@@ -300,8 +300,30 @@ fn the_hierarchy_is_kept_while_dt_stays_and_rebuilt_when_it_changes() {
     let setup = imp.setup_seconds();
     assert!(!imp.step(&mut t).unwrap().factorised);
     assert_eq!(imp.setup_seconds(), setup, "no setup while dt stays");
-    imp.set_dt(2.0 * dt).unwrap();
-    assert!(imp.step(&mut t).unwrap().factorised);
+    // Another step length (a step cut to land on a snapshot, or longer): the hierarchy of
+    // C − θ dt L preconditions C − θ dt' L = (1 − r) C + r (C − θ dt L), r = dt'/dt, whose
+    // spectrum against it lies within [min(r, 1), max(r, 1)] times the stored system's. So
+    // no setup, and CG's count grows by at most √max(r, 1/r) (its iterations scale as √κ)
+    // over a hierarchy built for dt' (plus one for the rounding up of counts).
+    for r in [2.0, 0.1] {
+        imp.set_dt(r * dt).unwrap();
+        let mut t_cut = t.clone();
+        let cut = imp.step(&mut t_cut).unwrap();
+        assert!(!cut.factorised, "r = {r}: rebuilt");
+        assert_eq!(imp.setup_seconds(), setup, "r = {r}: no setup");
+        let mut own = Implicit::new(&mut sys, &t, r * dt, with(Solver::Amg)).unwrap();
+        let fresh = own.step(&mut t.clone()).unwrap();
+        let bound = (r.max(1.0 / r).sqrt() * fresh.iterations as f64).ceil() as usize + 1;
+        println!(
+            "r = {r}: {} iterations with the hierarchy of dt, {} with its own (bound {bound})",
+            cut.iterations, fresh.iterations
+        );
+        assert!(
+            cut.iterations <= bound,
+            "r = {r}: {} > {bound}",
+            cut.iterations
+        );
+    }
 }
 
 #[test]

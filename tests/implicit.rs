@@ -193,7 +193,7 @@ fn steps_of_1e3_and_1e4_times_the_limit_conserve_energy_and_never_grow_l2() {
             }
             println!(
                 "{op} {solver} θ = {theta}: dt = {factor:e} × explicit limit, 10 steps, Σ m T drift {worst_drift:.1e} of Σ|m T|, Σ m T² → {prev:.3e}, {iterations} Krylov iterations{}",
-                imp.factor_nnz().map_or(String::new(), |f| format!(", factor nnz {f} vs matrix {}", imp.matrix().nnz()))
+                imp.factor_nnz().map_or(String::new(), |f| format!(", factor nnz {f} vs matrix {}", imp.system_matrix().nnz()))
             );
             // 1ᵀL = 0 (symmetric with zero row sums), so 1ᵀC T^{n+1} = 1ᵀ b = 1ᵀC T^n up to the
             // solve's residual, which scales with ‖A‖ ~ 1 + dt ρ = 1 + 2 × factor: round-off
@@ -325,7 +325,7 @@ fn automatic_choice_falls_back_to_amg_when_the_factor_would_fill_in() {
     let mut t_chol = t0.clone();
     by_default.step(&mut t_chol).unwrap();
     let fill = by_default.factor_nnz().unwrap() as f64
-        / ((by_default.matrix().nnz() + p.set.len()) / 2) as f64;
+        / ((by_default.system_matrix().nnz() + p.set.len()) / 2) as f64;
     assert!(fill > 1.0 && fill < 200.0, "fill {fill}");
     let tight = ImplicitOptions {
         max_fill: 1.0,
@@ -441,4 +441,73 @@ fn porous_medium_steps_converge_by_picard() {
     assert!(drift < 1e-12);
     assert!(hi <= 1.1 + 1e-12 && lo >= 0.1 - 1e-12);
     assert!(picard.iter().all(|&k| k > 1 && k < 50));
+}
+
+#[test]
+fn a_step_of_another_length_solves_its_own_system() {
+    // The stepper keeps C − θ dt L for its first dt only: a step of dt' (cut to land on a
+    // snapshot) solves (1 − r) C + r (C − θ dt L) = C − θ dt' L, r = dt'/dt. It must give what a
+    // stepper made for dt' gives, and a step back at dt the stepper's own bits.
+    let p = prepared(Lattice::Square, 16, 0.1, 5, KernelName::M4, 1.2);
+    let mut rng = SplitMix64::new(9);
+    let t0: Vec<f64> = (0..p.set.len()).map(|_| rng.symmetric()).collect();
+    for (op, solver) in [
+        (OperatorName::TwoFirstDerivatives, Solver::Amg),
+        (OperatorName::TwoFirstDerivatives, Solver::Cholesky),
+        (OperatorName::Brookshaw, Solver::Cg),
+        (OperatorName::DirectSecondDerivative, Solver::Lu),
+        (OperatorName::DirectSecondDerivative, Solver::Bicgstab),
+    ] {
+        let mut sys = system(&p, op, iso(&p));
+        let rho = estimate(&mut sys, &t0, 80).unwrap().radius;
+        let dt = 100.0 * 2.0 / rho;
+        for theta in [1.0, 0.5] {
+            let opts = ImplicitOptions {
+                theta,
+                solver: Some(solver),
+                ..ImplicitOptions::default()
+            };
+            let mut imp = Implicit::new(&mut sys, &t0, dt, opts).unwrap();
+            let mut t = t0.clone();
+            imp.step(&mut t).unwrap();
+            let cut = 0.37 * dt;
+            imp.set_dt(cut).unwrap();
+            let mut t_cut = t.clone();
+            let report = imp.step(&mut t_cut).unwrap();
+            // A Krylov solver's preconditioner serves the new system; a factor does not.
+            assert_eq!(report.factorised, !solver.iterative(), "{op} {solver}");
+            let mut fresh = Implicit::new(&mut sys, &t, cut, opts).unwrap();
+            let mut t_fresh = t.clone();
+            fresh.step(&mut t_fresh).unwrap();
+            let scale = t.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let diff = t_cut
+                .iter()
+                .zip(&t_fresh)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            // Both solve the same system to a relative residual of `tolerance` (or round-off
+            // for the direct solvers), so they differ by at most cond(A) ~ 1 + θ dt' ρ times
+            // that, twice (each solution's own error), with a factor 2 of margin.
+            let cond = 1.0 + theta * cut * rho;
+            let residual = if solver.iterative() {
+                opts.tolerance
+            } else {
+                1e-15
+            };
+            let bound = 4.0 * cond * residual * scale;
+            println!("{op} {solver} θ = {theta}: cut step differs from a fresh stepper's by {diff:.1e} (bound {bound:.1e})");
+            assert!(
+                diff <= bound,
+                "{op} {solver} θ = {theta}: {diff:e} > {bound:e}"
+            );
+            // Back at dt: the stored matrix itself, so the step is a fresh stepper's bit for
+            // bit where it keeps its preconditioner (a direct factor is rebuilt the same way).
+            imp.set_dt(dt).unwrap();
+            let mut t_back = t_cut.clone();
+            imp.step(&mut t_back).unwrap();
+            let mut again = Implicit::new(&mut sys, &t_cut, dt, opts).unwrap();
+            let mut t_again = t_cut.clone();
+            again.step(&mut t_again).unwrap();
+            assert_eq!(t_back, t_again, "{op} {solver} θ = {theta}: back at dt");
+        }
+    }
 }

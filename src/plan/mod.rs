@@ -12,15 +12,15 @@
 //! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
 
 mod cache;
+mod implicit;
 mod step;
 
 pub use cache::{cache_choice, CacheChoice, CACHE_BUDGET, CACHE_PART};
+pub use implicit::automatic_solver;
 pub use step::*;
 
 use crate::operator::OperatorName;
-use crate::particles::Lattice;
 use crate::scene::{Scene, SceneError, Stepper};
-use crate::step::implicit::Solver;
 use std::path::Path;
 
 /// Snapshots beyond which a scene is warned about.
@@ -154,34 +154,6 @@ pub fn snapshot_fields(scene: &Scene) -> usize {
         .sum::<usize>()
 }
 
-/// The implicit solver a scene with no `time.solver` gets, as the stepper chooses it
-/// ([`crate::step::implicit::Implicit::new`]): the operator's direct solver, AMG-CG where
-/// Cholesky would fill in more than 200×, ILU(0)-BiCGStab where LU would see over 1e5
-/// particles.
-pub fn automatic_solver(op: OperatorName, dim: usize, n: f64) -> Solver {
-    let defaults = crate::step::implicit::ImplicitOptions::default();
-    match Solver::automatic(op) {
-        Solver::Cholesky if cholesky_fill(op, dim, n) > defaults.max_fill => Solver::Amg,
-        Solver::Lu if n > defaults.max_lu_particles as f64 => Solver::Bicgstab,
-        s => s,
-    }
-}
-
-/// Fill of a sparse Cholesky factor (factor entries per entry of A's lower triangle) at N
-/// unknowns: power laws through the measured fill of the assembled operators (AMD ordering;
-/// 2D 1e3–1e6, 3D 1e3–6.4e4; BENCHMARKS.md's implicit tables).
-fn cholesky_fill(op: OperatorName, dim: usize, n: f64) -> f64 {
-    let two_fd = op == OperatorName::TwoFirstDerivatives;
-    let (c, p) = match (dim, two_fd) {
-        (1, _) => (2.0, 0.0),
-        (2, true) => (1.83, 0.244),
-        (2, false) => (2.5, 0.213),
-        (_, true) => (0.026, 0.749),
-        (_, false) => (0.196, 0.654),
-    };
-    (c * n.max(1.0).powf(p)).max(1.0)
-}
-
 /// The estimate of `scene`, from its counts alone (nothing proportional to its size is
 /// allocated).
 pub fn estimate(scene: &Scene) -> Estimate {
@@ -217,42 +189,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
         memory.push(("monotone limiter", n * (8.0 * neighbours + 112.0)));
     }
     if let Stepper::Implicit { solver, .. } = scene.stepper {
-        // 2FD's matrix couples neighbours of neighbours: twice the support.
-        let row = if scene.operator == OperatorName::TwoFirstDerivatives {
-            unit_ball(dim) * (2.0 * support).powi(dim as i32)
-        } else {
-            neighbours + 1.0
-        };
-        // L and A = C − θ dt L, values and indices.
-        memory.push(("assembled matrices", n * row * 2.0 * 16.0));
-        let lower = n * (row + 1.0) / 2.0;
-        let fill = cholesky_fill(scene.operator, dim, n);
-        let solver = solver.unwrap_or_else(|| automatic_solver(scene.operator, dim, n));
-        let factor = match solver {
-            Solver::Cholesky => lower * fill * 16.0,
-            Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
-            Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
-            // The hierarchy (BENCHMARKS.md §10), the finest matrix's f32 copy (8 bytes per
-            // entry) and the Krylov vectors.
-            Solver::Amg => {
-                // Against the finest matrix: below it with constants alone (0.46–0.64
-                // Brookshaw, 0.05–0.17 2FD); where 2FD's parity patterns can be null (an
-                // unjittered square or cubic lattice) operator complexity 1.9 (2D), 3.0 (3D).
-                let parity = scene.operator == OperatorName::TwoFirstDerivatives
-                    && scene.particle_file.is_none()
-                    && scene.lattice.jitter == 0.0
-                    && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
-                let hierarchy = match (parity, dim) {
-                    (true, 3) => 3.0,
-                    (true, _) => 2.0,
-                    (false, _) => 1.0,
-                };
-                n * row * (16.0 * hierarchy + 8.0) + n * 8.0 * 12.0
-            }
-            // ILU(0) on A's pattern, and the transposed copy it is built from.
-            Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
-        };
-        memory.push(("implicit solver", factor));
+        memory.extend(implicit::memory(scene, solver, n, neighbours, support));
     }
     let snapshots = 1.0 + (scene.t_end / scene.every * (1.0 - 1e-12)).ceil();
     let mut est = Estimate {

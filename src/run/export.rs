@@ -2,7 +2,7 @@
 //! files, so that the system can be handed to SciPy, PETSc or one's own code.
 
 use super::{conductivity, initial_field, particles, setup_error, system};
-use crate::assemble::{capacity, operator_matrix, Csc};
+use crate::assemble::{capacity, operator_l, Csc};
 use crate::error::{Error, Result};
 use crate::operator::Context;
 use crate::output::matrix_market::{write_sparse, write_vector};
@@ -47,7 +47,7 @@ pub fn export_matrix(scene: &Scene, dir: &Path) -> Result<MatrixExport> {
         artificial: scene.artificial,
         ..Context::new(&p.set, &p.neighbours, scene.kernel, &k)
     };
-    let l = operator_matrix(scene.operator, scene.path, &ctx)?.l;
+    let l = operator_l(scene.operator, scene.path, &ctx)?;
     let c = capacity(&ctx);
     std::fs::create_dir_all(dir)
         .map_err(|e| Error::Io(format!("cannot create {}: {e}", dir.display())))?;

@@ -300,6 +300,12 @@ impl Csc {
     /// diag(d) + s A on A's pattern (which must hold the diagonal): the θ-method's
     /// C − θ dt L, with the same pattern for every dt so a symbolic factorisation is reused.
     pub fn diagonal_plus_scaled(&self, d: &[f64], s: f64) -> Result<Csc, SolveError> {
+        self.clone().into_diagonal_plus_scaled(d, s)
+    }
+
+    /// [`Csc::diagonal_plus_scaled`] in place: the same bits without a second matrix (the
+    /// implicit stepper turns L into C − θ dt L so that the two are never held together).
+    pub fn into_diagonal_plus_scaled(self, d: &[f64], s: f64) -> Result<Csc, SolveError> {
         if self.nrows != self.ncols || d.len() != self.nrows {
             return Err(SolveError::Invalid {
                 solver: "csc",
@@ -307,8 +313,8 @@ impl Csc {
                     .into(),
             });
         }
-        let mut m = self.clone();
-        for j in 0..self.ncols {
+        let mut m = self;
+        for j in 0..m.ncols {
             let mut has_diagonal = false;
             for k in m.col_ptr[j]..m.col_ptr[j + 1] {
                 m.values[k] *= s;

@@ -17,7 +17,7 @@
 //! `picard_tolerance` relative to max |T|.
 
 use super::{ConductivitySource, Diffusion};
-use crate::assemble::{capacity, operator_matrix, Csc};
+use crate::assemble::{capacity, operator_l, Csc};
 use crate::conductivity::Conductivity;
 use crate::error::{Error, Result};
 use crate::kernel::KernelName;
@@ -65,7 +65,13 @@ enum Factor {
     Ilu(Ilu0),
 }
 
-/// The θ-method stepper for one system; holds the assembled L, C − θ dt L and its factor.
+/// The θ-method stepper for one system; holds C − θ dt L, assembled at one dt, and its
+/// factor or preconditioner. L itself is not kept (at 1e6 particles in 3D, 2FD's L is 6.5 GB):
+/// a step of another length dt' (one cut to land on a snapshot) solves with
+/// C − θ dt' L = (1 − r) C + r (C − θ dt L), r = dt'/dt, the Krylov solvers' products formed
+/// that way from the stored matrix and preconditioned by its hierarchy or ILU(0) (still SPD,
+/// only less exact), the direct solvers refactorising that combination; and L T for
+/// Crank–Nicolson's explicit part is (C T − (C − θ dt L) T)/(θ dt).
 pub struct Implicit<'a> {
     op: OperatorName,
     path: CodePath,
@@ -77,14 +83,16 @@ pub struct Implicit<'a> {
     artificial: Option<ArtificialConductivity>,
     options: ImplicitOptions,
     solver: Solver,
+    /// The current step.
     dt: f64,
     cap: Vec<f64>,
-    /// L at the K it was assembled for.
-    l: Csc,
-    /// C − θ dt L.
+    /// C − θ a_dt L at the K it was assembled for.
     a: Csc,
+    /// The step `a` was assembled for.
+    a_dt: f64,
     factor: Factor,
-    /// The factor matches (dt, current K).
+    /// The factor or preconditioner matches the current system (a direct solver's: the
+    /// current dt; a Krylov solver's preconditioner serves any dt, as it is built from `a`).
     factor_valid: bool,
     /// Largest positive eigenvalue of C⁻¹L when the operator has growing modes, else None.
     lambda_plus: Option<f64>,
@@ -138,8 +146,8 @@ impl<'a> Implicit<'a> {
             solver: options.solver.unwrap_or(Solver::automatic(sys.op)),
             dt,
             cap: Vec::new(),
-            l: Csc::default(),
             a: Csc::default(),
+            a_dt: dt,
             factor: Factor::None,
             factor_valid: false,
             lambda_plus,
@@ -183,19 +191,39 @@ impl<'a> Implicit<'a> {
         }
     }
 
+    /// C − θ dt L at K = `k` and the current dt, L turned into it in place.
     fn assemble(&mut self, k: Conductivity) -> Result<()> {
-        self.l = operator_matrix(self.op, self.path, &self.ctx(&k))?.l;
+        let l = operator_l(self.op, self.path, &self.ctx(&k))?;
         self.k = k;
-        self.rebuild_a()
-    }
-
-    fn rebuild_a(&mut self) -> Result<()> {
-        self.a = self
-            .l
-            .diagonal_plus_scaled(&self.cap, -self.options.theta * self.dt)
+        self.a = Csc::default(); // the old matrix is freed before the new one is formed
+        self.a = l
+            .into_diagonal_plus_scaled(&self.cap, -self.options.theta * self.dt)
             .map_err(Error::Assembly)?;
+        self.a_dt = self.dt;
         self.factor_valid = false;
         Ok(())
+    }
+
+    /// r = dt/a_dt: the current system is (1 − r) C + r A.
+    fn ratio(&self) -> f64 {
+        self.dt / self.a_dt
+    }
+
+    /// y = ((1 − r) C + r A) x, the current step's C − θ dt L x (A x itself where r = 1, the
+    /// steps of the length A was assembled for, bit for bit). `gather`: A's product as the
+    /// parallel gather Aᵀx, which is A x for the symmetric systems.
+    fn product(&self, x: &[f64], y: &mut [f64], gather: bool) {
+        if gather {
+            self.a.matvec_transpose(x, y);
+        } else {
+            self.a.matvec(x, y);
+        }
+        let r = self.ratio();
+        if r != 1.0 {
+            for ((y, x), c) in y.iter_mut().zip(x).zip(&self.cap) {
+                *y = (1.0 - r) * c * x + r * *y;
+            }
+        }
     }
 
     /// The solver in use.
@@ -206,11 +234,6 @@ impl<'a> Implicit<'a> {
     /// The step.
     pub fn dt(&self) -> f64 {
         self.dt
-    }
-
-    /// The assembled L (at the last K).
-    pub fn matrix(&self) -> &Csc {
-        &self.l
     }
 
     /// The largest growing rate λ₊ of C⁻¹L, when the operator has growing modes and one was
@@ -252,16 +275,25 @@ impl<'a> Implicit<'a> {
         self.setup_seconds
     }
 
-    /// The assembled C − θ dt L.
+    /// The assembled C − θ dt L, at the dt it was assembled for (the stepper's first; L has
+    /// its pattern).
     pub fn system_matrix(&self) -> &Csc {
         &self.a
     }
 
-    /// A new step: C − θ dt L is rebuilt and refactorised at the next step (same pattern).
+    /// A new step. A direct solver refactorises at the next step (the same pattern); a
+    /// Krylov solver keeps its preconditioner, built for the stored matrix (see [`Implicit`]).
     pub fn set_dt(&mut self, dt: f64) -> Result<()> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(Error::Parameter(format!(
+                "implicit step: dt = {dt} must be positive"
+            )));
+        }
         if dt != self.dt {
             self.dt = dt;
-            self.rebuild_a()?;
+            if matches!(self.solver, Solver::Cholesky | Solver::Lu) {
+                self.factor_valid = false;
+            }
         }
         Ok(())
     }
@@ -287,6 +319,21 @@ impl<'a> Implicit<'a> {
             return Ok(false);
         }
         let start = std::time::Instant::now();
+        // A direct solver factorises the current system: A, or (1 − r) C + r A for a step of
+        // another length (a transient copy: the direct solvers serve the sizes that fit).
+        let r = self.ratio();
+        let direct = matches!(self.solver, Solver::Cholesky | Solver::Lu);
+        let owned = if direct && r != 1.0 {
+            let d: Vec<f64> = self.cap.iter().map(|c| (1.0 - r) * c).collect();
+            Some(
+                self.a
+                    .diagonal_plus_scaled(&d, r)
+                    .map_err(Error::Assembly)?,
+            )
+        } else {
+            None
+        };
+        let system = owned.as_ref().unwrap_or(&self.a);
         let result = match (&mut self.factor, self.solver) {
             (_, Solver::Amg) => Amg::with_near_null(
                 &self.a,
@@ -302,12 +349,12 @@ impl<'a> Implicit<'a> {
             (_, Solver::Bicgstab) => Ilu0::new(&self.a).map(|i| {
                 self.factor = Factor::Ilu(i);
             }),
-            (Factor::Cholesky(c), Solver::Cholesky) => c.refactor(&self.a),
-            (Factor::Lu(l), Solver::Lu) => l.refactor(&self.a),
-            (_, Solver::Cholesky) => Cholesky::factor(&self.a).map(|c| {
+            (Factor::Cholesky(c), Solver::Cholesky) => c.refactor(system),
+            (Factor::Lu(l), Solver::Lu) => l.refactor(system),
+            (_, Solver::Cholesky) => Cholesky::factor(system).map(|c| {
                 self.factor = Factor::Cholesky(c);
             }),
-            _ => Lu::factor(&self.a).map(|l| {
+            _ => Lu::factor(system).map(|l| {
                 self.factor = Factor::Lu(l);
             }),
         };
@@ -330,9 +377,9 @@ impl<'a> Implicit<'a> {
     fn solve(&mut self, b: &[f64], x0: &[f64]) -> Result<Krylov> {
         self.factorise()?;
         let n = b.len();
-        let rel = |x: &[f64], a: &Csc| {
+        let rel = |x: &[f64], me: &Self| {
             let mut ax = vec![0.0; n];
-            a.matvec(x, &mut ax);
+            me.product(x, &mut ax, false);
             let r: f64 = (0..n).map(|i| (b[i] - ax[i]).powi(2)).sum::<f64>().sqrt();
             let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
             if nb > 0.0 {
@@ -342,7 +389,7 @@ impl<'a> Implicit<'a> {
             }
         };
         let direct = |x: Vec<f64>, name: &str, me: &Self| -> Result<Krylov> {
-            let residual = rel(&x, &me.a);
+            let residual = rel(&x, me);
             if residual.is_nan() || residual > me.options.direct_residual_limit {
                 return Err(me.fail(format!(
                     "{name}: relative residual {residual:e} above {:e} (singular or badly conditioned matrix)",
@@ -362,9 +409,10 @@ impl<'a> Implicit<'a> {
                 direct(x, names::LU, self)
             }
             (Factor::Amg(h), Solver::Amg) => {
-                let a = &self.a;
                 // A is symmetric: the gather Aᵀx is A x, in parallel.
-                let apply = |x: &[f64], y: &mut [f64]| a.matvec_transpose(x, y);
+                let apply = |x: &[f64], y: &mut [f64]| self.product(x, y, true);
+                // Built for A, the stored matrix, and a preconditioner for any step's system.
+                let a = &self.a;
                 let cycle =
                     |r: &[f64], z: &mut [f64]| h.apply(a, r, z).expect("built for this matrix");
                 preconditioned_cg(
@@ -378,8 +426,7 @@ impl<'a> Implicit<'a> {
                 .map_err(|e| self.solve_error(e))
             }
             (Factor::Ilu(ilu), Solver::Bicgstab) => {
-                let a = &self.a;
-                let apply = |x: &[f64], y: &mut [f64]| a.matvec(x, y);
+                let apply = |x: &[f64], y: &mut [f64]| self.product(x, y, false);
                 let precond = |r: &[f64], z: &mut [f64]| ilu.apply(r, z);
                 bicgstab(
                     &apply,
@@ -393,7 +440,11 @@ impl<'a> Implicit<'a> {
             }
             (_, solver) => {
                 // Jacobi preconditioner; |A_ii| keeps it positive for an indefinite A.
-                let dinv: Vec<f64> = self.a.diagonal().iter().map(|d| 1.0 / d.abs()).collect();
+                let r = self.ratio();
+                let diagonal = self.a.diagonal().into_iter().zip(&self.cap);
+                let dinv: Vec<f64> = diagonal
+                    .map(|(d, c)| 1.0 / if r == 1.0 { d } else { (1.0 - r) * c + r * d }.abs())
+                    .collect();
                 let rates = RefCell::new(Rates::new(n));
                 let theta_dt = self.options.theta * self.dt;
                 let ctx = self.ctx(&self.k);
@@ -404,7 +455,7 @@ impl<'a> Implicit<'a> {
                         y[a] = self.cap[a] * x[a] - theta_dt * self.set.mass[a] * r.du_dt[a];
                     }
                 };
-                let assembled = |x: &[f64], y: &mut [f64]| self.a.matvec(x, y);
+                let assembled = |x: &[f64], y: &mut [f64]| self.product(x, y, false);
                 let apply: &dyn Fn(&[f64], &mut [f64]) = if self.options.matrix_free {
                     &matrix_free
                 } else {
@@ -443,13 +494,22 @@ impl<'a> Implicit<'a> {
             let k = self.conductivity_at(t)?;
             self.assemble(k)?;
         }
-        // b = C T^n + (1 − θ) dt L(T^n) T^n.
-        let mut lt = vec![0.0; n];
-        self.l.matvec(t, &mut lt);
-        let explicit = (1.0 - self.options.theta) * self.dt;
-        let b: Vec<f64> = (0..n)
-            .map(|a| self.cap[a] * t[a] + explicit * lt[a])
-            .collect();
+        // b = C T^n + (1 − θ) dt L(T^n) T^n, with θ a_dt L T^n = C T^n − A T^n from the
+        // stored A = C − θ a_dt L (none for backward Euler).
+        let theta = self.options.theta;
+        let b: Vec<f64> = if theta == 1.0 {
+            (0..n).map(|a| self.cap[a] * t[a]).collect()
+        } else {
+            let mut at = vec![0.0; n];
+            self.a.matvec(t, &mut at);
+            let explicit = (1.0 - theta) / theta * self.ratio();
+            (0..n)
+                .map(|a| {
+                    let ct = self.cap[a] * t[a];
+                    ct + explicit * (ct - at[a])
+                })
+                .collect()
+        };
         let mut factorised = false;
         let mut iterations = 0;
         let mut picard = 0;

@@ -1,0 +1,98 @@
+//! The implicit stepper's share of a scene's memory estimate ([`super::estimate`]) and the
+//! solver the stepper will choose.
+
+use super::unit_ball;
+use crate::operator::OperatorName;
+use crate::particles::Lattice;
+use crate::scene::Scene;
+use crate::step::implicit::Solver;
+
+/// The implicit solver a scene with no `time.solver` gets, as the stepper chooses it
+/// ([`crate::step::implicit::Implicit::new`]): the operator's direct solver, AMG-CG where
+/// Cholesky would fill in more than 200×, ILU(0)-BiCGStab where LU would see over 1e5
+/// particles.
+pub fn automatic_solver(op: OperatorName, dim: usize, n: f64) -> Solver {
+    let defaults = crate::step::implicit::ImplicitOptions::default();
+    match Solver::automatic(op) {
+        Solver::Cholesky if cholesky_fill(op, dim, n) > defaults.max_fill => Solver::Amg,
+        Solver::Lu if n > defaults.max_lu_particles as f64 => Solver::Bicgstab,
+        s => s,
+    }
+}
+
+/// Fill of a sparse Cholesky factor (factor entries per entry of A's lower triangle) at N
+/// unknowns: power laws through the measured fill of the assembled operators (AMD ordering;
+/// 2D 1e3–1e6, 3D 1e3–6.4e4; BENCHMARKS.md's implicit tables).
+fn cholesky_fill(op: OperatorName, dim: usize, n: f64) -> f64 {
+    let two_fd = op == OperatorName::TwoFirstDerivatives;
+    let (c, p) = match (dim, two_fd) {
+        (1, _) => (2.0, 0.0),
+        (2, true) => (1.83, 0.244),
+        (2, false) => (2.5, 0.213),
+        (_, true) => (0.026, 0.749),
+        (_, false) => (0.196, 0.654),
+    };
+    (c * n.max(1.0).powf(p)).max(1.0)
+}
+
+/// The assembled matrix and the solver's memory (or 2FD's assembly factors, whichever is
+/// larger: they are never held together) for `n` particles with `neighbours` each, the
+/// kernel support `support` in units of the spacing.
+pub(super) fn memory(
+    scene: &Scene,
+    solver: Option<Solver>,
+    n: f64,
+    neighbours: f64,
+    support: f64,
+) -> [(&'static str, f64); 2] {
+    let dim = scene.dim;
+    // 2FD's matrix couples neighbours of neighbours: twice the support.
+    let row = if scene.operator == OperatorName::TwoFirstDerivatives {
+        unit_ball(dim) * (2.0 * support).powi(dim as i32)
+    } else {
+        neighbours + 1.0
+    };
+    // A = C − θ dt L, values and indices (L is turned into it in place).
+    let matrix = ("assembled matrix", n * row * 16.0);
+    // 2FD's assembly holds D and K G beside L (ν N (neighbours + 1) entries each), before
+    // the solver exists: the larger of the two counts.
+    let assembly = if scene.operator == OperatorName::TwoFirstDerivatives {
+        2.0 * dim as f64 * n * (neighbours + 1.0) * 16.0
+    } else {
+        0.0
+    };
+    let lower = n * (row + 1.0) / 2.0;
+    let fill = cholesky_fill(scene.operator, dim, n);
+    let solver = solver.unwrap_or_else(|| automatic_solver(scene.operator, dim, n));
+    let factor = match solver {
+        Solver::Cholesky => lower * fill * 16.0,
+        Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
+        Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
+        // The hierarchy (BENCHMARKS.md §10), the finest matrix's f32 copy (8 bytes per
+        // entry) and the Krylov vectors.
+        Solver::Amg => {
+            // Against the finest matrix: below it with constants alone (0.46–0.64
+            // Brookshaw, 0.05–0.17 2FD); where 2FD's parity patterns can be null (an
+            // unjittered square or cubic lattice) operator complexity 1.9 (2D), 3.0 (3D).
+            let parity = scene.operator == OperatorName::TwoFirstDerivatives
+                && scene.particle_file.is_none()
+                && scene.lattice.jitter == 0.0
+                && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
+            let hierarchy = match (parity, dim) {
+                (true, 3) => 3.0,
+                (true, _) => 2.0,
+                (false, _) => 1.0,
+            };
+            n * row * (16.0 * hierarchy + 8.0) + n * 8.0 * 12.0
+        }
+        // ILU(0) on A's pattern, and the transposed copy it is built from.
+        Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
+    };
+    [
+        matrix,
+        (
+            "implicit solver (or 2FD's assembly factors)",
+            factor.max(assembly),
+        ),
+    ]
+}
