@@ -37,8 +37,22 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 pub use crate::plan::SPECTRUM_ITERATIONS;
-/// Steps between re-estimates of the spectrum when K depends on T.
+/// RK2 steps between re-estimates of the spectrum when K depends on T.
 pub const RESTIMATE_EVERY: usize = 20;
+
+/// Steps between re-estimates of the spectrum when K depends on T: as much simulated time as
+/// [`RESTIMATE_EVERY`] RK2 steps, so an integrator with a longer stable step (SSPRK(4,2)'s is
+/// three times RK2's) does not let K drift three times as far on a stale estimate.
+pub fn restimate_every(stepper: crate::scene::Stepper) -> usize {
+    match stepper {
+        crate::scene::Stepper::Explicit(i) => {
+            let rk2 = crate::step::explicit::Integrator::Rk2.stability_interval();
+            let steps = RESTIMATE_EVERY as f64 * rk2 / i.stability_interval();
+            (steps.round() as usize).max(1)
+        }
+        _ => RESTIMATE_EVERY,
+    }
+}
 
 /// What the run reports as it goes.
 #[derive(Clone, Debug)]
@@ -254,7 +268,7 @@ pub fn run_with_field(
     let before_first_step = start.elapsed().as_secs_f64();
     let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
     while unfinished(state.time) {
-        if re_estimate && state.steps > 0 && state.steps % RESTIMATE_EVERY == 0 {
+        if re_estimate && state.steps > 0 && state.steps % restimate_every(scene.stepper) == 0 {
             state.spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
         }
         let to_output = state.next_output - state.time;
@@ -388,4 +402,27 @@ fn variance(set: &crate::particles::ParticleSet, t: &[f64]) -> f64 {
         .zip(t)
         .map(|(m, x)| m * (x - mean) * (x - mean))
         .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Stepper;
+    use crate::step::explicit::Integrator;
+
+    #[test]
+    fn re_estimates_come_after_the_same_simulated_time_for_every_integrator() {
+        // The stable step is interval/ρ, so n steps span n × interval/ρ: RK2's 20 × 2, to the
+        // rounding of n (half a step).
+        for i in [Integrator::Euler, Integrator::Rk2, Integrator::SspRk42] {
+            let n = restimate_every(Stepper::Explicit(i));
+            let span = n as f64 * i.stability_interval();
+            let rk2 = RESTIMATE_EVERY as f64 * 2.0;
+            assert!(
+                (span - rk2).abs() <= 0.5 * i.stability_interval(),
+                "{i:?}: {n} steps span {span}/ρ against RK2's {rk2}/ρ"
+            );
+        }
+        assert_eq!(restimate_every(Stepper::Explicit(Integrator::SspRk42)), 7);
+    }
 }
