@@ -298,13 +298,15 @@ fn the_hierarchy_is_built_once_and_serves_every_step_length() {
     let mut imp = Implicit::new(&mut sys, &t, dt, with(Solver::Amg)).unwrap();
     assert!(imp.step(&mut t).unwrap().factorised);
     let setup = imp.setup_seconds();
-    assert!(!imp.step(&mut t).unwrap().factorised);
+    let at_dt = imp.step(&mut t).unwrap();
+    assert!(!at_dt.factorised);
     assert_eq!(imp.setup_seconds(), setup, "no setup while dt stays");
-    // Another step length (a step cut to land on a snapshot, or longer): the hierarchy of
-    // C − θ dt L preconditions C − θ dt' L = (1 − r) C + r (C − θ dt L), r = dt'/dt, whose
-    // spectrum against it lies within [min(r, 1), max(r, 1)] times the stored system's. So
-    // no setup, and CG's count grows by at most √max(r, 1/r) (its iterations scale as √κ)
-    // over a hierarchy built for dt' (plus one for the rounding up of counts).
+    // Another step length (a step cut to land on a snapshot, or longer): the hierarchy M of
+    // A = C − θ dt L preconditions C − θ dt' L = (1 − r) C + r A, r = dt'/dt. Both C and A are
+    // SPD with A ≥ C, so (1 − r) C + r A lies between min(r, 1) A and max(r, 1) A, and
+    // κ(M⁻¹ A') ≤ max(r, 1/r) κ(M⁻¹ A). No setup, and, as CG's count scales as √κ, an
+    // empirical bound of √max(r, 1/r) times the larger of the count at dt and the count with
+    // a hierarchy built for dt' (CG's worst-case bound is not a count), plus one.
     for r in [2.0, 0.1] {
         imp.set_dt(r * dt).unwrap();
         let mut t_cut = t.clone();
@@ -313,10 +315,11 @@ fn the_hierarchy_is_built_once_and_serves_every_step_length() {
         assert_eq!(imp.setup_seconds(), setup, "r = {r}: no setup");
         let mut own = Implicit::new(&mut sys, &t, r * dt, with(Solver::Amg)).unwrap();
         let fresh = own.step(&mut t.clone()).unwrap();
-        let bound = (r.max(1.0 / r).sqrt() * fresh.iterations as f64).ceil() as usize + 1;
+        let base = at_dt.iterations.max(fresh.iterations) as f64;
+        let bound = (r.max(1.0 / r).sqrt() * base).ceil() as usize + 1;
         println!(
-            "r = {r}: {} iterations with the hierarchy of dt, {} with its own (bound {bound})",
-            cut.iterations, fresh.iterations
+            "r = {r}: {} iterations with the hierarchy of dt, {} with its own, {} at dt (bound {bound})",
+            cut.iterations, fresh.iterations, at_dt.iterations
         );
         assert!(
             cut.iterations <= bound,

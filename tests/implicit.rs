@@ -478,23 +478,31 @@ fn a_step_of_another_length_solves_its_own_system() {
             assert_eq!(report.factorised, !solver.iterative(), "{op} {solver}");
             let mut fresh = Implicit::new(&mut sys, &t, cut, opts).unwrap();
             let mut t_fresh = t.clone();
-            fresh.step(&mut t_fresh).unwrap();
-            let scale = t.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            let diff = t_cut
-                .iter()
-                .zip(&t_fresh)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            // Both solve the same system to a relative residual of `tolerance` (or round-off
-            // for the direct solvers), so they differ by at most cond(A) ~ 1 + θ dt' ρ times
-            // that, twice (each solution's own error), with a factor 2 of margin.
-            let cond = 1.0 + theta * cut * rho;
-            let residual = if solver.iterative() {
-                opts.tolerance
-            } else {
-                1e-15
-            };
-            let bound = 4.0 * cond * residual * scale;
-            println!("{op} {solver} θ = {theta}: cut step differs from a fresh stepper's by {diff:.1e} (bound {bound:.1e})");
+            let own = fresh.step(&mut t_fresh).unwrap();
+            let two_norm = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let diff = two_norm(
+                &t_cut
+                    .iter()
+                    .zip(&t_fresh)
+                    .map(|(a, b)| a - b)
+                    .collect::<Vec<_>>(),
+            );
+            // Each solve leaves a relative residual ρ_s = ‖b − A'x‖/‖b‖ (reported, recomputed
+            // from x), so ‖x − x*‖ ≤ ‖A'⁻¹‖ ρ_s ‖b‖. For Brookshaw and 2FD, L is symmetric
+            // negative semi-definite: A' = C − θ dt' L ≥ C gives ‖A'⁻¹‖ ≤ 1/min C, and
+            // b = (C + (1 − θ) dt' L) Tⁿ gives ‖b‖ ≤ max C (1 + (1 − θ) dt' ρ) ‖Tⁿ‖ (ρ the
+            // spectral radius of C⁻¹L, under-estimated by Lanczos: 10% added). The two
+            // solutions differ by at most the sum. The direct operator's L is not symmetric, so
+            // there the same bound is an estimate (its cond exceeds the eigenvalue ratio),
+            // given a factor 10.
+            // C = m c_v with c_v = 1 here.
+            let c_ratio = p.set.mass.iter().fold(0.0f64, |m, &x| m.max(x))
+                / p.set.mass.iter().fold(f64::INFINITY, |m, &x| m.min(x));
+            let growth = 1.0 + (1.0 - theta) * cut * 1.1 * rho;
+            let symmetric = op != OperatorName::DirectSecondDerivative;
+            let margin = if symmetric { 1.0 } else { 10.0 };
+            let bound = margin * (report.residual + own.residual) * c_ratio * growth * two_norm(&t);
+            println!("{op} {solver} θ = {theta}: cut step differs from a fresh stepper's by {diff:.1e} in the 2-norm (bound {bound:.1e}; residuals {:.1e}, {:.1e})", report.residual, own.residual);
             assert!(
                 diff <= bound,
                 "{op} {solver} θ = {theta}: {diff:e} > {bound:e}"

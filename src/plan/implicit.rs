@@ -35,9 +35,9 @@ fn cholesky_fill(op: OperatorName, dim: usize, n: f64) -> f64 {
     (c * n.max(1.0).powf(p)).max(1.0)
 }
 
-/// The assembled matrix and the solver's memory (or 2FD's assembly factors, whichever is
-/// larger: they are never held together) for `n` particles with `neighbours` each, the
-/// kernel support `support` in units of the spacing.
+/// The assembled matrix, and the solver's memory or the assembly's transients beyond the
+/// matrix, whichever is larger, for `n` particles with `neighbours` each, the kernel support
+/// `support` in units of the spacing.
 pub(super) fn memory(
     scene: &Scene,
     solver: Option<Solver>,
@@ -53,13 +53,23 @@ pub(super) fn memory(
         neighbours + 1.0
     };
     // A = C − θ dt L, values and indices (L is turned into it in place).
-    let matrix = ("assembled matrix", n * row * 16.0);
-    // 2FD's assembly holds D and K G beside L (ν N (neighbours + 1) entries each), before
-    // the solver exists: the larger of the two counts.
-    let assembly = if scene.operator == OperatorName::TwoFirstDerivatives {
-        2.0 * dim as f64 * n * (neighbours + 1.0) * 16.0
-    } else {
-        0.0
+    let matrix = n * row * 16.0;
+    // The assembly's peak, before the solver exists: a matrix built from triplets holds them
+    // (24 bytes an entry), two sort orders (16) and itself (16). 2FD's G, K G and D have
+    // ν N (neighbours + 1) entries each: D is built beside K G (16 + 56), then L = D (K G)
+    // beside both; artificial conductivity adds its pairwise matrix to L through triplets of
+    // both (L, the sum and their triplets: about 72 bytes an entry of L).
+    let factor_entries = dim as f64 * n * (neighbours + 1.0);
+    let assembly = match scene.operator {
+        OperatorName::TwoFirstDerivatives => {
+            let product = (72.0 * factor_entries).max(32.0 * factor_entries + matrix);
+            if scene.artificial.is_some() {
+                product.max(72.0 * n * row)
+            } else {
+                product
+            }
+        }
+        _ => 56.0 * n * row,
     };
     let lower = n * (row + 1.0) / 2.0;
     let fill = cholesky_fill(scene.operator, dim, n);
@@ -88,11 +98,12 @@ pub(super) fn memory(
         // ILU(0) on A's pattern, and the transposed copy it is built from.
         Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
     };
+    // The assembly's transients and the solver are never held together.
     [
-        matrix,
+        ("assembled matrix", matrix),
         (
-            "implicit solver (or 2FD's assembly factors)",
-            factor.max(assembly),
+            "implicit solver, or the assembly's transients",
+            factor.max(assembly - matrix),
         ),
     ]
 }

@@ -40,9 +40,10 @@ pub use crate::plan::SPECTRUM_ITERATIONS;
 /// RK2 steps between re-estimates of the spectrum when K depends on T.
 pub const RESTIMATE_EVERY: usize = 20;
 
-/// Steps between re-estimates of the spectrum when K depends on T: as much simulated time as
-/// [`RESTIMATE_EVERY`] RK2 steps, so an integrator with a longer stable step (SSPRK(4,2)'s is
-/// three times RK2's) does not let K drift three times as far on a stale estimate.
+/// Steps between re-estimates of the spectrum when K depends on T. For the explicit
+/// integrators, as much simulated time as [`RESTIMATE_EVERY`] RK2 steps, so one with a longer
+/// stable step (SSPRK(4,2)'s is three times RK2's) does not let K drift three times as far on
+/// a stale estimate; RKL2 and the implicit stepper keep [`RESTIMATE_EVERY`] steps.
 pub fn restimate_every(stepper: crate::scene::Stepper) -> usize {
     match stepper {
         crate::scene::Stepper::Explicit(i) => {

@@ -8,9 +8,10 @@
 //! non-symmetric L (direct) needs LU. Where a factor would not fit, iterative solvers take
 //! over: AMG-preconditioned CG for the SPD systems (Cholesky's predicted fill above
 //! `max_fill`), ILU(0)-preconditioned BiCGStab for the direct operator (above
-//! `max_lu_particles`). A factorisation or hierarchy is kept while dt and K are unchanged, and
-//! a change of dt or K only refactors numerically: the pattern of L depends on the neighbour
-//! list alone, so the symbolic analysis (ordering, elimination tree) is reused.
+//! `max_lu_particles`). A factorisation is kept while dt and K are unchanged, a hierarchy or
+//! ILU(0) while K is (a step of another length is preconditioned by it, see [`Implicit`]), and
+//! a change only refactors numerically: the pattern of L depends on the neighbour list alone,
+//! so the symbolic analysis (ordering, elimination tree) is reused.
 //!
 //! For K(T) every step runs Picard iterations: L is assembled at the latest iterate for the
 //! implicit part (the explicit part uses L(T^n)), until successive iterates agree to
@@ -193,14 +194,20 @@ impl<'a> Implicit<'a> {
 
     /// C − θ dt L at K = `k` and the current dt, L turned into it in place.
     fn assemble(&mut self, k: Conductivity) -> Result<()> {
+        // The old matrix, and a preconditioner that is rebuilt from the new one anyway, are
+        // freed before the new L is formed (a K(T) run assembles at every Picard iterate).
+        // Cholesky and LU keep theirs: it holds the symbolic analysis that is reused.
+        self.a = Csc::default();
+        if matches!(self.factor, Factor::Amg(_) | Factor::Ilu(_)) {
+            self.factor = Factor::None;
+        }
+        self.factor_valid = false;
         let l = operator_l(self.op, self.path, &self.ctx(&k))?;
         self.k = k;
-        self.a = Csc::default(); // the old matrix is freed before the new one is formed
         self.a = l
             .into_diagonal_plus_scaled(&self.cap, -self.options.theta * self.dt)
             .map_err(Error::Assembly)?;
         self.a_dt = self.dt;
-        self.factor_valid = false;
         Ok(())
     }
 
@@ -243,7 +250,7 @@ impl<'a> Implicit<'a> {
     }
 
     /// Stored entries of the Cholesky factor, known once the matrix is analysed (None before
-    /// that or for another solver): its fill-in against `matrix().nnz()`.
+    /// that or for another solver): its fill-in against `system_matrix().nnz()`.
     pub fn factor_nnz(&self) -> Option<usize> {
         match &self.factor {
             Factor::Cholesky(c) => Some(c.factor_nnz()),
@@ -275,8 +282,8 @@ impl<'a> Implicit<'a> {
         self.setup_seconds
     }
 
-    /// The assembled C − θ dt L, at the dt it was assembled for (the stepper's first; L has
-    /// its pattern).
+    /// The assembled C − θ dt L, at the dt it was assembled for (the stepper's first, or for
+    /// K(T) the current step's; L has its pattern).
     pub fn system_matrix(&self) -> &Csc {
         &self.a
     }
@@ -285,9 +292,7 @@ impl<'a> Implicit<'a> {
     /// Krylov solver keeps its preconditioner, built for the stored matrix (see [`Implicit`]).
     pub fn set_dt(&mut self, dt: f64) -> Result<()> {
         if !(dt > 0.0 && dt.is_finite()) {
-            return Err(Error::Parameter(format!(
-                "implicit step: dt = {dt} must be positive"
-            )));
+            return Err(self.fail(format!("dt = {dt} must be positive and finite")));
         }
         if dt != self.dt {
             self.dt = dt;

@@ -56,7 +56,8 @@ impl Solver {
     }
 
     /// Whether a step must first build something from the matrix (a factor or a
-    /// preconditioner other than Jacobi), kept while dt and K stay.
+    /// preconditioner other than Jacobi): a factor is kept while dt and K stay, a
+    /// preconditioner while K does.
     pub fn needs_setup(self) -> bool {
         !matches!(self, Solver::Cg | Solver::Minres)
     }
