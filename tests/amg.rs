@@ -307,7 +307,7 @@ fn the_hierarchy_is_built_once_and_serves_every_step_length() {
     // κ(M⁻¹ A') ≤ max(r, 1/r) κ(M⁻¹ A). No setup, and, as CG's count scales as √κ, an
     // empirical bound of √max(r, 1/r) times the larger of the count at dt and the count with
     // a hierarchy built for dt' (CG's worst-case bound is not a count), plus one.
-    for r in [2.0, 0.1] {
+    for r in [2.0, 0.5] {
         imp.set_dt(r * dt).unwrap();
         let mut t_cut = t.clone();
         let cut = imp.step(&mut t_cut).unwrap();
@@ -327,6 +327,28 @@ fn the_hierarchy_is_built_once_and_serves_every_step_length() {
             cut.iterations
         );
     }
+    // A sliver (r = 0.01, about the explicit limit): A's hierarchy preconditions a system this
+    // close to C poorly (measured 69 iterations on 64², against 16 for Jacobi-CG), so the
+    // stepper solves it by Jacobi-CG, with no setup: the same count as a Jacobi-CG stepper
+    // made for it, up to the rounding of their products (one iteration, or 10%).
+    let r = 0.01;
+    imp.set_dt(r * dt).unwrap();
+    let sliver = imp.step(&mut t.clone()).unwrap();
+    assert!(!sliver.factorised);
+    assert_eq!(imp.setup_seconds(), setup, "sliver: no setup");
+    let mut jacobi = Implicit::new(&mut sys, &t, r * dt, with(Solver::Cg)).unwrap();
+    let own = jacobi.step(&mut t.clone()).unwrap();
+    println!(
+        "r = {r}: {} iterations (Jacobi-CG on the combined system), {} by a Jacobi-CG stepper",
+        sliver.iterations, own.iterations
+    );
+    let slack = 1.max(own.iterations / 10);
+    assert!(
+        sliver.iterations.abs_diff(own.iterations) <= slack,
+        "sliver: {} against {}",
+        sliver.iterations,
+        own.iterations
+    );
 }
 
 #[test]

@@ -23,21 +23,18 @@ use crate::conductivity::Conductivity;
 use crate::error::{Error, Result};
 use crate::kernel::KernelName;
 use crate::neighbours::NeighbourList;
-use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
+use crate::operator::{ArtificialConductivity, Context, OperatorName, Rates};
 use crate::particles::ParticleSet;
 use crate::physics::SpecificHeat;
 use crate::CodePath;
-use sph_sparse::{
-    bicgstab, conjugate_gradient, minres, names, preconditioned_cg, Amg, Cholesky, Ilu0, Krylov,
-    Lu, SolveError,
-};
+use sph_sparse::{Amg, Cholesky, Ilu0, Lu, SolveError};
 
 mod near_null;
+mod solve;
 mod solver;
 
 pub use solver::{amg_options, ImplicitOptions, Solver};
 
-use std::cell::RefCell;
 use std::fmt;
 
 /// What one step did.
@@ -102,7 +99,18 @@ pub struct Implicit<'a> {
     steps: usize,
     /// Wall seconds spent building factors and preconditioners.
     setup_seconds: f64,
+    /// max_a (A_aa/C_a − 1), about θ a_dt ρ(C⁻¹L)/2: how far A is from C.
+    stiffness: f64,
 }
+
+/// A step cut so short that its system (1 − r) C + r A is this close to C (r × max_a
+/// (A_aa/C_a − 1) at most this) is solved by Jacobi-CG rather than with the hierarchy of A,
+/// which preconditions such a system poorly. Measured (2FD, jitter 0.1, 64² and 20³, at 100×
+/// and 10⁴× the explicit limit, cuts r = 0.5 to 0.001): with A's hierarchy 24–94 iterations
+/// of about 3.5 products' bytes each (five f32 and one f64), Jacobi-CG 6–427 of one; Jacobi
+/// was cheaper in every cut at up to 10× the explicit limit (this measure 5.7–9), AMG in every
+/// one from 50× (28–45).
+pub const JACOBI_CUT_STIFFNESS: f64 = 10.0;
 
 impl<'a> Implicit<'a> {
     /// A stepper for `sys` with step `dt`. L is assembled at K(t) (a fixed K ignores `t`);
@@ -155,6 +163,7 @@ impl<'a> Implicit<'a> {
             k: k.clone(),
             steps: 0,
             setup_seconds: 0.0,
+            stiffness: 0.0,
         };
         if let Some(why) = me.solver.refusal(me.op) {
             return Err(Error::Parameter(format!("implicit step: {why}")));
@@ -208,6 +217,12 @@ impl<'a> Implicit<'a> {
             .into_diagonal_plus_scaled(&self.cap, -self.options.theta * self.dt)
             .map_err(Error::Assembly)?;
         self.a_dt = self.dt;
+        let diagonal = self.a.diagonal();
+        self.stiffness = diagonal
+            .iter()
+            .zip(&self.cap)
+            .map(|(d, c)| d / c - 1.0)
+            .fold(0.0, f64::max);
         Ok(())
     }
 
@@ -378,112 +393,6 @@ impl<'a> Implicit<'a> {
         self.fail(format!("{e}{hint}"))
     }
 
-    /// A x = b with the current matrix; x0 is the start for Krylov solvers.
-    fn solve(&mut self, b: &[f64], x0: &[f64]) -> Result<Krylov> {
-        self.factorise()?;
-        let n = b.len();
-        let rel = |x: &[f64], me: &Self| {
-            let mut ax = vec![0.0; n];
-            me.product(x, &mut ax, false);
-            let r: f64 = (0..n).map(|i| (b[i] - ax[i]).powi(2)).sum::<f64>().sqrt();
-            let nb = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if nb > 0.0 {
-                r / nb
-            } else {
-                r
-            }
-        };
-        let direct = |x: Vec<f64>, name: &str, me: &Self| -> Result<Krylov> {
-            let residual = rel(&x, me);
-            if residual.is_nan() || residual > me.options.direct_residual_limit {
-                return Err(me.fail(format!(
-                    "{name}: relative residual {residual:e} above {:e} (singular or badly conditioned matrix)",
-                    me.options.direct_residual_limit
-                )));
-            }
-            Ok(Krylov {
-                x,
-                iterations: 0,
-                residual,
-            })
-        };
-        match (&self.factor, self.solver) {
-            (Factor::Cholesky(c), Solver::Cholesky) => direct(c.solve(b), names::CHOLESKY, self),
-            (Factor::Lu(l), Solver::Lu) => {
-                let x = l.solve(b).map_err(|e| self.solve_error(e))?;
-                direct(x, names::LU, self)
-            }
-            (Factor::Amg(h), Solver::Amg) => {
-                // A is symmetric: the gather Aᵀx is A x, in parallel.
-                let apply = |x: &[f64], y: &mut [f64]| self.product(x, y, true);
-                // Built for A, the stored matrix, and a preconditioner for any step's system.
-                let a = &self.a;
-                let cycle =
-                    |r: &[f64], z: &mut [f64]| h.apply(a, r, z).expect("built for this matrix");
-                preconditioned_cg(
-                    &apply,
-                    &cycle,
-                    b,
-                    x0,
-                    self.options.tolerance,
-                    self.options.max_iterations,
-                )
-                .map_err(|e| self.solve_error(e))
-            }
-            (Factor::Ilu(ilu), Solver::Bicgstab) => {
-                let apply = |x: &[f64], y: &mut [f64]| self.product(x, y, false);
-                let precond = |r: &[f64], z: &mut [f64]| ilu.apply(r, z);
-                bicgstab(
-                    &apply,
-                    &precond,
-                    b,
-                    x0,
-                    self.options.tolerance,
-                    self.options.max_iterations,
-                )
-                .map_err(|e| self.solve_error(e))
-            }
-            (_, solver) => {
-                // Jacobi preconditioner; |A_ii| keeps it positive for an indefinite A.
-                let r = self.ratio();
-                let diagonal = self.a.diagonal().into_iter().zip(&self.cap);
-                let dinv: Vec<f64> = diagonal
-                    .map(|(d, c)| 1.0 / if r == 1.0 { d } else { (1.0 - r) * c + r * d }.abs())
-                    .collect();
-                let rates = RefCell::new(Rates::new(n));
-                let theta_dt = self.options.theta * self.dt;
-                let ctx = self.ctx(&self.k);
-                let matrix_free = |x: &[f64], y: &mut [f64]| {
-                    let mut r = rates.borrow_mut();
-                    rate(self.op, CodePath::Fast, &ctx, x, &mut r).expect("checked at assembly");
-                    for a in 0..n {
-                        y[a] = self.cap[a] * x[a] - theta_dt * self.set.mass[a] * r.du_dt[a];
-                    }
-                };
-                let assembled = |x: &[f64], y: &mut [f64]| self.product(x, y, false);
-                let apply: &dyn Fn(&[f64], &mut [f64]) = if self.options.matrix_free {
-                    &matrix_free
-                } else {
-                    &assembled
-                };
-                let krylov = if solver == Solver::Cg {
-                    conjugate_gradient
-                } else {
-                    minres
-                };
-                krylov(
-                    apply,
-                    &dinv,
-                    b,
-                    x0,
-                    self.options.tolerance,
-                    self.options.max_iterations,
-                )
-                .map_err(|e| self.solve_error(e))
-            }
-        }
-    }
-
     /// Advances `t` by one step of dt.
     pub fn step(&mut self, t: &mut [f64]) -> Result<StepReport> {
         let n = t.len();
@@ -521,7 +430,7 @@ impl<'a> Implicit<'a> {
         let mut x_prev = t.to_vec();
         let last = loop {
             picard += 1;
-            factorised |= !self.factor_valid && self.solver.needs_setup();
+            factorised |= !self.factor_valid && self.solver.needs_setup() && !self.jacobi_cut();
             let sol = self.solve(&b, &x_prev)?;
             iterations += sol.iterations;
             if !nonlinear {
