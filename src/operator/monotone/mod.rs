@@ -108,6 +108,9 @@ pub(crate) struct LimiterScratch {
     /// Q is zero at the particle, for the cached path's rows without flux
     /// ([`without_flux`]), kept here so an evaluation does not allocate it.
     pub(crate) still: Vec<bool>,
+    /// The particle's first ratios are [1, 1]: the first pass's test of a whole row reads a
+    /// byte per neighbour instead of its two ratios.
+    whole: Vec<bool>,
 }
 
 /// The passes over `ratios` (the particles' ratios, and room for the next pass's):
@@ -266,15 +269,27 @@ pub(crate) fn limit_kept(
         .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
         .enumerate()
         .for_each(|(c, ((o, r), rows))| keep(c * CHUNK, o, r, rows));
-    let (held, particles) = (&mut scratch.held, &mut scratch.particles);
+    scratch.whole.resize(n, false);
+    let ratios = &scratch.ratios[0];
+    scratch
+        .whole
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .for_each(|(c, w)| {
+            for (i, w) in w.iter_mut().enumerate() {
+                *w = ratios[c * CHUNK + i] == [1.0; 2];
+            }
+        });
+    let (held, particles, whole) = (&mut scratch.held, &mut scratch.particles, &scratch.whole);
     let limited = iterate(max_passes, &mut scratch.ratios, |old, new, first_pass| {
+        let whole = first_pass.then_some(whole.as_slice());
         particles
             .par_chunks_mut(CHUNK)
             .zip(new.par_chunks_mut(CHUNK))
             .zip(rows_by_chunk(held, &nl.offsets))
             .enumerate()
             .map(|(c, ((p, r), rows))| {
-                pass_chunk(c_v, dt, t, nl, old, c * CHUNK, p, r, rows, first_pass)
+                pass_chunk(c_v, dt, t, nl, old, c * CHUNK, p, r, rows, whole)
             })
             .reduce(Pass::default, Pass::join)
     });
@@ -365,7 +380,7 @@ simd_versions! {
         particles: &mut [Particle],
         new: &mut [[f64; 2]],
         rows: &mut [f64],
-        first_pass: bool,
+        whole: Option<&[bool]>,
     ) -> Pass {
         let base = nl.offsets[first];
         let mut total = Pass::default();
@@ -376,7 +391,7 @@ simd_versions! {
             // In the first pass, where it was measured (6% of the passes' time, same-run A/B
             // on `ring_n128`); later passes are over the fewer rows still open, each holding
             // some share back.
-            if first_pass && p.open && passes_whole(old, a, nb) {
+            if whole.is_some_and(|w| p.open && passes_whole(w, a, nb)) {
                 // What pass_particle finds for such a row, without its shares: every α is
                 // 1, so every share goes through (α f = f, nothing held) and the rate is the
                 // unlimited sum; some share moved, since an open row holds a non-zero one.

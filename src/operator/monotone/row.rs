@@ -280,17 +280,14 @@ pub(super) fn pass_particle<const W: usize>(
 
 /// Whether a's row passes whole: a's and every neighbour's ratios are [1, 1], so every
 /// α_ab = 1. Most rows of a run's field are such rows (measured on `ring_n128` at t = 50: 62%
-/// in the first pass, 97% of the particles at [1, 1]): checking them reads the neighbours'
-/// ratios only, where the pass would also read, update and write the row's shares. The
+/// in the first pass, 97% of the particles at [1, 1]): checking them reads a flag per
+/// neighbour (`whole`: its ratios are [1, 1]), where the pass would read its ratios and read,
+/// update and write the row's shares. The
 /// result is the pass's own, bit for bit, for finite shares (a NaN share counts as flowing but
 /// adds nothing to P^±; the run stops at such a field anyway, `check_finite`).
 #[inline(always)]
-pub(super) fn passes_whole(old: &[[f64; 2]], a: usize, nb: &[u32]) -> bool {
-    let whole = |r: [f64; 2]| (r[0] == 1.0) & (r[1] == 1.0);
+pub(super) fn passes_whole(whole: &[bool], a: usize, nb: &[u32]) -> bool {
     // No early exit: where the first neighbour below 1 sits varies from row to row, and the
     // mispredicted exits cost more than the rest of the row's loads.
-    whole(old[a])
-        && nb
-            .iter()
-            .fold(true, |all, &b| all & whole(at(old, b as usize)))
+    whole[a] && nb.iter().fold(true, |all, &b| all & at(whole, b as usize))
 }
