@@ -9,20 +9,15 @@ use crate::kernel::{Kernel, Normalised};
 use crate::lanes::{at, gather_sum, PairLanes};
 use crate::simd::simd_versions;
 
-/// Pair numbers: c_ab from the pair's numbers (F_a, F_b = ∂W/∂r at h_a, h_b), the one
-/// definition that the reference, the fast lanes and the matrix assembly all evaluate.
+/// Pair numbers: c_ab from the pair's numbers (its weight m_b/(ρ_a ρ_b), F_a, F_b = ∂W/∂r at
+/// h_a, h_b), the one definition that the reference, the fast lanes and the matrix assembly
+/// all evaluate. The reference and the assembly form the weight as m_b/(ρ_a ρ_b), the fast
+/// lanes as (m_b/ρ_b)(1/ρ_a) from a gathered volume and a's 1/ρ_a (one gather in place of two
+/// and no division: 2D 1e5, 5.4 → 4.6 ms), which differ in the last bit.
 #[inline(always)]
-fn coefficient_numbers(
-    m_b: f64,
-    rho_a: f64,
-    rho_b: f64,
-    kbar: f64,
-    f_a: f64,
-    f_b: f64,
-    r: f64,
-) -> f64 {
+fn coefficient_numbers(weight: f64, kbar: f64, f_a: f64, f_b: f64, r: f64) -> f64 {
     let fbar = 0.5 * (f_a + f_b);
-    m_b / (rho_a * rho_b) * 2.0 * kbar * fbar / r
+    weight * 2.0 * kbar * fbar / r
 }
 
 /// Pair term: c_ab in du_a/dt = Σ_b c_ab (T_a − T_b), read from particles a and b; c_ab ≤ 0.
@@ -37,9 +32,7 @@ pub(crate) fn coefficient_term<F: Form>(
     let set = ctx.set;
     let (k, mean) = ctx.conductivity.scalar().expect("checked: isotropic");
     coefficient_numbers(
-        set.mass[b],
-        set.rho[a],
-        set.rho[b],
+        set.mass[b] / (set.rho[a] * set.rho[b]),
         mean.of(k[a], k[b]),
         form.dw(pair.r, set.h[a]),
         form.dw(pair.r, set.h[b]),
@@ -56,6 +49,8 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
 
 /// The pair mean as a type, so the lanes carry no branch on it.
 trait MeanRule: Copy + Send + Sync {
+    /// Whether the mean reads k_b (a lane then gathers it).
+    const READS_KB: bool = true;
     fn of(ka: f64, kb: f64) -> f64;
 }
 
@@ -63,6 +58,19 @@ trait MeanRule: Copy + Send + Sync {
 struct Arithmetic;
 #[derive(Clone, Copy)]
 struct Harmonic;
+/// The arithmetic mean of a K that is the same at every particle: k_a itself, which is
+/// what ½(k_a + k_b) gives for k_b = k_a bit for bit (k + k and the halving are exact), so
+/// the lanes need not gather k_b.
+#[derive(Clone, Copy)]
+struct UniformArithmetic;
+
+impl MeanRule for UniformArithmetic {
+    const READS_KB: bool = false;
+    #[inline(always)]
+    fn of(ka: f64, _: f64) -> f64 {
+        ka
+    }
+}
 
 impl MeanRule for Arithmetic {
     #[inline(always)]
@@ -83,8 +91,18 @@ pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: 
     let (k, mean) = ctx.conductivity.scalar().expect("checked: isotropic");
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
+    tables.fill_volume(ctx.set);
     let tab = &tables;
     match mean {
+        // ½(k + k) overflows for k above f64::MAX/2, where the general mean gives ∞.
+        Mean::Arithmetic
+            if ctx.conductivity.is_uniform()
+                && k.first().is_none_or(|k| k.abs() <= f64::MAX / 2.0) =>
+        {
+            parallel(&mut out.du_dt, |s, o| {
+                rate_chunk(form.0, UniformArithmetic, ctx, k, tab, t, s, o)
+            })
+        }
         Mean::Arithmetic => parallel(&mut out.du_dt, |s, o| {
             rate_chunk(form.0, Arithmetic, ctx, k, tab, t, s, o)
         }),
@@ -105,12 +123,15 @@ struct RateLanes<'a, K: Kernel, M: MeanRule> {
     side: PairSide,
     ka: f64,
     ta: f64,
+    inv_rho_a: f64,
     _mean: M,
 }
 
-/// The gathered slots of neighbour b: the shared ones ([`pair_slot`]), then k_b and T_b.
+/// The gathered slots of neighbour b: its position and kernel factors ([`pair_slot`]), its
+/// volume m_b/ρ_b in the mass slot (ρ's stays empty), then k_b and T_b.
 mod slot {
     pub use super::pair_slot::*;
+    pub const VOLUME: usize = MASS;
     pub const K: usize = NEXT;
     pub const T: usize = NEXT + 1;
     pub const COUNT: usize = NEXT + 2;
@@ -119,8 +140,11 @@ mod slot {
 impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, M> {
     #[inline(always)]
     fn gather(&self, b: usize) -> [f64; slot::COUNT] {
-        let mut g = PairSide::gather(self.ctx.set, self.tab, b);
-        g[slot::K] = at(self.k, b);
+        let mut g = PairSide::gather_kernel(self.ctx.set, self.tab, b);
+        g[slot::VOLUME] = at(&self.tab.volume, b);
+        if M::READS_KB {
+            g[slot::K] = at(self.k, b);
+        }
         g[slot::T] = at(self.t, b);
         g
     }
@@ -129,9 +153,7 @@ impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, 
     fn term(&self, g: &[f64; slot::COUNT]) -> [f64; 1] {
         let (pair, f_a, f_b) = self.side.pair_and_f(&self.kern, &self.ctx.set.domain, g);
         let c = coefficient_numbers(
-            g[slot::MASS],
-            self.side.rho_a,
-            g[slot::RHO],
+            g[slot::VOLUME] * self.inv_rho_a,
             M::of(self.ka, g[slot::K]),
             f_a,
             f_b,
@@ -165,6 +187,7 @@ simd_versions! {
                 side: PairSide::of(set, tab, a),
                 ka: k[a],
                 ta: t[a],
+                inv_rho_a: 1.0 / set.rho[a],
                 _mean: mean,
             };
             let [s] = gather_sum(ctx.neighbours.of(a), &lanes);

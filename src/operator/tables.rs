@@ -17,6 +17,8 @@ pub(crate) struct KernelTables {
     pub inv_h: Vec<f64>,
     /// C_ν/h^(ν+1) ([`Normalised::dw_scale`]).
     pub dw_scale: Vec<f64>,
+    /// m/ρ, filled by the operators that gather it ([`KernelTables::fill_volume`]).
+    pub volume: Vec<f64>,
 }
 
 impl KernelTables {
@@ -32,6 +34,15 @@ impl KernelTables {
                 *inv = 1.0 / h;
                 *scale = kern.dw_scale(h);
             });
+    }
+
+    /// Fills `volume` with m/ρ: one number a lane gathers where it would gather m and ρ.
+    pub(crate) fn fill_volume(&mut self, set: &ParticleSet) {
+        self.volume.resize(set.len(), 0.0);
+        self.volume
+            .par_iter_mut()
+            .zip(set.mass.par_iter().zip(set.rho.par_iter()))
+            .for_each(|(v, (m, rho))| *v = m / rho);
     }
 }
 
@@ -75,11 +86,23 @@ impl PairSide {
         tab: &KernelTables,
         b: usize,
     ) -> [f64; G] {
+        let mut g = Self::gather_kernel(set, tab, b);
+        g[pair_slot::MASS] = at(&set.mass, b);
+        g[pair_slot::RHO] = at(&set.rho, b);
+        g
+    }
+
+    /// Neighbour b's position and kernel factors only (slots 0–4), for a lane that gathers
+    /// its other numbers itself.
+    #[inline(always)]
+    pub(crate) fn gather_kernel<const G: usize>(
+        set: &ParticleSet,
+        tab: &KernelTables,
+        b: usize,
+    ) -> [f64; G] {
         let mut g = gather_position(set, b);
         g[pair_slot::INV_H] = at(&tab.inv_h, b);
         g[pair_slot::DW_SCALE] = at(&tab.dw_scale, b);
-        g[pair_slot::MASS] = at(&set.mass, b);
-        g[pair_slot::RHO] = at(&set.rho, b);
         g
     }
 
