@@ -10,15 +10,13 @@ use crate::kernel::{Kernel, Normalised};
 use crate::lanes::{at, gather_sum, PairLanes};
 use crate::simd::simd_versions;
 
-/// Pair numbers: c_ab from the pair's numbers, the one definition both paths and the
-/// assembly evaluate.
-#[allow(clippy::too_many_arguments)]
+/// Pair numbers: c_ab from the pair's numbers (its weight m_b/(ρ_a ρ_b), formed as in
+/// Brookshaw's: m_b/(ρ_a ρ_b) by the reference and the assembly, (m_b/ρ_b)(1/ρ_a) by the fast
+/// lanes), the one definition both paths and the assembly evaluate.
 #[inline(always)]
 fn coefficient_numbers(
     nu: f64,
-    m_b: f64,
-    rho_a: f64,
-    rho_b: f64,
+    weight: f64,
     ka: &Sym3,
     kb: &Sym3,
     f_a: f64,
@@ -31,7 +29,7 @@ fn coefficient_numbers(
     }
     let bracket = (nu + 2.0) * quad(&kbar, pair.rhat) - trace(&kbar);
     let fbar = 0.5 * (f_a + f_b);
-    m_b / (rho_a * rho_b) * bracket * fbar / pair.r
+    weight * bracket * fbar / pair.r
 }
 
 /// Pair term: c_ab in du_a/dt = Σ_b c_ab (T_a − T_b), read from particles a and b.
@@ -46,9 +44,7 @@ pub(crate) fn coefficient_term<F: Form>(
     let set = ctx.set;
     coefficient_numbers(
         form.dim() as f64,
-        set.mass[b],
-        set.rho[a],
-        set.rho[b],
+        set.mass[b] / (set.rho[a] * set.rho[b]),
         &ctx.conductivity.tensor()[a],
         &ctx.conductivity.tensor()[b],
         form.dw(pair.r, set.h[a]),
@@ -68,6 +64,7 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
 pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
+    tables.fill_volume(ctx.set);
     let tab = &tables;
     parallel(&mut out.du_dt, |s, o| rate_chunk(form.0, ctx, tab, t, s, o));
     out.tables = tables;
@@ -83,12 +80,15 @@ struct RateLanes<'a, K: Kernel> {
     side: PairSide,
     ka: Sym3,
     ta: f64,
+    inv_rho_a: f64,
 }
 
-/// The gathered slots of neighbour b: the shared ones ([`pair_slot`]) and T_b, then K_b's
-/// six components when K varies.
+/// The gathered slots of neighbour b: its position and kernel factors ([`pair_slot`]), its
+/// volume m_b/ρ_b in the mass slot (ρ's stays empty) and T_b, then K_b's six components when
+/// K varies.
 mod slot {
     pub use super::pair_slot::*;
+    pub const VOLUME: usize = MASS;
     pub const T: usize = NEXT;
     pub const COMMON: usize = NEXT + 1;
     pub const K: usize = COMMON;
@@ -96,10 +96,11 @@ mod slot {
 }
 
 impl<K: Kernel> RateLanes<'_, K> {
-    /// Position, 1/h, C_ν/h^(ν+1), m, ρ and T of neighbour b, in the first `G` slots.
+    /// Position, 1/h, C_ν/h^(ν+1), m/ρ and T of neighbour b, in the first `G` slots.
     #[inline(always)]
     fn gather_common<const G: usize>(&self, b: usize) -> [f64; G] {
-        let mut g = PairSide::gather(self.ctx.set, self.tab, b);
+        let mut g = PairSide::gather_kernel(self.ctx.set, self.tab, b);
+        g[slot::VOLUME] = at(&self.tab.volume, b);
         g[slot::T] = at(self.t, b);
         g
     }
@@ -109,9 +110,7 @@ impl<K: Kernel> RateLanes<'_, K> {
         let (pair, f_a, f_b) = self.side.pair_and_f(&self.kern, &self.ctx.set.domain, g);
         let c = coefficient_numbers(
             self.nu,
-            g[slot::MASS],
-            self.side.rho_a,
-            g[slot::RHO],
+            g[slot::VOLUME] * self.inv_rho_a,
             &self.ka,
             kb,
             f_a,
@@ -175,6 +174,7 @@ simd_versions! {
                 side: PairSide::of(set, tab, a),
                 ka: ctx.conductivity.tensor()[a],
                 ta: t[a],
+                inv_rho_a: 1.0 / set.rho[a],
             };
             let nb = ctx.neighbours.of(a);
             let [s] = if ctx.conductivity.is_uniform() {
