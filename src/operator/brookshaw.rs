@@ -140,7 +140,7 @@ mod slot {
 impl<K: Kernel, M: MeanRule> PairLanes<{ slot::COUNT }, 1> for RateLanes<'_, K, M> {
     #[inline(always)]
     fn gather(&self, b: usize) -> [f64; slot::COUNT] {
-        let mut g = PairSide::gather_kernel(self.ctx.set, self.tab, b);
+        let mut g = PairSide::gather(self.ctx.set, self.tab, b);
         g[slot::VOLUME] = at(&self.tab.volume, b);
         if M::READS_KB {
             g[slot::K] = at(self.k, b);

@@ -99,7 +99,7 @@ impl<K: Kernel> RateLanes<'_, K> {
     /// Position, 1/h, C_ν/h^(ν+1), m/ρ and T of neighbour b, in the first `G` slots.
     #[inline(always)]
     fn gather_common<const G: usize>(&self, b: usize) -> [f64; G] {
-        let mut g = PairSide::gather_kernel(self.ctx.set, self.tab, b);
+        let mut g = PairSide::gather(self.ctx.set, self.tab, b);
         g[slot::VOLUME] = at(&self.tab.volume, b);
         g[slot::T] = at(self.t, b);
         g

@@ -1,8 +1,9 @@
-//! Per-particle kernel factors for the fast paths: 1/h and C_ν/h^(ν+1), so that a pair's
+//! Per-particle factors for the fast paths: 1/h and C_ν/h^(ν+1), so that a pair's
 //! F = ∂W/∂r at a neighbour's h is one multiply and a branch-free polynomial, with no division
-//! and no power of h inside the neighbour loop. Filled once per evaluation, O(N). Also the
-//! side of a pair lane that reads them, shared by Brookshaw, Español–Revenga and 2FD's
-//! divergence.
+//! and no power of h inside the neighbour loop, and the operators' per-particle weights (m/ρ,
+//! 1/(Ω ρ²)), so a lane gathers one number where it would gather two or three and divide.
+//! Filled once per evaluation, O(N). Also the side of a pair lane that reads them, shared by
+//! Brookshaw, Español–Revenga and 2FD's divergence.
 
 use super::Pair;
 use crate::kernel::{Kernel, Normalised};
@@ -19,6 +20,8 @@ pub(crate) struct KernelTables {
     pub dw_scale: Vec<f64>,
     /// m/ρ, filled by the operators that gather it ([`KernelTables::fill_volume`]).
     pub volume: Vec<f64>,
+    /// 1/(Ω ρ²), for 2FD's divergence ([`KernelTables::fill_divergence`]).
+    pub inv_omega_rho2: Vec<f64>,
 }
 
 impl KernelTables {
@@ -36,6 +39,16 @@ impl KernelTables {
             });
     }
 
+    /// Fills `inv_omega_rho2` with 1/(Ω ρ²): one number 2FD's divergence lanes gather where
+    /// they would gather Ω and ρ and divide by them.
+    pub(crate) fn fill_divergence(&mut self, set: &ParticleSet) {
+        self.inv_omega_rho2.resize(set.len(), 0.0);
+        self.inv_omega_rho2
+            .par_iter_mut()
+            .zip(set.omega.par_iter().zip(set.rho.par_iter()))
+            .for_each(|(v, (omega, rho))| *v = 1.0 / (omega * rho * rho));
+    }
+
     /// Fills `volume` with m/ρ: one number a lane gathers where it would gather m and ρ.
     pub(crate) fn fill_volume(&mut self, set: &ParticleSet) {
         self.volume.resize(set.len(), 0.0);
@@ -47,24 +60,23 @@ impl KernelTables {
 }
 
 /// The gathered slots that every lane evaluating F at both smoothing lengths shares:
-/// neighbour b's position (0–2, where [`Pair::from_lanes`] reads it), 1/h_b and
-/// C_ν/h_b^(ν+1) (its F), its mass and its density. An operator's own slots start at
+/// neighbour b's position (0–2, where [`Pair::from_lanes`] reads it) and 1/h_b and
+/// C_ν/h_b^(ν+1) (its F), then one slot for b's weight (its mass for 2FD's divergence, its
+/// volume m/ρ for Brookshaw and Español–Revenga). An operator's own slots start at
 /// [`NEXT`](pair_slot::NEXT).
 pub(crate) mod pair_slot {
     pub const INV_H: usize = 3;
     pub const DW_SCALE: usize = 4;
     pub const MASS: usize = 5;
-    pub const RHO: usize = 6;
-    pub const NEXT: usize = 7;
+    pub const NEXT: usize = 6;
 }
 
-/// Particle a's side of such a lane: its position, the factors of F at h_a, and ρ_a.
+/// Particle a's side of such a lane: its position and the factors of F at h_a.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PairSide {
     pub xa: [f64; 3],
     pub inv_ha: f64,
     pub scale_a: f64,
-    pub rho_a: f64,
 }
 
 impl PairSide {
@@ -75,27 +87,13 @@ impl PairSide {
             xa: set.position(a),
             inv_ha: tab.inv_h[a],
             scale_a: tab.dw_scale[a],
-            rho_a: set.rho[a],
         }
     }
 
-    /// Neighbour b's shared slots ([`pair_slot`]); the rest are zero, for the operator's own.
+    /// Neighbour b's position and kernel factors (slots 0–4); the rest are zero, for the
+    /// operator's own.
     #[inline(always)]
     pub(crate) fn gather<const G: usize>(
-        set: &ParticleSet,
-        tab: &KernelTables,
-        b: usize,
-    ) -> [f64; G] {
-        let mut g = Self::gather_kernel(set, tab, b);
-        g[pair_slot::MASS] = at(&set.mass, b);
-        g[pair_slot::RHO] = at(&set.rho, b);
-        g
-    }
-
-    /// Neighbour b's position and kernel factors only (slots 0–4), for a lane that gathers
-    /// its other numbers itself.
-    #[inline(always)]
-    pub(crate) fn gather_kernel<const G: usize>(
         set: &ParticleSet,
         tab: &KernelTables,
         b: usize,

@@ -57,15 +57,17 @@ pub(crate) fn divergence_term<F: Form>(
         qb,
         form.dw(pair.r, set.h[a]),
         form.dw(pair.r, set.h[b]),
-        [set.omega[a], set.rho[a]],
-        [set.omega[b], set.rho[b]],
+        [
+            1.0 / (set.omega[a] * set.rho[a] * set.rho[a]),
+            1.0 / (set.omega[b] * set.rho[b] * set.rho[b]),
+        ],
         set.mass[b],
     )
 }
 
-/// Pair numbers of the divergence: its two halves from the pair's numbers (`oa`, `ob` =
-/// [Ω, ρ] of each side), the one definition both paths and the assembly evaluate.
-#[allow(clippy::too_many_arguments)]
+/// Pair numbers of the divergence: its two halves from the pair's numbers (`inv` = 1/(Ω ρ²)
+/// of each side, which the fast lanes gather from a table of them: one number in place of
+/// Ω and ρ, and no division), the one definition both paths and the assembly evaluate.
 #[inline(always)]
 fn divergence_numbers(
     pair: &Pair,
@@ -73,13 +75,12 @@ fn divergence_numbers(
     qb: &[f64; 3],
     f_a: f64,
     f_b: f64,
-    oa: [f64; 2],
-    ob: [f64; 2],
+    inv: [f64; 2],
     m_b: f64,
 ) -> [f64; 2] {
     let dot = |v: &[f64; 3]| v[0] * pair.rhat[0] + v[1] * pair.rhat[1] + v[2] * pair.rhat[2];
-    let ta = dot(qa) * f_a / (oa[0] * oa[1] * oa[1]);
-    let tb = dot(qb) * f_b / (ob[0] * ob[1] * ob[1]);
+    let ta = dot(qa) * f_a * inv[0];
+    let tb = dot(qb) * f_b * inv[1];
     [m_b * ta, m_b * tb]
 }
 
@@ -215,6 +216,7 @@ pub(crate) fn gradient_and_flux_fast<K: Kernel>(
     out.du_dt.resize(n, 0.0);
     let mut tables = std::mem::take(&mut out.tables);
     gradient_fast(form, ctx, t, &mut tables, &mut out.gradient);
+    tables.fill_divergence(ctx.set);
     let g = &out.gradient;
     parallel(&mut out.flux, |start, o| {
         for (i, qa) in o.iter_mut().enumerate() {
@@ -269,7 +271,7 @@ pub(crate) struct DivergenceLanes<'a, K: Kernel> {
     q: &'a [[f64; 3]],
     side: PairSide,
     qa: [f64; 3],
-    omega_a: f64,
+    inv_a: f64,
 }
 
 impl<'a, K: Kernel> DivergenceLanes<'a, K> {
@@ -290,16 +292,16 @@ impl<'a, K: Kernel> DivergenceLanes<'a, K> {
             q,
             side: PairSide::of(set, tab, a),
             qa: q[a],
-            omega_a: set.omega[a],
+            inv_a: tab.inv_omega_rho2[a],
         }
     }
 }
 
-/// The gathered slots of neighbour b for the divergence pass: the shared ones
-/// ([`pair_slot`]), then Ω_b and Q_b.
+/// The gathered slots of neighbour b for the divergence pass: its position, kernel factors
+/// and mass ([`pair_slot`]), then 1/(Ω_b ρ_b²) and Q_b.
 mod divergence_slot {
     pub use super::pair_slot::*;
-    pub const OMEGA: usize = NEXT;
+    pub const INV: usize = NEXT;
     pub const Q: usize = NEXT + 1;
     pub const COUNT: usize = Q + 3;
 }
@@ -310,7 +312,8 @@ impl<K: Kernel> PairLanes<{ divergence_slot::COUNT }, 2> for DivergenceLanes<'_,
         use divergence_slot::*;
         let set = self.ctx.set;
         let mut g = PairSide::gather(set, self.tab, b);
-        g[OMEGA] = at(&set.omega, b);
+        g[MASS] = at(&set.mass, b);
+        g[INV] = at(&self.tab.inv_omega_rho2, b);
         g[Q..Q + 3].copy_from_slice(&at(self.q, b));
         g
     }
@@ -320,9 +323,8 @@ impl<K: Kernel> PairLanes<{ divergence_slot::COUNT }, 2> for DivergenceLanes<'_,
         use divergence_slot::*;
         let (pair, f_a, f_b) = self.side.pair_and_f(&self.kern, &self.ctx.set.domain, g);
         let qb = [g[Q], g[Q + 1], g[Q + 2]];
-        let oa = [self.omega_a, self.side.rho_a];
-        let ob = [g[OMEGA], g[RHO]];
-        divergence_numbers(&pair, &self.qa, &qb, f_a, f_b, oa, ob, g[MASS])
+        let inv = [self.inv_a, g[INV]];
+        divergence_numbers(&pair, &self.qa, &qb, f_a, f_b, inv, g[MASS])
     }
 }
 
