@@ -13,7 +13,7 @@ use crate::simd::simd_versions;
 /// h_a, h_b), the one definition that the reference, the fast lanes and the matrix assembly
 /// all evaluate. The reference and the assembly form the weight as m_b/(ρ_a ρ_b), the fast
 /// lanes as (m_b/ρ_b)(1/ρ_a) from a gathered volume and a's 1/ρ_a (one gather in place of two
-/// and no division: 2D 1e5, 5.4 → 4.6 ms), which differ in the last bit.
+/// and no division: 2D 1e5, 5.3 → 4.5 ms), which differ in the last bit.
 #[inline(always)]
 fn coefficient_numbers(weight: f64, kbar: f64, f_a: f64, f_b: f64, r: f64) -> f64 {
     let fbar = 0.5 * (f_a + f_b);
@@ -128,7 +128,7 @@ struct RateLanes<'a, K: Kernel, M: MeanRule> {
 }
 
 /// The gathered slots of neighbour b: its position and kernel factors ([`pair_slot`]), its
-/// volume m_b/ρ_b in the mass slot (ρ's stays empty), then k_b and T_b.
+/// volume m_b/ρ_b in the mass slot, then k_b and T_b.
 mod slot {
     pub use super::pair_slot::*;
     pub const VOLUME: usize = MASS;

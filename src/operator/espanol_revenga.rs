@@ -84,7 +84,7 @@ struct RateLanes<'a, K: Kernel> {
 }
 
 /// The gathered slots of neighbour b: its position and kernel factors ([`pair_slot`]), its
-/// volume m_b/ρ_b in the mass slot (ρ's stays empty) and T_b, then K_b's six components when
+/// volume m_b/ρ_b in the mass slot and T_b, then K_b's six components when
 /// K varies.
 mod slot {
     pub use super::pair_slot::*;

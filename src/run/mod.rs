@@ -45,14 +45,9 @@ pub const RESTIMATE_EVERY: usize = 20;
 /// stable step (SSPRK(4,2)'s is three times RK2's) does not let K drift three times as far on
 /// a stale estimate; RKL2 and the implicit stepper keep [`RESTIMATE_EVERY`] steps.
 pub fn restimate_every(stepper: crate::scene::Stepper) -> usize {
-    match stepper {
-        crate::scene::Stepper::Explicit(i) => {
-            let rk2 = crate::step::explicit::Integrator::Rk2.stability_interval();
-            let steps = RESTIMATE_EVERY as f64 * rk2 / i.stability_interval();
-            (steps.round() as usize).max(1)
-        }
-        _ => RESTIMATE_EVERY,
-    }
+    // RK2's interval is 2; RKL2 and the implicit stepper count against that one too.
+    let steps = RESTIMATE_EVERY as f64 * 2.0 / stepper.stability_interval();
+    (steps.round() as usize).max(1)
 }
 
 /// What the run reports as it goes.

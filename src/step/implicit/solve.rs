@@ -86,11 +86,12 @@ impl Implicit<'_> {
                 .map_err(|e| self.solve_error(e))
             }
             (_, solver) => {
-                // Jacobi preconditioner; |A_ii| keeps it positive for an indefinite A.
+                // Jacobi preconditioner on the current system's diagonal (1 − r) C + r A_ii
+                // (A_ii itself at r = 1); its modulus keeps it positive for an indefinite A.
                 let r = self.ratio();
                 let diagonal = self.a.diagonal().into_iter().zip(&self.cap);
                 let dinv: Vec<f64> = diagonal
-                    .map(|(d, c)| 1.0 / if r == 1.0 { d } else { (1.0 - r) * c + r * d }.abs())
+                    .map(|(d, c)| 1.0 / ((1.0 - r) * c + r * d).abs())
                     .collect();
                 let rates = RefCell::new(Rates::new(n));
                 let theta_dt = self.options.theta * self.dt;
