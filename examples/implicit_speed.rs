@@ -154,10 +154,11 @@ fn main() {
                 tolerance,
                 ..ImplicitOptions::default()
             };
-            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT: the hierarchy's settings, for tuning;
+            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT, AMG_DROP: the hierarchy's
+            // settings, for tuning;
             // AMG_F64 (set): the cycle multiplies by the f64 matrix, not its f32 copy.
             let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().expect(k));
-            let mut amg = sph_diffusion::step::implicit::amg_options(op);
+            let mut amg = sph_diffusion::step::implicit::amg_options(op, dim);
             if let Some(v) = env("AMG_STRENGTH") {
                 amg.strength = v;
             }
@@ -169,6 +170,9 @@ fn main() {
             }
             if let Some(v) = env("AMG_QUOTIENT") {
                 amg.near_null_quotient = v;
+            }
+            if let Some(v) = env("AMG_DROP") {
+                amg.drop_tolerance = v;
             }
             if std::env::var("AMG_F64").is_ok() {
                 amg.single_precision = false;

@@ -47,7 +47,9 @@ fn with(solver: Solver) -> ImplicitOptions {
     ImplicitOptions {
         solver: Some(solver),
         amg: Some({
-            let mut o = amg_options(OperatorName::TwoFirstDerivatives);
+            // The 3D options in every dimension: their weak couplings dropped (`weak.rs`),
+            // so the tests hold the dropped hierarchy to the same bounds in 1D and 2D too.
+            let mut o = amg_options(OperatorName::TwoFirstDerivatives, 3);
             o.max_coarse = 40;
             o
         }),

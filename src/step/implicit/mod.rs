@@ -357,7 +357,9 @@ impl<'a> Implicit<'a> {
         let result = match (&mut self.factor, self.solver) {
             (_, Solver::Amg) => Amg::with_near_null(
                 &self.a,
-                self.options.amg.unwrap_or_else(|| amg_options(self.op)),
+                self.options
+                    .amg
+                    .unwrap_or_else(|| amg_options(self.op, self.set.dim())),
                 // Recomputed at each setup rather than kept: 2^ν − 1 + 2ν vectors (100 MB at
                 // 1e6 particles in 3D) against a pass over the positions, small beside the
                 // hierarchy's setup.

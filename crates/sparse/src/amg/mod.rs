@@ -34,6 +34,7 @@
 mod aggregation;
 mod chebyshev;
 mod compact;
+mod weak;
 
 use crate::names::AMG_CG;
 use crate::{Cholesky, Csc, SolveError};
@@ -71,6 +72,12 @@ pub struct AmgOptions {
     /// per entry instead of 16; the products are bandwidth-bound). CG itself multiplies by
     /// the f64 matrix, so the solution's tolerance is unchanged.
     pub single_precision: bool,
+    /// Build the hierarchy and the finest smoother from A without its weak couplings
+    /// (|a_ij| below this fraction of √(a_ii a_jj), added to the diagonal so that the
+    /// matrix stays SPD and above A: `weak.rs`); 0 keeps every entry. CG still multiplies
+    /// by A, so only the preconditioner changes. Not applied where near-null vectors other
+    /// than the constant are kept (they are null in A, not in Ã).
+    pub drop_tolerance: f64,
 }
 
 impl Default for AmgOptions {
@@ -83,6 +90,7 @@ impl Default for AmgOptions {
             smoother_lower: 1.0 / 30.0,
             near_null_quotient: 0.1,
             single_precision: true,
+            drop_tolerance: 0.0,
         }
     }
 }
@@ -113,8 +121,11 @@ pub struct Amg {
     coarsest: Coarsest,
     /// Near-null vectors kept (the constant included).
     near_null_vectors: usize,
-    /// The finest matrix in f32 for the cycle's products (`AmgOptions::single_precision`).
+    /// The finest matrix in f32 for the cycle's products (`AmgOptions::single_precision`):
+    /// A's, or Ã's where weak couplings are dropped (`AmgOptions::drop_tolerance`).
     compact: Option<Compact>,
+    /// Ã in f64 where weak couplings are dropped and there is no f32 copy.
+    filtered: Option<Csc>,
     /// The cycle's vectors, one set per level, kept between applications: a V-cycle at 1e6
     /// unknowns would otherwise allocate (and the kernel zero) about six vectors of 8 MB each
     /// on the finest level alone, every CG iteration. Behind a mutex so that `apply` keeps
@@ -165,8 +176,15 @@ impl Amg {
                 ),
             });
         }
-        let finest = Chebyshev::new(a, &options)?;
+        // The preconditioner's matrix: A, or Ã ⪰ A without A's weak couplings.
+        let mut filtered = if options.drop_tolerance > 0.0 {
+            Some(weak::without_weak(a, options.drop_tolerance)?)
+        } else {
+            None
+        };
+        let mut finest = Chebyshev::new(filtered.as_ref().unwrap_or(a), &options)?;
         let lower = finest.lower();
+        // Judged in A's energy: CG's slow modes are A's.
         let diagonal = a.diagonal();
         let mut vectors = vec![vec![1.0; n]];
         vectors.extend(
@@ -177,7 +195,22 @@ impl Amg {
                 })
                 .cloned(),
         );
-        Amg::build(a, options, finest, &vectors)
+        if vectors.len() > 1 && filtered.is_some() {
+            // Null vectors of A beside the constant (2FD's parity patterns on an unjittered
+            // lattice) are not null in Ã, whose compensation gives them the dropped couplings'
+            // energy: a hierarchy of Ã then barely carries them (3D, 16³, 10⁴× the limit: 300
+            // iterations against 121 with A's). Such a hierarchy is built from A.
+            filtered = None;
+            finest = Chebyshev::new(a, &options)?;
+        }
+        let m = filtered.as_ref().unwrap_or(a);
+        let mut amg = Amg::build(m, options, finest, &vectors)?;
+        // Recognised by A's shape, which the solver passes to `apply`.
+        amg.fine = (a.nrows(), a.nnz());
+        if amg.compact.is_none() {
+            amg.filtered = filtered;
+        }
+        Ok(amg)
     }
 
     /// The hierarchy for the given near-null vectors (the constant first).
@@ -245,6 +278,7 @@ impl Amg {
             } else {
                 None
             },
+            filtered: None,
             scratch: Mutex::new(Vec::new()),
         })
     }
@@ -287,7 +321,11 @@ impl Amg {
             Coarsest::Direct(c) => 16 * c.factor_nnz(),
             Coarsest::Smoother => 0,
         };
-        matrices + smoothers + factor + self.compact.as_ref().map_or(0, Compact::bytes)
+        matrices
+            + smoothers
+            + factor
+            + self.compact.as_ref().map_or(0, Compact::bytes)
+            + self.filtered.as_ref().map_or(0, Csc::bytes)
     }
 
     /// z = M⁻¹ r, one V-cycle from a zero start, for the matrix `a` the hierarchy was built
@@ -307,9 +345,10 @@ impl Amg {
                 ),
             });
         }
-        let finest: &dyn Product = match &self.compact {
-            Some(c) => c,
-            None => a,
+        let finest: &dyn Product = match (&self.compact, &self.filtered) {
+            (Some(c), _) => c,
+            (None, Some(f)) => f,
+            (None, None) => a,
         };
         // A poisoned lock only means a panic elsewhere mid-cycle: the vectors are scratch,
         // overwritten before they are read, so they are still fine to use.
