@@ -183,10 +183,10 @@ impl Default for ImplicitOptions {
 ///
 /// In 3D, 2FD's two-hop rows are mostly weak couplings: the hierarchy and its smoother are
 /// built without those below 10⁻³ √(a_ii a_jj) (48% of the entries), which halves the
-/// cycle's bytes for 1–5 more iterations and takes 0.69–0.71× the time per step at 100× and
+/// cycle's bytes for 1–5 more iterations and takes 0.63–0.77× the time per step at 100× and
 /// 10⁴× the explicit limit (BENCHMARKS.md §10). In 2D (30% of the entries) the iterations
-/// grew as much as the bytes fell (0.93–0.95× at 100×, 1.03–1.07× at 10⁴×), and Brookshaw's
-/// 39% in 3D cost it 3 iterations for no time: they keep every entry.
+/// grew about as much as the bytes fell (0.87–0.95× at 100×, 1.02–1.13× at 10⁴×), and
+/// Brookshaw's 39% in 3D cost it 3 iterations for no time: they keep every entry.
 pub fn amg_options(op: OperatorName, dim: usize) -> AmgOptions {
     let mut options = AmgOptions::default();
     if op == OperatorName::TwoFirstDerivatives {

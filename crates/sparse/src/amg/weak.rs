@@ -5,8 +5,8 @@
 //! row are below 10⁻³ √(a_ii a_jj), in 2D 30% of 69. The V-cycle streams the finest matrix
 //! six times per CG iteration (degree-3 Chebyshev before and after), so building the
 //! preconditioner from the matrix without them halves the bytes of its products while CG
-//! still multiplies by A itself (BENCHMARKS.md §10: 3D 2e5, 27 → 29 iterations, 3.0 → 1.8–2.2 s
-//! per step).
+//! still multiplies by A itself (BENCHMARKS.md §10: 3D 2e5, 27 → 29 iterations, 2.8–3.1 →
+//! 2.0–2.1 s per step).
 
 use crate::{Csc, SolveError};
 use rayon::prelude::*;
@@ -28,14 +28,13 @@ pub(super) fn without_weak(a: &Csc, tau: f64) -> Result<Csc, SolveError> {
             at: format!("diagonal entry {j} is {:e}", diagonal[j]),
         });
     }
-    let threshold = |i: usize, j: usize| tau * (diagonal[i] * diagonal[j]).sqrt();
-    // Column j's entry (i, v) as Ã has it: Some(s_ij) kept, None dropped.
-    let entry = |i: usize, j: usize, v: f64| -> Option<f64> {
+    // Column j's entry (i, v) as Ã has it: (kept, s_ij), the diagonal kept as it is.
+    let entry = |i: usize, j: usize, v: f64| -> (bool, f64) {
         if i == j {
-            return Some(v);
+            return (true, v);
         }
         let s = 0.5 * (v + a.get(j, i));
-        (s.abs() >= threshold(i, j)).then_some(s)
+        (s.abs() >= tau * (diagonal[i] * diagonal[j]).sqrt(), s)
     };
     // Two passes, so that Ã's arrays are the only copy beside A (at 1e6 particles in 3D a
     // list of kept entries per column beside them took 3.4 GB more): count, then fill.
@@ -45,7 +44,7 @@ pub(super) fn without_weak(a: &Csc, tau: f64) -> Result<Csc, SolveError> {
             let (rows, vals) = a.column(j);
             rows.iter()
                 .zip(vals)
-                .filter(|&(&i, &v)| entry(i, j, v).is_some())
+                .filter(|&(&i, &v)| entry(i, j, v).0)
                 .count()
         })
         .collect();
@@ -71,7 +70,7 @@ pub(super) fn without_weak(a: &Csc, tau: f64) -> Result<Csc, SolveError> {
         let (mut k, mut dropped, mut diagonal_at) = (0, 0.0, None);
         for (&i, &v) in rows.iter().zip(vals) {
             match entry(i, j, v) {
-                Some(s) => {
+                (true, s) => {
                     if i == j {
                         diagonal_at = Some(k);
                     }
@@ -79,7 +78,7 @@ pub(super) fn without_weak(a: &Csc, tau: f64) -> Result<Csc, SolveError> {
                     out_vals[k] = s;
                     k += 1;
                 }
-                None => dropped += (0.5 * (v + a.get(j, i))).abs(),
+                (false, s) => dropped += s.abs(),
             }
         }
         // The diagonal is there: checked positive above.
@@ -142,9 +141,10 @@ mod tests {
         assert!(f.nnz() < a.nnz());
     }
 
-    /// Ã ⪰ S: xᵀ Ã x ≥ xᵀ A x for any x, up to the round-off of the two sums (a few ε of
-    /// Σ |a_ij x_i x_j|); an Ã without the compensation misses it for an x that alternates
-    /// in sign across a dropped coupling.
+    /// Ã ⪰ S: xᵀ Ã x ≥ xᵀ A x for any x, up to the round-off of the two sums: a row's
+    /// product sums at most 9 terms and xᵀy 300, so each energy is within (9 + 300) ε of
+    /// Σ |a_ij x_i x_j| (first order; 310 ε taken). Without the compensation the test fails
+    /// for some x (checked below).
     #[test]
     fn the_filtered_matrix_dominates_the_symmetric_part() {
         let a = matrix(300);
@@ -166,7 +166,7 @@ mod tests {
                 .map(|i| (((i as u64 + 1) * (seed + 3) * 2654435761) % 1000) as f64 / 500.0 - 1.0)
                 .collect();
             let ((ea, sa), (ef, sf)) = (energy(&a, &x), energy(&f, &x));
-            let tolerance = 64.0 * f64::EPSILON * (sa + sf);
+            let tolerance = 310.0 * f64::EPSILON * (sa + sf);
             assert!(ef >= ea - tolerance, "seed {seed}: {ef} < {ea}");
             let without: f64 = ef - (0..300).map(|j| gain[j] * x[j] * x[j]).sum::<f64>();
             uncompensated_below += (without < ea - tolerance) as usize;
