@@ -150,8 +150,8 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             "{name}: a fixture must be stable:\n{out}"
         );
         // The estimate takes what plan::spectrum_iterations says: its 40 iterations where it
-        // sets the step, fewer (12–39) where a Brookshaw or 2FD run on Euler or the implicit
-        // stepper is given its dt, which the estimate then only checks; check says why.
+        // sets the step, fewer (12–39) where a Brookshaw or 2FD run is given its dt
+        // (explicit, implicit, or RKL2's super-step); check says why.
         let estimate_line = out
             .lines()
             .find(|l| l.trim_start().starts_with("from ") && l.contains(" rate evaluations"))

@@ -108,34 +108,38 @@ pub fn estimate_checks_only(scene: &Scene) -> bool {
     scene.dt.is_some() && !matches!(scene.stepper, Stepper::Rkl2)
 }
 
-/// Rate evaluations the spectrum estimate takes. Where it sets the step (no `time.dt`, RKL2's
-/// stage count) or the operator has growing modes (Español–Revenga's top Ritz value and the
-/// direct operator's power iteration need every iteration to find them),
-/// [`SPECTRUM_ITERATIONS`]. Where an explicit (Euler, RK2, SSPRK(4,2)) run or an
-/// implicit one is given its dt, the estimate only checks that step and reports ρ(A): it is
-/// held to [`SPECTRUM_SHARE`] of the run's planned rate evaluations (an implicit step is
-/// counted as one, the least a solve costs), and at least [`SPECTRUM_ITERATIONS_CHECK`].
+/// Rate evaluations the spectrum estimate takes. Where it sets the step (no `time.dt`) or
+/// the operator has growing modes (Español–Revenga's top Ritz value and the direct
+/// operator's power iteration need every iteration to find them), [`SPECTRUM_ITERATIONS`].
+/// Where a run is given its dt, the estimate is held to [`SPECTRUM_SHARE`] of the run's
+/// planned rate evaluations, and at least [`SPECTRUM_ITERATIONS_CHECK`]:
+/// - an explicit run (Euler, RK2, SSPRK(4,2)) or an implicit one only checks that step and
+///   reports ρ(A) (an implicit step is counted as one evaluation, the least a solve costs);
+/// - an RKL2 run's given super-step still takes its stage count from ρ, against the safety
+///   fraction of the stable step; each super-step is counted as two evaluations (its fewest
+///   stages, so the budget is never over-counted). The floor's under-estimate of ρ (within
+///   [`SPECTRUM_CHECK_MARGIN`]) is covered by that fraction, so a scene whose `time.safety`
+///   leaves less than the margin keeps every iteration.
+///
 /// Lanczos's extreme Ritz values converge from inside the spectrum, so fewer iterations can
-/// only under-estimate ρ, by what the check's floor allows.
+/// only under-estimate ρ, by what the floor allows.
 pub fn spectrum_iterations(scene: &Scene, op: crate::operator::OperatorName) -> usize {
     let p = op.properties();
-    let (Some(dt), true, true) = (
-        scene.dt,
-        estimate_checks_only(scene),
-        p.symmetric && !p.growing_modes,
-    ) else {
+    let (Some(dt), true) = (scene.dt, p.symmetric && !p.growing_modes) else {
         return SPECTRUM_ITERATIONS;
     };
-    let stages = match scene.stepper {
+    let evaluations_per_step = match scene.stepper {
         Stepper::Explicit(i) => i.evaluations() as f64,
-        // An implicit step counted as one (RKL2's estimate sets its stage count, so it does
-        // not get here).
-        _ => 1.0,
+        Stepper::Rkl2 if scene.safety > 1.0 - SPECTRUM_CHECK_MARGIN => {
+            return SPECTRUM_ITERATIONS;
+        }
+        Stepper::Rkl2 => 2.0,
+        Stepper::Implicit { .. } => 1.0,
     };
     let steps = (scene.t_end / dt)
         .ceil()
         .max((scene.t_end / scene.every).ceil());
-    let budget = (SPECTRUM_SHARE * stages * steps).floor();
+    let budget = (SPECTRUM_SHARE * evaluations_per_step * steps).floor();
     if budget >= SPECTRUM_ITERATIONS as f64 {
         SPECTRUM_ITERATIONS
     } else {
@@ -187,10 +191,36 @@ mod tests {
         for op in [EspanolRevenga, DirectSecondDerivative] {
             assert_eq!(spectrum_iterations(&short, op), SPECTRUM_ITERATIONS);
         }
-        // RKL2's stage count follows the estimate; an implicit step is counted as one
-        // evaluation.
+        // A given RKL2 super-step is counted as two evaluations: 100 super-steps are 200,
+        // 5% of them 10, raised to the floor; 1000 super-steps give 100, capped at 40. No
+        // dt: the estimate sets the super-step and takes every iteration. A safety that
+        // leaves less than the floor's margin keeps every iteration.
         let rkl2 = scene("stepper = \"rkl2\"\ndt = 1e-2");
-        assert_eq!(spectrum_iterations(&rkl2, Brookshaw), SPECTRUM_ITERATIONS);
+        assert_eq!(
+            spectrum_iterations(&rkl2, Brookshaw),
+            SPECTRUM_ITERATIONS_CHECK
+        );
+        let rkl2_many = scene("stepper = \"rkl2\"\ndt = 1e-3");
+        assert_eq!(
+            spectrum_iterations(&rkl2_many, Brookshaw),
+            SPECTRUM_ITERATIONS
+        );
+        let rkl2_300 = scene("stepper = \"rkl2\"\ndt = 3.3e-3");
+        assert_eq!(spectrum_iterations(&rkl2_300, Brookshaw), 30);
+        let rkl2_no_dt = scene("stepper = \"rkl2\"");
+        assert_eq!(
+            spectrum_iterations(&rkl2_no_dt, Brookshaw),
+            SPECTRUM_ITERATIONS
+        );
+        let rkl2_edge = scene("stepper = \"rkl2\"\ndt = 1e-2\nsafety = 0.99");
+        assert_eq!(
+            spectrum_iterations(&rkl2_edge, Brookshaw),
+            SPECTRUM_ITERATIONS
+        );
+        for op in [EspanolRevenga, DirectSecondDerivative] {
+            assert_eq!(spectrum_iterations(&rkl2, op), SPECTRUM_ITERATIONS);
+        }
+        // An implicit step is counted as one evaluation.
         let implicit = scene("stepper = \"implicit\"\ndt = 2e-3");
         assert_eq!(spectrum_iterations(&implicit, Brookshaw), 25);
         // Snapshots closer than the step cut every step at one: 500 snapshots of 100-step

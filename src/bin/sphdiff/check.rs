@@ -152,11 +152,19 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 s.lambda_max
             );
             let why = if iterations < sph_diffusion::plan::SPECTRUM_ITERATIONS {
-                format!(
-                    " (time.dt is given, so the estimate only checks it: held to {:.0}% of the run's planned rate evaluations, at least {})",
+                let (share, floor) = (
                     100.0 * sph_diffusion::plan::SPECTRUM_SHARE,
-                    sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK
-                )
+                    sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK,
+                );
+                match sc.stepper {
+                    scene::Stepper::Rkl2 => format!(
+                        " (time.dt is given: held to {share:.0}% of the run's planned rate evaluations, two a super-step, at least {floor}; the stage count's safety fraction covers what fewer iterations under-estimate ρ by, within {:.0}%)",
+                        100.0 * sph_diffusion::plan::SPECTRUM_CHECK_MARGIN
+                    ),
+                    _ => format!(
+                        " (time.dt is given, so the estimate only checks it: held to {share:.0}% of the run's planned rate evaluations, at least {floor})"
+                    ),
+                }
             } else {
                 String::new()
             };
