@@ -182,9 +182,15 @@ proptest! {
     }
 }
 
-/// On a smooth mode and on a linear field away from the periodic seam the limiter holds
-/// nothing back, and the rate is 2FD's bit for bit on every path (the cached limited rate is
-/// the cached rate's); with artificial conductivity, 2FD + AC's on the on-the-fly paths.
+/// On a linear field away from the periodic seam the limiter holds nothing back, and the rate
+/// is 2FD's bit for bit on every path (the cached limited rate is the cached rate's); with
+/// artificial conductivity, 2FD + AC's on the on-the-fly paths. On a smooth mode, sin(πx), the
+/// same holds everywhere but within two kernel supports of its crests (|x| = ½), where the
+/// room, the distance to the neighbourhood's range, shrinks to the size of the change itself
+/// and the second pass's half of the room left (`LATER_PASS_ROOM`) holds some share back
+/// (measured: rates there moved by up to 12% in 1D and 0.1% in 2D in this one step; the l1
+/// of whole runs moves by 0.2% in 1D and 0.5% in 2D, `verification/monotonicity.md`). Those
+/// particles are bounded like any other (the property tests); here they are left out.
 #[test]
 fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
     for (dim, with_ac) in [1, 2, 3].into_iter().flat_map(|d| [(d, false), (d, true)]) {
@@ -251,7 +257,8 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                         let x = p.set.pos[d][a] - p.set.domain.lo[d];
                         x >= reach && x <= p.set.domain.len[d] - reach
                     });
-                    if inside {
+                    let near_crest = (p.set.pos[0][a].abs() - 0.5).abs() <= 2.0 * support;
+                    if inside && !(name == "sine" && near_crest) {
                         checked += 1;
                         assert_eq!(
                             limited.du_dt[a].to_bits(),
@@ -263,10 +270,11 @@ fn fields_the_limiter_leaves_alone_get_the_unlimited_rate_exactly() {
                     }
                 }
                 assert!(checked > 0, "{dim}D {name}: no particle checked");
-                if name == "sine" {
+                // (The linear field is limited at its periodic seam, outside `reach`.)
+                if name == "uniform" {
                     assert_eq!(
                         count.limited, 0,
-                        "{dim}D sine {path} AC {with_ac}: {count:?}"
+                        "{dim}D {name} {path} AC {with_ac}: {count:?}"
                     );
                 }
             }

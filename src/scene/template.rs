@@ -55,7 +55,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          name = \"{}\"  # brookshaw | espanol_revenga | direct_second_derivative | two_first_derivatives\n\
          path = \"{}\"                 # fast | reference\n\
          monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler, rk2 or ssprk42)\n\
-         # limiter_passes = {}          # with monotone: 2 keeps smooth fields as 2FD, 1 clips more noise\n\
+         # limiter_passes = {}          # with monotone: 2 keeps smooth fields within 1% of 2FD, 1 clips more\n\
          cache = \"{}\"                # auto | on | off: store the pair data the fixed particles never change (auto: where it serves the run and fits in memory)\n",
         sc.kernel,
         sc.hfact,

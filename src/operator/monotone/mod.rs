@@ -26,7 +26,10 @@
 //! held back are limited again, up to a given number of passes ([`DEFAULT_PASSES`]; the scene
 //! key `operator.limiter_passes`) or until a pass lets nothing more
 //! through. Every pass keeps the bound and the symmetry of α, so the stage stays bounded and
-//! conservative.
+//! conservative. A later pass offers only a share ([`LATER_PASS_ROOM`], a half) of the room
+//! left: the first pass frees what Zalesak's worst case held back needlessly, the second
+//! lets the rest through only as far as half-way to the bounds, so that a stage does not
+//! fill every particle's range to its edge where 2FD's disorder and jump noise would take it.
 //!
 //! A particle whose shares all went through by the last pass gets the unlimited rate (2FD's,
 //! plus artificial conductivity's where the scene adds it) bit for bit (each path returns its
@@ -61,14 +64,23 @@ mod row;
 
 /// Limiter passes at most per rate evaluation unless a scene says otherwise; each lets through
 /// a share of what the last one held back. Measured (`verification/monotonicity.md`): one pass
-/// holds back 80% of a sine mode's pairs (l1 18× 2FD's), two none; passes beyond two change
-/// the ring's and the slab's l1 by under 1% and cost 10% of a step each. One pass clips more
-/// disorder noise on strongly jittered particles (ring, jitter 0.2, n = 128: l1 0.0095 against
-/// 0.0150), at that cost on smooth fields.
+/// holds back 80% of a sine mode's pairs (l1 18× 2FD's), two 3% (l1 +0.5%, the second pass
+/// offering [`LATER_PASS_ROOM`]); passes beyond two change the ring's and the slab's l1 by
+/// under 1% and cost 10% of a step each.
 pub const DEFAULT_PASSES: usize = 2;
 
 /// The most passes a scene may ask for (more change nothing measurable).
 pub const MAX_PASSES: usize = 16;
+
+/// The share of the room left that each pass after the first may fill (the first fills
+/// all of it). Any share in [0, 1] keeps the bounds (a smaller room only lets less through):
+/// 0 is one pass, 1 the plain iteration. Measured (`verification/monotonicity.md`, 2D,
+/// n = 64 unless said), l1 against the plain iteration: the 30° slab 0.00399 against
+/// 0.02853 (unlimited 2FD 0.02541), the ring 0.00638 against 0.00697, the jittered ring
+/// (0.2, n = 128) 0.0105 against 0.0150, the sine mode 0.001956 against 0.001946 (+0.5%):
+/// a half clips what 2FD's noise would add near the bounds and leaves smooth fields
+/// almost alone; 0.4 clips the sine mode by 2.6%, 0.6 helps the slab half as much.
+pub const LATER_PASS_ROOM: f64 = 0.5;
 
 /// What the limiter did in one rate evaluation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

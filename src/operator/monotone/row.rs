@@ -122,10 +122,11 @@ fn bounds<const W: usize>(
     }
 }
 
-/// [R^+, R^−] of a particle at u_a = `u` once `accepted` of rate went through: its room
-/// [Q^+, Q^−] = (bound − u_a)/dt − accepted (rate units, shares f = F/m_a; clamped at 0,
-/// where round-off in what was accepted would flip its sign) over the inflow and outflow
-/// [P^+, P^−] still held back.
+/// [R^+, R^−] of a particle at u_a = `u` once `accepted` of rate went through: the `share`
+/// of its room [Q^+, Q^−] = (bound − u_a)/dt − accepted (rate units, shares f = F/m_a;
+/// clamped at 0, where round-off in what was accepted would flip its sign) over the inflow
+/// and outflow [P^+, P^−] still held back. The first pass offers the whole room (`share` 1,
+/// exact), later passes [`LATER_PASS_ROOM`](super::LATER_PASS_ROOM) of what is left.
 #[inline(always)]
 fn ratios(
     dt: f64,
@@ -133,9 +134,10 @@ fn ratios(
     [lo, hi]: [f64; 2],
     accepted: f64,
     [inflow, outflow]: [f64; 2],
+    share: f64,
 ) -> [f64; 2] {
-    let room_up = ((hi - u) / dt - accepted).max(0.0);
-    let room_down = ((lo - u) / dt - accepted).min(0.0);
+    let room_up = ((hi - u) / dt - accepted).max(0.0) * share;
+    let room_down = ((lo - u) / dt - accepted).min(0.0) * share;
     [ratio(room_up, inflow), ratio(room_down, outflow)]
 }
 
@@ -169,7 +171,7 @@ pub(crate) fn kept<const W: usize>(
         open: flowing > 0,
         cut: false,
     };
-    (p, ratios(dt, ua, [lo, hi], 0.0, [inflow, outflow]))
+    (p, ratios(dt, ua, [lo, hi], 0.0, [inflow, outflow], 1.0))
 }
 
 /// What [`kept`] gives particle a when its row of shares is all zero because Q is zero at a
@@ -274,6 +276,7 @@ pub(super) fn pass_particle<const W: usize>(
         p.bounds,
         p.accepted,
         [add(inflow), add(outflow)],
+        super::LATER_PASS_ROOM,
     );
     (next, pass)
 }

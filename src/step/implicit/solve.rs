@@ -103,7 +103,10 @@ impl Implicit<'_> {
                         y[a] = self.cap[a] * x[a] - theta_dt * self.set.mass[a] * r.du_dt[a];
                     }
                 };
-                let assembled = |x: &[f64], y: &mut [f64]| self.product(x, y, false);
+                // The symmetric systems (Jacobi-CG, MINRES, AMG's short cut steps) take the
+                // parallel gather, as AMG-CG does; the scatter A x is serial.
+                let symmetric = self.op.properties().symmetric;
+                let assembled = |x: &[f64], y: &mut [f64]| self.product(x, y, symmetric);
                 let apply: &dyn Fn(&[f64], &mut [f64]) = if self.options.matrix_free {
                     &matrix_free
                 } else {
