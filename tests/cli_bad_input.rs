@@ -32,6 +32,14 @@ struct BadCase {
     says: &'static str,
 }
 
+/// A sine fixture's field-aligned K commented out, so that a `tensor` is its one form of K
+/// (two forms are refused: the cases "k beside kappa_parallel" and after).
+const WITHOUT_KAPPA: [(&str, &str, &str); 3] = [
+    ("conductivity", "kappa_parallel", "# kappa_parallel"),
+    ("conductivity", "kappa_perp", "# kappa_perp"),
+    ("conductivity", "angle_deg", "# angle_deg"),
+];
+
 const BAD_CASES: &[BadCase] = &[
     BadCase {
         what: "syntax error",
@@ -101,11 +109,16 @@ const BAD_CASES: &[BadCase] = &[
     BadCase {
         what: "non-symmetric tensor",
         fixture: "sine_2d",
-        edits: &[(
-            "conductivity",
-            "tensor",
-            "tensor = [[1.0, 0.2], [0.3, 0.5]]",
-        )],
+        edits: &[
+            WITHOUT_KAPPA[0],
+            WITHOUT_KAPPA[1],
+            WITHOUT_KAPPA[2],
+            (
+                "conductivity",
+                "tensor",
+                "tensor = [[1.0, 0.2], [0.3, 0.5]]",
+            ),
+        ],
         at: ("conductivity", "tensor"),
         key: Some("conductivity.tensor"),
         says: "symmetric",
@@ -113,11 +126,16 @@ const BAD_CASES: &[BadCase] = &[
     BadCase {
         what: "indefinite tensor",
         fixture: "sine_2d",
-        edits: &[(
-            "conductivity",
-            "tensor",
-            "tensor = [[1.0, 2.0], [2.0, 1.0]]",
-        )],
+        edits: &[
+            WITHOUT_KAPPA[0],
+            WITHOUT_KAPPA[1],
+            WITHOUT_KAPPA[2],
+            (
+                "conductivity",
+                "tensor",
+                "tensor = [[1.0, 2.0], [2.0, 1.0]]",
+            ),
+        ],
         at: ("conductivity", "tensor"),
         key: Some("conductivity.tensor"),
         says: "semi-definite",
@@ -182,6 +200,9 @@ const BAD_CASES: &[BadCase] = &[
         what: "product form with a non-diagonal tensor",
         fixture: "sine_2d",
         edits: &[
+            WITHOUT_KAPPA[0],
+            WITHOUT_KAPPA[1],
+            WITHOUT_KAPPA[2],
             (
                 "conductivity",
                 "tensor",
@@ -227,6 +248,36 @@ const BAD_CASES: &[BadCase] = &[
         at: ("time", "solver"),
         key: Some("time.solver"),
         says: "symmetric positive definite",
+    },
+    BadCase {
+        what: "Cholesky for the non-symmetric direct operator (it used to fail at step 1)",
+        fixture: "ring_n128_implicit",
+        edits: &[
+            ("operator", "name", "name = \"direct_second_derivative\""),
+            ("time", "solver", "solver = \"cholesky\""),
+        ],
+        at: ("time", "solver"),
+        key: Some("time.solver"),
+        says: "cholesky needs a symmetric matrix",
+    },
+    BadCase {
+        what: "CG for the non-symmetric direct operator",
+        fixture: "ring_n128_implicit",
+        edits: &[
+            ("operator", "name", "name = \"direct_second_derivative\""),
+            ("time", "solver", "solver = \"cg\""),
+        ],
+        at: ("time", "solver"),
+        key: Some("time.solver"),
+        says: "use bicgstab or lu",
+    },
+    BadCase {
+        what: "an empty output directory (it wrote into the working directory past the guard)",
+        fixture: "sine_2d",
+        edits: &[("output", "dir", "dir = \"\"")],
+        at: ("output", "dir"),
+        key: Some("output.dir"),
+        says: "is empty",
     },
     BadCase {
         what: "unknown solver",
@@ -317,6 +368,51 @@ const BAD_CASES: &[BadCase] = &[
         at: ("particles", "lattice"),
         key: Some("particles.lattice"),
         says: "dim = 3",
+    },
+    BadCase {
+        what: "k beside kappa_parallel (K given two ways; k used to win silently)",
+        fixture: "sine_2d",
+        edits: &[("conductivity", "k", "k = 1.0")],
+        at: ("conductivity", "kappa_parallel"),
+        key: Some("conductivity.kappa_parallel"),
+        says: "conflicts with conductivity.k",
+    },
+    BadCase {
+        what: "tensor beside k",
+        fixture: "sine_2d",
+        edits: &[
+            WITHOUT_KAPPA[0],
+            WITHOUT_KAPPA[1],
+            WITHOUT_KAPPA[2],
+            (
+                "conductivity",
+                "tensor",
+                "tensor = [[1.0, 0.0], [0.0, 1.0]]",
+            ),
+            ("conductivity", "k", "k = 1.0"),
+        ],
+        at: ("conductivity", "k"),
+        key: Some("conductivity.k"),
+        says: "conflicts with conductivity.tensor",
+    },
+    BadCase {
+        what: "eta on a preset whose K is not eta T",
+        fixture: "sine_2d",
+        edits: &[("conductivity", "eta", "eta = 2.0")],
+        at: ("conductivity", "eta"),
+        key: Some("conductivity.eta"),
+        says: "barenblatt",
+    },
+    BadCase {
+        what: "barenblatt with an isotropic k (it used to panic: no exact solution)",
+        fixture: "barenblatt_2d",
+        edits: &[
+            ("conductivity", "eta", "# eta"),
+            ("conductivity", "k", "k = 1.0"),
+        ],
+        at: ("conductivity", "k"),
+        key: Some("conductivity.k"),
+        says: "barenblatt's K is η T",
     },
 ];
 
@@ -620,4 +716,37 @@ proptest! {
             prop_assert!(o.stdout.contains("particles "), "{}", o.stdout);
         }
     }
+}
+
+/// A custom initial expression that is not finite (`sqrt(-1)`) is bad input for `check` and
+/// `run` alike, at its file:line, and the run writes nothing: it used to pass `check` and fail
+/// the run with exit 1. (`check` has printed its estimate by then, so this is not a
+/// `BAD_CASES` entry, whose stdout must be empty.)
+#[test]
+fn a_non_finite_initial_field_is_bad_input_before_anything_is_written() {
+    let dir = TempDir::new("nan-initial");
+    let text = set_line(
+        &fixture_text("custom_2d"),
+        "initial",
+        "expression",
+        "expression = \"sqrt(-1)\"",
+    );
+    let line = key_line(&text, "initial", "expression").unwrap() + 1;
+    let scene = dir.write("scene.toml", &text);
+    let want = format!("error: {}:{line}: initial.expression: ", utf8(&scene));
+    let out = dir.path().join("out");
+    for args in [
+        vec!["check", utf8(&scene)],
+        vec!["run", utf8(&scene), "--out", utf8(&out)],
+    ] {
+        let o = sphdiff(dir.path(), &args);
+        let err = assert_bad_input(args[0], &o);
+        assert!(
+            err.starts_with(&want),
+            "{}: expected `{want}…`, got `{err}`",
+            args[0]
+        );
+        assert!(err.contains("must be finite everywhere"), "{err}");
+    }
+    assert!(!out.exists(), "the refused run created {}", out.display());
 }

@@ -122,7 +122,8 @@ pub fn estimate_checks_only(scene: &Scene) -> bool {
 ///   leaves less than the margin keeps every iteration.
 ///
 /// Lanczos's extreme Ritz values converge from inside the spectrum, so fewer iterations can
-/// only under-estimate ρ, by what the floor allows.
+/// only under-estimate ρ, by what the floor allows. The share is per estimate: an RKL2 run
+/// whose K follows the field re-estimates every 20 super-steps at this count too.
 pub fn spectrum_iterations(scene: &Scene, op: crate::operator::OperatorName) -> usize {
     let p = op.properties();
     let (Some(dt), true) = (scene.dt, p.symmetric && !p.growing_modes) else {

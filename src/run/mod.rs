@@ -149,6 +149,10 @@ pub fn run_with_field(
         warn(w, opts);
     }
     let p = particles(scene).map_err(|e| setup_error(scene, e))?;
+    // A field that is not finite, or outside the model's range, is bad input: refused before
+    // the output directory exists.
+    let t0 = initial_field(scene, &p);
+    check_initial_bounds(scene, &p, &t0)?;
     std::fs::create_dir_all(&opts.out_dir)
         .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
     if p.lattice.box_adjusted {
@@ -163,9 +167,7 @@ pub fn run_with_field(
     let source = conductivity(scene, &p)?;
     let set = &p.set;
     let n = set.len();
-    let mut t = initial_field(scene, &p);
-    check_finite(&t, 0.0, set, "initial T")?;
-    check_initial_bounds(scene, &p, &t)?;
+    let mut t = t0;
     let mut sys = system(scene, &p, source);
     if admission.cache.on {
         sys.enable_cache(&t)?;

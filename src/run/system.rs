@@ -73,23 +73,37 @@ pub fn initial_field(scene: &Scene, p: &Prepared) -> Vec<f64> {
         .collect()
 }
 
-/// Refuses an initial field outside the model's range: E < 0 for radiation, ε outside [0, 1]
-/// for dust (bad input at the key that gave the field).
+/// Refuses an initial field that is not finite anywhere (a custom expression such as
+/// `sqrt(-1)` or `log(x - 2)`), or outside the model's range: E < 0 for radiation, ε outside
+/// [0, 1] for dust (bad input at the key that gave the field, before any step).
 pub fn check_initial_bounds(scene: &Scene, p: &Prepared, t: &[f64]) -> Result<()> {
+    let set = &p.set;
+    let (section, key) = if set.field("T0").is_some() {
+        ("particles", "file")
+    } else if matches!(scene.problem, crate::scene::ProblemSpec::Custom { .. }) {
+        ("initial", "expression")
+    } else {
+        ("", "problem")
+    };
+    if let Some(a) = t.iter().position(|v| !v.is_finite()) {
+        return Err(Error::Scene(scene.error(
+            section,
+            key,
+            format!(
+                "the initial field is {} at particle {a} at {:?}; it must be finite everywhere",
+                t[a],
+                &set.position(a)[..scene.dim]
+            ),
+        )));
+    }
     let Some((lo, hi, what)) = scene.model.bounds() else {
         return Ok(());
     };
-    let set = &p.set;
     let Some(a) = (0..set.len()).find(|&a| {
         let v = scene.model.primary(set.rho[a], t[a]);
         !(lo..=hi).contains(&v)
     }) else {
         return Ok(());
-    };
-    let (section, key) = if set.field("T0").is_some() {
-        ("particles", "file")
-    } else {
-        ("initial", "expression")
     };
     Err(Error::Scene(scene.error(
         section,

@@ -1,7 +1,7 @@
 //! From the parsed file to a validated [`Scene`], one section at a time; each function
 //! fills its section's defaults and refuses values that cannot work, naming the key.
 
-use super::file::{OperatorSection, ParticlesSection, SceneFile, TimeSection};
+use super::file::{ConductivitySection, OperatorSection, ParticlesSection, SceneFile, TimeSection};
 use super::presets::Preset;
 use super::{
     ConductivitySpec, Origin, ParticleFile, ProblemSpec, Reporter, Scene, SceneError, Stepper,
@@ -98,6 +98,15 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
     };
     let o = &raw.output;
     let every = positive(r, "output", "every", o.every.unwrap_or(t_end / 4.0))?;
+    // An empty path would write into the working directory past the guard that refuses a
+    // non-empty output directory (the guard sees no directory named "").
+    if o.dir.as_deref().is_some_and(|d| d.trim().is_empty()) {
+        return Err(r.err(
+            "output",
+            "dir",
+            "is empty: name a directory (\".\" for the working one, which must then be empty or given --force)",
+        ));
+    }
     Ok(Scene {
         name: raw.name.clone(),
         dim,
@@ -241,6 +250,7 @@ fn conductivity(
     dim: usize,
 ) -> Result<(ConductivitySpec, Mean, Option<ArtificialConductivity>)> {
     let c = &raw.conductivity;
+    one_form_of_k(c, r, preset)?;
     if dim == 1 && c.angle_deg.is_some() {
         return Err(r.err(
             "conductivity",
@@ -291,6 +301,59 @@ fn conductivity(
     };
 
     Ok((conductivity, mean, artificial))
+}
+
+/// K is given one way: a constant `tensor`, an isotropic `k`, a `custom` scene's expression, or
+/// the preset's own parameters (κ_∥, κ_⊥ and the angle; barenblatt's η). A second form would
+/// be dropped without a word (a `k` beside `kappa_parallel` used to run isotropic), so it is
+/// refused, naming both keys; so is a preset parameter on a preset that has no use for it.
+fn one_form_of_k(c: &ConductivitySection, r: &Reporter, preset: Preset) -> Result<()> {
+    let forms = [
+        ("tensor", c.tensor.is_some()),
+        ("k", c.k.is_some()),
+        ("k_expression", c.k_expression.is_some()),
+        ("tensor_expression", c.tensor_expression.is_some()),
+    ];
+    let parameters = [
+        ("kappa_parallel", c.kappa_parallel.is_some()),
+        ("kappa_perp", c.kappa_perp.is_some()),
+        ("angle_deg", c.angle_deg.is_some()),
+        ("eta", c.eta.is_some()),
+    ];
+    let given = |keys: &[(&'static str, bool)]| -> Vec<&'static str> {
+        keys.iter().filter(|k| k.1).map(|k| k.0).collect()
+    };
+    let (forms, parameters) = (given(&forms), given(&parameters));
+    if let [first, second, ..] = forms[..] {
+        return Err(r.err(
+            "conductivity",
+            second,
+            format!("conflicts with conductivity.{first}: give K one way"),
+        ));
+    }
+    if let (Some(form), Some(parameter)) = (forms.first(), parameters.first()) {
+        return Err(r.err(
+            "conductivity",
+            parameter,
+            format!("conflicts with conductivity.{form}, which gives K on its own"),
+        ));
+    }
+    if preset == Preset::Barenblatt {
+        if let Some(key) = forms.first().or(parameters.iter().find(|&&k| k != "eta")) {
+            return Err(r.err(
+                "conductivity",
+                key,
+                "barenblatt's K is η T (its exact solution needs it): set conductivity.eta",
+            ));
+        }
+    } else if c.eta.is_some() {
+        return Err(r.err(
+            "conductivity",
+            "eta",
+            "applies to barenblatt (K = η T) only",
+        ));
+    }
+    Ok(())
 }
 
 /// Whether K is isotropic (a scalar times the identity at every particle).

@@ -1,6 +1,6 @@
 //! `sphdiff bench`: parses the options and prints the tables.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write as _};
 use std::process::ExitCode;
 
 #[allow(clippy::too_many_arguments)]
@@ -72,18 +72,18 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     );
     let mut progress = |what: &str| {
         if std::io::stderr().is_terminal() {
-            eprint!("\r\x1b[K  {what} …");
+            let _ = write!(std::io::stderr(), "\r\x1b[K  {what} …");
         }
     };
     let rows = match bench::run(opts, &mut progress) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("\nerror: {e}");
+            err!("\nerror: {e}");
             return ExitCode::from(1);
         }
     };
     if std::io::stderr().is_terminal() {
-        eprint!("\r\x1b[K");
+        let _ = write!(std::io::stderr(), "\r\x1b[K");
     }
     // Measured after the stages, in the same process, so the table's fractions compare
     // like with like.

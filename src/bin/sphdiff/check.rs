@@ -39,14 +39,14 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             a.cache
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             return ExitCode::from(2);
         }
     };
     let p = match sph_diffusion::run::particles(&sc) {
         Ok(p) => p,
         Err(e) => {
-            eprintln!(
+            err!(
                 "error: {}",
                 sph_diffusion::run::setup_error(&sc, e)
                     .to_string()
@@ -55,6 +55,13 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    // The run's own initial field (a particle file's T column included), refused where the
+    // run would refuse it.
+    let t = sph_diffusion::run::initial_field(&sc, &p);
+    if let Err(e) = sph_diffusion::run::check_initial_bounds(&sc, &p, &t) {
+        err!("error: {e}");
+        return ExitCode::from(2);
+    }
     let n = p.set.len();
     out!(
         "scene        {} ({}, {}D)",
@@ -108,16 +115,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let source = match sph_diffusion::run::conductivity(&sc, &p) {
         Ok(s) => s,
         Err(e) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             return ExitCode::from(2);
         }
     };
-    // The run's own initial field (a particle file's T column included) and system.
-    let t = sph_diffusion::run::initial_field(&sc, &p);
-    if let Err(e) = sph_diffusion::run::check_initial_bounds(&sc, &p, &t) {
-        eprintln!("error: {e}");
-        return ExitCode::from(2);
-    }
     let (lo, hi) = t
         .iter()
         .zip(&p.set.rho)
@@ -269,7 +270,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         start.elapsed().as_secs_f64()
     );
     if let Some(e) = refused {
-        eprintln!("error: {}", e.to_string().replace('\n', " "));
+        err!("error: {}", e.to_string().replace('\n', " "));
         return ExitCode::from(2);
     }
     ExitCode::SUCCESS

@@ -20,6 +20,15 @@ macro_rules! out {
     }};
 }
 
+/// `eprintln!` that ignores a closed stderr (`sphdiff run … 2>&1 | head` must not abort a
+/// long run with a panic on its next progress line).
+macro_rules! err {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
+
 /// As [`out!`] without the newline.
 macro_rules! out_raw {
     ($($t:tt)*) => {{
@@ -192,7 +201,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = sph_diffusion::simd::from_env() {
-        eprintln!("error: {e}");
+        err!("error: {e}");
         return ExitCode::from(2);
     }
     match cli.command {
@@ -202,7 +211,7 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("error: {e}");
+                err!("error: {e}");
                 ExitCode::from(2)
             }
         },
@@ -239,7 +248,7 @@ fn main() -> ExitCode {
                     bench::bench(&opts)
                 }
                 Err(e) => {
-                    eprintln!("error: {e}");
+                    err!("error: {e}");
                     ExitCode::from(2)
                 }
             }
@@ -286,7 +295,7 @@ fn matrix(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
     };
     match sph_diffusion::run::export_matrix(&sc, out) {
         Ok(m) => {
-            println!(
+            out!(
                 "{}: L is {} x {} with {} entries; wrote {}",
                 sc.name,
                 m.n,
@@ -301,11 +310,11 @@ fn matrix(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e @ sph_diffusion::Error::Scene(_)) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             ExitCode::from(2)
         }
         Err(e) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             ExitCode::from(1)
         }
     }
@@ -317,7 +326,7 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
         return Ok(());
     };
     if n == 0 {
-        eprintln!("error: --threads must be at least 1");
+        err!("error: --threads must be at least 1");
         return Err(ExitCode::from(2));
     }
     rayon::ThreadPoolBuilder::new()
@@ -334,7 +343,7 @@ fn memory_size(s: &str) -> Result<f64, String> {
 /// Loads a scene, printing its error (exit 2: bad input).
 pub(crate) fn load(path: &std::path::Path) -> Result<scene::Scene, ExitCode> {
     scene::load(path).map_err(|e| {
-        eprintln!("error: {e}");
+        err!("error: {e}");
         ExitCode::from(2)
     })
 }

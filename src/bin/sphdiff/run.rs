@@ -24,7 +24,7 @@ pub(crate) fn run_scene(
     let out_dir = out.unwrap_or_else(|| PathBuf::from(&sc.output_dir));
     // Before --force removes anything: a refused scene leaves the directory as it was.
     if let Err(e) = sph_diffusion::plan::admit(&sc, &out_dir, memory) {
-        eprintln!("error: {e}");
+        err!("error: {e}");
         return ExitCode::from(2);
     }
     if !resume
@@ -34,7 +34,7 @@ pub(crate) fn run_scene(
             .unwrap_or(true)
         && !force
     {
-        eprintln!(
+        err!(
             "error: output directory {} exists and is not empty; pass --force to overwrite it",
             out_dir.display()
         );
@@ -45,7 +45,7 @@ pub(crate) fn run_scene(
         // beside stale snapshots of a longer run.
         for file in sph_diffusion::run::earlier_outputs(&sc, &out_dir) {
             if let Err(err) = std::fs::remove_file(&file) {
-                eprintln!("error: cannot remove the earlier {}: {err}", file.display());
+                err!("error: cannot remove the earlier {}: {err}", file.display());
                 return ExitCode::from(1);
             }
         }
@@ -86,7 +86,7 @@ pub(crate) fn run_scene(
             } else {
                 0.0
             };
-            eprintln!(
+            err!(
                 "t = {:.4e} / {:.4e} ({:.0}%), step {}, dt {:.3e}, wall {:.1} s, eta {:.1} s",
                 p.time,
                 p.t_end,
@@ -100,7 +100,7 @@ pub(crate) fn run_scene(
             last_fraction = fraction;
         }
     };
-    let mut warn = |w: &str| eprintln!("warning: {w}");
+    let mut warn = |w: &str| err!("warning: {w}");
     let mut opts = RunOptions {
         out_dir: out_dir.clone(),
         max_steps,
@@ -153,12 +153,12 @@ pub(crate) fn run_scene(
             ExitCode::SUCCESS
         }
         Err(sph_diffusion::Error::Scene(e)) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             ExitCode::from(2)
         }
         Err(e) => {
-            eprintln!("error: {e}");
-            eprintln!(
+            err!("error: {e}");
+            err!(
                 "snapshots written before the failure are kept in {}",
                 out_dir.display()
             );

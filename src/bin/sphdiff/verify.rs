@@ -15,13 +15,13 @@ pub(crate) fn verify(
     let all = match verify::load_cases(dir) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             return ExitCode::from(2);
         }
     };
     for n in names {
         if !all.iter().any(|c| &c.name == n) {
-            eprintln!("error: no case named `{n}` in {}", dir.display());
+            err!("error: no case named `{n}` in {}", dir.display());
             return ExitCode::from(2);
         }
     }
@@ -35,15 +35,16 @@ pub(crate) fn verify(
             }
         })
         .collect();
-    let mode = if full {
-        "full"
+    // Only `--full` over every case replaces the committed report in verification/; named
+    // cases (with or without --full) and a plain run write to out/verify, as --help says.
+    let mode = if !names.is_empty() {
+        "case"
     } else if quick {
         "quick"
-    } else if names.is_empty() {
-        "full"
     } else {
-        "case"
+        "full"
     };
+    let committed = full && names.is_empty();
     // Scene paths in the cases are relative to the repository: the parent of verification/.
     let root = dir
         .parent()
@@ -62,7 +63,7 @@ pub(crate) fn verify(
             let value = g
                 .value
                 .map_or("missing".to_string(), |v| format!("{v:.6e}"));
-            eprintln!(
+            err!(
                 "  case {}: {} = {value} {} the gate (min {:?}, max {:?}, abs max {:?}): {}",
                 r.name,
                 g.gate.metric,
@@ -78,25 +79,25 @@ pub(crate) fn verify(
             );
         }
         if let Some(e) = &r.error {
-            eprintln!("  case {}: error: {e}", r.name);
+            err!("  case {}: error: {e}", r.name);
         }
         results.push(r);
     }
     let out_dir = out.unwrap_or_else(|| {
-        if mode == "full" {
+        if committed {
             dir.parent().unwrap_or(dir).to_path_buf()
         } else {
             PathBuf::from("out/verify")
         }
     });
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
-        eprintln!("error: cannot create {}: {e}", out_dir.display());
+        err!("error: cannot create {}: {e}", out_dir.display());
         return ExitCode::from(1);
     }
     let figures = match verify::write_figures(&results, &out_dir) {
         Ok(f) => f,
         Err(e) => {
-            eprintln!("error: {e}");
+            err!("error: {e}");
             return ExitCode::from(1);
         }
     };
@@ -109,7 +110,7 @@ pub(crate) fn verify(
     if let Some(path) = junit {
         if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
             if let Err(e) = std::fs::create_dir_all(parent) {
-                eprintln!("error: cannot create {}: {e}", parent.display());
+                err!("error: cannot create {}: {e}", parent.display());
                 return ExitCode::from(1);
             }
         }
@@ -122,7 +123,7 @@ pub(crate) fn verify(
         if let Err(e) =
             sph_diffusion::output::write_atomically(&path, |w| w.write_all(body.as_bytes()))
         {
-            eprintln!("error: writing {}: {e}", path.display());
+            err!("error: writing {}: {e}", path.display());
             return ExitCode::from(1);
         }
     }

@@ -106,8 +106,9 @@ pub struct Implicit<'a> {
 /// A step cut so short that its system (1 − r) C + r A is this close to C (r × max_a
 /// (A_aa/C_a − 1) at most this) is solved by Jacobi-CG rather than with the hierarchy of A,
 /// which preconditions such a system poorly. Measured (2FD, jitter 0.1, 64² and 20³, at 100×
-/// and 10⁴× the explicit limit, cuts r = 0.5 to 0.001): with A's hierarchy 24–94 iterations
-/// of about 3.5 products' bytes each (five f32 and one f64), Jacobi-CG 6–427 of one; Jacobi
+/// and 10⁴× the explicit limit, cuts r = 0.5 to 0.001): with A's hierarchy 21–94 iterations
+/// of about 4 products' bytes each (six f32 and one f64, the coarse levels besides), Jacobi-CG
+/// 6–427 of one; Jacobi
 /// was cheaper in every cut at up to 10× the explicit limit (this measure 5.7–9), AMG in every
 /// one from 50× (28–45).
 pub const JACOBI_CUT_STIFFNESS: f64 = 10.0;

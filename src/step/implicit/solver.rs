@@ -72,12 +72,20 @@ impl Solver {
         }
     }
 
-    /// Why `op` cannot use this solver, if it cannot: the AMG preconditioner is built for an
-    /// SPD system (L symmetric negative semi-definite). Cholesky and CG are left to fail at
-    /// the step where they meet an indefinite matrix: Español–Revenga's system is SPD while
-    /// θ dt λ₊ < 1, and a run at such a dt is legitimate.
+    /// Why `op` cannot use this solver, if it cannot: Cholesky, CG and MINRES need a symmetric
+    /// matrix, which the direct operator's is not (they used to pass `check` and fail at the
+    /// first step, or converge to a wrong answer); the AMG preconditioner is built for an SPD
+    /// system (L symmetric negative semi-definite). For a symmetric but indefinite L, Cholesky
+    /// and CG are left to fail at the step where they meet an indefinite matrix:
+    /// Español–Revenga's system is SPD while θ dt λ₊ < 1, and a run at such a dt is legitimate.
     pub fn refusal(self, op: OperatorName) -> Option<String> {
         let p = op.properties();
+        let needs_symmetric = matches!(self, Solver::Cholesky | Solver::Cg | Solver::Minres);
+        if needs_symmetric && !p.symmetric {
+            return Some(format!(
+                "{self} needs a symmetric matrix, and {op}'s C − θ dt L is not symmetric; use bicgstab or lu"
+            ));
+        }
         (self == Solver::Amg && !(p.symmetric && p.negative_semidefinite)).then(|| {
             format!(
                 "the amg preconditioner needs a symmetric positive definite system, and {op}'s C − θ dt L is {}; use {}",

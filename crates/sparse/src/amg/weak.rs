@@ -17,8 +17,12 @@ use rayon::prelude::*;
 ///
 /// Ã − S = diag(Σ_j |e_ij|) − E, with E the dropped entries, is symmetric and diagonally
 /// dominant with a non-negative diagonal, so it is positive semi-definite: Ã ⪰ S, and Ã is
-/// SPD wherever S is. The compensation keeps Ã's row sums at least S's, so a constant is no
-/// lower in Ã's energy than in S's and the hierarchy's near-null space is unchanged.
+/// SPD wherever S is. The compensation is what makes Ã ⪰ S; it also raises Ã's row sums by
+/// twice the moduli of the dropped negative couplings, so a smooth vector's energy is higher
+/// in Ã than in S (the constant's by 2 Σ |e_ij| over those), and more so as dt grows. It is
+/// kept small by τ (the dropped couplings are below 10⁻³ of their diagonals), and measured
+/// to cost 2 iterations in 29 at 100× the explicit limit (BENCHMARKS.md §10); it is why the
+/// hierarchy is built from A wherever null vectors beyond the constant are kept (`super`).
 pub(super) fn without_weak(a: &Csc, tau: f64) -> Result<Csc, SolveError> {
     let n = a.nrows();
     let diagonal = a.diagonal();
