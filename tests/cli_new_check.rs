@@ -212,7 +212,11 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
                 s >= 2.0 && reach(s) >= ratio * (1.0 - tol) && reach(s - 1.0) < ratio * (1.0 + tol),
                 "{name}: {s} stages for τ/dt = {ratio}"
             );
-            assert_eq!(steps, (t_end / tau).ceil(), "{name}: super-steps");
+            assert_eq!(
+                steps,
+                landed_steps(t_end, every, tau),
+                "{name}: super-steps"
+            );
         } else {
             let dt = parse_f64(after(out, "stepper ", "steps of dt = "), "step", out);
             // Explicit steps at safety × the stable step; a fixed dt (implicit) is the scene's.
@@ -221,9 +225,12 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
                 (dt / want - 1.0).abs() <= tol,
                 "{name}: step {dt} is not {want} (safety {safety} × {dt_fe}, or the scene's dt)"
             );
-            assert!(
-                steps * dt >= t_end * (1.0 - tol) && (steps - 1.0) * dt < t_end * (1.0 + tol),
-                "{name}: {steps} steps of {dt} do not just reach t_end = {t_end}"
+            let every = float(&scene, "output", "every").unwrap_or(t_end / 4.0);
+            // The printed dt is rounded to 5 digits: count with the step the run takes.
+            assert_eq!(
+                steps,
+                landed_steps(t_end, every, want),
+                "{name}: {steps} steps of {dt} with snapshots every {every} to t_end = {t_end}"
             );
         }
     }
@@ -329,5 +336,48 @@ fn the_pysph_comparison_scene_takes_pysphs_steps() {
     let script = fs::read_to_string(repo().join("scripts/pysph_brookshaw.py")).unwrap();
     for want in ["N = 128", "HFACT = 1.2", "T_END = 0.01", "STEPS = 656"] {
         assert!(script.contains(want), "pysph_brookshaw.py lacks `{want}`");
+    }
+}
+
+/// The steps of length `step` a run takes to `t_end` with a snapshot every `every`, each
+/// step that would pass a snapshot cut to land on it: the run loop's own rule, walked step by
+/// step (independently of `plan::steps_with_snapshots`, which `check` prints).
+fn landed_steps(t_end: f64, every: f64, step: f64) -> f64 {
+    let (mut t, mut next, mut n) = (0.0, every.min(t_end), 0.0);
+    while t < t_end * (1.0 - 1e-14) {
+        let dt = step.min(next - t);
+        t = if t + dt >= next * (1.0 - 1e-14) {
+            next
+        } else {
+            t + dt
+        };
+        if t >= next * (1.0 - 1e-14) {
+            next = (next + every).min(t_end);
+        }
+        n += 1.0;
+    }
+    n
+}
+
+/// `check` gives the run's own warning about a given explicit step: the fixture whose dt is
+/// 1.05× the stable step is flagged ("expect growth"), the one at 0.95× is not. It used to be
+/// printed by `run` only, the most important warning `check` could give.
+#[test]
+fn check_warns_of_a_given_step_above_the_stable_one() {
+    let dir = TempDir::new("check-dt");
+    for (name, warned) in [
+        ("sine_2d_euler_dt_1_05", true),
+        ("sine_2d_euler_dt_0_95", false),
+    ] {
+        let path = fixture(name);
+        let o = sphdiff(dir.path(), &["check", path.to_str().unwrap()]);
+        assert_ok(name, &o);
+        assert_eq!(
+            o.stdout.contains("is above the stable explicit step")
+                && o.stdout.contains("expect growth"),
+            warned,
+            "{name}:\n{}",
+            o.stdout
+        );
     }
 }

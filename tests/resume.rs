@@ -84,14 +84,19 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
     assert_eq!(run_scene(&sc, "--out", &out, &["--max-steps", "100"]).0, 1);
     let other = dir.join("other.toml");
     std::fs::write(&other, RING.replace("n = 64", "n = 48")).unwrap();
+    // Both are bad input (exit 2, as the README says of scenes and flags), not a failed run.
     let (code, err) = run_scene(&other, "--resume", &out, &[]);
-    assert_eq!(code, 1);
+    assert_eq!(code, 2, "{err}");
     assert!(err.contains("different scene"), "{err}");
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let (code, err) = run_scene(&sc, "--resume", &empty, &[]);
-    assert_ne!(code, 0);
-    assert!(err.contains("cannot read checkpoint"), "{err}");
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no checkpoint"), "{err}");
+    assert!(
+        !err.contains("snapshots written before the failure"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

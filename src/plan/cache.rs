@@ -14,6 +14,9 @@ pub struct CacheChoice {
     pub bytes: f64,
     /// Why, in words, for `check` and `summary.json`.
     pub reason: String,
+    /// `operator.cache = "on"` could serve this run (the fast path, a cacheable operator and
+    /// K, an explicit or RKL2 stepper): what `check` may suggest where the cache is off.
+    pub can_serve: bool,
 }
 
 /// The name of the cached operator's part of [`Estimate::memory`].
@@ -35,12 +38,21 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
         est.particles,
         est.neighbours,
     );
+    let nonlinear = scene.field_dependent_k();
+    let refused = crate::operator::cached::refusal(
+        scene.path,
+        scene.operator,
+        !nonlinear,
+        scene.artificial.is_some(),
+    );
+    let implicit = matches!(scene.stepper, Stepper::Implicit { .. });
+    let can_serve = refused.is_none() && !implicit;
     let off = |reason: String| CacheChoice {
         on: false,
         bytes: size,
         reason,
+        can_serve,
     };
-    let nonlinear = scene.field_dependent_k();
     match scene.cache {
         CacheMode::Off => return off("operator.cache = off".into()),
         CacheMode::On => {
@@ -48,19 +60,15 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
                 on: true,
                 bytes: size,
                 reason: "operator.cache = on".into(),
+                can_serve,
             }
         }
         CacheMode::Auto => {}
     }
-    if let Some(why) = crate::operator::cached::refusal(
-        scene.path,
-        scene.operator,
-        !nonlinear,
-        scene.artificial.is_some(),
-    ) {
+    if let Some(why) = refused {
         return off(why);
     }
-    if let Stepper::Implicit { .. } = scene.stepper {
+    if implicit {
         return off("the implicit stepper assembles its own matrix".into());
     }
     match limit {
@@ -74,6 +82,7 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
             on: true,
             bytes: size,
             reason: "automatic: it serves every rate evaluation and fits the memory budget".into(),
+            can_serve,
         },
     }
 }

@@ -72,9 +72,17 @@ pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
     let snapshots = (scene.t_end / scene.every).ceil();
     if snapshots > steps {
         w.push(format!(
-            "output.every = {:e} is shorter than the step {dt:.4e}: every step is cut to land on a snapshot, so the run takes {snapshots:.4e} steps instead of {steps:.4e}",
+            "output.every = {:e} is shorter than the step {dt:.4e}: every step is cut to land on a snapshot, so the run takes {snapshots:.0} steps instead of {steps:.0}",
             scene.every
         ));
+    }
+    if let (Stepper::Rkl2, Some(given)) = (scene.stepper, scene.dt) {
+        if dt < given * (1.0 - 1e-12) {
+            w.push(format!(
+                "time.dt = {given:e} is longer than the longest super-step {} RKL2 stages allow at this spectrum: the run takes super-steps of {dt:.4e}",
+                crate::step::rkl2::MAX_STAGES
+            ));
+        }
     }
     if steps.max(snapshots) > MANY_STEPS {
         w.push(format!(
@@ -84,6 +92,44 @@ pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
         ));
     }
     w
+}
+
+/// Steps of length `step` to `t_end` when each snapshot interval `every` ends a step (the
+/// run cuts the step that would pass a snapshot time, `StepPlan::step`): ⌈every/step⌉ per
+/// whole interval and ⌈rest/step⌉ for a last partial one, with the run's relative tolerance
+/// 1e-14 on landing. `check` counts a run's steps this way.
+pub fn steps_with_snapshots(t_end: f64, every: f64, step: f64) -> f64 {
+    if !(step > 0.0 && step.is_finite()) {
+        return f64::INFINITY;
+    }
+    let every = every.min(t_end);
+    let per = |length: f64| (length / step * (1.0 - 1e-14)).ceil().max(1.0);
+    let whole = (t_end / every * (1.0 + 1e-14)).floor();
+    let rest = t_end - whole * every;
+    let last = if rest > 1e-14 * t_end { per(rest) } else { 0.0 };
+    whole * per(every) + last
+}
+
+/// The warnings about an explicit run's given `time.dt` against the stable step `limit` that
+/// an estimate of `iterations` Lanczos steps found: above it (growth), or within
+/// [`SPECTRUM_CHECK_MARGIN`] below it where fewer iterations than [`SPECTRUM_ITERATIONS`] may
+/// have over-estimated it. One text for `run` (stderr and `summary.json`) and `check`.
+pub fn given_step_warnings(scene: &Scene, limit: f64, iterations: usize) -> Vec<String> {
+    let (Some(dt), Stepper::Explicit(_)) = (scene.dt, scene.stepper) else {
+        return Vec::new();
+    };
+    if dt > limit {
+        vec![format!(
+            "dt = {dt:e} is above the stable explicit step {limit:.3e}: expect growth"
+        )]
+    } else if iterations < SPECTRUM_ITERATIONS && dt > (1.0 - SPECTRUM_CHECK_MARGIN) * limit {
+        vec![format!(
+            "dt = {dt:e} is within {:.0}% of the stable explicit step {limit:.3e}, which {iterations} Lanczos steps may over-estimate by that much: it may be above the limit",
+            100.0 * SPECTRUM_CHECK_MARGIN
+        )]
+    } else {
+        Vec::new()
+    }
 }
 
 /// Lanczos iterations (rate evaluations) of the spectrum estimate where it sets the step.
@@ -162,6 +208,21 @@ mod tests {
             "name = \"s\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 16\n[operator]\nname = \"brookshaw\"\n[time]\nt_end = 1.0\n{time}\n[output]\nevery = {every}\n"
         );
         crate::scene::parse("test.toml", &text).unwrap()
+    }
+
+    #[test]
+    fn steps_count_the_cuts_that_land_on_snapshots() {
+        // dt 2.18e-3 with snapshots every 2.5e-3 to t = 0.01: two steps per interval, 8 in
+        // all (the review's case, where t_end/dt gave 5).
+        assert_eq!(steps_with_snapshots(0.01, 2.5e-3, 2.18e-3), 8.0);
+        // A step that divides the interval: no cut.
+        assert_eq!(steps_with_snapshots(1.0, 0.25, 0.05), 20.0);
+        // Snapshots closer than the step: one step per interval.
+        assert_eq!(steps_with_snapshots(1.0, 0.1, 0.3), 10.0);
+        // A last partial interval: t_end = 1, every 0.3: three whole (4 steps each of 0.08)
+        // and 0.1 left (2 steps).
+        assert_eq!(steps_with_snapshots(1.0, 0.3, 0.08), 14.0);
+        assert!(steps_with_snapshots(1.0, 0.5, 0.0).is_infinite());
     }
 
     #[test]

@@ -119,6 +119,22 @@ fn readme_text(scene: &Scene, what: &str) -> String {
     } else {
         ""
     };
+    // The models evolve another u than c_v T with one c_v: say which, and that their
+    // coefficient is frozen at the initial field like K(T)'s.
+    let model = match scene.model {
+        crate::physics::Model::Heat => "",
+        crate::physics::Model::Radiation(_) => {
+            "\nRadiation model: T is the radiation energy density E and u = ξ = E/ρ, so c_v = 1/ρ_a\n\
+             per particle and C = diag(m_a/ρ_a); dT/dt = C⁻¹ L T is dE/dt, and ρ_a times the\n\
+             snapshots' du/dt (dξ/dt). L is assembled with D = cλ(R)/(κρ) frozen at E⁰ (the flux\n\
+             limiter and the opacity depend on E).\n"
+        }
+        crate::physics::Model::Dust(_) => {
+            "\nDust model: T = (ε − 1) ρ c_s² and u = ε − 1, so c_v = 1/(ρ_a c_s²) per particle and\n\
+             C = diag(m_a c_v,a); dT/dt = C⁻¹ L T is ρ_a c_s² dε/dt. L is assembled with\n\
+             K = ε t_s frozen at ε⁰.\n"
+        }
+    };
     format!(
         "# The operator of {what}\n\n\
          Written by `sphdiff matrix`. The semi-discrete system is\n\n\
@@ -136,7 +152,7 @@ fn readme_text(scene: &Scene, what: &str) -> String {
          | `positions.mtx` | the particle positions, N × 3 |\n\n\
          Rows and columns are in particle order (the order of the snapshots' `id` array).\n\
          Indices are 1-based (Matrix Market); values are written so that they read back bit\n\
-         for bit.{frozen}\n\n\
+         for bit.{frozen}{model}\n\n\
          ```python\n\
          import scipy.io\n\
          L = scipy.io.mmread(\"L.mtx\").tocsr()\n\

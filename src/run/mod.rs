@@ -243,23 +243,10 @@ pub fn run_with_field(
     // K(T) moves the spectrum: re-estimated where it sets the step.
     let re_estimate =
         sys.conductivity.depends_on_field() && !crate::plan::estimate_checks_only(scene);
-    if let (Some(dt), true) = (scene.dt, stepping.is_explicit()) {
+    if stepping.is_explicit() {
         let limit = StepPlan::new(scene, state.spectrum.radius, scene.every).limit;
-        if dt > limit {
-            warn(
-                format!("dt = {dt:e} is above the stable explicit step {limit:.3e}: expect growth"),
-                opts,
-            );
-        } else if spectrum_iterations < SPECTRUM_ITERATIONS
-            && dt > (1.0 - crate::plan::SPECTRUM_CHECK_MARGIN) * limit
-        {
-            warn(
-                format!(
-                    "dt = {dt:e} is within {:.0}% of the stable explicit step {limit:.3e}, which {spectrum_iterations} Lanczos steps may over-estimate by that much: it may be above the limit",
-                    100.0 * crate::plan::SPECTRUM_CHECK_MARGIN
-                ),
-                opts,
-            );
+        for w in crate::plan::given_step_warnings(scene, limit, spectrum_iterations) {
+            warn(w, opts);
         }
     }
     let stepping_start = Instant::now();

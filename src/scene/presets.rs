@@ -428,9 +428,14 @@ impl Preset {
                         ));
                     }
                 } else {
+                    // The key that gave the other K (one form of K per scene, resolve.rs).
+                    let key = match k {
+                        ConductivitySpec::Isotropic(_) => "k",
+                        _ => "tensor",
+                    };
                     return Err(r.err(
                         "conductivity",
-                        "tensor",
+                        key,
                         "gaussian_pulse needs a field-aligned K (kappa_parallel, angle_deg)",
                     ));
                 }

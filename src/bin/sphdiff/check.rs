@@ -170,6 +170,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 String::new()
             };
             out!("             from {} rate evaluations{why}", s.evaluations);
+            // The run's own warnings about a given step (it prints and keeps them too).
+            for w in sph_diffusion::plan::given_step_warnings(&sc, dt_fe, iterations) {
+                out!("warning      {w}");
+            }
             if s.lambda_max > 1e-8 * s.radius {
                 out!(
                     "warning      growing modes: largest eigenvalue {:+.3e}",
@@ -197,10 +201,18 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                     };
                     format!(
                         "{} super-steps of τ = {tau:.4e} with {s} stages ({why})",
-                        (sc.t_end / tau).ceil()
+                        sph_diffusion::plan::steps_with_snapshots(sc.t_end, sc.every, plan.wanted)
                     )
                 }
-                _ => format!("{} steps of dt = {dt:.4e}", (sc.t_end / dt).ceil()),
+                _ => format!(
+                    "{} steps of dt = {dt:.4e}{}",
+                    sph_diffusion::plan::steps_with_snapshots(sc.t_end, sc.every, dt),
+                    if sc.field_dependent_k() && sc.dt.is_none() {
+                        " (at K(T⁰): the step follows K as it changes)"
+                    } else {
+                        ""
+                    }
+                ),
             };
             let integrator = match sc.stepper {
                 scene::Stepper::Explicit(i) => format!(" (integrator {})", i.as_str()),
@@ -265,7 +277,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             + limiter_bytes
             + cache_bytes / n as f64;
     out!(
-        "memory       ≈ {:.1} MiB ({per_particle:.0} bytes per particle); checked in {:.2} s",
+        "memory       stepping ≈ {:.1} MiB ({per_particle:.0} bytes per particle: particles, neighbour lists, work arrays, cache; the whole run's estimate is the first line); checked in {:.2} s",
         per_particle * n as f64 / 1048576.0,
         start.elapsed().as_secs_f64()
     );
@@ -286,11 +298,15 @@ fn cache_cost(
 ) -> (f64, String) {
     let b = sph_diffusion::plan::bytes;
     if !choice.on {
-        let line = format!(
-            "cache        off: {} (it would take {}; [operator] cache = \"on\" forces it where it can serve)",
-            choice.reason,
-            b(choice.bytes)
-        );
+        let line = if choice.can_serve {
+            format!(
+                "cache        off: {} (it would take {}; [operator] cache = \"on\" forces it)",
+                choice.reason,
+                b(choice.bytes)
+            )
+        } else {
+            format!("cache        off: {}", choice.reason)
+        };
         return (0.0, line);
     }
     let mut out = vec![0.0; t.len()];

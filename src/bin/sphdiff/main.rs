@@ -39,6 +39,15 @@ macro_rules! out_raw {
 
 mod bench;
 mod check;
+
+/// `--max-steps`: a whole number of steps, at least 1 (0 used to take one step anyway).
+fn at_least_one_step(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
 mod run;
 mod verify;
 
@@ -76,8 +85,9 @@ enum Command {
         /// Overwrite an existing, non-empty output directory.
         #[arg(long)]
         force: bool,
-        /// Stop with an error after this many steps.
-        #[arg(long)]
+        /// Stop with an error after this many steps (at least 1; a resumed run counts the
+        /// steps its checkpoint had taken).
+        #[arg(long, value_parser = at_least_one_step)]
         max_steps: Option<usize>,
         /// Stop with an error after this many wall-clock seconds.
         #[arg(long)]

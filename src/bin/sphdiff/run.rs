@@ -27,6 +27,16 @@ pub(crate) fn run_scene(
         err!("error: {e}");
         return ExitCode::from(2);
     }
+    // Nothing to resume is a bad flag, not a failed run (and no failure message about
+    // snapshots in a directory that may not exist).
+    let checkpoint = sph_diffusion::run::checkpoint_path(&sc, &out_dir);
+    if resume && !checkpoint.is_file() {
+        err!(
+            "error: --resume: no checkpoint {} to resume from (run without --resume to start)",
+            checkpoint.display()
+        );
+        return ExitCode::from(2);
+    }
     if !resume
         && out_dir.exists()
         && std::fs::read_dir(&out_dir)
@@ -154,6 +164,11 @@ pub(crate) fn run_scene(
         }
         Err(sph_diffusion::Error::Scene(e)) => {
             err!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(e @ sph_diffusion::Error::CheckpointMismatch { .. }) => {
+            // The checkpoint is left as it was: bad input (another scene), not a failed run.
+            err!("error: --resume: {e}");
             ExitCode::from(2)
         }
         Err(e) => {
