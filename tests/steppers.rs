@@ -318,12 +318,14 @@ fn ssprk42_runs_take_a_third_of_rk2_steps_at_the_same_error() {
 }
 
 /// A monotone SSPRK(4,2) run hands the limiter each stage's own length, dt/3: the 30° slab
-/// with `operator.monotone = true` stays in [10, 12], and the limiter clips what RK2's does at
-/// the same stage length (limited fraction 0.0201 against RK2's 0.0206 at safety 0.9, both
-/// with stages of 0.9 · 2/ρ). Counting a stage as the whole step dt would shrink every room
-/// three times over (Q^± = m (bound − u)/dt): measured with that mistake (the stages
-/// advancing dt/3, the limiter told dt), the limited fraction is 0.996 and the l1 0.114, so
-/// the bound 0.03 catches it.
+/// with `operator.monotone = true` stays in [10, 12], and the limiter clips about what RK2's
+/// does at the same stage length (limited fraction 0.089 against RK2's 0.110 at safety 0.9,
+/// both with stages of 0.9 · 2/ρ, the second limiter pass offering half of the room left;
+/// 0.0201 and 0.0206 when it offered all of it). Counting a stage as the whole step dt would
+/// shrink every room three times over (Q^± = m (bound − u)/dt): measured with that mistake
+/// (the stages advancing dt/3, the limiter told dt, before the half room), the limited
+/// fraction was 0.996 and the l1 0.114, so the bounds 0.3 on the fraction and issue 12's 10%
+/// above unlimited 2FD's 0.02541 on l1 (measured 0.00368) catch it.
 #[test]
 fn monotone_ssprk42_limits_each_stage_for_its_own_length() {
     let base = std::fs::read_to_string(concat!(
@@ -347,5 +349,6 @@ fn monotone_ssprk42_limits_each_stage_for_its_own_length() {
     // The bounds to the round-off of T ≈ 12 over the run's stages.
     assert!(s.field_min.unwrap() >= 10.0 - 1e-12 && s.field_max.unwrap() <= 12.0 + 1e-12);
     let f = s.limited_fraction.unwrap();
-    assert!(f > 0.0 && f <= 0.03, "limited fraction {f}");
+    assert!(f > 0.0 && f <= 0.3, "limited fraction {f}");
+    assert!(s.l1.unwrap() <= 1.1 * 0.02541, "l1 {:e}", s.l1.unwrap());
 }
