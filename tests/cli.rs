@@ -327,6 +327,18 @@ fn one_and_two_threads_give_bit_identical_results() {
     let o = sphdiff(dir.path(), &["run", utf8(&scene), "--threads", "0"]);
     let line = assert_bad_input("--threads 0", &o);
     assert!(line.contains("--threads"), "{line}");
+    // Limits that mean nothing are bad flags, before anything runs (NaN used to mean no
+    // limit, −1 to stop after one step, --max-steps 0 to take one step anyway).
+    for (flag, value) in [
+        ("--max-wall", "nan"),
+        ("--max-wall", "-1"),
+        ("--max-steps", "0"),
+    ] {
+        let arg = format!("{flag}={value}");
+        let o = sphdiff(dir.path(), &["run", utf8(&scene), &arg]);
+        assert_eq!(o.code, Some(2), "{arg}: {}", o.stderr);
+        assert!(o.stderr.contains(flag), "{arg}: {}", o.stderr);
+    }
 }
 
 /// `dt_min` and `dt_max` are the steps actually taken: with snapshots closer than the stable

@@ -40,6 +40,16 @@ macro_rules! out_raw {
 mod bench;
 mod check;
 
+/// `--max-wall`: seconds, finite and ≥ 0 (0 stops after the first step; NaN used to mean no
+/// limit, and −1 passed for 0).
+fn wall_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
+        Ok(v) => Err(format!("must be a number of seconds ≥ 0, got {v}")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// `--max-steps`: a whole number of steps, at least 1 (0 used to take one step anyway).
 fn at_least_one_step(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
@@ -89,8 +99,9 @@ enum Command {
         /// steps its checkpoint had taken).
         #[arg(long, value_parser = at_least_one_step)]
         max_steps: Option<usize>,
-        /// Stop with an error after this many wall-clock seconds.
-        #[arg(long)]
+        /// Stop with an error after this many wall-clock seconds (≥ 0; 0 stops after the
+        /// first step).
+        #[arg(long, value_parser = wall_seconds)]
         max_wall: Option<f64>,
         /// Continue an interrupted run from the last complete snapshot in DIR (its output
         /// directory); the result equals an uninterrupted run bit for bit.
@@ -338,6 +349,12 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
     if n == 0 {
         err!("error: --threads must be at least 1");
         return Err(ExitCode::from(2));
+    }
+    // More workers than cores give the same numbers, only slower (measured: 1000 threads on
+    // 2 cores made a 0.17 s run take 6.6 s).
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    if n > cores {
+        err!("warning: --threads {n} is more than the {cores} cores available: the results are the same, the run slower");
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(n)
