@@ -243,11 +243,10 @@ pub fn run_with_field(
     // K(T) moves the spectrum: re-estimated where it sets the step.
     let re_estimate =
         sys.conductivity.depends_on_field() && !crate::plan::estimate_checks_only(scene);
-    if stepping.is_explicit() {
-        let limit = StepPlan::new(scene, state.spectrum.radius, scene.every).limit;
-        for w in crate::plan::given_step_warnings(scene, limit, spectrum_iterations) {
-            warn(w, opts);
-        }
+    // Explicit runs given a dt only (the function says nothing otherwise).
+    let limit = StepPlan::new(scene, state.spectrum.radius, scene.every).limit;
+    for w in crate::plan::given_step_warnings(scene, limit, spectrum_iterations) {
+        warn(w, opts);
     }
     let stepping_start = Instant::now();
     let before_first_step = start.elapsed().as_secs_f64();
