@@ -414,6 +414,14 @@ const BAD_CASES: &[BadCase] = &[
         key: Some("conductivity.k"),
         says: "barenblatt's K is η T",
     },
+    BadCase {
+        what: "a misspelt model (it used to read as a request for another model)",
+        fixture: "sine_1d",
+        edits: &[("physics", "model", "model = \"radiaton\"")],
+        at: ("physics", "model"),
+        key: Some("physics.model"),
+        says: "unknown model `radiaton`; expected heat, radiation or dust",
+    },
 ];
 
 fn bad_scene_text(case: &BadCase) -> (String, usize) {

@@ -222,6 +222,28 @@ fn the_memory_limit_can_be_given() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// An output directory under a file system with nothing free (procfs: read-only) is refused
+/// with the directory that was measured, so a user reads "read-only", not a bare "0 B free".
+#[cfg(target_os = "linux")]
+#[test]
+fn an_output_dir_on_a_read_only_file_system_names_where_it_was_measured() {
+    let dir = temp("read_only_out");
+    std::fs::write(
+        dir.join("scene.toml"),
+        edited("sine_2d", &[("output", "dir", "\"/proc/sphdiff_out\"")]),
+    )
+    .unwrap();
+    let (code, _, err) = limited(&dir, &["check", "scene.toml"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("output.every")
+            && err
+                .contains("/proc/sphdiff_out (measured at /proc: a full or read-only file system)"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Fields the particles barely resolve, and step or snapshot counts that look like typos,
 /// are warnings: in `check`, in the run's stderr and in summary.json.
 #[test]

@@ -21,7 +21,7 @@ pub use step::*;
 
 use crate::operator::OperatorName;
 use crate::scene::{Scene, SceneError, Stepper};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Snapshots beyond which a scene is warned about.
 pub const MANY_SNAPSHOTS: f64 = 1e4;
@@ -288,8 +288,8 @@ fn earlier_outputs(scene: &Scene, dir: &Path) -> f64 {
 }
 
 /// Free bytes (for an unprivileged user) on the file system that `dir` is or will be on,
-/// measured at its nearest existing ancestor.
-pub fn disk_available(dir: &Path) -> Option<f64> {
+/// measured at its nearest existing ancestor, and that ancestor.
+pub fn disk_available(dir: &Path) -> Option<(f64, PathBuf)> {
     let mut d = if dir.is_relative() {
         std::env::current_dir().ok()?.join(dir)
     } else {
@@ -297,7 +297,7 @@ pub fn disk_available(dir: &Path) -> Option<f64> {
     };
     loop {
         if d.exists() {
-            return fs4::available_space(&d).ok().map(|b| b as f64);
+            return fs4::available_space(&d).ok().map(|b| (b as f64, d));
         }
         if !d.pop() {
             return None;
@@ -476,8 +476,19 @@ pub fn admit(
         }
         _ => {}
     }
-    if let Some(free) = disk_available(out_dir) {
+    if let Some((free, measured)) = disk_available(out_dir) {
         let free = free + earlier_outputs(scene, out_dir);
+        // Where nothing is free the file system is full or read-only (/proc, a read-only
+        // mount): say which directory was measured, not only the one asked for.
+        let place = if free == 0.0 {
+            format!(
+                "{} (measured at {}: a full or read-only file system)",
+                out_dir.display(),
+                measured.display()
+            )
+        } else {
+            out_dir.display().to_string()
+        };
         if est.output_bytes > free {
             let (s, k) = if crate::scene::line_of(&scene.origin.text, "output", "every").is_some() {
                 ("output", "every")
@@ -495,7 +506,7 @@ pub fn admit(
                     bytes(est.snapshot_bytes),
                     bytes(est.output_bytes),
                     bytes(free),
-                    out_dir.display()
+                    place
                 ),
             ));
         }

@@ -8,6 +8,13 @@ use crate::physics::{Dust, Limiter, Model, Opacity, Radiation, StoppingTime};
 
 type Result<T> = std::result::Result<T, SceneError>;
 
+/// The values `physics.model` takes.
+const MODELS: [&str; 3] = ["heat", "radiation", "dust"];
+
+fn unknown_model(m: &str) -> String {
+    format!("unknown model `{m}`; expected heat, radiation or dust")
+}
+
 /// The model a scene asks for. The radiation_* problems are radiation, dust_diffusion is dust,
 /// custom may be any, the other problems are heat; each model's keys are refused elsewhere.
 pub(super) fn model(raw: &SceneFile, r: &Reporter, preset: Preset) -> Result<Model> {
@@ -18,6 +25,13 @@ pub(super) fn model(raw: &SceneFile, r: &Reporter, preset: Preset) -> Result<Mod
         Preset::Custom => None,
         _ => Some("heat"),
     };
+    // An unknown name is named as such first: compared with the problem's model, a typo
+    // would read as a request for another model.
+    if let Some(m) = p.model.as_deref() {
+        if !MODELS.contains(&m) {
+            return Err(r.err("physics", "model", unknown_model(m)));
+        }
+    }
     let name = match (p.model.as_deref(), implied) {
         (Some(m), Some(i)) if m != i => {
             return Err(r.err(
@@ -162,13 +176,7 @@ pub(super) fn model(raw: &SceneFile, r: &Reporter, preset: Preset) -> Result<Mod
             };
             Model::Dust(Dust { c_s, stopping })
         }
-        o => {
-            return Err(r.err(
-                "physics",
-                "model",
-                format!("unknown model `{o}`; expected heat, radiation or dust"),
-            ))
-        }
+        o => return Err(r.err("physics", "model", unknown_model(o))),
     })
 }
 
