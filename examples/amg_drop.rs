@@ -2,9 +2,11 @@
 //! couplings (`AmgOptions::drop_tolerance`) and from A itself: one particle set and system,
 //! two steppers, their timed steps alternated so that both see the same machine load.
 //!
-//! `cargo run --release --example amg_drop -- DIM SIDE [DT_FACTOR [ROUNDS [TAU]]]`
+//! `cargo run --release --example amg_drop -- DIM SIDE [DT_FACTOR [ROUNDS [TAU [DEGREE]]]]`
 //! (backward Euler, M4, h_fact 1.2, K = I, jitter 0.1, tolerance 1e-10; DT_FACTOR × the
-//! explicit limit, 100 by default; ROUNDS alternations, 5; TAU the drop tolerance, 1e-3).
+//! explicit limit, 100 by default; ROUNDS alternations, 5; TAU the drop tolerance, 1e-3;
+//! DEGREE the first stepper's Chebyshev degree, the default's unless given; the second
+//! stepper keeps every entry and the default degree).
 
 use sph_diffusion::conductivity::Conductivity;
 use sph_diffusion::kernel::KernelName;
@@ -28,6 +30,7 @@ fn main() {
     let dt_factor = arg(3, 100.0);
     let rounds = arg(4, 5.0) as usize;
     let tau = arg(5, 1e-3);
+    let degree = args.get(6).map(|s| s.parse::<usize>().expect("DEGREE"));
     let lattice = if dim == 2 {
         Lattice::Square
     } else {
@@ -50,9 +53,12 @@ fn main() {
     let mut rng = SplitMix64::new(7);
     let t0: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();
     let dt = dt_factor * 2.0 / estimate(&mut sys, &t0, 40).unwrap().radius;
-    let options = |tau: f64| {
+    let options = |tau: f64, degree: Option<usize>| {
         let mut amg = amg_options(op, dim);
         amg.drop_tolerance = tau;
+        if let Some(d) = degree {
+            amg.smoother_degree = d;
+        }
         ImplicitOptions {
             solver: Some(Solver::Amg),
             tolerance: 1e-10,
@@ -61,8 +67,8 @@ fn main() {
         }
     };
     let mut steppers = [
-        Implicit::new(&mut sys, &t0, dt, options(tau)).expect("stepper"),
-        Implicit::new(&mut sys, &t0, dt, options(0.0)).expect("stepper"),
+        Implicit::new(&mut sys, &t0, dt, options(tau, degree)).expect("stepper"),
+        Implicit::new(&mut sys, &t0, dt, options(0.0, None)).expect("stepper"),
     ];
     let mut fields = [t0.clone(), t0.clone()];
     let mut times: [Vec<f64>; 2] = Default::default();
@@ -90,10 +96,11 @@ fn main() {
     println!("| hierarchy of | iterations/step | step ms (median) | setup s | hierarchy MB |");
     println!("|---|---|---|---|---|");
     let mut medians = [0.0; 2];
-    for (s, label) in [format!("Ã (τ = {tau:e})"), "A".to_string()]
-        .iter()
-        .enumerate()
-    {
+    let first = match degree {
+        Some(d) => format!("Ã (τ = {tau:e}), degree {d}"),
+        None => format!("Ã (τ = {tau:e})"),
+    };
+    for (s, label) in [first, "A".to_string()].iter().enumerate() {
         medians[s] = median(&mut times[s]);
         let imp = &steppers[s];
         println!(

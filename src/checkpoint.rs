@@ -4,15 +4,18 @@
 //! a fingerprint of the scene refuses a checkpoint written by a different one.
 //!
 //! Format (little endian): the magic `SPHDIFF-CHECKPOINT`, a version (u32), the fingerprint
-//! (u64), the counters and figures below, the field length (u64) and the field. Written
-//! atomically after each snapshot, so a killed run always leaves a consistent last one.
+//! (u64), the counters and figures below, the field length (u64) and the field, the warnings
+//! (a count, then each one's length and UTF-8 bytes), and last an FNV-1a checksum (u64) of
+//! every byte before it. Written atomically after each snapshot, so a killed run always
+//! leaves a consistent last one; the checksum refuses a file damaged afterwards (one flipped
+//! bit in the field would otherwise resume silently into another run).
 
 use crate::error::{Error, Result};
 use crate::step::timestep::Spectrum;
 use std::path::Path;
 
 const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
 
 /// The state of a run at a snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,6 +56,8 @@ pub struct Checkpoint {
     pub first_spectrum: Spectrum,
     /// The field, in particle order.
     pub field: Vec<f64>,
+    /// The warnings the run gave so far, in order (the resumed summary lists them all).
+    pub warnings: Vec<String>,
 }
 
 /// FNV-1a of the scene's description with its output directory left out, so `--out` and
@@ -62,9 +67,13 @@ pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
     s.output_dir.clear();
     // The file's name and text (comments, the path it was given by) do not change the run.
     s.origin = Default::default();
-    let text = format!("{s:?}");
+    fnv1a(format!("{s:?}").as_bytes())
+}
+
+/// 64-bit FNV-1a: the scene's fingerprint and the file's checksum.
+fn fnv1a(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
+    for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x0100_0000_01b3);
     }
@@ -115,35 +124,49 @@ impl Checkpoint {
         for x in &self.field {
             b.extend_from_slice(&x.to_le_bytes());
         }
+        b.extend_from_slice(&(self.warnings.len() as u64).to_le_bytes());
+        for w in &self.warnings {
+            b.extend_from_slice(&(w.len() as u64).to_le_bytes());
+            b.extend_from_slice(w.as_bytes());
+        }
+        let sum = fnv1a(&b);
+        b.extend_from_slice(&sum.to_le_bytes());
         crate::output::write_atomically(path, |w| w.write_all(&b))
             .map_err(|e| Error::Io(format!("writing checkpoint {}: {e}", path.display())))
     }
 
-    /// Reads a checkpoint, refusing anything truncated or of another version.
+    /// Reads a checkpoint, refusing anything truncated, damaged (its checksum) or of another
+    /// version.
     pub fn read(path: &Path) -> Result<Checkpoint> {
         let bytes = std::fs::read(path)
             .map_err(|e| Error::Io(format!("cannot read checkpoint {}: {e}", path.display())))?;
-        let bad = |what: &str| {
-            Error::Io(format!(
-                "checkpoint {} is not valid: {what}",
-                path.display()
-            ))
+        let bad = |what: &str| Error::CheckpointInvalid {
+            path: path.to_path_buf(),
+            why: what.to_string(),
         };
         if !bytes.starts_with(MAGIC) {
             return Err(bad("not a checkpoint"));
         }
-        let mut pos = MAGIC.len();
-        let mut take = |n: usize| -> Result<&[u8]> {
-            let s = bytes.get(pos..pos + n).ok_or_else(|| bad("truncated"))?;
-            pos += n;
-            Ok(s)
-        };
-        let version = u32::from_le_bytes(take(4)?.try_into().expect("4 bytes"));
+        let version_at = MAGIC.len();
+        let version = bytes
+            .get(version_at..version_at + 4)
+            .map(|v| u32::from_le_bytes(v.try_into().expect("4 bytes")))
+            .ok_or_else(|| bad("truncated"))?;
         if version != VERSION {
             return Err(bad(&format!("version {version}, expected {VERSION}")));
         }
-        let mut u =
-            || -> Result<u64> { Ok(u64::from_le_bytes(take(8)?.try_into().expect("8 bytes"))) };
+        let body = bytes.len().checked_sub(8).ok_or_else(|| bad("truncated"))?;
+        let stored = u64::from_le_bytes(bytes[body..].try_into().expect("8 bytes"));
+        if body < version_at + 4 || fnv1a(&bytes[..body]) != stored {
+            return Err(bad(
+                "its checksum does not match (the file was damaged or cut short after it was written); run again without --resume",
+            ));
+        }
+        let mut r = Cursor {
+            bytes: &bytes[..body],
+            pos: version_at + 4,
+        };
+        let mut u = || r.u64().ok_or_else(|| bad("truncated"));
         let fingerprint = u()?;
         let time = f64::from_bits(u()?);
         let (steps, snapshots, evaluations, linear_iterations) = (u()?, u()?, u()?, u()?);
@@ -170,6 +193,17 @@ impl Checkpoint {
         for _ in 0..n {
             field.push(f64::from_bits(u()?));
         }
+        let count = u()? as usize;
+        let mut warnings = Vec::with_capacity(count.min(1 << 16));
+        for _ in 0..count {
+            let len = r.u64().ok_or_else(|| bad("truncated"))? as usize;
+            let text = r.take(len).ok_or_else(|| bad("truncated"))?;
+            warnings
+                .push(String::from_utf8(text.to_vec()).map_err(|_| bad("a warning is not UTF-8"))?);
+        }
+        if r.pos != r.bytes.len() {
+            return Err(bad("bytes after its end"));
+        }
         Ok(Checkpoint {
             fingerprint,
             time,
@@ -189,6 +223,25 @@ impl Checkpoint {
             spectrum,
             first_spectrum,
             field,
+            warnings,
         })
+    }
+}
+
+/// Reads a checkpoint's bytes in order.
+struct Cursor<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let s = self.bytes.get(self.pos..self.pos.checked_add(n)?)?;
+        self.pos += n;
+        Some(s)
+    }
+
+    fn u64(&mut self) -> Option<u64> {
+        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
     }
 }

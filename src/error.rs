@@ -132,6 +132,14 @@ pub enum Error {
         /// The checkpoint file.
         path: std::path::PathBuf,
     },
+    /// `--resume` found a file that is not a whole, undamaged checkpoint of this version.
+    #[error("checkpoint {} is not valid: {why}", path.display())]
+    CheckpointInvalid {
+        /// The checkpoint file.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        why: String,
+    },
     /// The scene asks for something that cannot work (too large for the memory or the disk,
     /// a support wider than the box, …): bad input, with the file, line and key.
     #[error(transparent)]

@@ -422,6 +422,30 @@ const BAD_CASES: &[BadCase] = &[
         key: Some("physics.model"),
         says: "unknown model `radiaton`; expected heat, radiation or dust",
     },
+    BadCase {
+        what: "a box row of three numbers (the third was dropped silently)",
+        fixture: "sine_2d",
+        edits: &[("particles", "box", "box = [[0.0, 1.0, 2.0], [0.0, 1.0]]")],
+        at: ("particles", "box"),
+        key: Some("particles.box"),
+        says: "axis 0: need [lo, hi], got 3 numbers",
+    },
+    BadCase {
+        what: "a name with a control character (a NUL failed at the first snapshot)",
+        fixture: "sine_1d",
+        edits: &[("", "name", "name = \"x\\ty\"")],
+        at: ("", "name"),
+        key: Some("name"),
+        says: "control characters",
+    },
+    BadCase {
+        what: "a name that would hide every output file",
+        fixture: "sine_1d",
+        edits: &[("", "name", "name = \".hidden\"")],
+        at: ("", "name"),
+        key: Some("name"),
+        says: "must not start with a dot",
+    },
 ];
 
 fn bad_scene_text(case: &BadCase) -> (String, usize) {
@@ -498,6 +522,39 @@ fn single_case(case: &BadCase) {
         case.what,
         problems.join("\n")
     );
+}
+
+/// A K expression that is negative somewhere is found when K is evaluated on the particles,
+/// after `check` has printed the set: `check` and `run` exit 2 naming the key, and the run
+/// writes nothing (it exited 1 and left an empty output directory).
+#[test]
+fn a_k_expression_negative_somewhere_is_bad_input_before_anything_is_written() {
+    let dir = TempDir::new("negative-k");
+    let text = fixture_text("custom_2d");
+    let text = set_line(
+        &text,
+        "conductivity",
+        "tensor_expression",
+        "k_expression = \"x - 0.5\"",
+    );
+    let line = key_line(&text, "conductivity", "k_expression").unwrap() + 1;
+    let scene = dir.write("scene.toml", &text);
+    let want = format!(
+        "error: {}:{line}: conductivity.k_expression: particle 0: k = ",
+        utf8(&scene)
+    );
+    let before = listing(dir.path());
+    for args in [vec!["check", utf8(&scene)], vec!["run", utf8(&scene)]] {
+        let o = sphdiff(dir.path(), &args);
+        let err = o.err();
+        assert_eq!(o.code, Some(2), "{args:?}: {err}");
+        assert!(
+            err.starts_with(&want) && err.contains("must be finite and ≥ 0"),
+            "{args:?}: {err}"
+        );
+        assert!(!err.contains("snapshots written"), "{args:?}: {err}");
+        assert_eq!(listing(dir.path()), before, "{args:?} wrote files");
+    }
 }
 
 #[test]

@@ -274,3 +274,30 @@ fn an_unwritable_output_directory_is_a_clear_error() {
     assert!(matches!(err, Error::Io(_)), "{err}");
     assert!(err.to_string().contains("cannot create"), "{err}");
 }
+
+/// Brookshaw's sine decays to round-off (l1 ~1e-15 by t = 0.6), where Σ m (T − T̄)² wobbles
+/// up by a few percent from step to step: that was reported as "brookshaw is not stable
+/// here". Below 1e-16 of the initial variance its growth is not reported; a forward-Euler
+/// step 11× above its limit (dt = 0.01 against 8.8e-4) still is: its top mode starts at
+/// round-off and grows 22× a step, passing the decaying sine within 15 steps.
+#[test]
+fn round_off_wobble_of_a_decayed_field_is_not_reported_as_growth() {
+    let base = "name = \"w\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 24\n[operator]\nname = \"brookshaw\"\n";
+    let cases = [
+        (format!("{base}[time]\nt_end = 0.6\n"), false),
+        (
+            format!("{base}[time]\nintegrator = \"euler\"\nt_end = 0.15\ndt = 0.01\n"),
+            true,
+        ),
+    ];
+    for (text, grows) in cases {
+        let scene = parse("w.toml", &text).unwrap();
+        let (summary, _, _) = run_in_scratch(&scene, "wobble", &mut |_| {}).unwrap();
+        let reported = summary.warnings.iter().any(|w| w.contains("variance grew"));
+        assert_eq!(reported, grows, "{text}: {:?}", summary.warnings);
+        if !grows {
+            // The field did decay to round-off: the case the floor is for.
+            assert!(summary.l1.unwrap() < 1e-12, "l1 {:?}", summary.l1);
+        }
+    }
+}

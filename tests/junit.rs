@@ -104,3 +104,59 @@ fn junit_has_a_test_case_per_gate_that_a_junit_parser_reads_back() {
     assert!(stdout.contains("totals 6 3 1 1"), "{stdout}");
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// A gate that runs nothing passes nothing: an empty `--cases` directory (a mistyped path in
+/// CI) and a `--quick` that selects no case exit 2, where they reported "0 passed, 0 failed"
+/// with exit 0.
+#[test]
+fn verify_with_no_case_to_run_is_bad_input() {
+    let root = temp_root("no_cases");
+    let empty = root.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let slow = root.join("slow");
+    std::fs::create_dir_all(&slow).unwrap();
+    // One case, not marked quick.
+    write_case(
+        &slow,
+        "a_slow",
+        "metric = \"c_dt\"\nmin = 1.70\nmax = 1.73\nreason = \"linear analysis\"\n",
+    );
+    let text = std::fs::read_to_string(slow.join("a_slow.toml")).unwrap();
+    std::fs::write(
+        slow.join("a_slow.toml"),
+        text.replace("quick = true", "quick = false"),
+    )
+    .unwrap();
+    for (cases, flags, says) in [
+        (&empty, vec!["--quick"], "no quick case to run"),
+        (&empty, vec![], "no case to run"),
+        (&slow, vec!["--quick"], "no quick case to run"),
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+            .arg("verify")
+            .args(&flags)
+            .arg("--cases")
+            .arg(cases)
+            .arg("--out")
+            .arg(root.join("out"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {err}");
+        assert!(err.contains(says), "{flags:?}: {err}");
+    }
+    // The slow case runs without --quick.
+    let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+        .args(["verify", "--cases"])
+        .arg(&slow)
+        .arg("--out")
+        .arg(root.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -124,3 +124,68 @@ fn a_radiation_run_resumes_with_its_largest_flux_ratio() {
     assert!(summary["flux_ratio_max"].as_f64().is_some(), "{summary}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A sine whose snapshots (every 5e-4) are closer than its stable step: the run warns that
+/// every step is cut, before its first step, which a resumed run does not repeat.
+const CUT_SINE: &str =
+    "name = \"sine\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 24\n[time]\nt_end = 0.002\n";
+
+fn warnings(dir: &std::path::Path) -> Vec<String> {
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    s["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap().to_string())
+        .collect()
+}
+
+/// The checkpoint carries the warnings so far: the resumed summary lists the uninterrupted
+/// run's (they were lost, so a CI gate on `warnings` passed where a run had been stopped).
+#[test]
+fn a_resumed_run_keeps_the_warnings_of_its_first_part() {
+    let dir = temp("warnings");
+    let sc = scene(&dir, CUT_SINE);
+    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
+    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
+    let want = warnings(&full);
+    assert!(
+        want.iter().any(|w| w.contains("every step is cut")),
+        "{want:?}"
+    );
+    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "2"]);
+    assert_eq!(code, 1, "{err}");
+    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(warnings(&stopped), want);
+    // The final checkpoints hold the same list, byte for byte.
+    same_outputs(&full, &stopped);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// One flipped bit in the field resumed silently into another run (exit 0, T outside its
+/// range); the checksum refuses it as bad input, and a resumed run's `--max-steps` counts
+/// the checkpoint's steps before taking any.
+#[test]
+fn a_damaged_checkpoint_is_refused_and_max_steps_counts_its_steps() {
+    let dir = temp("damaged");
+    let sc = scene(&dir, CUT_SINE);
+    let out = dir.join("out");
+    let (code, err) = run_scene(&sc, "--out", &out, &["--max-steps", "2"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("at t = 1e-3"), "{err}");
+    // The checkpoint has 2 steps: --max-steps 1 stops before a third.
+    let (code, err) = run_scene(&sc, "--resume", &out, &["--max-steps", "1"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--max-steps 1 at t = 1e-3"), "{err}");
+    let path = out.join("sine.checkpoint");
+    let mut bytes = std::fs::read(&path).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x40;
+    std::fs::write(&path, &bytes).unwrap();
+    let (code, err) = run_scene(&sc, "--resume", &out, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("checksum does not match"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -138,10 +138,16 @@ pub fn run_with_field(
     opts: &mut RunOptions,
 ) -> Result<(Summary, Prepared, Vec<f64>)> {
     let start = Instant::now();
-    let mut warnings = Vec::new();
-    let mut warn = |w: String, opts: &mut RunOptions| {
+    // Each warning once, in the order given; a resumed run starts from its checkpoint's list
+    // (which holds the warnings this process repeats), so its summary lists what the
+    // uninterrupted run's would.
+    let warnings = std::cell::RefCell::new(Vec::<String>::new());
+    let warn = |w: String, opts: &mut RunOptions| {
         (opts.warn)(&w);
-        warnings.push(w);
+        let mut list = warnings.borrow_mut();
+        if !list.contains(&w) {
+            list.push(w);
+        }
     };
     // Refused scenes allocate nothing and write nothing (not even the output directory).
     let admission = crate::plan::admit(scene, &opts.out_dir, opts.memory_limit)?;
@@ -153,8 +159,6 @@ pub fn run_with_field(
     // the output directory exists.
     let t0 = initial_field(scene, &p);
     check_initial_bounds(scene, &p, &t0)?;
-    std::fs::create_dir_all(&opts.out_dir)
-        .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
     if p.lattice.box_adjusted {
         warn(
             format!(
@@ -168,6 +172,7 @@ pub fn run_with_field(
     let set = &p.set;
     let n = set.len();
     let mut t = t0;
+    let noise = variance_noise_floor(set, &t);
     let mut sys = system(scene, &p, source);
     if admission.cache.on {
         sys.enable_cache(&t)?;
@@ -196,6 +201,15 @@ pub fn run_with_field(
         writer.pvd = Collection::read(&pvd_path)
             .map_err(|e| Error::Io(format!("cannot read {}: {e}", pvd_path.display())))?;
         writer.pvd.truncate_after(cp.time);
+        {
+            let mut list = warnings.borrow_mut();
+            let here = std::mem::replace(&mut *list, cp.warnings.clone());
+            for w in here {
+                if !list.contains(&w) {
+                    list.push(w);
+                }
+            }
+        }
         // The saved spectrum, so the resumed run takes exactly the uninterrupted run's steps.
         RunState::resume(&cp, &mut sys)
     } else {
@@ -223,14 +237,21 @@ pub fn run_with_field(
         ), opts);
     }
     if fresh {
+        // Created only now: a run refused or failed before its first snapshot (a K that is
+        // negative somewhere, a spectrum that overflows) leaves no empty directory behind.
+        std::fs::create_dir_all(&opts.out_dir)
+            .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
         sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
         writer.write(&p, &sys, &t, 0.0)?;
         state.snapshots = writer.count;
-        state.checkpoint(fingerprint, &sys, &t).write(&state_path)?;
+        state
+            .checkpoint(fingerprint, &sys, &t, &warnings.borrow())
+            .write(&state_path)?;
     }
     let mut stepping = Stepping::new(scene, &mut sys, &t)?;
     let mut prev_variance = variance(set, &t);
-    let mut growth_reported = false;
+    // Said once per run: a resumed run whose checkpoint has it does not say it again.
+    let mut growth_reported = warnings.borrow().iter().any(|w| w.starts_with(GROWTH));
     // A resumed run whose field had already left the range warned before the checkpoint.
     let mut bounds_warned = opts.resume
         && scene
@@ -252,6 +273,17 @@ pub fn run_with_field(
     let before_first_step = start.elapsed().as_secs_f64();
     let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
     while unfinished(state.time) {
+        // Before the step, so a resumed run whose checkpoint already has the steps stops
+        // at once, as the uninterrupted run would have.
+        if let Some(max) = opts.max_steps {
+            if state.steps >= max {
+                return Err(Error::Stopped {
+                    limit: format!("--max-steps {max}"),
+                    time: state.time,
+                    t_end: scene.t_end,
+                });
+            }
+        }
         if re_estimate && state.steps > 0 && state.steps % restimate_every(scene.stepper) == 0 {
             state.spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
         }
@@ -282,7 +314,7 @@ pub fn run_with_field(
         // A diffusion operator never increases Σ m (T − mean)²; if it does, a growing mode is
         // at work: say so once, with the measured growth rate.
         let now = variance(set, &t);
-        if !growth_reported && now > prev_variance * (1.0 + 1e-10) && prev_variance > 0.0 {
+        if !growth_reported && now > prev_variance * (1.0 + 1e-10) && prev_variance > noise {
             let rate = (now / prev_variance).ln() / (2.0 * dt);
             // An explicit step above its stable limit grows every operator's top mode: say
             // which of the two is unstable.
@@ -292,7 +324,7 @@ pub fn run_with_field(
                 format!("{} is not stable here", scene.operator)
             };
             warn(format!(
-                "the field's variance grew by a factor {:.6} in one step at t = {time:.4e}: a growing mode with rate ≈ {rate:.3e} is active ({cause})",
+                "{GROWTH} by a factor {:.6} in one step at t = {time:.4e}: a growing mode with rate ≈ {rate:.3e} is active ({cause})",
                 now / prev_variance
             ), opts);
             growth_reported = true;
@@ -331,18 +363,15 @@ pub fn run_with_field(
             writer.write(&p, &sys, &t, time)?;
             state.snapshots = writer.count;
             state.next_output = (state.next_output + scene.every).min(scene.t_end);
-            state.checkpoint(fingerprint, &sys, &t).write(&state_path)?;
+            state
+                .checkpoint(fingerprint, &sys, &t, &warnings.borrow())
+                .write(&state_path)?;
         }
         let stop = |limit: String| Error::Stopped {
             limit,
             time,
             t_end: scene.t_end,
         };
-        if let Some(max) = opts.max_steps {
-            if state.steps >= max && unfinished(time) {
-                return Err(stop(format!("--max-steps {max}")));
-            }
-        }
         if let Some(max) = opts.max_wall {
             if start.elapsed().as_secs_f64() > max {
                 return Err(stop(format!("--max-wall {max} s")));
@@ -357,7 +386,7 @@ pub fn run_with_field(
         steps_here: state.steps - steps_before,
         dt_paper,
         cache_reason: admission.cache.reason,
-        warnings,
+        warnings: warnings.take(),
     };
     let summary = summarise(scene, &p, &sys, &stepping, &state, &t, measured);
     let json = serde_json::to_string_pretty(&summary).expect("summary serialises");
@@ -370,11 +399,24 @@ pub fn run_with_field(
     Ok((summary, p, t))
 }
 
+/// How the growth warning starts (a resumed run finds it in its checkpoint's list).
+const GROWTH: &str = "the field's variance grew";
+
 /// Whether the field's range (`lo`, `hi`) leaves [`min`, `max`] by more than round-off:
 /// 1e-12 of the range's own magnitude (E in cgs units is ~1e-15, so no absolute slack).
 fn outside_bounds((min, max): (f64, f64), (lo, hi): (f64, f64)) -> bool {
     let slack = 1e-12 * lo.abs().max(hi.abs());
     lo < min - slack || hi > max + slack
+}
+
+/// The variance below which its growth is not reported: 1e-16 of the initial field's (its
+/// fluctuations down by 1e8, where an implicit solve's tolerance or the steps' round-off set
+/// what is left) plus (1e-12)² Σ m T₀² for a field that starts uniform. A mode that really
+/// grows passes it and is reported; a decayed field's round-off wobble (Brookshaw's sine at
+/// 1e-15 of its start read as "not stable here") is not.
+fn variance_noise_floor(set: &crate::particles::ParticleSet, t0: &[f64]) -> f64 {
+    let square: f64 = set.mass.iter().zip(t0).map(|(m, x)| m * x * x).sum();
+    1e-16 * variance(set, t0) + 1e-24 * square
 }
 
 /// Σ m (T − T̄)² with T̄ the mass-weighted mean.

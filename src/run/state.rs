@@ -77,8 +77,14 @@ impl RunState {
         }
     }
 
-    /// The checkpoint of this state with field `t`.
-    pub fn checkpoint(&self, fingerprint: u64, sys: &Diffusion, t: &[f64]) -> Checkpoint {
+    /// The checkpoint of this state with field `t` and the run's `warnings` so far.
+    pub fn checkpoint(
+        &self,
+        fingerprint: u64,
+        sys: &Diffusion,
+        t: &[f64],
+        warnings: &[String],
+    ) -> Checkpoint {
         Checkpoint {
             fingerprint,
             time: self.time,
@@ -98,6 +104,7 @@ impl RunState {
             spectrum: self.spectrum,
             first_spectrum: self.first_spectrum,
             field: t.to_vec(),
+            warnings: warnings.to_vec(),
         }
     }
 

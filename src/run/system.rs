@@ -143,13 +143,14 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
         ConductivitySpec::Isotropic(k) => {
             ConductivitySource::Fixed(Conductivity::isotropic(n, dim, k)?)
         }
-        ConductivitySpec::Expression(ref e) => {
-            ConductivitySource::Fixed(Conductivity::isotropic_field(
+        ConductivitySpec::Expression(ref e) => ConductivitySource::Fixed(
+            Conductivity::isotropic_field(
                 (0..n).map(|a| e.eval(set.position(a), 0.0)).collect(),
                 dim,
                 scene.mean,
-            )?)
-        }
+            )
+            .map_err(|err| at_key(scene, "k_expression", err))?,
+        ),
         ConductivitySpec::TensorExpression(ref m) => {
             let tensors = (0..n)
                 .map(|a| {
@@ -164,8 +165,12 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
                         &format!("K at particle {a} (position {:?})", &x[..dim]),
                     )
                 })
-                .collect::<Result<Vec<_>>>()?;
-            ConductivitySource::Fixed(Conductivity::tensor_field(tensors)?)
+                .collect::<Result<Vec<_>>>()
+                .map_err(|err| at_key(scene, "tensor_expression", err))?;
+            ConductivitySource::Fixed(
+                Conductivity::tensor_field(tensors)
+                    .map_err(|err| at_key(scene, "tensor_expression", err))?,
+            )
         }
         ref spec => {
             let t = spec.tensor(dim);
@@ -177,6 +182,14 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
             }
         }
     })
+}
+
+/// An expression's K that fails at some particle is bad input: the error names the scene's
+/// line and key (`conductivity.k_expression`), so `run` exits 2 as `check` does.
+fn at_key(scene: &Scene, key: &str, err: crate::error::Error) -> crate::error::Error {
+    let text = err.to_string();
+    let text = text.strip_prefix("conductivity: ").unwrap_or(&text);
+    crate::error::Error::Scene(scene.error("conductivity", key, text.to_string()))
 }
 
 /// The system a run of `scene` steps on the prepared particles `p` with conductivity

@@ -55,7 +55,9 @@ pub struct ParticlesSection {
     pub seed: Option<u64>,
     /// `[[lo, hi], …]` per axis.
     #[serde(rename = "box")]
-    pub domain: Option<Vec<[f64; 2]>>,
+    // Rows of any length, checked in `resolve`: a fixed [f64; 2] silently dropped a third
+    // number.
+    pub domain: Option<Vec<Vec<f64>>>,
     /// `custom` only: a particle file (columns x [y [z]] m [T]), relative to the scene file.
     pub file: Option<String>,
 }

@@ -22,8 +22,23 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         return Err(r.err("", "dim", format!("must be 1, 2 or 3, got {dim}")));
     }
     let preset = Preset::for_problem(&raw.problem, dim).map_err(|m| r.err("", "problem", m))?;
-    if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
-        return Err(r.err("", "name", "must be a non-empty file-name-safe string"));
+    // The name starts every output file's name: no separators, no control characters (a
+    // NUL failed at the first snapshot, a tab printed as ^I) and no leading dot (the files
+    // would be hidden from `ls`).
+    let n = &raw.name;
+    if n.trim().is_empty() || n.contains(['/', '\\']) || n.chars().any(char::is_control) {
+        return Err(r.err(
+            "",
+            "name",
+            "must be a non-empty file-name-safe string (no /, \\ or control characters)",
+        ));
+    }
+    if n.starts_with('.') {
+        return Err(r.err(
+            "",
+            "name",
+            "must not start with a dot: it starts every output file's name, which would be hidden",
+        ));
     }
     let rho0 = positive(r, "physics", "rho0", raw.physics.rho0.unwrap_or(1.0))?;
     let c_v = positive(r, "physics", "c_v", raw.physics.c_v.unwrap_or(1.0))?;
@@ -187,7 +202,16 @@ fn particles(
                     format!("needs {dim} [lo, hi] pairs, got {}", b.len()),
                 ));
             }
-            for (k, [lo, hi]) in b.iter().enumerate() {
+            let mut pairs = Vec::with_capacity(dim);
+            for (k, row) in b.iter().enumerate() {
+                let &[lo, hi] = row.as_slice() else {
+                    return Err(r.err(
+                        "particles",
+                        "box",
+                        format!("axis {k}: need [lo, hi], got {} numbers", row.len()),
+                    ));
+                };
+                pairs.push([lo, hi]);
                 if !(lo.is_finite() && hi.is_finite() && hi > lo) {
                     return Err(r.err(
                         "particles",
@@ -196,7 +220,7 @@ fn particles(
                     ));
                 }
             }
-            b.clone()
+            pairs
         }
         None => preset.domain(dim),
     };

@@ -37,6 +37,14 @@ pub(crate) fn run_scene(
         );
         return ExitCode::from(2);
     }
+    // A file where the directory should be is named as such (--force cannot help).
+    if out_dir.exists() && !out_dir.is_dir() {
+        err!(
+            "error: the output directory {} is a file, not a directory; give another --out or output.dir",
+            out_dir.display()
+        );
+        return ExitCode::from(2);
+    }
     if !resume
         && out_dir.exists()
         && std::fs::read_dir(&out_dir)
@@ -166,17 +174,26 @@ pub(crate) fn run_scene(
             err!("error: {e}");
             ExitCode::from(2)
         }
-        Err(e @ sph_diffusion::Error::CheckpointMismatch { .. }) => {
+        Err(e @ sph_diffusion::Error::CheckpointMismatch { .. })
+        | Err(e @ sph_diffusion::Error::CheckpointInvalid { .. }) => {
             // The checkpoint is left as it was: bad input (another scene), not a failed run.
             err!("error: --resume: {e}");
             ExitCode::from(2)
         }
         Err(e) => {
             err!("error: {e}");
-            err!(
-                "snapshots written before the failure are kept in {}",
-                out_dir.display()
-            );
+            // Only where there are some: a run that failed before its first snapshot has
+            // written nothing (not even its directory).
+            let kept = sph_diffusion::run::earlier_outputs(&sc, &out_dir)
+                .iter()
+                .filter(|f| f.extension().is_some_and(|x| x == "vtu"))
+                .count();
+            if kept > 0 {
+                err!(
+                    "{kept} snapshots written before the failure are kept in {}",
+                    out_dir.display()
+                );
+            }
             ExitCode::from(1)
         }
     }

@@ -35,6 +35,16 @@ pub(crate) fn verify(
             }
         })
         .collect();
+    // A gate that runs nothing passes nothing: an empty or mistyped --cases directory (or a
+    // --quick with no quick case) is bad input, not a green run.
+    if selected.is_empty() {
+        err!(
+            "error: no {}case to run in {} (cases are .toml files there)",
+            if quick { "quick " } else { "" },
+            dir.display()
+        );
+        return ExitCode::from(2);
+    }
     // Only `--full` over every case replaces the committed report in verification/; named
     // cases (with or without --full) and a plain run write to out/verify, as --help says.
     let mode = if !names.is_empty() {
@@ -63,8 +73,16 @@ pub(crate) fn verify(
             let value = g
                 .value
                 .map_or("missing".to_string(), |v| format!("{v:.6e}"));
+            let bounds: Vec<String> = [
+                ("≥", g.gate.min),
+                ("≤", g.gate.max),
+                ("|·| ≤", g.gate.abs_max),
+            ]
+            .iter()
+            .filter_map(|(op, v)| v.map(|v| format!("{op} {v:e}")))
+            .collect();
             err!(
-                "  case {}: {} = {value} {} the gate (min {:?}, max {:?}, abs max {:?}): {}",
+                "  case {}: {} = {value} {} the gate ({}): {}",
                 r.name,
                 g.gate.metric,
                 if g.passed {
@@ -72,9 +90,7 @@ pub(crate) fn verify(
                 } else {
                     "fails"
                 },
-                g.gate.min,
-                g.gate.max,
-                g.gate.abs_max,
+                bounds.join(", "),
                 g.gate.reason
             );
         }

@@ -287,6 +287,7 @@ impl<'a> Implicit<'a> {
         match &self.factor {
             Factor::None => 0,
             Factor::Cholesky(c) => 16 * c.factor_nnz(),
+            // faer's sparse LU does not report its factor's size (README: not measured).
             Factor::Lu(_) => 0,
             Factor::Amg(h) => h.bytes(),
             Factor::Ilu(i) => i.bytes(),
