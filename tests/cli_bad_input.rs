@@ -446,6 +446,30 @@ const BAD_CASES: &[BadCase] = &[
         key: Some("name"),
         says: "must not start with a dot",
     },
+    BadCase {
+        what: "an initial key the ring does not read (accepted and ignored)",
+        fixture: "ring",
+        edits: &[("initial", "r0", "r0 = 0.01")],
+        at: ("initial", "r0"),
+        key: Some("initial.r0"),
+        says: "is not a parameter of `ring`",
+    },
+    BadCase {
+        what: "barenblatt's a given to the sine (accepted and ignored)",
+        fixture: "sine_2d",
+        edits: &[("initial", "a", "a = 2.0")],
+        at: ("initial", "a"),
+        key: Some("initial.a"),
+        says: "is not a parameter of `sine`",
+    },
+    BadCase {
+        what: "a harmonic mean for barenblatt's K = η T (accepted, arithmetic used)",
+        fixture: "barenblatt_2d",
+        edits: &[("conductivity", "mean", "mean = \"harmonic\"")],
+        at: ("conductivity", "mean"),
+        key: Some("conductivity.mean"),
+        says: "takes the arithmetic pair mean",
+    },
 ];
 
 fn bad_scene_text(case: &BadCase) -> (String, usize) {

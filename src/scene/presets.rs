@@ -242,6 +242,21 @@ impl Preset {
         })
     }
 
+    /// The `[initial]` keys the preset reads (`expression` and `exact` are `custom`'s).
+    pub(crate) fn initial_keys(self) -> &'static [&'static str] {
+        match self {
+            Preset::Sine => &["mean", "amplitude", "wave", "form"],
+            // A pulse reads mean, amplitude and sigma; a mode the sine's keys.
+            Preset::RadiationDiffusion => &["mean", "amplitude", "wave", "form", "sigma"],
+            Preset::RadiationFront => &["hot", "cold", "r0", "sigma"],
+            Preset::DustDiffusion => &["epsilon0", "r0"],
+            Preset::Slab | Preset::Ring | Preset::Custom => &[],
+            Preset::GaussianPulse => &["mean", "amplitude", "sigma"],
+            Preset::Loops => &["r0", "sigma"],
+            Preset::Barenblatt => &["a", "b"],
+        }
+    }
+
     /// The preset's initial-field parameters, validated.
     pub(crate) fn problem(
         self,
@@ -269,6 +284,25 @@ impl Preset {
                 Ok(())
             }
         };
+        // Every key the preset does not read is refused (README: unknown keys are refused);
+        // `r0` given to the ring, or `a` to the sine, used to pass and change nothing.
+        let given = [
+            ("mean", i.mean.is_some()),
+            ("amplitude", i.amplitude.is_some()),
+            ("wave", i.wave.is_some()),
+            ("form", i.form.is_some()),
+            ("sigma", i.sigma.is_some()),
+            ("r0", i.r0.is_some()),
+            ("a", i.a.is_some()),
+            ("b", i.b.is_some()),
+            ("epsilon0", i.epsilon0.is_some()),
+            ("hot", i.hot.is_some()),
+            ("cold", i.cold.is_some()),
+        ];
+        let reads = self.initial_keys();
+        for (key, is_given) in given {
+            unused(key, is_given && !reads.contains(&key))?;
+        }
         let positive = |key: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(v)

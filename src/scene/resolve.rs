@@ -310,6 +310,16 @@ fn conductivity(
             ))
         }
     };
+    if matches!(conductivity, ConductivitySpec::PorousMedium { .. })
+        && c.mean.as_deref() == Some("harmonic")
+    {
+        // It was accepted and ignored: K = η T always takes the arithmetic mean.
+        return Err(r.err(
+            "conductivity",
+            "mean",
+            "barenblatt's K = η T takes the arithmetic pair mean: the harmonic one vanishes next to T = 0 and would freeze the front (docs/theory.md §6.6)",
+        ));
+    }
     let mean = if matches!(conductivity, ConductivitySpec::PorousMedium { .. }) && c.mean.is_none()
     {
         Mean::Arithmetic // the harmonic mean freezes a porous-medium front (docs/theory.md §6.6)

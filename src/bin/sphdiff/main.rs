@@ -209,7 +209,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
-    /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt, custom.
+    /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt,
+    /// custom, radiation_diffusion, radiation_front, dust_diffusion.
     New {
         /// The preset.
         problem: String,
