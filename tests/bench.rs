@@ -76,6 +76,12 @@ fn bench_refuses_bad_flags_with_status_2() {
         (vec!["bench", "--stage", "nope"], "unknown stage"),
         (vec!["bench", "--kernel", "nope"], "--kernel"),
         (vec!["bench", "--runs", "0"], "--runs"),
+        // A support wider than half the lattice: refused before the setup (it was found
+        // after it, with exit 1).
+        (
+            vec!["bench", "--dim", "2", "--n", "1e3", "--hfact", "10"],
+            "more than half the 31.6 particles along a side",
+        ),
     ] {
         let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
         let (code, err) = run(&os);

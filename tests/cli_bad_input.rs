@@ -679,6 +679,38 @@ fn check_of_extreme_slab_conductivity_and_time_finishes() {
     assert!(err.contains("snapshots") && longest_number < 20, "{err}");
 }
 
+/// A step count no run can reach (more than 1e12, or infinite) is refused by `check` and
+/// `run` alike, naming time.dt where the scene gives it and time.t_end otherwise: `check`
+/// passed them with a warning and the run went on until --max-wall stopped it.
+#[test]
+fn scenes_that_can_never_finish_are_refused() {
+    let dir = TempDir::new("never-finish");
+    let base = fixture_text("sine_2d");
+    let tiny = set_line(&base, "time", "t_end", "t_end = 0.01\ndt = 1e-300");
+    let endless = set_line(
+        &set_line(&base, "time", "t_end", "t_end = 1e308"),
+        "output",
+        "every",
+        "every = 1e308",
+    );
+    for (file, text, key) in [
+        ("tiny.toml", tiny, "time.dt"),
+        ("endless.toml", endless, "time.t_end"),
+    ] {
+        let scene = dir.write(file, &text);
+        let before = listing(dir.path());
+        for verb in ["check", "run"] {
+            let o = sphdiff(dir.path(), &[verb, utf8(&scene)]);
+            let err = assert_bad_input(file, &o).to_string();
+            assert!(
+                err.contains(&format!(": {key}: ")) && err.contains("more than any run can take"),
+                "{verb} {file}: {err}"
+            );
+            assert_eq!(listing(dir.path()), before, "{verb} {file} wrote files");
+        }
+    }
+}
+
 // ---------------------------------------------------------------------------------------
 // 8. Mutated scenes never crash or hang `check`
 // ---------------------------------------------------------------------------------------

@@ -222,6 +222,43 @@ fn the_memory_limit_can_be_given() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `sphdiff matrix` is admitted like a run: a 3D n = 200 scene (8e6 particles, about 110 GB
+/// to assemble L) and a small one under `--memory 1M` are refused at particles.n before
+/// anything is written; it started assembling and had to be killed.
+#[test]
+fn matrix_exports_that_cannot_fit_are_refused_before_assembling() {
+    let dir = temp("matrix_refused");
+    let scene = |name: &str, dim: usize, n: usize| {
+        let path = dir.join(name);
+        std::fs::write(
+            &path,
+            format!("name = \"x\"\ndim = {dim}\nproblem = \"sine\"\n[particles]\nn = {n}\n"),
+        )
+        .unwrap();
+        path
+    };
+    let big = scene("big.toml", 3, 200);
+    let small = scene("small.toml", 2, 32);
+    for (path, extra, says) in [
+        (&big, vec![], "to assemble L"),
+        (&small, vec!["--memory", "1M"], "the --memory limit"),
+    ] {
+        let mut args = vec!["matrix", path.to_str().unwrap(), "--out", "out"];
+        args.extend(extra);
+        let (code, _, err) = limited(&dir, &args);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.starts_with("error: ") && err.contains("particles.n") && err.contains(says),
+            "{err}"
+        );
+        assert!(!dir.join("out").exists(), "wrote its directory: {err}");
+    }
+    let (code, _, err) = limited(&dir, &["matrix", small.to_str().unwrap(), "--out", "out"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.join("out/L.mtx").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// An output directory under a file system with nothing free (procfs: read-only) is refused
 /// with the directory that was measured, so a user reads "read-only", not a bare "0 B free".
 #[cfg(target_os = "linux")]

@@ -94,6 +94,30 @@ pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
     w
 }
 
+/// More steps than any run can take (at a microsecond a step, 11 days; the fastest step of
+/// the fixtures takes about 10 µs): a scene asking for them is refused, not left to run until
+/// `--max-wall` stops it.
+pub const MAX_STEPS: f64 = 1e12;
+
+/// The refusal of a scene whose step `dt` gives more than [`MAX_STEPS`] steps to t_end (or
+/// infinitely many: t_end = 1e308), naming `time.dt` where the scene gives it and `time.t_end`
+/// otherwise. One test for `run` and `check`.
+pub fn step_refusal(scene: &Scene, dt: f64) -> Option<crate::scene::SceneError> {
+    let steps = scene.t_end / dt;
+    if steps <= MAX_STEPS {
+        return None;
+    }
+    let key = if scene.dt.is_some() { "dt" } else { "t_end" };
+    Some(scene.error(
+        "time",
+        key,
+        format!(
+            "t_end = {:e} in steps of {dt:.4e} is {steps:.4e} steps, more than any run can take ({MAX_STEPS:e}); give a longer time.dt or a shorter time.t_end",
+            scene.t_end
+        ),
+    ))
+}
+
 /// Steps of length `step` to `t_end` when each snapshot interval `every` ends a step (the
 /// run cuts the step that would pass a snapshot time, `StepPlan::step`): ⌈every/step⌉ per
 /// whole interval and ⌈rest/step⌉ for a last partial one, with the run's relative tolerance

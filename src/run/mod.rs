@@ -226,6 +226,9 @@ pub fn run_with_field(
     let spectrum = state.spectrum;
     if fresh && spectrum.radius > 0.0 {
         let dt = StepPlan::new(scene, spectrum.radius, scene.every).wanted;
+        if let Some(e) = crate::plan::step_refusal(scene, dt) {
+            return Err(Error::Scene(e));
+        }
         for w in crate::plan::step_warnings(scene, dt) {
             warn(w, opts);
         }

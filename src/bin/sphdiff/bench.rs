@@ -42,10 +42,24 @@ pub(crate) fn bench_options(
     }
     let operators = names("--operator", operator, &OperatorName::ALL)?;
     let stages = names("--stage", stage, &Stage::ALL)?;
+    let kernel: sph_diffusion::kernel::KernelName =
+        kernel.parse().map_err(|e| format!("--kernel: {e}"))?;
+    // Before any work (a support wider than half the periodic lattice was found only after
+    // the setup, with advice about a box the bench does not take): in lattice spacings, the
+    // support R·h_fact against half the particles along a side.
+    for &n in &sizes {
+        let side = (n as f64).powf(1.0 / dim as f64);
+        let support = kernel.radius() * hfact;
+        if 2.0 * support > side {
+            return Err(format!(
+                "--hfact {hfact} gives a kernel support of {support:.3} spacings, more than half the {side:.1} particles along a side at --n {n}: lower --hfact or raise --n"
+            ));
+        }
+    }
     Ok(BenchOptions {
         dim,
         sizes,
-        kernel: kernel.parse().map_err(|e| format!("--kernel: {e}"))?,
+        kernel,
         hfact,
         jitter,
         runs,

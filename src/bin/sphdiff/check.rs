@@ -238,6 +238,9 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             for w in sph_diffusion::plan::step_warnings(&sc, dt) {
                 out!("warning      {w}");
             }
+            if let Some(e) = sph_diffusion::plan::step_refusal(&sc, dt) {
+                refused = Some(sph_diffusion::Error::Scene(e));
+            }
             Some(plan)
         }
         Err(e) => {

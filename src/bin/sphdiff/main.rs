@@ -208,6 +208,11 @@ enum Command {
         /// replaced, nothing else is touched).
         #[arg(long)]
         out: PathBuf,
+        /// Memory the assembly may use (8G, 512M, 1.5e9; default: MemAvailable). A scene
+        /// whose L is estimated above it, or whose files would not fit the disk, is refused
+        /// (exit 2) before anything is allocated or written.
+        #[arg(long, value_name = "SIZE", value_parser = memory_size)]
+        memory: Option<f64>,
     },
     /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt,
     /// custom, radiation_diffusion, radiation_front, dust_diffusion.
@@ -238,7 +243,7 @@ fn main() -> ExitCode {
             }
         },
         Command::Check { scene, memory } => check::check(&scene, memory),
-        Command::Matrix { scene, out } => matrix(&scene, &out),
+        Command::Matrix { scene, out, memory } => matrix(&scene, &out, memory),
         Command::Bench {
             dim,
             n,
@@ -310,11 +315,15 @@ fn main() -> ExitCode {
 }
 
 /// `sphdiff matrix`: exit 2 for a scene without a matrix, 1 for a failure writing it.
-fn matrix(path: &std::path::Path, out: &std::path::Path) -> ExitCode {
+fn matrix(path: &std::path::Path, out: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let sc = match load(path) {
         Ok(s) => s,
         Err(c) => return c,
     };
+    if let Err(e) = sph_diffusion::plan::admit_matrix(&sc, out, memory) {
+        err!("error: {e}");
+        return ExitCode::from(2);
+    }
     match sph_diffusion::run::export_matrix(&sc, out) {
         Ok(m) => {
             out!(
