@@ -447,6 +447,14 @@ const BAD_CASES: &[BadCase] = &[
         says: "must not start with a dot",
     },
     BadCase {
+        what: "a NaN amplitude (it was blamed on `problem`)",
+        fixture: "sine_2d",
+        edits: &[("initial", "amplitude", "amplitude = nan")],
+        at: ("initial", "amplitude"),
+        key: Some("initial.amplitude"),
+        says: "must be finite, got NaN",
+    },
+    BadCase {
         what: "an initial key the ring does not read (accepted and ignored)",
         fixture: "ring",
         edits: &[("initial", "r0", "r0 = 0.01")],

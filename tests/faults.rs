@@ -205,3 +205,27 @@ fn a_given_dt_within_the_checks_margin_of_the_limit_is_warned_about() {
         assert!(!err.contains("above the stable explicit step"), "{err}");
     }
 }
+
+/// A kill inside the first snapshot's write leaves only `.w_00000.vtu.tmp`: the directory
+/// is not empty, yet `ls` shows nothing and there is no checkpoint to resume. The refusal
+/// names the file, and `--force` removes it with the run's other outputs (a file that is
+/// not the run's is kept).
+#[test]
+fn a_leftover_temporary_is_named_and_removed_by_force() {
+    let dir = temp("leftover");
+    let sc = scene(&dir, WRITE_BOUND);
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join(".w_00000.vtu.tmp"), "half a snapshot").unwrap();
+    std::fs::write(out.join(".notes.tmp"), "not the run's").unwrap();
+    let (code, err) = run_scene(&sc, "--out", &out, &["--max-steps", "1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(".w_00000.vtu.tmp") && err.contains("interrupted write"),
+        "{err}"
+    );
+    let (code, err) = run_scene(&sc, "--out", &out, &["--force", "--max-steps", "1"]);
+    assert_eq!(code, 1, "stopped by --max-steps: {err}");
+    assert_eq!(temporaries(&out), vec![".notes.tmp".to_string()]);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -260,7 +260,8 @@ fn matrix_exports_that_cannot_fit_are_refused_before_assembling() {
 }
 
 /// An output directory under a file system with nothing free (procfs: read-only) is refused
-/// with the directory that was measured, so a user reads "read-only", not a bare "0 B free".
+/// at output.dir with the directory that was measured, so a user reads "read-only", not a
+/// bare "0 B free" blamed on the snapshot interval.
 #[cfg(target_os = "linux")]
 #[test]
 fn an_output_dir_on_a_read_only_file_system_names_where_it_was_measured() {
@@ -273,7 +274,7 @@ fn an_output_dir_on_a_read_only_file_system_names_where_it_was_measured() {
     let (code, _, err) = limited(&dir, &["check", "scene.toml"]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("output.every")
+        err.contains(": output.dir: ")
             && err
                 .contains("/proc/sphdiff_out (measured at /proc: a full or read-only file system)"),
         "{err}"

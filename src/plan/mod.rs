@@ -458,8 +458,9 @@ pub fn admit(
                     "kernel",
                     "hfact",
                     format!(
-                        "hfact {} gives a kernel support R·h ≈ {support:.4e}, more than half the box side {side:.4e} along axis {axis}: a particle would meet its own periodic image; lower hfact or use a larger box or more particles",
-                        scene.hfact
+                        "hfact {} gives a kernel support R·h ≈ {support:.4e}, more than half the box side {side:.4e} along axis {axis} ({:.4e}): a particle would meet its own periodic image; lower hfact or use a larger box or more particles",
+                        scene.hfact,
+                        side / 2.0
                     ),
                 ));
             }
@@ -562,7 +563,12 @@ pub fn admit(
             out_dir.display().to_string()
         };
         if est.output_bytes > free {
-            let (s, k) = if crate::scene::line_of(&scene.origin.text, "output", "every").is_some() {
+            let given = |s, k| crate::scene::line_of(&scene.origin.text, s, k).is_some();
+            // Nothing free is the directory's file system (full or read-only), not the
+            // snapshot count: blame output.dir where the scene gives it.
+            let (s, k) = if free == 0.0 && given("output", "dir") {
+                ("output", "dir")
+            } else if given("output", "every") {
                 ("output", "every")
             } else {
                 ("time", "t_end")

@@ -31,14 +31,23 @@ pub fn earlier_outputs(scene: &Scene, dir: &Path) -> Vec<PathBuf> {
         return Vec::new();
     };
     let prefix = format!("{}_", scene.name);
+    let own = |name: &str| {
+        name == "summary.json"
+            || dir.join(name) == checkpoint_path(scene, dir)
+            || dir.join(name) == pvd_path(scene, dir)
+            || (name.starts_with(&prefix) && name.ends_with(".vtu"))
+    };
     let mut files: Vec<PathBuf> = entries
         .flatten()
         .filter(|e| {
             let name = e.file_name().to_string_lossy().to_string();
-            name == "summary.json"
-                || e.path() == checkpoint_path(scene, dir)
-                || e.path() == pvd_path(scene, dir)
-                || (name.starts_with(&prefix) && name.ends_with(".vtu"))
+            // A write killed before its rename leaves `.NAME.tmp` (output::write_atomically):
+            // the run's own, so --force removes it.
+            let temporary = name
+                .strip_prefix('.')
+                .and_then(|n| n.strip_suffix(".tmp"))
+                .is_some_and(own);
+            own(&name) || temporary
         })
         .map(|e| e.path())
         .collect();

@@ -303,6 +303,13 @@ impl Preset {
         for (key, is_given) in given {
             unused(key, is_given && !reads.contains(&key))?;
         }
+        // A NaN or infinite mean or amplitude was found only in the field, and blamed on
+        // `problem`.
+        for (key, v) in [("mean", i.mean), ("amplitude", i.amplitude)] {
+            if let Some(v) = v.filter(|v| !v.is_finite()) {
+                return Err(r.err("initial", key, format!("must be finite, got {v}")));
+            }
+        }
         let positive = |key: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(v)

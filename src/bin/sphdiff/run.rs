@@ -52,8 +52,24 @@ pub(crate) fn run_scene(
             .unwrap_or(true)
         && !force
     {
+        // Name what is there when it is hidden: a run killed inside its first write leaves
+        // only `.NAME.tmp`, and `ls` shows an empty directory.
+        let own = sph_diffusion::run::earlier_outputs(&sc, &out_dir);
+        let hidden: Vec<String> = own
+            .iter()
+            .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().to_string()))
+            .filter(|n| n.starts_with('.'))
+            .collect();
+        let what = if hidden.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (it holds {}, left by an interrupted write of this scene)",
+                hidden.join(", ")
+            )
+        };
         err!(
-            "error: output directory {} exists and is not empty; pass --force to overwrite it",
+            "error: output directory {} exists and is not empty{what}; pass --force to overwrite it",
             out_dir.display()
         );
         return ExitCode::from(2);
