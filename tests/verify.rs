@@ -47,7 +47,7 @@ fn gates_pass_fail_and_expected_failures_are_judged() {
     assert!(
         err.contains("case b_fails: c_dt = 1.718")
             && err.contains("fails the gate")
-            && err.contains("max Some(1.2)"),
+            && err.contains("(≤ 1.2e0)"),
         "{err}"
     );
 
