@@ -381,3 +381,31 @@ fn check_warns_of_a_given_step_above_the_stable_one() {
         );
     }
 }
+
+/// A given dt far above the stable step whose every step is cut to closer snapshots
+/// (dt = 1 with snapshots every 5e-4, the stable step 4.3e-3) takes only stable steps: no
+/// "expect growth" (it was printed beside the warning that every step is cut), while the same
+/// dt cut to snapshots every 1e-2, above the limit, is still flagged, with the cut named.
+#[test]
+fn a_given_step_cut_below_the_stable_one_by_snapshots_is_not_flagged() {
+    let dir = TempDir::new("check-cut-dt");
+    let base = "name = \"c\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 24\n[time]\nt_end = 0.02\ndt = 1.0\n";
+    for (every, warned) in [("5e-4", false), ("0.01", true)] {
+        let scene = dir.write("c.toml", &format!("{base}[output]\nevery = {every}\n"));
+        let o = sphdiff(dir.path(), &["check", scene.to_str().unwrap()]);
+        assert_ok(every, &o);
+        assert_eq!(
+            o.stdout.contains("expect growth"),
+            warned,
+            "every = {every}:\n{}",
+            o.stdout
+        );
+        if warned {
+            assert!(
+                o.stdout.contains("cut to 1e-2 by output.every"),
+                "{}",
+                o.stdout
+            );
+        }
+    }
+}

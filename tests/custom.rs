@@ -119,6 +119,17 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
             "",
             "`abc` is not a number",
         ),
+        // Named columns in another order were read by position (T as m, m as T).
+        (
+            "x y T m\n0.1 0.1 1 0.25\n",
+            "",
+            "bad.txt:1: the header `x y T m` is not the column order x y m [T]",
+        ),
+        (
+            "0.1 0.1 0.25 1 7\n",
+            "",
+            "bad.txt:1: expected 3 or 4 columns (x y m [T]), found 5",
+        ),
         ("# nothing\n", "", "no particles"),
         ("0.1 0.1 0.25\n", "", "needs an initial field"),
     ];

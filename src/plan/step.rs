@@ -77,7 +77,10 @@ pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
         ));
     }
     if let (Stepper::Rkl2, Some(given)) = (scene.stepper, scene.dt) {
-        if dt < given * (1.0 - 1e-12) {
+        // Only where the cap binds: a super-step that snapshots cut shorter anyway is not
+        // limited by the stages.
+        let interval = scene.every.min(scene.t_end);
+        if dt < given * (1.0 - 1e-12) && dt < interval * (1.0 - 1e-12) {
             w.push(format!(
                 "time.dt = {given:e} is longer than the longest super-step {} RKL2 stages allow at this spectrum: the run takes super-steps of {dt:.4e}",
                 crate::step::rkl2::MAX_STAGES
@@ -139,16 +142,24 @@ pub fn steps_with_snapshots(t_end: f64, every: f64, step: f64) -> f64 {
 /// [`SPECTRUM_CHECK_MARGIN`] below it where fewer iterations than [`SPECTRUM_ITERATIONS`] may
 /// have over-estimated it. One text for `run` (stderr and `summary.json`) and `check`.
 pub fn given_step_warnings(scene: &Scene, limit: f64, iterations: usize) -> Vec<String> {
-    let (Some(dt), Stepper::Explicit(_)) = (scene.dt, scene.stepper) else {
+    let (Some(given), Stepper::Explicit(_)) = (scene.dt, scene.stepper) else {
         return Vec::new();
+    };
+    // The longest step the run takes: snapshots closer than the given dt cut every step to
+    // them (step_warnings says so), and a cut step below the limit does not grow.
+    let dt = given.min(scene.every.min(scene.t_end));
+    let what = if dt < given {
+        format!("dt = {given:e}, cut to {dt:e} by output.every,")
+    } else {
+        format!("dt = {dt:e}")
     };
     if dt > limit {
         vec![format!(
-            "dt = {dt:e} is above the stable explicit step {limit:.3e}: expect growth"
+            "{what} is above the stable explicit step {limit:.3e}: expect growth"
         )]
     } else if iterations < SPECTRUM_ITERATIONS && dt > (1.0 - SPECTRUM_CHECK_MARGIN) * limit {
         vec![format!(
-            "dt = {dt:e} is within {:.0}% of the stable explicit step {limit:.3e}, which {iterations} Lanczos steps may over-estimate by that much: it may be above the limit",
+            "{what} is within {:.0}% of the stable explicit step {limit:.3e}, which {iterations} Lanczos steps may over-estimate by that much: it may be above the limit",
             100.0 * SPECTRUM_CHECK_MARGIN
         )]
     } else {

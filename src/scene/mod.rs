@@ -5,6 +5,7 @@
 //! ([`problem_spec`]), particle files ([`particle_file`]), and the commented scene
 //! `sphdiff new` prints ([`template`]), which is derived from these same defaults.
 
+mod conductivity_section;
 pub mod file;
 mod locate;
 mod model;
@@ -121,6 +122,47 @@ pub enum ConductivitySpec {
     Expression(crate::expr::Expr),
     /// `custom`: K(x) from a matrix of expressions (validated per particle).
     TensorExpression(Vec<Vec<crate::expr::Expr>>),
+}
+
+/// What `check` prints: the K the scene sets, in its own words.
+impl std::fmt::Display for ConductivitySpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ConductivitySpec::Isotropic(k) => write!(f, "K = {k} I"),
+            ConductivitySpec::Tensor(t) => write!(
+                f,
+                "constant tensor K = [[{}, {}, {}], [{}, {}, {}], [{}, {}, {}]]",
+                t[0], t[3], t[4], t[3], t[1], t[5], t[4], t[5], t[2]
+            ),
+            ConductivitySpec::FieldAligned {
+                kappa_parallel,
+                kappa_perp,
+                angle_deg,
+            } => write!(
+                f,
+                "field-aligned K = κ_∥ b bᵀ + κ_⊥ (I − b bᵀ), κ_∥ = {kappa_parallel}, κ_⊥ = {kappa_perp}, b at {angle_deg}° from x"
+            ),
+            ConductivitySpec::Azimuthal {
+                kappa_parallel,
+                kappa_perp,
+            } => write!(
+                f,
+                "azimuthal K (b = φ̂ about the z axis), κ_∥ = {kappa_parallel}, κ_⊥ = {kappa_perp}"
+            ),
+            ConductivitySpec::PorousMedium { eta } => write!(f, "K = η max(T, 0) I, η = {eta}"),
+            ConductivitySpec::Expression(e) => write!(f, "K = k(x) I, k = {e}"),
+            ConductivitySpec::TensorExpression(rows) => {
+                let rows: Vec<String> = rows
+                    .iter()
+                    .map(|r| {
+                        let cells: Vec<String> = r.iter().map(|e| format!("{e}")).collect();
+                        format!("[{}]", cells.join(", "))
+                    })
+                    .collect();
+                write!(f, "K(x) = [{}]", rows.join(", "))
+            }
+        }
+    }
 }
 
 /// Where a scene was read from, so that checks made after parsing (the memory and output

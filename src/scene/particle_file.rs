@@ -15,7 +15,8 @@ pub struct ParticleFile {
 }
 
 impl ParticleFile {
-    /// Reads and validates a particle file (a first row of column names is skipped) for a `dim`-dimensional `domain` (lo, hi per axis).
+    /// Reads and validates a particle file for a `dim`-dimensional `domain` (lo, hi per axis);
+    /// a first row of column names must name the columns in their order (`x y m T`).
     pub fn read(
         path: &std::path::Path,
         dim: usize,
@@ -36,17 +37,38 @@ impl ParticleFile {
                 .split(|c: char| c == ',' || c.is_whitespace())
                 .filter(|f| !f.is_empty())
                 .collect();
-            // A first row of names (`x y m T`) is a header.
+            let axes = [" y", " y z"][..dim - 1].concat();
+            // A first row of names is a header. The columns are read by position, so names
+            // in another order (`x y T m` read the masses as T) are refused, not ignored.
             if columns.is_none() && fields[0].parse::<f64>().is_err() {
+                let expected: Vec<&str> = ["x", "y", "z"][..dim]
+                    .iter()
+                    .copied()
+                    .chain(["m", "T"])
+                    .collect();
+                let n = fields.len();
+                let in_order = (n == dim + 1 || n == dim + 2)
+                    && fields
+                        .iter()
+                        .zip(&expected)
+                        .all(|(f, e)| f.eq_ignore_ascii_case(e));
+                if !in_order {
+                    return Err(format!(
+                        "{name}:{}: the header `{}` is not the column order x{axes} m [T] (the columns are read by position)",
+                        i + 1,
+                        fields.join(" ")
+                    ));
+                }
+                columns = Some(n);
                 continue;
             }
             let n = *columns.get_or_insert(fields.len());
             if n != dim + 1 && n != dim + 2 {
                 return Err(format!(
-                    "{name}:{}: expected {} columns (x{} m [T]), found {n}",
+                    "{name}:{}: expected {} or {} columns (x{axes} m [T]), found {n}",
                     i + 1,
                     dim + 1,
-                    [" y", " y z"][..dim - 1].concat()
+                    dim + 2
                 ));
             }
             if fields.len() != n {

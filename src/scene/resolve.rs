@@ -1,14 +1,14 @@
 //! From the parsed file to a validated [`Scene`], one section at a time; each function
 //! fills its section's defaults and refuses values that cannot work, naming the key.
 
-use super::file::{ConductivitySection, OperatorSection, ParticlesSection, SceneFile, TimeSection};
+use super::file::{OperatorSection, ParticlesSection, SceneFile, TimeSection};
 use super::presets::Preset;
 use super::{
     ConductivitySpec, Origin, ParticleFile, ProblemSpec, Reporter, Scene, SceneError, Stepper,
 };
-use crate::conductivity::{validated, Mean};
+use crate::conductivity::Mean;
 use crate::kernel::KernelName;
-use crate::operator::{ArtificialConductivity, CacheMode, OperatorName};
+use crate::operator::{CacheMode, OperatorName};
 use crate::particles::{Lattice, LatticeSpec};
 use crate::step::explicit::Integrator;
 use crate::CodePath;
@@ -47,7 +47,7 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
     let (kernel, hfact, operator, path) = kernel_and_operator(raw, r)?;
     let (conductivity, mean, artificial) = match super::model::equivalent_conductivity(&model, rho0)
     {
-        None => conductivity(raw, r, preset, dim)?,
+        None => super::conductivity_section::conductivity(raw, r, preset, dim)?,
         Some(k) => {
             if let Some(key) = raw.conductivity.given_key() {
                 return Err(r.err(
@@ -63,7 +63,7 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
             (k, Mean::Arithmetic, None)
         }
     };
-    let isotropic = is_isotropic(&conductivity, dim);
+    let isotropic = super::conductivity_section::is_isotropic(&conductivity, dim);
     if operator == OperatorName::Brookshaw && !isotropic {
         return Err(r.err(
             "operator",
@@ -266,153 +266,6 @@ fn kernel_and_operator(
     Ok((kernel, hfact, operator, path))
 }
 
-/// `[conductivity]`: K, the pair mean and artificial conductivity.
-fn conductivity(
-    raw: &SceneFile,
-    r: &Reporter,
-    preset: Preset,
-    dim: usize,
-) -> Result<(ConductivitySpec, Mean, Option<ArtificialConductivity>)> {
-    let c = &raw.conductivity;
-    one_form_of_k(c, r, preset)?;
-    if dim == 1 && c.angle_deg.is_some() {
-        return Err(r.err(
-            "conductivity",
-            "angle_deg",
-            "has no meaning in 1D (the field direction is x)",
-        ));
-    }
-    let conductivity = if let Some(m) = &c.tensor {
-        let t = validated(m, dim, "K").map_err(|e| {
-            let msg = match e {
-                crate::Error::Conductivity(m) => m,
-                other => other.to_string(),
-            };
-            r.err("conductivity", "tensor", msg)
-        })?;
-        ConductivitySpec::Tensor(t)
-    } else if let Some(k) = c.k {
-        ConductivitySpec::Isotropic(non_negative(r, "conductivity", "k", k)?)
-    } else {
-        preset.conductivity(c, r)?
-    };
-    if let Some(eta) = c.eta {
-        non_negative(r, "conductivity", "eta", eta)?;
-    }
-    let mean = match c.mean.as_deref() {
-        None | Some("harmonic") => Mean::Harmonic,
-        Some("arithmetic") => Mean::Arithmetic,
-        Some(o) => {
-            return Err(r.err(
-                "conductivity",
-                "mean",
-                format!("unknown mean `{o}`; expected harmonic or arithmetic"),
-            ))
-        }
-    };
-    if matches!(conductivity, ConductivitySpec::PorousMedium { .. })
-        && c.mean.as_deref() == Some("harmonic")
-    {
-        // It was accepted and ignored: K = η T always takes the arithmetic mean.
-        return Err(r.err(
-            "conductivity",
-            "mean",
-            "barenblatt's K = η T takes the arithmetic pair mean: the harmonic one vanishes next to T = 0 and would freeze the front (docs/theory.md §6.6)",
-        ));
-    }
-    let mean = if matches!(conductivity, ConductivitySpec::PorousMedium { .. }) && c.mean.is_none()
-    {
-        Mean::Arithmetic // the harmonic mean freezes a porous-medium front (docs/theory.md §6.6)
-    } else {
-        mean
-    };
-    let artificial = match c.artificial_conductivity {
-        Some(a) => Some(ArtificialConductivity {
-            alpha: non_negative(r, "conductivity", "artificial_conductivity", a.alpha)?,
-            v_sig: non_negative(r, "conductivity", "artificial_conductivity", a.v_sig)?,
-        }),
-        None => None,
-    };
-
-    Ok((conductivity, mean, artificial))
-}
-
-/// K is given one way: a constant `tensor`, an isotropic `k`, a `custom` scene's expression, or
-/// the preset's own parameters (κ_∥, κ_⊥ and the angle; barenblatt's η). A second form would
-/// be dropped without a word (a `k` beside `kappa_parallel` used to run isotropic), so it is
-/// refused, naming both keys; so is a preset parameter on a preset that has no use for it.
-fn one_form_of_k(c: &ConductivitySection, r: &Reporter, preset: Preset) -> Result<()> {
-    let forms = [
-        ("tensor", c.tensor.is_some()),
-        ("k", c.k.is_some()),
-        ("k_expression", c.k_expression.is_some()),
-        ("tensor_expression", c.tensor_expression.is_some()),
-    ];
-    let parameters = [
-        ("kappa_parallel", c.kappa_parallel.is_some()),
-        ("kappa_perp", c.kappa_perp.is_some()),
-        ("angle_deg", c.angle_deg.is_some()),
-        ("eta", c.eta.is_some()),
-    ];
-    let given = |keys: &[(&'static str, bool)]| -> Vec<&'static str> {
-        keys.iter().filter(|k| k.1).map(|k| k.0).collect()
-    };
-    let (forms, parameters) = (given(&forms), given(&parameters));
-    if let [first, second, ..] = forms[..] {
-        return Err(r.err(
-            "conductivity",
-            second,
-            format!("conflicts with conductivity.{first}: give K one way"),
-        ));
-    }
-    if let (Some(form), Some(parameter)) = (forms.first(), parameters.first()) {
-        return Err(r.err(
-            "conductivity",
-            parameter,
-            format!("conflicts with conductivity.{form}, which gives K on its own"),
-        ));
-    }
-    if preset == Preset::Barenblatt {
-        if let Some(key) = forms.first().or(parameters.iter().find(|&&k| k != "eta")) {
-            return Err(r.err(
-                "conductivity",
-                key,
-                "barenblatt's K is η T (its exact solution needs it): set conductivity.eta",
-            ));
-        }
-    } else if c.eta.is_some() {
-        return Err(r.err(
-            "conductivity",
-            "eta",
-            "applies to barenblatt (K = η T) only",
-        ));
-    }
-    Ok(())
-}
-
-/// Whether K is isotropic (a scalar times the identity at every particle).
-fn is_isotropic(conductivity: &ConductivitySpec, dim: usize) -> bool {
-    match conductivity {
-        ConductivitySpec::Isotropic(_)
-        | ConductivitySpec::PorousMedium { .. }
-        | ConductivitySpec::Expression(_) => true,
-        ConductivitySpec::TensorExpression(_) => false,
-        ConductivitySpec::Tensor(t) => {
-            let d = t[0];
-            t[3] == 0.0 && t[4] == 0.0 && t[5] == 0.0 && (0..dim).all(|i| t[i] == d)
-        }
-        ConductivitySpec::FieldAligned {
-            kappa_parallel,
-            kappa_perp,
-            ..
-        }
-        | ConductivitySpec::Azimuthal {
-            kappa_parallel,
-            kappa_perp,
-        } => kappa_parallel == kappa_perp || dim == 1,
-    }
-}
-
 /// `[initial]` and, for `custom` scenes, `[particles] file`.
 fn initial(
     raw: &SceneFile,
@@ -602,7 +455,7 @@ fn cache(
     Ok(mode)
 }
 
-fn positive(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
+pub(super) fn positive(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
     if v > 0.0 && v.is_finite() {
         Ok(v)
     } else {
@@ -614,7 +467,7 @@ fn positive(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
     }
 }
 
-fn non_negative(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
+pub(super) fn non_negative(r: &Reporter, section: &str, key: &str, v: f64) -> Result<f64> {
     if v >= 0.0 && v.is_finite() {
         Ok(v)
     } else {

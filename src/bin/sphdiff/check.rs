@@ -101,7 +101,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     out!("operator     {} ({} path)", sc.operator, sc.path.as_str());
     if sc.model == sph_diffusion::physics::Model::Heat {
         out!(
-            "conductivity {:?}{}",
+            "conductivity {}{}",
             sc.conductivity,
             if sc.artificial.is_some() {
                 " + artificial conductivity"

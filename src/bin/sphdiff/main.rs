@@ -130,7 +130,8 @@ enum Command {
         /// Only the cases marked quick (what CI runs).
         #[arg(long, conflicts_with = "full")]
         quick: bool,
-        /// Every case.
+        /// Every case, and the report replaces the committed one (neither flag: every case
+        /// too, the report in out/verify).
         #[arg(long)]
         full: bool,
         /// Only the named case(s).
@@ -139,8 +140,8 @@ enum Command {
         /// Where the cases are (default: verification/cases).
         #[arg(long, default_value = "verification/cases")]
         cases: PathBuf,
-        /// Where report.md and results.json go (default: verification/ for --full,
-        /// out/verify otherwise).
+        /// Where report.md and results.json go (default: for --full the cases directory's
+        /// parent, verification/; out/verify otherwise).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Also write the results as JUnit XML to FILE, for CI test reporters (GitLab,
