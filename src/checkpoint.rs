@@ -5,8 +5,9 @@
 //!
 //! Format (little endian): the magic `SPHDIFF-CHECKPOINT`, a version (u32), the fingerprint
 //! (u64), the counters and figures below, the field length (u64) and the field, the warnings
-//! (a count, then each one's length and UTF-8 bytes), and last an FNV-1a checksum (u64) of
-//! every byte before it. Written atomically after each snapshot, so a killed run always
+//! (a count, then each one's length and UTF-8 bytes), the scene's fields ([`SceneFields`]: a
+//! count, then each name and preview as strings and the value's hash), and last an FNV-1a
+//! checksum (u64) of every byte before it. Written atomically after each snapshot, so a killed run always
 //! leaves a consistent last one; the checksum refuses a file damaged afterwards (one flipped
 //! bit in the field would otherwise resume silently into another run).
 
@@ -58,16 +59,123 @@ pub struct Checkpoint {
     pub field: Vec<f64>,
     /// The warnings the run gave so far, in order (the resumed summary lists them all).
     pub warnings: Vec<String>,
+    /// The scene's fields, to name what changed when another scene resumes it.
+    pub scene: SceneFields,
 }
 
-/// FNV-1a of the scene's description with its output directory left out, so `--out` and
-/// `--resume DIR` do not change it.
-pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
+/// The scene's description with its output directory left out, so `--out` and `--resume
+/// DIR` do not change it: what the fingerprint and the fields are taken of.
+fn description(scene: &crate::scene::Scene) -> String {
     let mut s = scene.clone();
     s.output_dir.clear();
     // The file's name and text (comments, the path it was given by) do not change the run.
     s.origin = Default::default();
-    fnv1a(format!("{s:?}").as_bytes())
+    format!("{s:?}")
+}
+
+/// FNV-1a of the scene's description.
+pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
+    fnv1a(description(scene).as_bytes())
+}
+
+/// A scene's top-level fields: each one's name, an FNV-1a hash of its value and the value's
+/// first [`PREVIEW`] characters, so that a mismatch names what changed without the
+/// checkpoint holding the values (a particle file's positions are one).
+pub type SceneFields = Vec<(String, u64, String)>;
+
+/// Characters of a field's value kept to show it.
+const PREVIEW: usize = 60;
+
+/// The fields of `scene` ([`SceneFields`]), nested ones flattened with dotted names
+/// (`lattice.jitter`, `problem.amplitude`), each struct also listed by its type or variant
+/// name (`problem: Sine`), so that a change names the innermost field that differs.
+pub fn scene_fields(scene: &crate::scene::Scene) -> SceneFields {
+    let mut out = Vec::new();
+    flatten("", &description(scene), &mut out);
+    out
+}
+
+fn flatten(prefix: &str, text: &str, out: &mut SceneFields) {
+    for (name, value) in split_fields(text) {
+        let full = format!("{prefix}{name}");
+        // `Ident { … }`: a struct or a struct-like variant, listed by its name, then opened.
+        let head = value
+            .strip_suffix('}')
+            .and_then(|v| v.split_once(" {"))
+            .map(|(h, _)| h)
+            .filter(|h| !h.is_empty() && h.chars().all(|c| c.is_alphanumeric() || c == '_'));
+        match head {
+            Some(head) => {
+                out.push(leaf(&full, head));
+                flatten(&format!("{full}."), value, out);
+            }
+            None => out.push(leaf(&full, value)),
+        }
+    }
+}
+
+fn leaf(name: &str, value: &str) -> (String, u64, String) {
+    let mut preview: String = value.chars().take(PREVIEW).collect();
+    if value.chars().count() > PREVIEW {
+        preview.push('…');
+    }
+    (name.to_string(), fnv1a(value.as_bytes()), preview)
+}
+
+/// `Name { a: 1, b: X { c: 2 }, d: "e, f" }` gives (a, 1), (b, X { c: 2 }), (d, "e, f"):
+/// the top-level fields of a derived `Debug` text, split at commas outside brackets and
+/// strings.
+fn split_fields(text: &str) -> Vec<(&str, &str)> {
+    let Some(open) = text.find('{') else {
+        return Vec::new();
+    };
+    let inner = text[open + 1..].trim_end();
+    let inner = inner.strip_suffix('}').unwrap_or(inner).trim();
+    let mut out = Vec::new();
+    let (mut depth, mut in_string, mut escaped, mut start) = (0i32, false, false, 0);
+    let mut pieces = Vec::new();
+    for (i, c) in inner.char_indices() {
+        if in_string {
+            match c {
+                _ if escaped => escaped = false,
+                '\\' => escaped = true,
+                '"' => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        match c {
+            '"' => in_string = true,
+            '{' | '[' | '(' => depth += 1,
+            '}' | ']' | ')' => depth -= 1,
+            ',' if depth == 0 => {
+                pieces.push(&inner[start..i]);
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    pieces.push(&inner[start..]);
+    for piece in pieces {
+        if let Some((name, value)) = piece.trim().split_once(": ") {
+            out.push((name, value));
+        }
+    }
+    out
+}
+
+/// The first field of `now` whose value differs from the checkpoint's `stored`, as
+/// "name: old in the checkpoint, new in the scene".
+pub fn first_difference(stored: &SceneFields, now: &SceneFields) -> Option<String> {
+    now.iter().find_map(
+        |(name, hash, preview)| match stored.iter().find(|(n, ..)| n == name) {
+            Some((_, h, _)) if h == hash => None,
+            Some((_, _, old)) => Some(format!(
+                "{name}: {old} in the checkpoint, {preview} in the scene"
+            )),
+            None => Some(format!("{name}: not in the checkpoint")),
+        },
+    )
 }
 
 /// 64-bit FNV-1a: the scene's fingerprint and the file's checksum.
@@ -128,6 +236,14 @@ impl Checkpoint {
         for w in &self.warnings {
             b.extend_from_slice(&(w.len() as u64).to_le_bytes());
             b.extend_from_slice(w.as_bytes());
+        }
+        b.extend_from_slice(&(self.scene.len() as u64).to_le_bytes());
+        for (name, hash, preview) in &self.scene {
+            for text in [name, preview] {
+                b.extend_from_slice(&(text.len() as u64).to_le_bytes());
+                b.extend_from_slice(text.as_bytes());
+            }
+            b.extend_from_slice(&hash.to_le_bytes());
         }
         let sum = fnv1a(&b);
         b.extend_from_slice(&sum.to_le_bytes());
@@ -196,10 +312,19 @@ impl Checkpoint {
         let count = u()? as usize;
         let mut warnings = Vec::with_capacity(count.min(1 << 16));
         for _ in 0..count {
-            let len = r.u64().ok_or_else(|| bad("truncated"))? as usize;
-            let text = r.take(len).ok_or_else(|| bad("truncated"))?;
-            warnings
-                .push(String::from_utf8(text.to_vec()).map_err(|_| bad("a warning is not UTF-8"))?);
+            warnings.push(
+                r.string()
+                    .ok_or_else(|| bad("a warning is cut or not UTF-8"))?,
+            );
+        }
+        let count = r.u64().ok_or_else(|| bad("truncated"))? as usize;
+        let mut scene = Vec::with_capacity(count.min(1 << 10));
+        for _ in 0..count {
+            let field = (|| {
+                let (name, preview) = (r.string()?, r.string()?);
+                Some((name, r.u64()?, preview))
+            })();
+            scene.push(field.ok_or_else(|| bad("a scene field is cut or not UTF-8"))?);
         }
         if r.pos != r.bytes.len() {
             return Err(bad("bytes after its end"));
@@ -224,6 +349,7 @@ impl Checkpoint {
             first_spectrum,
             field,
             warnings,
+            scene,
         })
     }
 }
@@ -243,5 +369,52 @@ impl<'a> Cursor<'a> {
 
     fn u64(&mut self) -> Option<u64> {
         Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
+    }
+
+    /// A length and that many bytes of UTF-8.
+    fn string(&mut self) -> Option<String> {
+        let len = self.u64()? as usize;
+        String::from_utf8(self.take(len)?.to_vec()).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_debug_text_splits_into_its_top_level_fields() {
+        let text = r#"Scene { name: "a, b", dim: 2, problem: Sine { mean: 1.0, wave: [1, 1] }, t_end: 0.5 }"#;
+        assert_eq!(
+            split_fields(text),
+            vec![
+                ("name", r#""a, b""#),
+                ("dim", "2"),
+                ("problem", "Sine { mean: 1.0, wave: [1, 1] }"),
+                ("t_end", "0.5"),
+            ]
+        );
+    }
+
+    #[test]
+    fn the_innermost_changed_field_is_named_with_both_values() {
+        let fields = |text: &str| -> SceneFields {
+            let mut out = Vec::new();
+            flatten("", text, &mut out);
+            out
+        };
+        let old = fields("S { a: 1, b: X { c: 2, e: [1, 2] }, d: 3 }");
+        let new = fields("S { a: 1, b: X { c: 5, e: [1, 2] }, d: 4 }");
+        assert_eq!(
+            first_difference(&old, &new).as_deref(),
+            Some("b.c: 2 in the checkpoint, 5 in the scene")
+        );
+        // Another variant is named as such before its fields.
+        let other = fields("S { a: 1, b: Y { c: 2, e: [1, 2] }, d: 3 }");
+        assert_eq!(
+            first_difference(&old, &other).as_deref(),
+            Some("b: X in the checkpoint, Y in the scene")
+        );
+        assert_eq!(first_difference(&old, &old), None);
     }
 }

@@ -127,10 +127,12 @@ pub enum Error {
         t_end: f64,
     },
     /// `--resume` found a checkpoint that another scene (or particle set) wrote.
-    #[error("the checkpoint {} was written by a different scene (or particle set); resume with the scene that wrote it", path.display())]
+    #[error("the checkpoint {} was written by a different scene (or particle set){changed}; resume with the scene that wrote it", path.display())]
     CheckpointMismatch {
         /// The checkpoint file.
         path: std::path::PathBuf,
+        /// What differs, as " (t_end: 200.0 in the checkpoint, 100.0 in the scene)", or empty.
+        changed: String,
     },
     /// `--resume` found a file that is not a whole, undamaged checkpoint of this version.
     #[error("checkpoint {} is not valid: {why}", path.display())]

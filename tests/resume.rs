@@ -88,6 +88,18 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
     let (code, err) = run_scene(&other, "--resume", &out, &[]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("different scene"), "{err}");
+    // It says what differs: the particle count here, the first changed field below.
+    assert!(
+        err.contains("(the particles: 4096 in the checkpoint, 2304 in the scene)"),
+        "{err}"
+    );
+    std::fs::write(&other, RING.replace("every = 20.0", "every = 10.0")).unwrap();
+    let (code, err) = run_scene(&other, "--resume", &out, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("(every: 20.0 in the checkpoint, 10.0 in the scene)"),
+        "{err}"
+    );
     let empty = dir.join("empty");
     std::fs::create_dir_all(&empty).unwrap();
     let (code, err) = run_scene(&sc, "--resume", &empty, &[]);

@@ -178,6 +178,7 @@ pub fn run_with_field(
         sys.enable_cache(&t)?;
     }
     let fingerprint = fingerprint(scene);
+    let scene_fields = crate::checkpoint::scene_fields(scene);
     let state_path = checkpoint_path(scene, &opts.out_dir);
     let out_dir = opts.out_dir.clone();
     let pvd_path = pvd_path(scene, &out_dir);
@@ -194,7 +195,18 @@ pub fn run_with_field(
     let mut state = if opts.resume {
         let cp = Checkpoint::read(&state_path)?;
         if cp.fingerprint != fingerprint || cp.field.len() != n {
-            return Err(Error::CheckpointMismatch { path: state_path });
+            let changed = if cp.field.len() != n {
+                Some(format!(
+                    "the particles: {} in the checkpoint, {n} in the scene",
+                    cp.field.len()
+                ))
+            } else {
+                crate::checkpoint::first_difference(&cp.scene, &scene_fields)
+            };
+            return Err(Error::CheckpointMismatch {
+                path: state_path,
+                changed: changed.map(|c| format!(" ({c})")).unwrap_or_default(),
+            });
         }
         t.copy_from_slice(&cp.field);
         // Snapshots the interrupted run wrote after its last checkpoint are dropped.
@@ -248,7 +260,7 @@ pub fn run_with_field(
         writer.write(&p, &sys, &t, 0.0)?;
         state.snapshots = writer.count;
         state
-            .checkpoint(fingerprint, &sys, &t, &warnings.borrow())
+            .checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow())
             .write(&state_path)?;
     }
     let mut stepping = Stepping::new(scene, &mut sys, &t)?;
@@ -367,7 +379,7 @@ pub fn run_with_field(
             state.snapshots = writer.count;
             state.next_output = (state.next_output + scene.every).min(scene.t_end);
             state
-                .checkpoint(fingerprint, &sys, &t, &warnings.borrow())
+                .checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow())
                 .write(&state_path)?;
         }
         let stop = |limit: String| Error::Stopped {

@@ -77,10 +77,11 @@ impl RunState {
         }
     }
 
-    /// The checkpoint of this state with field `t` and the run's `warnings` so far.
+    /// The checkpoint of this state with field `t`, the scene's fingerprint and fields, and
+    /// the run's `warnings` so far.
     pub fn checkpoint(
         &self,
-        fingerprint: u64,
+        (fingerprint, scene): (u64, &crate::checkpoint::SceneFields),
         sys: &Diffusion,
         t: &[f64],
         warnings: &[String],
@@ -105,6 +106,7 @@ impl RunState {
             first_spectrum: self.first_spectrum,
             field: t.to_vec(),
             warnings: warnings.to_vec(),
+            scene: scene.clone(),
         }
     }
 
