@@ -60,12 +60,48 @@ impl Reporter<'_> {
     }
 }
 
+/// serde's words for a wrong type in a scene's words: "expected struct ParticlesSection"
+/// names a Rust type, "expected i64" a Rust integer; a whole number written as a float
+/// (`n = 1e2`) gets the number to write.
+fn plain(msg: &str) -> String {
+    let mut out = msg.to_string();
+    if let Some(at) = out.find("expected struct ") {
+        let rest = &out[at + "expected struct ".len()..];
+        let end = rest
+            .find(|c: char| !c.is_alphanumeric())
+            .unwrap_or(rest.len());
+        let tail = rest[end..].to_string();
+        out = format!("{}expected a table of keys{tail}", &out[..at]);
+    }
+    for (rust, words) in [
+        ("expected i64", "expected a whole number"),
+        ("expected u64", "expected a whole number ≥ 0"),
+        ("expected usize", "expected a whole number ≥ 0"),
+        ("expected f64", "expected a number"),
+    ] {
+        out = out.replace(rust, words);
+    }
+    // `floating point `100.0`, expected a whole number`: say which one to write.
+    if out.contains("expected a whole number") {
+        if let Some(v) = out
+            .split("floating point `")
+            .nth(1)
+            .and_then(|r| r.split('`').next())
+            .and_then(|v| v.parse::<f64>().ok())
+            .filter(|v| v.fract() == 0.0 && v.abs() < 9e15)
+        {
+            out.push_str(&format!(" (write {})", v as i64));
+        }
+    }
+    out
+}
+
 /// The scene error for a TOML parse error of `source` (read from `file`): the line of the
 /// span, and the key as `section.key`.
 pub(crate) fn toml_error(file: &str, source: &str, e: &toml::de::Error) -> SceneError {
     let offset = e.span().map(|s| s.start.min(source.len()));
     let line = offset.map(|o| source[..o].matches('\n').count() + 1);
-    let msg = e.message().replace('\n', " ");
+    let msg = plain(&e.message().replace('\n', " "));
     // Name the key as `section.key`: an unknown field is quoted in the message; for a
     // wrong type the span points into the value, whose line starts with the key.
     let quoted = msg
@@ -95,5 +131,30 @@ pub(crate) fn toml_error(file: &str, source: &str, e: &toml::de::Error) -> Scene
         line,
         key,
         message: msg,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::plain;
+
+    #[test]
+    fn serde_type_names_read_as_scene_words() {
+        assert_eq!(
+            plain("invalid type: integer `3`, expected struct ParticlesSection"),
+            "invalid type: integer `3`, expected a table of keys"
+        );
+        assert_eq!(
+            plain("invalid type: floating point `100.0`, expected i64"),
+            "invalid type: floating point `100.0`, expected a whole number (write 100)"
+        );
+        assert_eq!(
+            plain("invalid type: string \"x\", expected f64"),
+            "invalid type: string \"x\", expected a number"
+        );
+        assert_eq!(
+            plain("invalid value: integer `-1`, expected u64"),
+            "invalid value: integer `-1`, expected a whole number ≥ 0"
+        );
     }
 }
