@@ -73,11 +73,6 @@ fn description(scene: &crate::scene::Scene) -> String {
     format!("{s:?}")
 }
 
-/// FNV-1a of the scene's description.
-pub fn fingerprint(scene: &crate::scene::Scene) -> u64 {
-    fnv1a(description(scene).as_bytes())
-}
-
 /// A scene's top-level fields: each one's name, an FNV-1a hash of its value and the value's
 /// first [`PREVIEW`] characters, so that a mismatch names what changed without the
 /// checkpoint holding the values (a particle file's positions are one).
@@ -86,13 +81,21 @@ pub type SceneFields = Vec<(String, u64, String)>;
 /// Characters of a field's value kept to show it.
 const PREVIEW: usize = 60;
 
-/// The fields of `scene` ([`SceneFields`]), nested ones flattened with dotted names
+/// The fields of a scene's description `text` ([`SceneFields`]), nested ones flattened with dotted names
 /// (`lattice.jitter`, `problem.amplitude`), each struct also listed by its type or variant
 /// name (`problem: Sine`), so that a change names the innermost field that differs.
-pub fn scene_fields(scene: &crate::scene::Scene) -> SceneFields {
+fn scene_fields(text: &str) -> SceneFields {
     let mut out = Vec::new();
-    flatten("", &description(scene), &mut out);
+    flatten("", text, &mut out);
     out
+}
+
+/// The scene's fingerprint (FNV-1a of its description) and its fields ([`scene_fields`]),
+/// from one description: with a particle file it holds every position, so it is formatted
+/// once per run.
+pub fn identity(scene: &crate::scene::Scene) -> (u64, SceneFields) {
+    let text = description(scene);
+    (fnv1a(text.as_bytes()), scene_fields(&text))
 }
 
 fn flatten(prefix: &str, text: &str, out: &mut SceneFields) {
@@ -398,11 +401,7 @@ mod tests {
 
     #[test]
     fn the_innermost_changed_field_is_named_with_both_values() {
-        let fields = |text: &str| -> SceneFields {
-            let mut out = Vec::new();
-            flatten("", text, &mut out);
-            out
-        };
+        let fields = scene_fields;
         let old = fields("S { a: 1, b: X { c: 2, e: [1, 2] }, d: 3 }");
         let new = fields("S { a: 1, b: X { c: 5, e: [1, 2] }, d: 4 }");
         assert_eq!(

@@ -61,18 +61,29 @@ fn a_killed_run_resumes_to_the_same_files() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Runs `sc` whole into DIR/full and stopped by `--max-steps steps` into DIR/stopped, resumes
+/// the stopped one and holds the two to the same files; returns both directories.
+fn stop_and_resume(
+    dir: &std::path::Path,
+    sc: &std::path::Path,
+    steps: &str,
+) -> (std::path::PathBuf, std::path::PathBuf) {
+    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
+    assert_eq!(run_scene(sc, "--out", &full, &[]).0, 0);
+    let (code, err) = run_scene(sc, "--out", &stopped, &["--max-steps", steps]);
+    assert_eq!(code, 1, "{err}");
+    let (code, err) = run_scene(sc, "--resume", &stopped, &[]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &stopped);
+    (full, stopped)
+}
+
 #[test]
 fn an_implicit_run_stopped_early_resumes_to_the_same_files() {
     let dir = temp("implicit");
     let body = format!("{RING}[time]\nstepper = \"implicit\"\ndt = 2.0\n");
     let sc = scene(&dir, &body);
-    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
-    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
-    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "35"]);
-    assert_eq!(code, 1, "{err}");
-    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
-    assert_eq!(code, 0, "{err}");
-    same_outputs(&full, &stopped);
+    stop_and_resume(&dir, &sc, "35");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -123,13 +134,7 @@ fn a_radiation_run_resumes_with_its_largest_flux_ratio() {
         "/fixtures/scenes/models/radiation_front_1d.toml"
     );
     let sc = scene(&dir, &std::fs::read_to_string(fixture).unwrap());
-    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
-    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
-    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "150"]);
-    assert_eq!(code, 1, "{err}");
-    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
-    assert_eq!(code, 0, "{err}");
-    same_outputs(&full, &stopped);
+    let (_, stopped) = stop_and_resume(&dir, &sc, "150");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(stopped.join("summary.json")).unwrap())
             .unwrap();
@@ -159,20 +164,14 @@ fn warnings(dir: &std::path::Path) -> Vec<String> {
 fn a_resumed_run_keeps_the_warnings_of_its_first_part() {
     let dir = temp("warnings");
     let sc = scene(&dir, CUT_SINE);
-    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
-    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
+    // The final checkpoints hold the same list, byte for byte (`same_outputs`).
+    let (full, stopped) = stop_and_resume(&dir, &sc, "2");
     let want = warnings(&full);
     assert!(
         want.iter().any(|w| w.contains("every step is cut")),
         "{want:?}"
     );
-    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "2"]);
-    assert_eq!(code, 1, "{err}");
-    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
-    assert_eq!(code, 0, "{err}");
     assert_eq!(warnings(&stopped), want);
-    // The final checkpoints hold the same list, byte for byte.
-    same_outputs(&full, &stopped);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -26,7 +26,7 @@ use state::RunState;
 use stepping::Stepping;
 use summary::{paper_dt, summarise, Measured};
 
-use crate::checkpoint::{fingerprint, Checkpoint};
+use crate::checkpoint::Checkpoint;
 use crate::error::{Error, Result};
 use crate::output::pvd::Collection;
 use crate::scene::Scene;
@@ -177,8 +177,7 @@ pub fn run_with_field(
     if admission.cache.on {
         sys.enable_cache(&t)?;
     }
-    let fingerprint = fingerprint(scene);
-    let scene_fields = crate::checkpoint::scene_fields(scene);
+    let (fingerprint, scene_fields) = crate::checkpoint::identity(scene);
     let state_path = checkpoint_path(scene, &opts.out_dir);
     let out_dir = opts.out_dir.clone();
     let pvd_path = pvd_path(scene, &out_dir);

@@ -43,32 +43,27 @@ pub(super) fn conductivity(
     if let Some(eta) = c.eta {
         non_negative(r, "conductivity", "eta", eta)?;
     }
-    let mean = match c.mean.as_deref() {
-        None | Some("harmonic") => Mean::Harmonic,
-        Some("arithmetic") => Mean::Arithmetic,
-        Some(o) => {
+    // barenblatt's K = η T takes the arithmetic mean: the harmonic one vanishes next to T = 0
+    // and freezes a porous-medium front (docs/theory.md §6.6), so asking for it is refused
+    // (it used to be accepted and ignored).
+    let porous = matches!(conductivity, ConductivitySpec::PorousMedium { .. });
+    let mean = match (c.mean.as_deref(), porous) {
+        (Some("arithmetic"), _) | (None, true) => Mean::Arithmetic,
+        (Some("harmonic") | None, false) => Mean::Harmonic,
+        (Some("harmonic"), true) => {
+            return Err(r.err(
+                "conductivity",
+                "mean",
+                "barenblatt's K = η T takes the arithmetic pair mean: the harmonic one vanishes next to T = 0 and would freeze the front (docs/theory.md §6.6)",
+            ))
+        }
+        (Some(o), _) => {
             return Err(r.err(
                 "conductivity",
                 "mean",
                 format!("unknown mean `{o}`; expected harmonic or arithmetic"),
             ))
         }
-    };
-    if matches!(conductivity, ConductivitySpec::PorousMedium { .. })
-        && c.mean.as_deref() == Some("harmonic")
-    {
-        // It was accepted and ignored: K = η T always takes the arithmetic mean.
-        return Err(r.err(
-            "conductivity",
-            "mean",
-            "barenblatt's K = η T takes the arithmetic pair mean: the harmonic one vanishes next to T = 0 and would freeze the front (docs/theory.md §6.6)",
-        ));
-    }
-    let mean = if matches!(conductivity, ConductivitySpec::PorousMedium { .. }) && c.mean.is_none()
-    {
-        Mean::Arithmetic // the harmonic mean freezes a porous-medium front (docs/theory.md §6.6)
-    } else {
-        mean
     };
     let artificial = match c.artificial_conductivity {
         Some(a) => Some(ArtificialConductivity {

@@ -27,6 +27,13 @@ impl ParticleFile {
         let name = path.display().to_string();
         let (mut positions, mut mass, mut temps) = (Vec::new(), Vec::new(), Vec::new());
         let mut columns = None;
+        // The column order, for the header and the messages.
+        let axes = [" y", " y z"][..dim - 1].concat();
+        let expected: Vec<&str> = ["x", "y", "z"][..dim]
+            .iter()
+            .copied()
+            .chain(["m", "T"])
+            .collect();
         let mut lines = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
@@ -37,15 +44,9 @@ impl ParticleFile {
                 .split(|c: char| c == ',' || c.is_whitespace())
                 .filter(|f| !f.is_empty())
                 .collect();
-            let axes = [" y", " y z"][..dim - 1].concat();
             // A first row of names is a header. The columns are read by position, so names
             // in another order (`x y T m` read the masses as T) are refused, not ignored.
             if columns.is_none() && fields[0].parse::<f64>().is_err() {
-                let expected: Vec<&str> = ["x", "y", "z"][..dim]
-                    .iter()
-                    .copied()
-                    .chain(["m", "T"])
-                    .collect();
                 let n = fields.len();
                 let in_order = (n == dim + 1 || n == dim + 2)
                     && fields

@@ -321,17 +321,9 @@ impl Preset {
                 ))
             }
         };
-        if !matches!(self, Preset::RadiationFront) {
-            unused("hot", i.hot.is_some())?;
-            unused("cold", i.cold.is_some())?;
-        }
-        if self != Preset::DustDiffusion {
-            unused("epsilon0", i.epsilon0.is_some())?;
-        }
         match self {
             Preset::RadiationDiffusion if i.form.as_deref() == Some("pulse") => {
                 unused("wave", i.wave.is_some())?;
-                unused("r0", i.r0.is_some())?;
                 Ok(ProblemSpec::RadiationDiffusion(Box::new(
                     ProblemSpec::IsotropicPulse {
                         mean: positive("mean", i.mean.unwrap_or(1.0))?,
@@ -365,14 +357,6 @@ impl Preset {
                 Ok(ProblemSpec::RadiationDiffusion(Box::new(mode)))
             }
             Preset::RadiationFront => {
-                for (key, given) in [
-                    ("mean", i.mean.is_some()),
-                    ("amplitude", i.amplitude.is_some()),
-                    ("wave", i.wave.is_some()),
-                    ("form", i.form.is_some()),
-                ] {
-                    unused(key, given)?;
-                }
                 let hot = positive("hot", i.hot.unwrap_or(1.0))?;
                 let cold = positive("cold", i.cold.unwrap_or(1e-6))?;
                 if cold >= hot {
@@ -390,14 +374,6 @@ impl Preset {
                 })
             }
             Preset::DustDiffusion => {
-                for (key, given) in [
-                    ("mean", i.mean.is_some()),
-                    ("amplitude", i.amplitude.is_some()),
-                    ("a", i.a.is_some()),
-                    ("b", i.b.is_some()),
-                ] {
-                    unused(key, given)?;
-                }
                 let eps0 = i.epsilon0.unwrap_or(0.5);
                 if !(eps0 > 0.0 && eps0 <= 1.0) {
                     return Err(r.err(
@@ -412,8 +388,6 @@ impl Preset {
                 })
             }
             Preset::Sine => {
-                unused("sigma", i.sigma.is_some())?;
-                unused("r0", i.r0.is_some())?;
                 let wave = i.wave.clone().unwrap_or_else(|| vec![1; dim]);
                 if wave.len() != dim || wave.iter().all(|&w| w == 0) {
                     return Err(r.err(
@@ -448,17 +422,7 @@ impl Preset {
                     product,
                 })
             }
-            Preset::Slab => {
-                for (key, given) in [
-                    ("mean", i.mean.is_some()),
-                    ("amplitude", i.amplitude.is_some()),
-                    ("wave", i.wave.is_some()),
-                    ("sigma", i.sigma.is_some()),
-                ] {
-                    unused(key, given)?;
-                }
-                Ok(ProblemSpec::Slab)
-            }
+            Preset::Slab => Ok(ProblemSpec::Slab),
             Preset::GaussianPulse => {
                 if let ConductivitySpec::FieldAligned { kappa_perp, .. } = k {
                     if *kappa_perp != 0.0 {
@@ -486,16 +450,7 @@ impl Preset {
                     sigma: positive("sigma", i.sigma.unwrap_or(0.2))?,
                 })
             }
-            Preset::Ring => {
-                for (key, given) in [
-                    ("mean", i.mean.is_some()),
-                    ("amplitude", i.amplitude.is_some()),
-                    ("sigma", i.sigma.is_some()),
-                ] {
-                    unused(key, given)?;
-                }
-                Ok(ProblemSpec::Ring)
-            }
+            Preset::Ring => Ok(ProblemSpec::Ring),
             Preset::Loops => Ok(ProblemSpec::Loops {
                 r0: positive("r0", i.r0.unwrap_or(0.5))?,
                 sigma: positive("sigma", i.sigma.unwrap_or(0.1))?,
