@@ -16,7 +16,7 @@ use crate::step::timestep::Spectrum;
 use std::path::Path;
 
 const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
-const VERSION: u32 = 4;
+const VERSION: u32 = 5;
 
 /// The state of a run at a snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -45,6 +45,8 @@ pub struct Checkpoint {
     pub field_min: f64,
     /// Field extremes so far.
     pub field_max: f64,
+    /// Field extremes at t = 0.
+    pub initial_range: (f64, f64),
     /// Σ m c_v T at t = 0.
     pub energy_initial: f64,
     /// Σ m c_v |T| at t = 0.
@@ -222,6 +224,8 @@ impl Checkpoint {
             self.dt_max,
             self.field_min,
             self.field_max,
+            self.initial_range.0,
+            self.initial_range.1,
             self.energy_initial,
             self.energy_abs,
             // NaN stands for "none": a ratio |F|/(cE) is never NaN once recorded.
@@ -293,7 +297,7 @@ impl Checkpoint {
             pairs: u()?,
             limited: u()?,
         };
-        let mut f = [0.0; 8];
+        let mut f = [0.0; 10];
         for x in &mut f {
             *x = f64::from_bits(u()?);
         }
@@ -345,9 +349,10 @@ impl Checkpoint {
             dt_max: f[2],
             field_min: f[3],
             field_max: f[4],
-            energy_initial: f[5],
-            energy_abs: f[6],
-            flux_ratio_max: (!f[7].is_nan()).then_some(f[7]),
+            initial_range: (f[5], f[6]),
+            energy_initial: f[7],
+            energy_abs: f[8],
+            flux_ratio_max: (!f[9].is_nan()).then_some(f[9]),
             spectrum,
             first_spectrum,
             field,

@@ -183,6 +183,42 @@ fn a_field_that_overflows_stops_the_run_and_keeps_earlier_snapshots() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A field that grows without overflowing (2FD, Euler at 1.05× the stable step: the top mode
+/// grows 1.1× per step, 202 steps, to about 1e5) is a failed run too: exit 1 after writing
+/// the summary (blown_up true) and every snapshot. The same scene at 0.95× is not flagged:
+/// its range stays inside [0, 2].
+#[test]
+fn a_field_that_blows_up_without_overflowing_fails_the_run() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes");
+    for (name, code_wanted, blown) in [
+        ("sine_2d_euler_dt_1_05", 1, true),
+        ("sine_2d_euler_dt_0_95", 0, false),
+    ] {
+        let dir = temp(&format!("blown_{name}"));
+        let out = dir.join("out");
+        let (code, err) = run_scene(&fixtures.join(format!("{name}.toml")), "--out", &out, &[]);
+        assert_eq!(code, code_wanted, "{name}: {err}");
+        assert_eq!(err.contains("error: the field blew up"), blown, "{err}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(
+            summary["blown_up"],
+            serde_json::Value::Bool(blown),
+            "{name}"
+        );
+        let width = summary["field_max"].as_f64().unwrap() - summary["field_min"].as_f64().unwrap();
+        assert_eq!(width > 20.0, blown, "{name}: range width {width}");
+        let snapshots = std::fs::read_dir(&out)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.path().extension().is_some_and(|x| x == "vtu"))
+            .count();
+        assert_eq!(snapshots as u64, summary["snapshots"].as_u64().unwrap());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
 /// A given dt just below the limit that the given-dt check's 12 Lanczos steps report
 /// (2.3913e-3 for this scene, 1.2% above the 40-step 2.3623e-3) is warned about: the check
 /// may over-estimate the limit by up to 2% (plan::SPECTRUM_CHECK_MARGIN); 0.95 of it is not.

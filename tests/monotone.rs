@@ -340,6 +340,12 @@ fn limited_rate_refuses_what_it_cannot_bound() {
             .unwrap_err()
             .to_string();
         assert!(e.contains("no monotone form"), "{op}: {e}");
+        // Only Brookshaw is told about its own monotone step.
+        assert_eq!(
+            e.contains("brookshaw itself"),
+            op == OperatorName::Brookshaw,
+            "{op}: {e}"
+        );
     }
     for passes in [0, sph_diffusion::operator::MAX_LIMITER_PASSES + 1] {
         let e = limited_rate(OP, CodePath::Fast, &ctx, &t, 1e-3, passes, &mut r)

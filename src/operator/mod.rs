@@ -427,6 +427,19 @@ pub fn has_monotone_form(op: OperatorName) -> bool {
     op == OperatorName::TwoFirstDerivatives
 }
 
+/// Why `op` (one without [`has_monotone_form`]) cannot take `monotone = true`, and what to use.
+pub fn no_monotone_form(op: OperatorName) -> String {
+    // Brookshaw's pair couplings are all diffusive, so it keeps the bounds at a short enough
+    // step without a limiter; Español–Revenga's and the direct operator's have anti-diffusive
+    // couplings at any step.
+    let note = if op == OperatorName::Brookshaw {
+        " (brookshaw itself, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
+    } else {
+        ""
+    };
+    format!("{op} has no monotone form; use two_first_derivatives{note}")
+}
+
 /// du/dt of `t` limited so that a forward-Euler step of `dt` (one explicit stage) keeps every
 /// particle inside the range of its neighbourhood ([`monotone`] has the scheme), in at most
 /// `passes` limiter passes ([`DEFAULT_LIMITER_PASSES`]). Conserves Σ m u like the operator
@@ -468,9 +481,7 @@ pub(crate) fn limiter_checks(
 ) -> Result<()> {
     check(op, ctx)?;
     if !has_monotone_form(op) {
-        return Err(Error::Operator(format!(
-            "{op} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
-        )));
+        return Err(Error::Operator(no_monotone_form(op)));
     }
     if !(1..=monotone::MAX_PASSES).contains(&passes) {
         return Err(Error::Operator(format!(

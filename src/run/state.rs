@@ -5,6 +5,10 @@ use crate::checkpoint::Checkpoint;
 use crate::step::timestep::Spectrum;
 use crate::step::Diffusion;
 
+/// How many times its initial width a field's range must grow to for the run to count as
+/// blown up ([`RunState::blown_up`]).
+pub(super) const BLOWN_UP_WIDTH: f64 = 10.0;
+
 /// The state of a run between steps (the field itself and the rate counters in the system
 /// aside).
 #[derive(Clone, Debug)]
@@ -23,6 +27,8 @@ pub(super) struct RunState {
     pub dt_range: (f64, f64),
     /// Smallest and largest T over every particle and step so far.
     pub field_range: (f64, f64),
+    /// Smallest and largest T at t = 0 (what [`RunState::blown_up`] measures against).
+    pub initial_range: (f64, f64),
     /// Σ m c_v T at t = 0.
     pub energy_initial: f64,
     /// Σ m c_v |T| at t = 0 (the scale of the drift).
@@ -49,6 +55,7 @@ impl RunState {
             next_output,
             dt_range: (f64::INFINITY, 0.0),
             field_range: range,
+            initial_range: range,
             energy_initial: energy.0,
             energy_abs: energy.1,
             spectrum,
@@ -70,6 +77,7 @@ impl RunState {
             next_output: cp.next_output,
             dt_range: (cp.dt_min, cp.dt_max),
             field_range: (cp.field_min, cp.field_max),
+            initial_range: cp.initial_range,
             energy_initial: cp.energy_initial,
             energy_abs: cp.energy_abs,
             spectrum: cp.spectrum,
@@ -99,6 +107,7 @@ impl RunState {
             dt_max: self.dt_range.1,
             field_min: self.field_range.0,
             field_max: self.field_range.1,
+            initial_range: self.initial_range,
             energy_initial: self.energy_initial,
             energy_abs: self.energy_abs,
             flux_ratio_max: sys.flux_ratio_max,
@@ -108,6 +117,19 @@ impl RunState {
             warnings: warnings.to_vec(),
             scene: scene.clone(),
         }
+    }
+
+    /// Whether the field blew up: its range over the run is more than [`BLOWN_UP_WIDTH`]
+    /// times as wide as at t = 0 (or than 1e-12 of its magnitude, for a uniform field). A
+    /// diffusion operator keeps T inside its initial range, and a stable but non-monotone one
+    /// overshoots by a fraction of it (2FD on the ring: 16%), so only a growing mode gets
+    /// there.
+    pub fn blown_up(&self) -> bool {
+        let (lo0, hi0) = self.initial_range;
+        let (lo, hi) = self.field_range;
+        let scale = (hi0 - lo0).max(1e-12 * lo0.abs().max(hi0.abs()));
+        // NaN (a field that overflowed) is caught as non-finite before it is recorded.
+        hi - lo > BLOWN_UP_WIDTH * scale
     }
 
     /// Records a step of `dt` that ended with the reported field in (`lo`, `hi`).

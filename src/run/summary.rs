@@ -154,6 +154,10 @@ pub struct Summary {
     pub snapshots: usize,
     /// Warnings raised.
     pub warnings: Vec<String>,
+    /// The field blew up: its range over the run grew to more than 10× its width at t = 0,
+    /// which only a growing mode does (the warnings say which). `sphdiff run` then exits 1
+    /// after writing everything.
+    pub blown_up: bool,
 }
 
 fn finite(x: f64) -> Option<f64> {
@@ -261,6 +265,7 @@ pub(super) fn summarise(
         peak_memory_bytes: crate::bench::peak_rss(),
         snapshots: state.snapshots,
         warnings: measured.warnings,
+        blown_up: state.blown_up(),
     }
 }
 

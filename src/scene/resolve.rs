@@ -414,9 +414,7 @@ fn monotone(
     if monotone {
         let refuse = |why: String| Err(r.err("operator", "monotone", why));
         if !crate::operator::has_monotone_form(operator) {
-            return refuse(format!(
-                "{operator} has no monotone form; use two_first_derivatives (brookshaw, for isotropic K, is monotone for dt ≤ 1/max|A_aa|, about 0.6–0.7 of its stable step)"
-            ));
+            return refuse(crate::operator::no_monotone_form(operator));
         }
         match stepper {
             Stepper::Explicit(_) => {}

@@ -73,7 +73,7 @@ pub(super) fn run_scene(
         .map_err(|e| format!("case `{}` ({tag}): {e}", case.name))
 }
 
-/// Every number of a summary, by its `summary.json` name.
+/// Every number of a summary (and its flags as 0 or 1), by its `summary.json` name.
 pub(super) fn summary_numbers(
     summary: &crate::run::Summary,
 ) -> Result<BTreeMap<String, f64>, String> {
@@ -82,7 +82,13 @@ pub(super) fn summary_numbers(
         .as_object()
         .map(|obj| {
             obj.iter()
-                .filter_map(|(k, v)| v.as_f64().map(|x| (k.clone(), x)))
+                // A flag (blown_up) is a number a gate can read: 0 or 1.
+                .filter_map(|(k, v)| {
+                    let x = v
+                        .as_f64()
+                        .or_else(|| v.as_bool().map(|b| f64::from(u8::from(b))));
+                    x.map(|x| (k.clone(), x))
+                })
                 .collect()
         })
         .unwrap_or_default())

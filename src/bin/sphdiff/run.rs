@@ -184,6 +184,16 @@ pub(crate) fn run_scene(
                 sph_diffusion::run::pvd_path(&sc, &out_dir).display(),
                 sph_diffusion::run::checkpoint_path(&sc, &out_dir).display()
             );
+            if s.blown_up {
+                // Finite, so the run went to its end, but no diffusion gets there: a CI gate on
+                // the exit status must see it (the outputs show the growth).
+                err!(
+                    "error: the field blew up: its range over the run [{}, {}] is more than 10× as wide as at t = 0 (a growing mode; see the warnings above and in summary.json, whose blown_up is true)",
+                    show(s.field_min),
+                    show(s.field_max)
+                );
+                return ExitCode::from(1);
+            }
             ExitCode::SUCCESS
         }
         Err(sph_diffusion::Error::Scene(e)) => {
