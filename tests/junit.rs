@@ -160,3 +160,57 @@ fn verify_with_no_case_to_run_is_bad_input() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// A run refused as bad input (here a case file that does not parse) writes nothing, so the
+/// report and JUnit file an earlier run left would read as its own, green beside exit 2:
+/// they are removed, and a file that is not the verifier's stays.
+#[test]
+fn bad_input_removes_an_earlier_runs_report_and_junit() {
+    let root = temp_root("stale_report");
+    let cases = root.join("cases");
+    write_case(
+        &cases,
+        "a_good",
+        "metric = \"c_dt\"\nmin = 1.70\nmax = 1.73\nreason = \"linear analysis\"\n",
+    );
+    let (out, junit) = (root.join("out"), root.join("junit.xml"));
+    let verify = || {
+        Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+            .args(["verify", "--cases"])
+            .arg(&cases)
+            .arg("--out")
+            .arg(&out)
+            .arg("--junit")
+            .arg(&junit)
+            .output()
+            .unwrap()
+    };
+    let o = verify();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let earlier = [
+        out.join("report.md"),
+        out.join("results.json"),
+        junit.clone(),
+    ];
+    assert!(earlier.iter().all(|f| f.is_file()));
+    std::fs::write(out.join("notes.md"), "mine").unwrap();
+    std::fs::write(
+        cases.join("b_broken.toml"),
+        "name = \"b_broken\"\nstudy = [",
+    )
+    .unwrap();
+    let o = verify();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    for f in &earlier {
+        assert!(!f.exists(), "{} stayed: {err}", f.display());
+        assert!(err.contains(&format!("removed {}", f.display())), "{err}");
+    }
+    assert!(out.join("notes.md").is_file());
+    let _ = std::fs::remove_dir_all(&root);
+}

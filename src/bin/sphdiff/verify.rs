@@ -12,17 +12,43 @@ pub(crate) fn verify(
     junit: Option<PathBuf>,
 ) -> ExitCode {
     use sph_diffusion::verify;
+    // Only `--full` over every case replaces the committed report in verification/; named
+    // cases (with or without --full) and a plain run write to out/verify, as --help says.
+    let committed = full && names.is_empty();
+    let out_dir = out.unwrap_or_else(|| {
+        if committed {
+            dir.parent().unwrap_or(dir).to_path_buf()
+        } else {
+            PathBuf::from("out/verify")
+        }
+    });
+    // Bad input runs nothing, so an earlier run's report or JUnit file left in place would
+    // read as this run's (a CI reporter would show it green beside exit 2): they go, except
+    // the committed report, which git keeps.
+    let refuse = |why: String| {
+        err!("error: {why}");
+        let mut earlier: Vec<PathBuf> = junit.iter().cloned().collect();
+        if !committed {
+            earlier.extend(["report.md", "results.json"].map(|f| out_dir.join(f)));
+        }
+        for f in earlier.iter().filter(|f| f.is_file()) {
+            match std::fs::remove_file(f) {
+                Ok(()) => err!("removed {}, an earlier run's", f.display()),
+                Err(e) => err!(
+                    "warning: {} is an earlier run's and stays: {e}",
+                    f.display()
+                ),
+            }
+        }
+        ExitCode::from(2)
+    };
     let all = match verify::load_cases(dir) {
         Ok(c) => c,
-        Err(e) => {
-            err!("error: {e}");
-            return ExitCode::from(2);
-        }
+        Err(e) => return refuse(e.to_string()),
     };
     for n in names {
         if !all.iter().any(|c| &c.name == n) {
-            err!("error: no case named `{n}` in {}", dir.display());
-            return ExitCode::from(2);
+            return refuse(format!("no case named `{n}` in {}", dir.display()));
         }
     }
     let selected: Vec<_> = all
@@ -38,15 +64,12 @@ pub(crate) fn verify(
     // A gate that runs nothing passes nothing: an empty or mistyped --cases directory (or a
     // --quick with no quick case) is bad input, not a green run.
     if selected.is_empty() {
-        err!(
-            "error: no {}case to run in {} (cases are .toml files there)",
+        return refuse(format!(
+            "no {}case to run in {} (cases are .toml files there)",
             if quick { "quick " } else { "" },
             dir.display()
-        );
-        return ExitCode::from(2);
+        ));
     }
-    // Only `--full` over every case replaces the committed report in verification/; named
-    // cases (with or without --full) and a plain run write to out/verify, as --help says.
     let mode = if !names.is_empty() {
         "case"
     } else if quick {
@@ -54,7 +77,6 @@ pub(crate) fn verify(
     } else {
         "full"
     };
-    let committed = full && names.is_empty();
     // Scene paths in the cases are relative to the repository: the parent of verification/.
     let root = dir
         .parent()
@@ -99,13 +121,6 @@ pub(crate) fn verify(
         }
         results.push(r);
     }
-    let out_dir = out.unwrap_or_else(|| {
-        if committed {
-            dir.parent().unwrap_or(dir).to_path_buf()
-        } else {
-            PathBuf::from("out/verify")
-        }
-    });
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
         err!("error: cannot create {}: {e}", out_dir.display());
         return ExitCode::from(1);
