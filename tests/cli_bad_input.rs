@@ -197,7 +197,7 @@ fn check_of_a_huge_rkl2_super_step_finishes() {
 /// t = 0 formed w = √(4κ·t·cos²θ) = √(∞·0) = NaN, and its image loop never ended on a NaN.
 /// The exact solution now returns the step at t = 0 before forming w, its image loop is
 /// bounded, and an overflowing rate (κ/h² beyond f64) is refused by `check` with exit 2
-/// instead of a dt of ∞.
+/// instead of a dt of ∞, at its key.
 #[test]
 fn check_of_extreme_slab_conductivity_and_time_finishes() {
     let dir = TempDir::new("slab-extreme");
@@ -219,7 +219,14 @@ fn check_of_extreme_slab_conductivity_and_time_finishes() {
         "kappa_parallel",
         "kappa_parallel = 1e308",
     );
-    assert!(err.contains("not finite"), "{err}");
+    // Refused at the key since the scene checks K/(ρ c_v h²) (it was the spectrum estimate's
+    // "not finite", without a line).
+    assert!(
+        err.contains("huge_k.toml:")
+            && err.contains("conductivity.kappa_parallel")
+            && err.contains("overflow"),
+        "{err}"
+    );
     // 4e299 snapshots do not fit any disk: a clear refusal, its sizes in short figures (it
     // printed a 290-digit one).
     let err = refusal("long.toml", "time", "t_end", "t_end = 1e300");

@@ -3,7 +3,7 @@
 dT/dt = (L T0)/C and the scale (|L| |T0|)/C of that sum, as shortest round-trip floats.
 
 Usage: read_matrix.py DIR
-Checks on the way: L is N x N, C is diagonal and positive, T0 is N x 1, positions N x 3,
+Checks on the way: L is N x N, C is diagonal and positive, T0 is N x 1, positions a dense N x 3 array,
 L's rows sum to zero to round-off (a constant field is steady). Exits 1 with a message on
 a mismatch, and also (with a message) when SciPy is missing or the usage is wrong.
 """
@@ -35,6 +35,8 @@ def main(argv):
         problems.append("a capacity is not positive")
     if X.shape != (n, 3):
         problems.append(f"positions are {X.shape}")
+    if not isinstance(X, np.ndarray):
+        problems.append(f"positions.mtx reads as a {type(X).__name__}, not a dense array")
     row_sum = np.asarray(L @ np.ones(n)).ravel()
     row_abs = np.asarray(abs(L) @ np.ones(n)).ravel()
     worst = (abs(row_sum) / np.maximum(row_abs, 1e-300)).max()

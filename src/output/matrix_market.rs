@@ -1,6 +1,6 @@
 //! Matrix Market files (`.mtx`, NIST's exchange format that SciPy's `mmread`, PETSc, MATLAB
 //! and Julia read): a sparse matrix as `coordinate real general`, a vector as
-//! `array real general` (one column). Indices are 1-based; values are written in Rust's
+//! `array real general` (a vector or the positions: dense). Indices are 1-based; values are written in Rust's
 //! shortest round-trip form, so a reader gets the same f64 bit for bit. Written atomically.
 
 use super::write_atomically;
@@ -30,15 +30,30 @@ pub fn write_sparse(path: &Path, a: &Csc, comment: &[&str]) -> io::Result<()> {
 
 /// Writes `v` to `path` as an n × 1 dense array.
 pub fn write_vector(path: &Path, v: &[f64], comment: &[&str]) -> io::Result<()> {
+    write_dense(path, v.len(), 1, |i, _| v[i], comment)
+}
+
+/// Writes the `rows` × `cols` matrix whose entry (i, j) is `at(i, j)` to `path` as a dense
+/// array (column by column, as the format orders it): a reader gets a dense matrix, zeros
+/// included, where coordinate form would give it a sparse one.
+pub fn write_dense(
+    path: &Path,
+    rows: usize,
+    cols: usize,
+    at: impl Fn(usize, usize) -> f64,
+    comment: &[&str],
+) -> io::Result<()> {
     write_atomically(path, |w| {
         let mut w = io::BufWriter::new(w);
         writeln!(w, "%%MatrixMarket matrix array real general")?;
         for c in comment {
             writeln!(w, "% {c}")?;
         }
-        writeln!(w, "{} 1", v.len())?;
-        for x in v {
-            writeln!(w, "{x:e}")?;
+        writeln!(w, "{rows} {cols}")?;
+        for j in 0..cols {
+            for i in 0..rows {
+                writeln!(w, "{:e}", at(i, j))?;
+            }
         }
         w.flush()
     })
@@ -75,6 +90,20 @@ mod tests {
         assert_eq!(
             text,
             "%%MatrixMarket matrix array real general\n2 1\n1e-1\n-2e0\n"
+        );
+        // Column-major, zeros written: (0, 0) = 1, (1, 0) = 0, (0, 1) = 2, (1, 1) = 3.
+        write_dense(
+            &dir.join("d.mtx"),
+            2,
+            2,
+            |i, j| [[1.0, 2.0], [0.0, 3.0]][i][j],
+            &[],
+        )
+        .unwrap();
+        let text = std::fs::read_to_string(dir.join("d.mtx")).unwrap();
+        assert_eq!(
+            text,
+            "%%MatrixMarket matrix array real general\n2 2\n1e0\n0e0\n2e0\n3e0\n"
         );
     }
 }

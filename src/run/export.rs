@@ -5,7 +5,7 @@ use super::{conductivity, initial_field, particles, setup_error, system};
 use crate::assemble::{capacity, operator_l, Csc};
 use crate::error::{Error, Result};
 use crate::operator::Context;
-use crate::output::matrix_market::{write_sparse, write_vector};
+use crate::output::matrix_market::{write_dense, write_sparse, write_vector};
 use crate::output::write_atomically;
 use crate::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -82,16 +82,7 @@ pub fn export_matrix(scene: &Scene, dir: &Path) -> Result<MatrixExport> {
             "L.mtx" => write_sparse(&path, &l, &comment),
             "capacity.mtx" => write_sparse(&path, &Csc::diagonal_matrix(&c), &comment),
             "T0.mtx" => write_vector(&path, &t0, &comment),
-            _ => {
-                let pos: Vec<(usize, usize, f64)> = (0..p.set.len())
-                    .flat_map(|a| {
-                        let x = p.set.position(a);
-                        (0..3).map(move |d| (a, d, x[d]))
-                    })
-                    .collect();
-                let m = Csc::from_triplets(p.set.len(), 3, &pos).map_err(Error::Assembly)?;
-                write_sparse(&path, &m, &comment)
-            }
+            _ => write_dense(&path, p.set.len(), 3, |a, d| p.set.position(a)[d], &comment),
         }
         .map_err(|e| io(&path, e))?;
         written.push(path);
@@ -149,7 +140,7 @@ fn readme_text(scene: &Scene, what: &str) -> String {
          | `L.mtx` | L, N × N, coordinate real general (not symmetric for the direct operator) |\n\
          | `capacity.mtx` | C, N × N diagonal |\n\
          | `T0.mtx` | the initial field T⁰, N × 1 array |\n\
-         | `positions.mtx` | the particle positions, N × 3 |\n\n\
+         | `positions.mtx` | the particle positions, N × 3 array (x, y, z; unused axes 0) |\n\n\
          Rows and columns are in particle order (the order of the snapshots' `id` array).\n\
          Indices are 1-based (Matrix Market); values are written so that they read back bit\n\
          for bit.{frozen}{model}\n\n\

@@ -460,4 +460,28 @@ pub const BAD_CASES: &[BadCase] = &[
         key: Some("conductivity.mean"),
         says: "takes the arithmetic pair mean",
     },
+    BadCase {
+        what: "a box too small for f64 (the spacing's power d + 2 underflows)",
+        fixture: "sine_2d",
+        edits: &[("particles", "box", "box = [[0.0, 1e-300], [0.0, 1e-300]]")],
+        at: ("particles", "box"),
+        key: Some("particles.box"),
+        says: "rescale the length unit",
+    },
+    BadCase {
+        what: "rho0 = 1e308 (ρ_a ρ_b overflows; it was a spectrum error without a line)",
+        fixture: "sine_2d",
+        edits: &[("physics", "rho0", "rho0 = 1e308")],
+        at: ("physics", "rho0"),
+        key: Some("physics.rho0"),
+        says: "rescale the mass unit",
+    },
+    BadCase {
+        what: "kappa_parallel = 1e200 (rates whose squares overflow)",
+        fixture: "sine_2d",
+        edits: &[("conductivity", "kappa_parallel", "kappa_parallel = 1e200")],
+        at: ("conductivity", "kappa_parallel"),
+        key: Some("conductivity.kappa_parallel"),
+        says: "rescale K, the box or the time unit",
+    },
 ];

@@ -39,6 +39,8 @@ macro_rules! out_raw {
 
 mod bench;
 mod check;
+mod run;
+mod verify;
 
 /// `--max-wall`: seconds, finite and ≥ 0 (0 stops after the first step; NaN used to mean no
 /// limit, and −1 passed for 0).
@@ -58,8 +60,6 @@ fn at_least_one_step(s: &str) -> Result<usize, String> {
         Err(e) => Err(e.to_string()),
     }
 }
-mod run;
-mod verify;
 
 #[derive(Parser)]
 #[command(
@@ -73,7 +73,7 @@ mod verify;
                   Environment: SPHDIFF_SIMD = avx512 | avx2 | portable forces a lower SIMD version of \
                   the fast paths than the CPU's best (the same numbers, bit for bit; for testing and \
                   timing).\n\n\
-                  Exit status: 0 success, 1 the run failed (NaN, solver, I/O), 2 bad input (scene, flags)."
+                  Exit status: 0 success, 1 the run failed (NaN, a field that blew up, solver, I/O), 2 bad input (scene, flags)."
 )]
 struct Cli {
     #[command(subcommand)]
