@@ -372,10 +372,16 @@ fn estimates_are_within_one_and_a_half_of_the_measured_memory_and_output() {
             .arg(dir.join("out"))
             .output()
             .unwrap();
-        common::process::assert_success(name, &o);
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
                 .unwrap();
+        // The fixture above the stable step blows up on purpose: its run writes everything
+        // and exits 1.
+        if summary["blown_up"] == serde_json::Value::Bool(true) {
+            assert_eq!(o.status.code(), Some(1), "{name}");
+        } else {
+            common::process::assert_success(name, &o);
+        }
         let peak = summary["peak_memory_bytes"]
             .as_f64()
             .expect("Linux reports VmHWM");
