@@ -61,3 +61,35 @@ fn every_template_key_is_read_by_the_parser() {
     let flipped = t.replace("compress = false", "compress = true");
     assert_ne!(resolved(&flipped), resolved(&t));
 }
+
+/// The sine template's commented `tensor` example is K for its own dimension: uncommented in
+/// place of κ_∥ (and κ_⊥ and the angle where written), it parses to that tensor (the 1D
+/// template wrote a 2 × 2 example, an error there, and a κ_⊥ that means nothing in 1D).
+#[test]
+fn the_tensor_example_fits_each_dimension() {
+    for dim in 1..=3 {
+        let t = template::template("sine", dim).unwrap();
+        assert_eq!(t.contains("kappa_perp"), dim > 1, "{dim}D:\n{t}");
+        let edited: String = t
+            .lines()
+            .filter(|l| {
+                !["kappa_parallel", "kappa_perp", "angle_deg"]
+                    .iter()
+                    .any(|k| l.starts_with(k))
+            })
+            .map(|l| {
+                l.strip_prefix("# tensor")
+                    .map_or(l.to_string(), |rest| format!("tensor{rest}"))
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert_ne!(edited, t);
+        let s =
+            scene::parse("scene.toml", &edited).unwrap_or_else(|e| panic!("{dim}D: {e}\n{edited}"));
+        assert!(
+            matches!(s.conductivity, scene::ConductivitySpec::Tensor(_)),
+            "{dim}D: {:?}",
+            s.conductivity
+        );
+    }
+}

@@ -160,21 +160,21 @@ fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
             kappa_perp,
             angle_deg,
         } => {
-            let _ = writeln!(
-                w,
-                "kappa_parallel = {kappa_parallel:?}\nkappa_perp = {kappa_perp:?}"
-            );
+            // In 1D there is one direction: no κ_⊥, no angle, and K is a 1 × 1 tensor.
+            let _ = writeln!(w, "kappa_parallel = {kappa_parallel:?}");
             if sc.dim > 1 {
                 let _ = writeln!(
                     w,
-                    "angle_deg = {angle_deg:?}               # field direction in the x–y plane"
+                    "kappa_perp = {kappa_perp:?}\nangle_deg = {angle_deg:?}               # field direction in the x–y plane"
                 );
             }
             if p == Preset::Sine {
-                let _ = writeln!(
-                    w,
-                    "# tensor = [[1.0, 0.2], [0.2, 0.5]]   # a general constant K instead"
-                );
+                let example = match sc.dim {
+                    1 => "[[1.0]]",
+                    2 => "[[1.0, 0.2], [0.2, 0.5]]",
+                    _ => "[[1.0, 0.2, 0.0], [0.2, 0.5, 0.0], [0.0, 0.0, 0.8]]",
+                };
+                let _ = writeln!(w, "# tensor = {example}   # a general constant K instead");
             }
         }
         ConductivitySpec::Azimuthal {

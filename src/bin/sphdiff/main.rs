@@ -218,7 +218,8 @@ enum Command {
     /// Print a commented scene for a preset: sine, slab, gaussian_pulse, ring, loops, barenblatt,
     /// custom, radiation_diffusion, radiation_front, dust_diffusion.
     New {
-        /// The preset.
+        /// The preset: sine, slab, gaussian_pulse, ring, loops, barenblatt, custom,
+        /// radiation_diffusion, radiation_front or dust_diffusion.
         problem: String,
         /// Dimension (default: 2).
         #[arg(long, default_value_t = 2)]
