@@ -304,6 +304,20 @@ fn poorly_resolved_fields_and_many_steps_are_warned_about() {
             true,
         ),
         (
+            "a loop past the box face (r0 + 4σ = 1.4 > 1)",
+            "loops",
+            &[("initial", "r0", "1.0")],
+            "reaches past the nearest box face",
+            false,
+        ),
+        (
+            "a Barenblatt front past the box face by t_end",
+            "barenblatt_2d",
+            &[("time", "t_end", "1.0")],
+            "time.t_end: the front",
+            false,
+        ),
+        (
             "4e6 steps",
             "sine_2d",
             &[("time", "t_end", "1000.0"), ("output", "every", "250.0")],

@@ -12,6 +12,7 @@
 //! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
 
 mod cache;
+mod fit;
 mod implicit;
 mod matrix;
 mod step;
@@ -479,6 +480,7 @@ pub fn admit(
         }
         _ => {}
     }
+    warnings.extend(fit::fit_warning(scene));
     if let Some((free, measured)) = disk_available(out_dir) {
         let free = free + earlier_outputs(scene, out_dir);
         // Where nothing is free the file system is full or read-only (/proc, a read-only

@@ -25,7 +25,7 @@ use file::SceneFile;
 pub use locate::line_of;
 pub(crate) use locate::Reporter;
 pub use particle_file::ParticleFile;
-pub use problem_spec::{direction, ProblemSpec};
+pub use problem_spec::{direction, dust_barenblatt, ProblemSpec};
 use std::fmt;
 
 /// A scene error: one message with the place it comes from.
