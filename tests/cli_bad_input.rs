@@ -162,6 +162,35 @@ fn error_line_survives_a_comment_after_the_section_header() {
     assert!(err.starts_with(&want), "expected `{want}…`, got `{err}`");
 }
 
+/// A scene or particle file that is not UTF-8 (Latin-1 "café" in a comment) names the line
+/// and byte of the first invalid sequence; it was `(file): cannot read: stream did not
+/// contain valid UTF-8`, without a line.
+#[test]
+fn a_file_that_is_not_utf8_names_its_line() {
+    let dir = TempDir::new("not-utf8");
+    let mut bytes = fixture_text("sine_1d").into_bytes();
+    let line = bytes.iter().filter(|&&b| b == b'\n').count() + 1;
+    bytes.extend_from_slice(b"# caf\xe9\n");
+    let scene = dir.join("latin1.toml");
+    fs::write(&scene, &bytes).unwrap();
+    let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+    let err = assert_bad_input("a Latin-1 comment", &o);
+    let want = format!(
+        "error: {}:{line}: (file): is not UTF-8 text: byte 6 ",
+        utf8(&scene)
+    );
+    assert!(err.starts_with(&want), "expected `{want}…`, got `{err}`");
+    // The same in a custom scene's particle file, on its second line.
+    fs::write(dir.join("p.txt"), b"0.5 0.5 1 1\n0.25 0.5 1 \xff\n").unwrap();
+    let custom = dir.write(
+        "custom.toml",
+        "name = \"c\"\ndim = 2\nproblem = \"custom\"\n[particles]\nfile = \"p.txt\"\nbox = [[0.0, 1.0], [0.0, 1.0]]\n[initial]\nexpression = \"1\"\n[time]\nt_end = 0.01\n",
+    );
+    let o = sphdiff(dir.path(), &["check", utf8(&custom)]);
+    let err = assert_bad_input("a particle file with a 0xff byte", &o);
+    assert!(err.contains("p.txt:2: is not UTF-8 text: byte 12"), "{err}");
+}
+
 #[test]
 fn tensor_errors_name_the_key_once() {
     let dir = TempDir::new("tensor-once");

@@ -269,11 +269,32 @@ pub fn parse(file: &str, source: &str) -> Result<Scene, SceneError> {
 /// Reads and validates a scene file.
 pub fn load(path: &std::path::Path) -> Result<Scene, SceneError> {
     let file = path.display().to_string();
-    let source = std::fs::read_to_string(path).map_err(|e| SceneError {
+    let bytes = std::fs::read(path).map_err(|e| SceneError {
         file: file.clone(),
         line: None,
         key: "(file)".into(),
         message: format!("cannot read: {e}"),
     })?;
+    let source = String::from_utf8(bytes).map_err(|e| {
+        let (line, column) = utf8_place(e.as_bytes(), e.utf8_error().valid_up_to());
+        SceneError {
+            file: file.clone(),
+            line: Some(line),
+            key: "(file)".into(),
+            message: format!("is not UTF-8 text: byte {column} of this line is not valid UTF-8 (save the scene as UTF-8)"),
+        }
+    })?;
     parse(&file, &source)
+}
+
+/// The 1-based line and byte-in-line of byte `at` of `bytes`: where the first invalid UTF-8
+/// sequence of a scene starts, for its error.
+pub(crate) fn utf8_place(bytes: &[u8], at: usize) -> (usize, usize) {
+    let before = &bytes[..at];
+    let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+    let start = before
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |i| i + 1);
+    (line, at - start + 1)
 }

@@ -22,8 +22,15 @@ impl ParticleFile {
         dim: usize,
         domain: &[[f64; 2]],
     ) -> Result<ParticleFile, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let bytes =
+            std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let (line, column) = super::utf8_place(e.as_bytes(), e.utf8_error().valid_up_to());
+            format!(
+                "{}:{line}: is not UTF-8 text: byte {column} of this line is not valid UTF-8",
+                path.display()
+            )
+        })?;
         let name = path.display().to_string();
         let (mut positions, mut mass, mut temps) = (Vec::new(), Vec::new(), Vec::new());
         let mut columns = None;
