@@ -191,6 +191,32 @@ fn a_file_that_is_not_utf8_names_its_line() {
     assert!(err.contains("p.txt:2: is not UTF-8 text: byte 12"), "{err}");
 }
 
+/// A scene opened through a symbolic link reads a relative particle file from the link's
+/// directory; where the file is missing there but sits beside the link's target, the error
+/// says so (it said only "cannot read"). A plain missing file gets no such note.
+#[test]
+fn a_symlinked_scene_says_where_its_particle_file_is() {
+    let dir = TempDir::new("symlinked");
+    let target = fixture("custom_file");
+    let link = dir.join("cf.toml");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let o = sphdiff(dir.path(), &["check", utf8(&link)]);
+    let err = assert_bad_input("a symlinked custom scene", &o);
+    assert!(
+        err.contains("particles.file")
+            && err.contains("is a symbolic link to")
+            && err.contains("read from the link's directory"),
+        "{err}"
+    );
+    let copy = dir.write("copy.toml", &fixture_text("custom_file"));
+    let o = sphdiff(dir.path(), &["check", utf8(&copy)]);
+    let err = assert_bad_input("a copied custom scene", &o);
+    assert!(
+        err.contains("cannot read") && !err.contains("symbolic link"),
+        "{err}"
+    );
+}
+
 #[test]
 fn tensor_errors_name_the_key_once() {
     let dir = TempDir::new("tensor-once");

@@ -314,6 +314,24 @@ fn in_range(
     Ok(())
 }
 
+/// Where a scene read through a symbolic link names a particle file that is missing beside
+/// the link but present beside the link's target, the note that says so: relative paths are
+/// read from the directory the scene was opened in, as a compiler reads its includes.
+fn beside_link_target(scene: &std::path::Path, tried: &std::path::Path, name: &str) -> String {
+    let Ok(target) = std::fs::canonicalize(scene) else {
+        return String::new();
+    };
+    let is_link = std::fs::symlink_metadata(scene).is_ok_and(|m| m.file_type().is_symlink());
+    let there = target.parent().map(|d| d.join(name));
+    match there {
+        Some(p) if is_link && !tried.exists() && p.exists() => format!(
+            " (the scene is a symbolic link to {}, beside which {name} exists: a relative particles.file is read from the link's directory; give its path from there or an absolute one)",
+            target.display()
+        ),
+        _ => String::new(),
+    }
+}
+
 /// `[kernel]` and `[operator]`'s name and path.
 fn kernel_and_operator(
     raw: &SceneFile,
@@ -364,13 +382,16 @@ fn initial(
                     "a particle file needs the box it lives in",
                 ));
             }
-            let base = std::path::Path::new(r.file)
-                .parent()
-                .unwrap_or(std::path::Path::new("."));
-            Some(
-                ParticleFile::read(&base.join(f), dim, domain)
-                    .map_err(|m| r.err("particles", "file", m))?,
-            )
+            let scene = std::path::Path::new(r.file);
+            let base = scene.parent().unwrap_or(std::path::Path::new("."));
+            let path = base.join(f);
+            Some(ParticleFile::read(&path, dim, domain).map_err(|m| {
+                r.err(
+                    "particles",
+                    "file",
+                    format!("{m}{}", beside_link_target(scene, &path, f)),
+                )
+            })?)
         }
     };
     if let ProblemSpec::Custom { initial, .. } = &problem {
