@@ -13,6 +13,7 @@ pub mod particle_file;
 pub mod presets;
 pub mod problem_spec;
 mod resolve;
+mod scales;
 pub mod template;
 
 use crate::conductivity::{Mean, Sym3};
