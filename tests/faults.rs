@@ -219,6 +219,31 @@ fn a_field_that_blows_up_without_overflowing_fails_the_run() {
     }
 }
 
+/// An implicit run of a uniform field (and one of amplitude 1e-12) drifts by its solves'
+/// errors, 5e-11 over 200 steps at dt = 100 here (8e-9 on a square lattice): neither blown
+/// up nor a growing mode. The floors were 1e-12 of the field, so both runs exited 1 with
+/// "two_first_derivatives is not stable here".
+#[test]
+fn an_implicit_run_of_a_uniform_field_is_not_blown_up() {
+    for (jitter, amplitude) in [("0.2", "0.0"), ("0.0", "0.0"), ("0.2", "1e-12")] {
+        let dir = temp(&format!("implicit_uniform_{jitter}_{amplitude}"));
+        let body = format!(
+            "name = \"im\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 64\njitter = {jitter}\n\
+             [initial]\namplitude = {amplitude}\n[time]\nstepper = \"implicit\"\ndt = 100\n\
+             t_end = 20000\n[output]\nevery = 20000\n"
+        );
+        let out = dir.join("out");
+        let (code, err) = run_scene(&scene(&dir, &body), "--out", &out, &[]);
+        assert_eq!(code, 0, "jitter {jitter}, amplitude {amplitude}: {err}");
+        assert!(!err.contains("warning"), "{err}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["blown_up"], serde_json::Value::Bool(false));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
 /// A given dt just below the limit that the given-dt check's 12 Lanczos steps report
 /// (2.3913e-3 for this scene, 1.2% above the 40-step 2.3623e-3) is warned about: the check
 /// may over-estimate the limit by up to 2% (plan::SPECTRUM_CHECK_MARGIN); 0.95 of it is not.

@@ -172,7 +172,11 @@ pub fn run_with_field(
     let set = &p.set;
     let n = set.len();
     let mut t = t0;
-    let noise = variance_noise_floor(set, &t);
+    let noise = variance_noise_floor(
+        set,
+        &t,
+        matches!(scene.stepper, crate::scene::Stepper::Implicit { .. }),
+    );
     let mut sys = system(scene, &p, source);
     if admission.cache.on {
         sys.enable_cache(&t)?;
@@ -425,12 +429,16 @@ fn outside_bounds((min, max): (f64, f64), (lo, hi): (f64, f64)) -> bool {
 
 /// The variance below which its growth is not reported: 1e-16 of the initial field's (its
 /// fluctuations down by 1e8, where an implicit solve's tolerance or the steps' round-off set
-/// what is left) plus (1e-12)² Σ m T₀² for a field that starts uniform. A mode that really
-/// grows passes it and is reported; a decayed field's round-off wobble (Brookshaw's sine at
-/// 1e-15 of its start read as "not stable here") is not.
-fn variance_noise_floor(set: &crate::particles::ParticleSet, t0: &[f64]) -> f64 {
+/// what is left) plus (εT)² Σ m T₀² for a field that starts uniform, with ε = 1e-12 for the
+/// explicit steppers (round-off) and 1e-7 for the implicit one, whose solves leave errors
+/// of their tolerance times the system's condition number (a uniform field drifted by 8e-9
+/// over 200 steps at 100× the explicit limit). A mode that really grows passes it and is
+/// reported; a decayed field's round-off wobble (Brookshaw's sine at 1e-15 of its start read
+/// as "not stable here") is not.
+fn variance_noise_floor(set: &crate::particles::ParticleSet, t0: &[f64], implicit: bool) -> f64 {
     let square: f64 = set.mass.iter().zip(t0).map(|(m, x)| m * x * x).sum();
-    1e-16 * variance(set, t0) + 1e-24 * square
+    let relative: f64 = if implicit { 1e-7 } else { 1e-12 };
+    1e-16 * variance(set, t0) + relative * relative * square
 }
 
 /// Σ m (T − T̄)² with T̄ the mass-weighted mean.

@@ -120,14 +120,16 @@ impl RunState {
     }
 
     /// Whether the field blew up: its range over the run is more than [`BLOWN_UP_WIDTH`]
-    /// times as wide as at t = 0 (or than 1e-12 of its magnitude, for a uniform field). A
+    /// times as wide as at t = 0, or than 1e-6 of its magnitude for a field that starts
+    /// (nearly) uniform: an implicit solve's errors (its tolerance times the condition number)
+    /// moved a uniform field by 8e-9 over 200 steps at 100× the explicit limit. A
     /// diffusion operator keeps T inside its initial range, and a stable but non-monotone one
     /// overshoots by a fraction of it (2FD on the ring: 16%), so only a growing mode gets
     /// there.
     pub fn blown_up(&self) -> bool {
         let (lo0, hi0) = self.initial_range;
         let (lo, hi) = self.field_range;
-        let scale = (hi0 - lo0).max(1e-12 * lo0.abs().max(hi0.abs()));
+        let scale = (hi0 - lo0).max(1e-6 * lo0.abs().max(hi0.abs()));
         // NaN (a field that overflowed) is caught as non-finite before it is recorded.
         hi - lo > BLOWN_UP_WIDTH * scale
     }
