@@ -63,15 +63,10 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
             (k, Mean::Arithmetic, None)
         }
     };
-    super::scales::in_range(
-        r,
-        rho0,
-        c_v,
-        &lattice,
-        dim,
-        &conductivity,
-        raw.conductivity.given_key(),
-    )?;
+    // A model's coefficient scales its own variable (ξ = E/ρ, ε), not c_v T: its K is not
+    // judged against ρ c_v Δx².
+    let heat = model == crate::physics::Model::Heat;
+    super::scales::in_range(r, rho0, c_v, &lattice, dim, heat.then_some(&conductivity))?;
     let isotropic = super::conductivity_section::is_isotropic(&conductivity, dim);
     if operator == OperatorName::Brookshaw && !isotropic {
         return Err(r.err(

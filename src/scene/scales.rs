@@ -15,8 +15,7 @@ pub(super) fn in_range(
     c_v: f64,
     lattice: &LatticeSpec,
     dim: usize,
-    conductivity: &ConductivitySpec,
-    conductivity_key: Option<&str>,
+    conductivity: Option<&ConductivitySpec>,
 ) -> Result<()> {
     let normal = |x: f64| x.is_normal() && (1.0 / x).is_normal();
     if !normal(rho0 * rho0) {
@@ -35,11 +34,15 @@ pub(super) fn in_range(
             format!("gives a spacing of {dx:e} (the first axis over n = {}), whose power {} (the pair terms divide by it) f64 cannot hold: rescale the length unit", lattice.n, dim + 2),
         ));
     }
-    let largest = match conductivity {
-        ConductivitySpec::Isotropic(k) => Some(*k),
-        ConductivitySpec::Tensor(t) => {
-            Some(t.components().iter().fold(0.0_f64, |m, x| m.max(x.abs())))
-        }
+    let Some(conductivity) = conductivity else {
+        return Ok(());
+    };
+    let (k, k_key) = match conductivity {
+        ConductivitySpec::Isotropic(k) => (*k, "k"),
+        ConductivitySpec::Tensor(t) => (
+            t.components().iter().fold(0.0_f64, |m, x| m.max(x.abs())),
+            "tensor",
+        ),
         ConductivitySpec::FieldAligned {
             kappa_parallel,
             kappa_perp,
@@ -48,20 +51,40 @@ pub(super) fn in_range(
         | ConductivitySpec::Azimuthal {
             kappa_parallel,
             kappa_perp,
-        } => Some(kappa_parallel.max(*kappa_perp)),
-        _ => None,
+        } if kappa_perp > kappa_parallel => (*kappa_perp, "kappa_perp"),
+        ConductivitySpec::FieldAligned { kappa_parallel, .. }
+        | ConductivitySpec::Azimuthal { kappa_parallel, .. } => (*kappa_parallel, "kappa_parallel"),
+        // K(T) and K(x) are checked where they are evaluated.
+        _ => return Ok(()),
     };
     // The spectrum estimate squares rates (its Lanczos norms), and the kernel's constants and
-    // the neighbour sums add up to 1e8 to the scale K/(ρ c_v h²): past 1e146 it overflows.
-    if let (Some(k), Some(key)) = (largest, conductivity_key) {
-        let rate = k / (rho0 * c_v * dx * dx);
-        if !(rate * 1e8).powi(2).is_finite() {
-            return Err(r.err(
-                "conductivity",
-                key,
-                format!("K = {k:e} over ρ c_v h² ({:e}) gives rates whose squares overflow f64 (K/(ρ c_v h²) = {rate:e}; keep it below about 1e140, the stable step being its inverse); rescale K, the box or the time unit", rho0 * c_v * dx * dx),
-            ));
-        }
+    // the neighbour sums add up to 1e8 to the scale K/(ρ c_v Δx²): past 1e146 it overflows.
+    let scale = rho0 * c_v * dx * dx;
+    let rate = k / scale;
+    if (rate * 1e8).powi(2).is_finite() {
+        return Ok(());
     }
-    Ok(())
+    // Blame the line of a key the file gives: K's own, else the density, c_v or box that
+    // made the scale (a preset's default K is not in the file).
+    let given = |section: &str, key: &str| super::line_of(r.source, section, key).is_some();
+    let (section, key) = [
+        ("conductivity", k_key),
+        ("physics", "rho0"),
+        ("physics", "c_v"),
+        ("particles", "box"),
+        ("particles", "n"),
+    ]
+    .into_iter()
+    .find(|(s, k)| given(s, k))
+    .unwrap_or(("conductivity", k_key));
+    let default = if given("conductivity", k_key) {
+        ""
+    } else {
+        ", the preset's default"
+    };
+    Err(r.err(
+        section,
+        key,
+        format!("K/(ρ c_v Δx²) = {rate:e} (conductivity.{k_key} = {k:e}{default}, over ρ c_v Δx² = {scale:e} with the spacing Δx = {dx:e}) gives rates whose squares overflow f64: keep it below about 1e146 (the stable step is about its inverse); rescale K, the box or the time unit"),
+    ))
 }

@@ -484,4 +484,25 @@ pub const BAD_CASES: &[BadCase] = &[
         key: Some("conductivity.kappa_parallel"),
         says: "rescale K, the box or the time unit",
     },
+    BadCase {
+        what: "kappa_perp = 1e150 beside kappa_parallel = 1 (the larger one is named)",
+        fixture: "sine_2d",
+        edits: &[("conductivity", "kappa_perp", "kappa_perp = 1e150")],
+        at: ("conductivity", "kappa_perp"),
+        key: Some("conductivity.kappa_perp"),
+        says: "whose squares overflow f64",
+    },
+    BadCase {
+        what: "the preset's K over rho0 = 1e-149 (the line given is rho0's)",
+        fixture: "sine_2d",
+        edits: &[
+            WITHOUT_KAPPA[0],
+            WITHOUT_KAPPA[1],
+            WITHOUT_KAPPA[2],
+            ("physics", "rho0", "rho0 = 1e-149"),
+        ],
+        at: ("physics", "rho0"),
+        key: Some("physics.rho0"),
+        says: "the preset's default",
+    },
 ];
