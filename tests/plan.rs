@@ -311,6 +311,13 @@ fn poorly_resolved_fields_and_many_steps_are_warned_about() {
             false,
         ),
         (
+            "a loop about the origin in a box with the origin at its corner",
+            "loops",
+            &[("particles", "box", "[[0.0, 2.0], [0.0, 2.0]]")],
+            "centred on or outside the box's faces",
+            false,
+        ),
+        (
             "a Barenblatt front past the box face by t_end",
             "barenblatt_2d",
             &[("time", "t_end", "1.0")],

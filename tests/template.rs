@@ -93,3 +93,29 @@ fn the_tensor_example_fits_each_dimension() {
         );
     }
 }
+
+/// The same for the custom template's `tensor_expression` example (it was 2 × 2 in every
+/// dimension).
+#[test]
+fn the_tensor_expression_example_fits_each_dimension() {
+    for dim in 1..=3 {
+        let t = template::template("custom", dim).unwrap();
+        let edited: String = t
+            .lines()
+            .filter(|l| !l.starts_with("k = "))
+            .map(|l| {
+                l.strip_prefix("# tensor_expression")
+                    .map_or(l.to_string(), |rest| format!("tensor_expression{rest}"))
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        assert_ne!(edited, t);
+        let s =
+            scene::parse("scene.toml", &edited).unwrap_or_else(|e| panic!("{dim}D: {e}\n{edited}"));
+        assert!(
+            matches!(s.conductivity, scene::ConductivitySpec::TensorExpression(_)),
+            "{dim}D: {:?}",
+            s.conductivity
+        );
+    }
+}

@@ -71,6 +71,13 @@ pub(super) fn fit_warning(scene: &Scene) -> Option<String> {
         }
         _ => return None,
     };
+    // The loops and the Barenblatt solution are centred on the origin, which a box such as
+    // [0, 2]² or [10, 12]² puts on a face or outside (a quarter loop, or a field of zeros).
+    if room <= 0.0 {
+        return Some(format!(
+            "particles.box: {what} is centred on or outside the box's faces, so the field is cut there and meets its periodic images; centre the box on the origin"
+        ));
+    }
     (reach > room).then(|| {
         format!(
             "{key}: {what} reaches past the nearest box face ({room:.4e} from its centre): the box is periodic, so it meets its images there, where the free-space exact solution no longer holds; {cure}"

@@ -70,7 +70,9 @@ pub fn step_warnings(scene: &Scene, dt: f64) -> Vec<String> {
     let mut w = Vec::new();
     let steps = (scene.t_end / dt).ceil();
     let snapshots = (scene.t_end / scene.every).ceil();
-    if snapshots > steps {
+    // An unbounded step (nothing diffuses: K = 0 everywhere) is one step per snapshot by
+    // design, not a cut.
+    if snapshots > steps && dt.is_finite() {
         w.push(format!(
             "output.every = {:e} is shorter than the step {dt:.4e}: every step is cut to land on a snapshot, so the run takes {snapshots:.0} steps instead of {steps:.0}",
             scene.every

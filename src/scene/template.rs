@@ -193,11 +193,17 @@ fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
             );
         }
         ConductivitySpec::Isotropic(k) => {
+            // The example tensor has the scene's dimension, so uncommenting it works.
+            let example = match sc.dim {
+                1 => "[[\"1\"]]",
+                2 => "[[\"1\", \"0\"], [\"0\", \"0.1\"]]",
+                _ => "[[\"1\", \"0\", \"0\"], [\"0\", \"0.1\", \"0\"], [\"0\", \"0\", \"0.1\"]]",
+            };
             let _ = writeln!(
                 w,
                 "k = {k:?}                       # or one of:\n\
                  # k_expression = \"1 + 0.5 * sin(2 * pi * x)\"        # isotropic k(x, y, z, r)\n\
-                 # tensor_expression = [[\"1\", \"0\"], [\"0\", \"0.1\"]]  # K(x, y, z, r), symmetric PSD everywhere"
+                 # tensor_expression = {example}  # K(x, y, z, r), symmetric PSD everywhere"
             );
         }
         // No preset defaults to these; they come from keys a minimal file does not have.
