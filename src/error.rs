@@ -117,7 +117,7 @@ pub enum Error {
     },
     /// A run stopped by `--max-steps` or `--max-wall` before its end time: an error, so the
     /// run is not mistaken for a complete one.
-    #[error("stopped after {limit} at t = {time:e} of {t_end}")]
+    #[error("stopped after {limit} at t = {time:e} of {t_end:e}")]
     Stopped {
         /// The limit that stopped it, as the flag reads (`--max-steps 10`).
         limit: String,

@@ -103,7 +103,7 @@ const REFUSED: &[Refusal] = &[
         fixture: "sine_1d",
         edits: &[("particles", "n", "100000000")],
         key: "particles.n",
-        figures: &["1.0000e8 particles", "GB of memory"],
+        figures: &["100000000 particles", "GB of memory"],
     },
     Refusal {
         what: "1D n = the largest integer",
@@ -117,14 +117,14 @@ const REFUSED: &[Refusal] = &[
         fixture: "sine_2d",
         edits: &[("output", "every", "1e-9")],
         key: "output.every",
-        figures: &["1.0000e7 snapshots", "free under"],
+        figures: &["10000001 snapshots", "free under"],
     },
     Refusal {
         what: "t_end = 1e5 with every = 0.0025 (4e7 snapshots)",
         fixture: "sine_2d",
         edits: &[("time", "t_end", "1e5")],
         key: "output.every",
-        figures: &["4.0000e7 snapshots", "t_end = 1e5"],
+        figures: &["40000001 snapshots", "t_end = 1e5"],
     },
     Refusal {
         what: "hfact = 100 (support wider than the box)",

@@ -47,7 +47,8 @@ pub fn admit_matrix(
             section,
             key,
             format!(
-                "{n:.4e} particles need about {} of memory to assemble L, but {} are available ({source}); use fewer particles",
+                "{} particles need about {} of memory to assemble L, but {} are available ({source}); use fewer particles",
+                super::count(n),
                 bytes(need),
                 bytes(limit)
             ),
@@ -65,8 +66,10 @@ pub fn admit_matrix(
                 section,
                 key,
                 format!(
-                    "the Matrix Market files of {n:.4e} particles take up to {} ({entries:.4e} entries of L), which do not fit the {} free under {} (measured at {}); use fewer particles",
+                    "the Matrix Market files of {} particles take up to {} ({} entries of L), which do not fit the {} free under {} (measured at {}); use fewer particles",
+                    super::count(n),
                     bytes(text),
+                    super::count(entries.round()),
                     bytes(free),
                     out_dir.display(),
                     measured.display()

@@ -218,6 +218,27 @@ pub fn estimate(scene: &Scene) -> Estimate {
     }
 }
 
+/// A count (particles, snapshots, entries) as a short text: a whole number below 1e9 as
+/// digits (576, 20001), anything else in e-notation (2.5600e2 particles read as a
+/// measurement, not a count).
+pub fn count(x: f64) -> String {
+    if x.is_finite() && x.fract() == 0.0 && x.abs() < 1e9 {
+        format!("{}", x as i64)
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+/// A scene's number (a time, an interval) as a short text: as written between 1e-4 and 1e7,
+/// in e-notation outside (t_end = 1e308 printed 309 digits).
+pub fn number(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e7).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// Bytes as a short text (B, kB, MB, GB, TB, PB; powers of 1000).
 pub fn bytes(b: f64) -> String {
     let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
@@ -437,7 +458,8 @@ pub fn admit(
                 section,
                 key,
                 format!(
-                    "{n:.4e} particles need about {} of memory ({}), but {} are available ({source}); use fewer particles{}",
+                    "{} particles need about {} of memory ({}), but {} are available ({source}); use fewer particles{}",
+                    count(n),
                     bytes(need),
                     parts.join(", "),
                     bytes(limit),
@@ -509,10 +531,10 @@ pub fn admit(
                 s,
                 k,
                 format!(
-                    "t_end = {:e} with every = {:e} gives {:.4e} snapshots of {} each ({} with the checkpoint), which do not fit the {} free under {}; write fewer snapshots (output.every, time.t_end) or fewer particles",
+                    "t_end = {:e} with every = {:e} gives {} snapshots of {} each ({} with the checkpoint), which do not fit the {} free under {}; write fewer snapshots (output.every, time.t_end) or fewer particles",
                     scene.t_end,
                     scene.every,
-                    est.snapshots,
+                    count(est.snapshots),
                     bytes(est.snapshot_bytes),
                     bytes(est.output_bytes),
                     bytes(free),
@@ -523,9 +545,9 @@ pub fn admit(
     }
     if est.snapshots > MANY_SNAPSHOTS {
         warnings.push(format!(
-            "output.every = {:e} gives {:.4e} snapshots (more than {MANY_SNAPSHOTS:e}), {} in all",
+            "output.every = {:e} gives {} snapshots (more than {MANY_SNAPSHOTS:e}), {} in all",
             scene.every,
-            est.snapshots,
+            count(est.snapshots),
             bytes(est.output_bytes)
         ));
     }
@@ -558,5 +580,19 @@ mod tests {
         assert_eq!(bytes(1.5e9), "1.500 GB");
         assert_eq!(bytes(2.4e16), "24.000 PB");
         assert_eq!(bytes(1.48e305), "1.480e287 EB");
+    }
+
+    /// Counts print as digits (576 particles, not 5.7600e2), scene numbers as written unless
+    /// huge or tiny (t_end = 1e308 printed 309 digits).
+    #[test]
+    fn counts_and_numbers_print_short() {
+        assert_eq!(count(576.0), "576");
+        assert_eq!(count(20001.0), "20001");
+        assert_eq!(count(2.7e10), "2.7000e10");
+        assert_eq!(count(2.5), "2.5000e0");
+        assert_eq!(number(0.0025), "0.0025");
+        assert_eq!(number(2.5e307), "2.5e307");
+        assert_eq!(number(1e-9), "1e-9");
+        assert_eq!(number(0.0), "0");
     }
 }

@@ -14,10 +14,11 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let start = Instant::now();
     // From counts alone, before any particle exists.
     let est = sph_diffusion::plan::estimate(&sc);
+    use sph_diffusion::plan::{count, number};
     let b = sph_diffusion::plan::bytes;
     out!(
-        "estimate     {:.4e} particles, {:.1} neighbours each expected; memory ≈ {} ({:.0} bytes per particle: {}); output ≈ {} ({:.4e} snapshots of {})",
-        est.particles,
+        "estimate     {} particles, {:.1} neighbours each expected; memory ≈ {} ({:.0} bytes per particle: {}); output ≈ {} ({} snapshots of {})",
+        count(est.particles),
         est.neighbours,
         b(est.memory_bytes()),
         est.bytes_per_particle(),
@@ -27,7 +28,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             .collect::<Vec<_>>()
             .join(", "),
         b(est.output_bytes),
-        est.snapshots,
+        count(est.snapshots),
         b(est.snapshot_bytes)
     );
     let out_dir = PathBuf::from(&sc.output_dir);
@@ -219,10 +220,10 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 _ => String::new(),
             };
             out!(
-                "stepper      {} to t = {}: about {steps}, {:.4e} snapshots{integrator}",
+                "stepper      {} to t = {}: about {steps}, {} snapshots{integrator}",
                 sc.stepper.as_str(),
-                sc.t_end,
-                est.snapshots
+                number(sc.t_end),
+                count(est.snapshots)
             );
             if let scene::Stepper::Implicit { solver, .. } = sc.stepper {
                 let chosen = solver.unwrap_or_else(|| {
@@ -271,7 +272,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     out!(
         "output       {} every {} (fields {})",
         sc.output_dir,
-        sc.every,
+        number(sc.every),
         fields.join(", ")
     );
     // What the stepping holds (the plan's and the bench's count) with the measured neighbours.
