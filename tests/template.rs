@@ -62,6 +62,25 @@ fn every_template_key_is_read_by_the_parser() {
     assert_ne!(resolved(&flipped), resolved(&t));
 }
 
+/// `preset`'s template in `dim` dimensions with the lines starting with any of `drop`
+/// removed and the commented example `# KEY = …` written as an assignment, parsed.
+fn with_example_uncommented(preset: &str, dim: usize, drop: &[&str], key: &str) -> scene::Scene {
+    let t = template::template(preset, dim).unwrap();
+    let commented = format!("# {key}");
+    let edited: String = t
+        .lines()
+        .filter(|l| !drop.iter().any(|k| l.starts_with(k)))
+        .map(|l| {
+            l.strip_prefix(commented.as_str())
+                .map_or(l.to_string(), |rest| format!("{key}{rest}"))
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert_ne!(edited, t, "{preset} in {dim}D has no `{commented}`");
+    scene::parse("scene.toml", &edited)
+        .unwrap_or_else(|e| panic!("{preset} in {dim}D: {e}\n{edited}"))
+}
+
 /// The sine template's commented `tensor` example is K for its own dimension: uncommented in
 /// place of κ_∥ (and κ_⊥ and the angle where written), it parses to that tensor (the 1D
 /// template wrote a 2 × 2 example, an error there, and a κ_⊥ that means nothing in 1D).
@@ -70,22 +89,8 @@ fn the_tensor_example_fits_each_dimension() {
     for dim in 1..=3 {
         let t = template::template("sine", dim).unwrap();
         assert_eq!(t.contains("kappa_perp"), dim > 1, "{dim}D:\n{t}");
-        let edited: String = t
-            .lines()
-            .filter(|l| {
-                !["kappa_parallel", "kappa_perp", "angle_deg"]
-                    .iter()
-                    .any(|k| l.starts_with(k))
-            })
-            .map(|l| {
-                l.strip_prefix("# tensor")
-                    .map_or(l.to_string(), |rest| format!("tensor{rest}"))
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
-        assert_ne!(edited, t);
-        let s =
-            scene::parse("scene.toml", &edited).unwrap_or_else(|e| panic!("{dim}D: {e}\n{edited}"));
+        let drop = ["kappa_parallel", "kappa_perp", "angle_deg"];
+        let s = with_example_uncommented("sine", dim, &drop, "tensor");
         assert!(
             matches!(s.conductivity, scene::ConductivitySpec::Tensor(_)),
             "{dim}D: {:?}",
@@ -99,19 +104,7 @@ fn the_tensor_example_fits_each_dimension() {
 #[test]
 fn the_tensor_expression_example_fits_each_dimension() {
     for dim in 1..=3 {
-        let t = template::template("custom", dim).unwrap();
-        let edited: String = t
-            .lines()
-            .filter(|l| !l.starts_with("k = "))
-            .map(|l| {
-                l.strip_prefix("# tensor_expression")
-                    .map_or(l.to_string(), |rest| format!("tensor_expression{rest}"))
-            })
-            .collect::<Vec<_>>()
-            .join("\n");
-        assert_ne!(edited, t);
-        let s =
-            scene::parse("scene.toml", &edited).unwrap_or_else(|e| panic!("{dim}D: {e}\n{edited}"));
+        let s = with_example_uncommented("custom", dim, &["k = "], "tensor_expression");
         assert!(
             matches!(s.conductivity, scene::ConductivitySpec::TensorExpression(_)),
             "{dim}D: {:?}",

@@ -252,13 +252,13 @@ fn particles(
 /// the link but present beside the link's target, the note that says so: relative paths are
 /// read from the directory the scene was opened in, as a compiler reads its includes.
 fn beside_link_target(scene: &std::path::Path, tried: &std::path::Path, name: &str) -> String {
-    let Ok(target) = std::fs::canonicalize(scene) else {
-        return String::new();
-    };
     let is_link = std::fs::symlink_metadata(scene).is_ok_and(|m| m.file_type().is_symlink());
-    let there = target.parent().map(|d| d.join(name));
-    match there {
-        Some(p) if is_link && !tried.exists() && p.exists() => format!(
+    let target = match std::fs::canonicalize(scene) {
+        Ok(target) if is_link && !tried.exists() => target,
+        _ => return String::new(),
+    };
+    match target.parent().map(|d| d.join(name)) {
+        Some(p) if p.exists() => format!(
             " (the scene is a symbolic link to {}, beside which {name} exists: a relative particles.file is read from the link's directory; give its path from there or an absolute one)",
             target.display()
         ),
