@@ -1,7 +1,7 @@
 //! `sphdiff matrix`'s admission: like a run's, for the assembly of L and its Matrix Market
 //! text instead of the steps and snapshots.
 
-use super::{bytes, disk_available, estimate, memory_available, size_key, CACHE_PART};
+use super::{bytes, disk_available, estimate, size_key, CACHE_PART};
 use crate::scene::{Scene, SceneError, Stepper};
 use std::path::Path;
 
@@ -35,13 +35,7 @@ pub fn admit_matrix(
         .filter(|(what, _)| *what != CACHE_PART && *what != "snapshot encoding")
         .map(|(_, b)| b)
         .sum();
-    let (limit, source) = match memory_limit {
-        Some(m) => (Some(m), "the --memory limit"),
-        None => match memory_available() {
-            Some((m, what)) => (Some(m), what),
-            None => (None, ""),
-        },
-    };
+    let (limit, source) = super::memory_limit_of(memory_limit);
     if let Some(limit) = limit.filter(|&l| need > l) {
         return Err(scene.error(
             section,

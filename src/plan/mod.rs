@@ -239,6 +239,18 @@ pub fn number(x: f64) -> String {
     }
 }
 
+/// The memory a run or an assembly may use and where that figure comes from: `--memory`
+/// where given, else what the machine has available (None where it cannot be read).
+fn memory_limit_of(given: Option<f64>) -> (Option<f64>, &'static str) {
+    match given {
+        Some(m) => (Some(m), "the --memory limit"),
+        None => match memory_available() {
+            Some((m, what)) => (Some(m), what),
+            None => (None, ""),
+        },
+    }
+}
+
 /// Bytes as a short text (B, kB, MB, GB, TB, PB; powers of 1000).
 pub fn bytes(b: f64) -> String {
     let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
@@ -432,13 +444,7 @@ pub fn admit(
             ));
         }
     }
-    let (limit, source) = match memory_limit {
-        Some(m) => (Some(m), "the --memory limit"),
-        None => match memory_available() {
-            Some((m, what)) => (Some(m), what),
-            None => (None, ""),
-        },
-    };
+    let (limit, source) = memory_limit_of(memory_limit);
     // The estimate counts the cache wherever the scene would have it with no memory limit;
     // the limit may turn `auto` off.
     let cache = cache_choice(scene, &est, limit);
