@@ -84,17 +84,21 @@ pub fn sums_fast<K: Kernel>(
     candidates: &[u32],
     h: f64,
 ) -> (f64, f64) {
-    let (mass, r) = gather(set, a, candidates);
+    let (mut mass, mut r) = (Vec::new(), Vec::new());
+    gather(set, a, candidates, &mut mass, &mut r);
     sums_lanes(kern, set.mass[a], &mass, &r, h)
 }
 
-fn gather(set: &ParticleSet, a: usize, candidates: &[u32]) -> (Vec<f64>, Vec<f64>) {
-    let mass = candidates.iter().map(|&b| set.mass[b as usize]).collect();
-    let r = candidates
-        .iter()
-        .map(|&b| distance2(set, a, b as usize).sqrt())
-        .collect();
-    (mass, r)
+/// The candidates' masses and distances from a, into `mass` and `r`.
+fn gather(set: &ParticleSet, a: usize, candidates: &[u32], mass: &mut Vec<f64>, r: &mut Vec<f64>) {
+    mass.clear();
+    mass.extend(candidates.iter().map(|&b| set.mass[b as usize]));
+    r.clear();
+    r.extend(
+        candidates
+            .iter()
+            .map(|&b| distance2(set, a, b as usize).sqrt()),
+    );
 }
 
 /// Result of one particle's iteration.
@@ -237,7 +241,7 @@ fn solve_with<K: Kernel>(
         candidates = cell_list(set, Criterion::Fixed(search))?;
         let results: Vec<(usize, Solved)> = {
             let set_ref = &*set;
-            let solve_one = |a: usize| -> (usize, Solved) {
+            let solve_one = |a: usize, (mass, r): &mut (Vec<f64>, Vec<f64>)| -> (usize, Solved) {
                 let cand = candidates.of(a);
                 let solved = match path {
                     CodePath::Reference => iterate(
@@ -250,9 +254,9 @@ fn solve_with<K: Kernel>(
                         opts,
                     ),
                     CodePath::Fast => {
-                        let (mass, r) = gather(set_ref, a, cand);
+                        gather(set_ref, a, cand, mass, r);
                         iterate(
-                            |h| sums_lanes(&kern, set_ref.mass[a], &mass, &r, h),
+                            |h| sums_lanes(&kern, set_ref.mass[a], mass, r, h),
                             set_ref.mass[a],
                             set_ref.h[a],
                             dim,
@@ -265,8 +269,16 @@ fn solve_with<K: Kernel>(
                 (a, solved)
             };
             match path {
-                CodePath::Reference => pending.iter().map(|&a| solve_one(a)).collect(),
-                CodePath::Fast => pending.par_iter().map(|&a| solve_one(a)).collect(),
+                CodePath::Reference => {
+                    let mut none = (Vec::new(), Vec::new());
+                    pending.iter().map(|&a| solve_one(a, &mut none)).collect()
+                }
+                // Each worker's buffers serve all its particles: an allocation per particle
+                // made the workers wait on the allocator's lock.
+                CodePath::Fast => pending
+                    .par_iter()
+                    .map_init(|| (Vec::new(), Vec::new()), |buf, &a| solve_one(a, buf))
+                    .collect(),
             }
         };
         let mut again = Vec::new();

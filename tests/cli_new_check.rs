@@ -119,6 +119,7 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
     assert!(fixtures.len() >= 6, "expected a fixture per preset");
     let tol = 2e-4;
     let mut checks_given_dt = 0;
+    let mut settled = 0;
     for path in &fixtures {
         let name = path.display().to_string();
         let scene = parse_toml(&fs::read_to_string(path).unwrap());
@@ -162,15 +163,27 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             .and_then(|v| v.parse().ok())
             .unwrap_or_else(|| panic!("{name}: {estimate_line}"));
         let sc = sph_diffusion::scene::load(path).unwrap();
-        let want = sph_diffusion::plan::spectrum_iterations(&sc, sc.operator);
-        assert_eq!(evaluations, want, "{name}: {estimate_line}");
         let full = sph_diffusion::plan::SPECTRUM_ITERATIONS;
+        let mut want = sph_diffusion::plan::spectrum_iterations(&sc, sc.operator);
+        // An explicit run whose snapshots come well inside the stable step stops at 12: each
+        // step is cut to land on one whatever the rest would say (sine_3d, the 3D pulse).
+        let settles = sph_diffusion::plan::spectrum_settles_steps(&sc, lambda_min.abs());
         assert_eq!(
-            estimate_line.contains("time.dt is given"),
-            want < full,
+            estimate_line.contains("every step is cut to land on a snapshot"),
+            settles,
             "{name}: {estimate_line}"
         );
-        checks_given_dt += (want < full) as usize;
+        if settles {
+            want = sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK;
+            settled += 1;
+        }
+        assert_eq!(evaluations, want, "{name}: {estimate_line}");
+        assert_eq!(
+            estimate_line.contains("time.dt is given"),
+            want < full && !settles,
+            "{name}: {estimate_line}"
+        );
+        checks_given_dt += (want < full && !settles) as usize;
         // No fixture is monotone (the model fixtures in fixtures/scenes/models are tested in tests/models.rs), on the reference path or with artificial conductivity, so
         // the cache is on for every explicit and RKL2 fixture and off for the implicit ones.
         let cache = out
@@ -238,6 +251,11 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
     assert!(
         checks_given_dt >= 4,
         "only {checks_given_dt} fixtures check a given dt"
+    );
+    // sine_3d and gaussian_pulse_3d (snapshots 0.68 and 0.16 of the stable step apart).
+    assert!(
+        settled >= 2,
+        "only {settled} fixtures stop the estimate at 12"
     );
 }
 

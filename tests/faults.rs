@@ -246,7 +246,7 @@ fn an_implicit_run_of_a_uniform_field_is_not_blown_up() {
 
 /// A given dt just below the limit that the given-dt check's 12 Lanczos steps report
 /// (2.3913e-3 for this scene, 1.2% above the 40-step 2.3623e-3) is warned about: the check
-/// may over-estimate the limit by up to 2% (plan::SPECTRUM_CHECK_MARGIN); 0.95 of it is not.
+/// may over-estimate the limit by up to 4% (plan::SPECTRUM_CHECK_MARGIN); 0.9385 of it is not.
 #[test]
 fn a_given_dt_within_the_checks_margin_of_the_limit_is_warned_about() {
     let fixture =

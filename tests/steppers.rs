@@ -155,6 +155,25 @@ fn spectral_radius_estimate_is_close_below_the_exact_one() {
                 "{l} {op}: {check} iterations give {quick}, {} give {ratio}",
                 sph_diffusion::run::SPECTRUM_ITERATIONS
             );
+            // Stopped early, the estimate is the shorter one to the bit; told to go on, the
+            // full one (the stop is judged once, at its iteration count).
+            let mut early = |enough: bool| {
+                let judge = move |_: f64| enough;
+                let stop = sph_diffusion::step::timestep::EarlyStop {
+                    at: check,
+                    enough: &judge,
+                };
+                sph_diffusion::step::timestep::estimate_with(
+                    &mut sys,
+                    &t0,
+                    sph_diffusion::run::SPECTRUM_ITERATIONS,
+                    Some(stop),
+                )
+                .unwrap()
+            };
+            let (stopped, went_on) = (early(true), early(false));
+            assert_eq!(stopped, estimate(&mut sys, &t0, check).unwrap(), "{l} {op}");
+            assert_eq!(went_on, est, "{l} {op}");
             // 2FD and Brookshaw have no positive eigenvalue (docs/theory.md §8).
             if op != OperatorName::EspanolRevenga {
                 assert!(

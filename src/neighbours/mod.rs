@@ -72,6 +72,9 @@ impl Criterion {
     }
 }
 
+/// Particles per parallel task of [`NeighbourList::filtered`].
+const FILTER_ROWS_PER_TASK: usize = 512;
+
 /// Squared minimum-image distance between particles `a` and `b`.
 #[inline(always)]
 pub fn distance2(set: &ParticleSet, a: usize, b: usize) -> f64 {
@@ -136,20 +139,42 @@ impl NeighbourList {
             return cell_list(set, criterion);
         }
         use rayon::prelude::*;
-        let rows: Vec<Vec<u32>> = (0..set.len())
+        let n = set.len();
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(FILTER_ROWS_PER_TASK))
             .into_par_iter()
-            .map(|a| {
-                self.of(a)
-                    .iter()
-                    .copied()
-                    .filter(|&b| {
+            .map(|task| {
+                let first = task * FILTER_ROWS_PER_TASK;
+                let end = (first + FILTER_ROWS_PER_TASK).min(n);
+                let (mut indices, mut counts) = (Vec::new(), Vec::with_capacity(end - first));
+                for a in first..end {
+                    let before = indices.len();
+                    indices.extend(self.of(a).iter().copied().filter(|&b| {
                         let b = b as usize;
                         criterion.accepts(distance2(set, a, b), set.h[a], set.h[b])
-                    })
-                    .collect()
+                    }));
+                    counts.push((indices.len() - before) as u32);
+                }
+                (indices, counts)
             })
             .collect();
-        Ok(NeighbourList::from_rows(rows))
+        Ok(NeighbourList::from_chunks(&chunks))
+    }
+
+    /// Builds the list from consecutive particles' rows, collected task by task: each task's
+    /// row entries (each row sorted) and row lengths.
+    pub(crate) fn from_chunks(chunks: &[(Vec<u32>, Vec<u32>)]) -> Self {
+        let pairs = chunks.iter().map(|(i, _)| i.len()).sum();
+        let rows = chunks.iter().map(|(_, c)| c.len()).sum::<usize>();
+        let mut offsets = Vec::with_capacity(rows + 1);
+        let mut indices = Vec::with_capacity(pairs);
+        offsets.push(0);
+        for (entries, counts) in chunks {
+            for &c in counts {
+                offsets.push(offsets[offsets.len() - 1] + c as usize);
+            }
+            indices.extend_from_slice(entries);
+        }
+        NeighbourList { offsets, indices }
     }
 
     /// Builds the list from per-particle vectors (each already sorted).

@@ -172,17 +172,59 @@ pub fn given_step_warnings(scene: &Scene, limit: f64, iterations: usize) -> Vec<
 /// Lanczos iterations (rate evaluations) of the spectrum estimate where it sets the step.
 pub const SPECTRUM_ITERATIONS: usize = 40;
 
-/// The fewest a given step's check takes: within 1.6% of the 40-iteration λ_min on the
-/// fixtures (sine 2D/3D, ring n = 128, 3D slab), so a step 5% above the limit is still flagged.
+/// The fewest a given step's check takes. Against 80 iterations, 12 under-estimate ρ by at
+/// most 2.98% on every fixture and model scene (`gaussian_pulse_3d`; 1.3% or less on all but
+/// it and `ring_3d`, 40 iterations within 0.09% everywhere; measured 2026-12-24), so a step
+/// 5% above the limit is still flagged.
 pub const SPECTRUM_ITERATIONS_CHECK: usize = 12;
 
 /// The share of a run's planned rate evaluations that the estimate may cost where it only
 /// checks a given step.
 pub const SPECTRUM_SHARE: f64 = 0.05;
 
-/// How much the check's fewer iterations may under-estimate ρ (1.6% measured at the floor):
-/// a given dt this close below the limit they report is warned about too.
-pub const SPECTRUM_CHECK_MARGIN: f64 = 0.02;
+/// How much the check's fewer iterations may under-estimate ρ (2.98% measured at the floor,
+/// [`SPECTRUM_ITERATIONS_CHECK`]): a given dt this close below the limit they report is
+/// warned about too.
+pub const SPECTRUM_CHECK_MARGIN: f64 = 0.04;
+
+/// Where snapshots come at most this fraction of the stable step apart (at
+/// [`SPECTRUM_ITERATIONS_CHECK`] iterations), the estimate stops there
+/// ([`spectrum_settles_steps`]): the full estimate would have to find ρ more than 25% larger,
+/// where 2.98% is the most measured, to take other steps.
+pub const SPECTRUM_SETTLE_FRACTION: f64 = 0.8;
+
+/// Whether a spectrum estimate of [`SPECTRUM_ITERATIONS_CHECK`] iterations at spectral radius
+/// `radius` already fixes every step of the run, so that the estimate can stop there: an
+/// explicit run without `time.dt` whose snapshots (or t_end) come at most
+/// [`SPECTRUM_SETTLE_FRACTION`] of the stable step apart. Every step is then cut to land on
+/// a snapshot, at most `output.every` long, and the full estimate would cut it the same way
+/// unless it found ρ 25% larger: the run takes the same steps to the bit, and only its
+/// reported ρ and `dt_stable` come from fewer iterations (within 3% on the fixtures).
+pub fn spectrum_settles_steps(scene: &Scene, radius: f64) -> bool {
+    let (Stepper::Explicit(_), None) = (scene.stepper, scene.dt) else {
+        return false;
+    };
+    let longest = scene.every.min(scene.t_end);
+    let stable = StepPlan::new(scene, radius, longest).stable;
+    longest <= SPECTRUM_SETTLE_FRACTION * stable
+}
+
+/// The run's spectrum estimate: `iterations` ([`spectrum_iterations`]) rate evaluations,
+/// or [`SPECTRUM_ITERATIONS_CHECK`] where those already fix every step
+/// ([`spectrum_settles_steps`]). `run` and `check` both take it, so `check` prints the run's dt.
+pub fn estimate_spectrum(
+    scene: &Scene,
+    sys: &mut crate::step::Diffusion,
+    t: &[f64],
+    iterations: usize,
+) -> crate::error::Result<crate::step::timestep::Spectrum> {
+    let enough = |radius: f64| spectrum_settles_steps(scene, radius);
+    let early = crate::step::timestep::EarlyStop {
+        at: SPECTRUM_ITERATIONS_CHECK,
+        enough: &enough,
+    };
+    crate::step::timestep::estimate_with(sys, t, iterations, Some(early))
+}
 
 /// Whether the spectrum estimate only checks a step the scene gives (an explicit integrator or
 /// implicit with `time.dt`) rather than setting one (no dt, or RKL2's stage count). Then a
@@ -328,5 +370,35 @@ mod tests {
         assert_eq!(spectrum_iterations(&cut, Brookshaw), 25);
         assert!(estimate_checks_only(&cut) && !estimate_checks_only(&rkl2));
         assert!(!estimate_checks_only(&scene("")));
+    }
+
+    /// The estimate stops at 12 iterations only where an explicit run without a dt has its
+    /// snapshots at most 0.8 of the stable step apart (RK2: 0.9 · 2/ρ). With every = 0.5 and
+    /// t_end = 1, ρ = 2.88 puts them at 0.8 of it; a larger ρ (a shorter stable step) does not.
+    #[test]
+    fn the_estimate_settles_the_steps_only_where_snapshots_cut_every_step() {
+        let every = scene("");
+        let edge = 0.9 * 2.0 * SPECTRUM_SETTLE_FRACTION / 0.5;
+        assert!(spectrum_settles_steps(&every, edge * (1.0 - 1e-9)));
+        assert!(spectrum_settles_steps(&every, 0.01));
+        assert!(!spectrum_settles_steps(&every, edge * (1.0 + 1e-9)));
+        // t_end shorter than every: the one step is t_end.
+        let short = scene_every("", 5.0);
+        assert!(spectrum_settles_steps(
+            &short,
+            0.9 * 2.0 * 0.8 * (1.0 - 1e-9)
+        ));
+        assert!(!spectrum_settles_steps(
+            &short,
+            0.9 * 2.0 * 0.8 * (1.0 + 1e-9)
+        ));
+        // A given dt, RKL2 (its stage count needs ρ) and implicit runs never stop early.
+        for time in [
+            "dt = 1e-3",
+            "stepper = \"rkl2\"",
+            "stepper = \"implicit\"\ndt = 1e-3",
+        ] {
+            assert!(!spectrum_settles_steps(&scene(time), 0.01), "{time}");
+        }
     }
 }

@@ -32,7 +32,6 @@ use crate::output::pvd::Collection;
 use crate::scene::Scene;
 use crate::setup::Prepared;
 use crate::step::check_finite;
-use crate::step::timestep::estimate;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -230,7 +229,7 @@ pub fn run_with_field(
     } else {
         let energy_abs = sys.energy_scale(&t);
         let spectrum_start = Instant::now();
-        let spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
+        let spectrum = crate::plan::estimate_spectrum(scene, &mut sys, &t, spectrum_iterations)?;
         spectrum_seconds = spectrum_start.elapsed().as_secs_f64();
         let energy = (sys.energy(&t), energy_abs);
         let range = sys.primary_range(&t);
@@ -303,7 +302,8 @@ pub fn run_with_field(
             }
         }
         if re_estimate && state.steps > 0 && state.steps % restimate_every(scene.stepper) == 0 {
-            state.spectrum = estimate(&mut sys, &t, spectrum_iterations)?;
+            state.spectrum =
+                crate::plan::estimate_spectrum(scene, &mut sys, &t, spectrum_iterations)?;
         }
         let to_output = state.next_output - state.time;
         let StepPlan {

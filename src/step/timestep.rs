@@ -28,6 +28,27 @@ pub struct Spectrum {
 /// started from a fixed pseudo-random vector so the estimate is reproducible. The operator is
 /// linear in T here: for K(T) it is frozen at `t_frozen`.
 pub fn estimate(sys: &mut Diffusion, t_frozen: &[f64], iterations: usize) -> Result<Spectrum> {
+    estimate_with(sys, t_frozen, iterations, None)
+}
+
+/// Where [`estimate_with`] may stop early: after `at` Lanczos iterations, if `enough` of the
+/// spectral radius found so far.
+pub struct EarlyStop<'a> {
+    /// The iteration count at which the estimate is judged.
+    pub at: usize,
+    /// Whether that estimate will do.
+    pub enough: &'a dyn Fn(f64) -> bool,
+}
+
+/// As [`estimate`], but a symmetric operator's Lanczos iteration stops after `early.at`
+/// iterations where `early.enough(ρ)` holds: the result is then exactly what `early.at`
+/// iterations give.
+pub fn estimate_with(
+    sys: &mut Diffusion,
+    t_frozen: &[f64],
+    iterations: usize,
+    early: Option<EarlyStop>,
+) -> Result<Spectrum> {
     let n = sys.set.len();
     let frozen = sys.conductivity_at(t_frozen)?;
     let saved = std::mem::replace(
@@ -60,6 +81,12 @@ pub fn estimate(sys: &mut Diffusion, t_frozen: &[f64], iterations: usize) -> Res
             std::mem::swap(&mut v_prev, &mut v);
             for a in 0..n {
                 v[a] = w[a] / beta;
+            }
+            if let Some(stop) = early.as_ref().filter(|e| e.at == alphas.len()) {
+                let (lo, hi) = tridiagonal_extremes(&alphas, &betas[..alphas.len() - 1]);
+                if (stop.enough)(lo.abs().max(hi.abs())) {
+                    break;
+                }
             }
         }
         betas.truncate(alphas.len().saturating_sub(1));

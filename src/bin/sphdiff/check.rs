@@ -142,7 +142,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let (cache_bytes, cache_line) = cache_cost(&mut sys, &t, &cache);
     let iterations = sph_diffusion::plan::spectrum_iterations(&sc, sys.op);
     let mut refused = None;
-    let plan = match sph_diffusion::step::timestep::estimate(&mut sys, &t, iterations) {
+    let plan = match sph_diffusion::plan::estimate_spectrum(&sc, &mut sys, &t, iterations) {
         Ok(s) => {
             // The run's own steps at this spectrum, the first snapshot `every` away.
             let plan = sph_diffusion::plan::StepPlan::new(&sc, s.radius, sc.every);
@@ -167,6 +167,13 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                         " (time.dt is given, so the estimate only checks it: held to {share:.0}% of the run's planned rate evaluations, at least {floor})"
                     ),
                 }
+            } else if s.evaluations < iterations {
+                format!(
+                    " (every step is cut to land on a snapshot, at most output.every = {} long, under {:.0}% of the stable step: {} Lanczos steps settle that, and ρ is within a few per cent of a full estimate's)",
+                    sph_diffusion::plan::number(sc.every.min(sc.t_end)),
+                    100.0 * sph_diffusion::plan::SPECTRUM_SETTLE_FRACTION,
+                    s.evaluations
+                )
             } else {
                 String::new()
             };
