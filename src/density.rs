@@ -355,11 +355,10 @@ simd_versions! {
         r: &[f64],
         h: f64,
     ) -> (f64, f64) {
+        let at = kern.w_and_dw_dh_fast(h);
         let [rho, drho] = sum_lanes(r.len(), |i| {
-            [
-                mass[i] * kern.w_fast(r[i], h),
-                mass[i] * kern.dw_dh_fast(r[i], h),
-            ]
+            let (w, dw_dh) = at(r[i]);
+            [mass[i] * w, mass[i] * dw_dh]
         });
         (
             m_self * kern.w_fast(0.0, h) + rho,

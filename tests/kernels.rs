@@ -258,6 +258,27 @@ proptest! {
         with_kernel!(k, K => check_fast_matches::<K>(q))?;
     }
 
+    /// The density solve's (W, ∂W/∂h) at one h forms the h-only factors once: the same
+    /// numbers as `w_fast` and `dw_dh_fast`, to the bit.
+    #[test]
+    fn w_and_dw_dh_at_one_h_match_the_single_forms(
+        k in prop::sample::select(KernelName::ALL.to_vec()),
+        dim in 1usize..=3,
+        h in 1e-3f64..1e3,
+        qs in prop::collection::vec(0.0f64..3.5, 1..20),
+    ) {
+        with_kernel!(k, K => {
+            let kern = Normalised::<K>::new(dim);
+            let at = kern.w_and_dw_dh_fast(h);
+            for &q in &qs {
+                let r = q * h;
+                let (w, dw_dh) = at(r);
+                prop_assert_eq!(w.to_bits(), kern.w_fast(r, h).to_bits(), "W at r = {}", r);
+                prop_assert_eq!(dw_dh.to_bits(), kern.dw_dh_fast(r, h).to_bits(), "dW/dh at r = {}", r);
+            }
+        });
+    }
+
     #[test]
     fn batch_paths_agree(k in prop::sample::select(KernelName::ALL.to_vec()),
                          qs in prop::collection::vec(0u64..3_500_000, 0..70)) {

@@ -305,4 +305,20 @@ impl<K: Kernel> Normalised<K> {
         let q = r / h;
         -self.scale(h) / h * (self.dim as f64 * K::f_fast(q) + q * K::df_fast(q))
     }
+
+    /// (W, ∂W/∂h) at any r for one h: [`Self::w_fast`] and [`Self::dw_dh_fast`] to the bit,
+    /// with the factors of h alone formed once. The density solve sums both over every
+    /// candidate at each trial h; formed per candidate, C_ν/h^ν's ν divisions were most of
+    /// the sum and kept it from vectorising.
+    #[inline(always)]
+    pub fn w_and_dw_dh_fast(&self, h: f64) -> impl Fn(f64) -> (f64, f64) + Copy {
+        let scale = self.scale(h);
+        let dh_scale = -scale / h;
+        let nu = self.dim as f64;
+        move |r| {
+            let q = r / h;
+            let f = K::f_fast(q);
+            (scale * f, dh_scale * (nu * f + q * K::df_fast(q)))
+        }
+    }
 }
