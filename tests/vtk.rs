@@ -71,6 +71,11 @@ fn make_snapshot(seed: u64, n: usize, time: f64, file: &str) -> Snapshot {
         fields: vec![
             Field::new("temperature", FieldData::Scalar(scalar)),
             Field::new("heat flux", FieldData::Vector(vector)),
+            // A particle file's column may be named anything: the XML must escape it.
+            Field::new(
+                "a<b & \"c\" 'd'",
+                FieldData::Scalar((0..n).map(|i| i as f64 * 0.5).collect()),
+            ),
             Field::new("D_ij", FieldData::Tensor(tensor)),
             // Ids up to 2^53 and beyond, negative too: an integer array must stay exact.
             Field::new(
@@ -224,17 +229,26 @@ fn zlib_series_reads_back_in_vtk() {
 /// zlib arrays are cut into 32 KiB blocks: 4096 points make the connectivity,
 /// offsets and scalar arrays exactly one block and the points and vectors exactly
 /// three, 5000 points need a partial last block, and a single point is the minimum.
+/// The raw writer streams through a 64 KiB buffer: 8192 points fill it exactly with a
+/// scalar array, and the 9-component tensor of 5000 points crosses it five times.
 #[test]
-fn zlib_block_boundaries_read_back_in_vtk() {
-    let dir = fresh_dir("zlib-blocks");
+fn block_boundaries_read_back_in_vtk() {
+    for compression in [Compression::Zlib, Compression::None] {
+        block_boundaries(compression);
+    }
+}
+
+fn block_boundaries(compression: Compression) {
+    let dir = fresh_dir(&format!("blocks-{compression:?}"));
     let snapshots = [
         make_snapshot(4, 4096, 0.0, "exact.vtu"),
         make_snapshot(5, 5000, 1.0, "partial.vtu"),
         make_snapshot(6, 1, 2.0, "single.vtu"),
+        make_snapshot(7, 8192, 3.0, "buffer.vtu"),
     ];
     let mut collection = Collection::new();
     for s in &snapshots {
-        write_snapshot(&dir, s, Compression::Zlib);
+        write_snapshot(&dir, s, compression);
         collection.push(s.time, s.file.clone());
     }
     let pvd = dir.join("blocks.pvd");

@@ -9,6 +9,7 @@
 pub mod matrix_market;
 pub mod pvd;
 pub mod vtk;
+mod vtu_raw;
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};

@@ -7,10 +7,11 @@
 //! as particle ids, as Int64). The snapshot's time goes in the dataset's field data as
 //! `TimeValue`, the array VTK's readers take as the time of a file opened on its own.
 //!
-//! The XML is produced by `vtkio` 0.7 with arrays inline, base64-encoded binary
-//! (`format="binary"`, UInt64 headers, little endian), optionally zlib-compressed
-//! block by block (`compressor="vtkZLibDataCompressor"`), which VTK and ParaView read.
-//! (vtkio 0.6 wrote compressed headers that VTK rejects; hence the pinned 0.7.)
+//! Uncompressed snapshots put every array raw in one appended block (`super::vtu_raw`, no
+//! base64). Compressed ones are produced by `vtkio` 0.7 with arrays inline, base64-encoded
+//! binary (`format="binary"`, UInt64 headers, little endian), zlib-compressed block by
+//! block (`compressor="vtkZLibDataCompressor"`), which VTK and ParaView read. (vtkio 0.6
+//! wrote compressed headers that VTK rejects; hence the pinned 0.7.)
 
 use std::io::{self, Write};
 use std::path::Path;
@@ -90,10 +91,13 @@ impl Field {
 /// How the binary arrays of a `.vtu` file are stored.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Compression {
-    /// Plain base64: fastest to write (about 1.7 s and 204 MB for 10⁶ particles).
+    /// Raw bytes appended after the XML (`super::vtu_raw`): fastest to write (about 0.46 s
+    /// and 153 MB for 10⁶ particles and the fields of `../shared/ENGINEERING.md`'s test,
+    /// against 1.65 s and 204 MB as vtkio's base64).
     #[default]
     None,
-    /// zlib (level 1) then base64: about 3.5× smaller and 5× slower to write.
+    /// zlib (level 1) then base64, by vtkio: 3–5× smaller than raw and 12–18× slower to
+    /// write (BENCHMARKS.md §15).
     Zlib,
 }
 
@@ -133,12 +137,11 @@ pub fn write_vtu_at(
     if let Some(t) = time.filter(|t| !t.is_finite()) {
         return Err(invalid_input(format!("snapshot time {t} is not finite")));
     }
-    let (compressor, level) = match compression {
-        Compression::None => (Compressor::None, 0),
-        Compression::Zlib => (Compressor::ZLib, ZLIB_LEVEL),
-    };
+    if compression == Compression::None {
+        return write_atomically(path, |out| super::vtu_raw::write(out, points, fields, time));
+    }
     let xml = build_model(points, fields)
-        .try_into_xml_format(compressor, level)
+        .try_into_xml_format(Compressor::ZLib, ZLIB_LEVEL)
         .map_err(vtkio_error)?;
     write_atomically(path, |out| {
         let mut sink = Sink::new(out, time.map(time_value_xml));
@@ -350,8 +353,11 @@ mod tests {
         let (points, fields) = sample(5);
         for (name, compression) in [("a.vtu", Compression::None), ("b.vtu", Compression::Zlib)] {
             write_vtu(&dir.join(name), &points, &fields, compression).unwrap();
-            let text = fs::read_to_string(dir.join(name)).unwrap();
+            // The uncompressed file's arrays are raw bytes after the XML.
+            let text = String::from_utf8_lossy(&fs::read(dir.join(name)).unwrap()).into_owned();
             assert!(text.contains(r#"type="UnstructuredGrid""#), "{text}");
+            let raw = text.contains(r#"<AppendedData encoding="raw">"#);
+            assert_eq!(raw, compression == Compression::None);
             assert!(text.contains(r#"NumberOfPoints="5""#), "{text}");
             assert!(text.contains(r#"NumberOfComponents="9""#), "{text}");
             assert!(text.contains(r#"type="Float64""#), "{text}");

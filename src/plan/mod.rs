@@ -7,7 +7,8 @@
 //! The memory model is counted from the data structures and calibrated against measured peak
 //! resident memory (`tests/plan.rs` holds it within 1.5× on the fixtures): a process base,
 //! per particle the state, the neighbour list (one, moved from the density solve to the run) and the
-//! snapshot being encoded (each f64 field is held as values, bytes and base64 text), plus the
+//! snapshot being written (a compressed one holds each f64 field as values, bytes and base64
+//! text), plus the
 //! limiter's pair fluxes and, for the implicit stepper, the assembled matrices and the factor
 //! (its fill from a power law fitted to the measured fill of `examples/implicit_speed`).
 
@@ -184,9 +185,13 @@ pub fn estimate(scene: &Scene) -> Estimate {
                 + DENSITY_SOLVE_BYTES
                 + 4.0 * neighbours),
         ),
-        // Each field as values, as bytes, as base64 text and in the XML document while the
-        // .vtu is written (measured 60 B per f64 field and particle, 1e3 to 1e6 particles).
-        ("snapshot encoding", n * 60.0 * fields),
+        // A compressed .vtu holds each field as values, as bytes, as base64 text and in the
+        // XML document while vtkio writes it (measured 60 B per f64 field and particle, 1e3
+        // to 1e6 particles); an uncompressed one streams the values through a small buffer.
+        (
+            "snapshot encoding",
+            n * fields * if scene.compress { 60.0 } else { 8.0 },
+        ),
     ];
     if scene.monotone {
         memory.push(("monotone limiter", n * (8.0 * neighbours + 112.0)));
@@ -208,7 +213,13 @@ pub fn estimate(scene: &Scene) -> Estimate {
     if cache.on {
         est.memory.push((CACHE_PART, cache.bytes));
     }
-    let snapshot_bytes = n * fields * 8.0 * 4.0 / 3.0 + 4096.0;
+    // Raw bytes (8 a value, and 17 a particle for its cell), or base64 text where compressed
+    // (an upper bound: zlib shrinks it).
+    let snapshot_bytes = if scene.compress {
+        n * fields * 8.0 * 4.0 / 3.0 + 4096.0
+    } else {
+        n * (fields * 8.0 + 17.0) + 4096.0
+    };
     // The checkpoint (field + header) and its atomic temporary, the .pvd, the summary.
     let output_bytes = snapshots * (snapshot_bytes + 120.0) + 2.0 * (8.0 * n + 512.0) + 8192.0;
     Estimate {

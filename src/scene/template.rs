@@ -73,7 +73,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         "[output]\n\
          dir = \"{}\"\n\
          every = {:?}                # simulated time between snapshots\n\
-         compress = {}              # true: zlib-compressed VTK arrays (about 3.5× smaller, 5× slower to write)\n",
+         compress = {}              # true: zlib-compressed VTK arrays (3–5× smaller, 12–18× slower to write than raw)\n",
         sc.output_dir, sc.every, sc.compress
     );
     Ok(out)
