@@ -427,3 +427,47 @@ fn a_given_step_cut_below_the_stable_one_by_snapshots_is_not_flagged() {
         }
     }
 }
+
+/// `check` gives the early stop's reason only where the rule stopped the estimate: a 16-particle
+/// line's Lanczos iteration ends at 8 on an invariant subspace, with snapshots far apart (review
+/// 2026-12-24: it said "every step is cut to land on a snapshot" there), and an Español–Revenga
+/// ring with close snapshots keeps all 40 iterations, which find its growing mode.
+#[test]
+fn check_explains_a_short_estimate_only_where_the_snapshots_settle_it() {
+    let dir = TempDir::new("check_settles");
+    let scene = |name: &str, body: &str| {
+        let path = dir.path().join(format!("{name}.toml"));
+        fs::write(&path, format!("name = \"{name}\"\n{body}")).unwrap();
+        path
+    };
+    let line = |stdout: &str| {
+        stdout
+            .lines()
+            .find(|l| l.trim_start().starts_with("from ") && l.contains(" rate evaluations"))
+            .unwrap_or_else(|| panic!("no estimate line:\n{stdout}"))
+            .to_string()
+    };
+    let small = scene(
+        "small",
+        "dim = 1\nproblem = \"sine\"\n[particles]\nn = 16\n[time]\nt_end = 100.0\n[output]\nevery = 1e9\n",
+    );
+    let o = sphdiff(dir.path(), &["check", utf8(&small)]);
+    assert_ok("check small", &o);
+    let l = line(&o.stdout);
+    assert!(
+        l.contains("from 8 rate evaluations") && !l.contains("every step is cut"),
+        "{l}"
+    );
+    let er = scene(
+        "er",
+        "dim = 2\nproblem = \"ring\"\n[particles]\nn = 16\n[operator]\nname = \"espanol_revenga\"\n[time]\nt_end = 1e-2\n[output]\nevery = 1e-3\n",
+    );
+    let o = sphdiff(dir.path(), &["check", utf8(&er)]);
+    assert_ok("check er", &o);
+    assert!(
+        line(&o.stdout).contains("from 40 rate evaluations"),
+        "{}",
+        o.stdout
+    );
+    assert!(o.stdout.contains("growing modes"), "{}", o.stdout);
+}

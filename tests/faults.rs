@@ -169,7 +169,8 @@ fn a_field_that_overflows_stops_the_run_and_keeps_earlier_snapshots() {
     let count = listed.matches("<DataSet").count();
     assert!(count >= 2, "{listed}");
     for i in 0..count {
-        let vtu = std::fs::read_to_string(out.join(format!("nan_{i:05}.vtu"))).unwrap();
+        let vtu = std::fs::read(out.join(format!("nan_{i:05}.vtu"))).unwrap();
+        let vtu = String::from_utf8_lossy(&vtu);
         assert!(
             vtu.trim_end().ends_with("</VTKFile>"),
             "nan_{i:05}.vtu incomplete"

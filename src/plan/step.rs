@@ -195,8 +195,8 @@ pub const SPECTRUM_SETTLE_FRACTION: f64 = 0.8;
 
 /// Whether a spectrum estimate of [`SPECTRUM_ITERATIONS_CHECK`] iterations at spectral radius
 /// `radius` already fixes every step of the run, so that the estimate can stop there: an
-/// explicit run without `time.dt` whose snapshots (or t_end) come at most
-/// [`SPECTRUM_SETTLE_FRACTION`] of the stable step apart. Every step is then cut to land on
+/// explicit run without `time.dt`, of an operator without growing modes, whose snapshots (or
+/// t_end) come at most [`SPECTRUM_SETTLE_FRACTION`] of the stable step apart. Every step is then cut to land on
 /// a snapshot, at most `output.every` long, and the full estimate would cut it the same way
 /// unless it found ρ 25% larger: the run takes the same steps to the bit, and only its
 /// reported ρ and `dt_stable` come from fewer iterations (within 3% on the fixtures).
@@ -204,6 +204,12 @@ pub fn spectrum_settles_steps(scene: &Scene, radius: f64) -> bool {
     let (Stepper::Explicit(_), None) = (scene.stepper, scene.dt) else {
         return false;
     };
+    // Español–Revenga's and the direct operator's growing modes need every iteration to be
+    // found (review: ER's λ_max came out −8.6e-3 instead of +1.3e-4 at 12, and the run lost
+    // its growing-modes warning).
+    if scene.operator.properties().growing_modes {
+        return false;
+    }
     let longest = scene.every.min(scene.t_end);
     let stable = StepPlan::new(scene, radius, longest).stable;
     longest <= SPECTRUM_SETTLE_FRACTION * stable
@@ -392,6 +398,12 @@ mod tests {
             &short,
             0.9 * 2.0 * 0.8 * (1.0 + 1e-9)
         ));
+        // Nor an operator whose growing modes the later iterations find.
+        for op in ["espanol_revenga", "direct_second_derivative"] {
+            let mut growing = scene("");
+            growing.operator = op.parse().unwrap();
+            assert!(!spectrum_settles_steps(&growing, 0.01), "{op}");
+        }
         // A given dt, RKL2 (its stage count needs ρ) and implicit runs never stop early.
         for time in [
             "dt = 1e-3",

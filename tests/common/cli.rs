@@ -291,11 +291,16 @@ pub fn pvd_entries(pvd: &Path) -> Vec<(f64, String)> {
 }
 
 /// A cheap completeness check of a `.vtu` that needs no VTK: an XML unstructured grid with
-/// the expected number of points that ends properly (a truncated write would not).
+/// the expected number of points that ends properly (a truncated write would not). An
+/// uncompressed file's arrays are raw bytes after the XML, so it is read as bytes.
 pub fn assert_vtu_complete(path: &Path, n: usize) {
-    let text = fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let bytes = fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = String::from_utf8_lossy(&bytes);
+    let head = text
+        .strip_prefix("<?xml version=\"1.0\"?>\n")
+        .unwrap_or(&text);
     assert!(
-        text.starts_with("<VTKFile type=\"UnstructuredGrid\"")
+        head.starts_with("<VTKFile type=\"UnstructuredGrid\"")
             && text.contains(&format!("NumberOfPoints=\"{n}\""))
             && text.trim_end().ends_with("</VTKFile>"),
         "{}: not a complete unstructured grid of {n} points",

@@ -167,7 +167,12 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                         " (time.dt is given, so the estimate only checks it: held to {share:.0}% of the run's planned rate evaluations, at least {floor})"
                     ),
                 }
-            } else if s.evaluations < iterations {
+            } else if iterations > sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK
+                && s.evaluations == sph_diffusion::plan::SPECTRUM_ITERATIONS_CHECK
+                && sph_diffusion::plan::spectrum_settles_steps(&sc, s.radius)
+            {
+                // Stopped by the rule, not by Lanczos finding an invariant subspace (a small
+                // or very regular set, whose estimate is exact at fewer iterations).
                 format!(
                     " (every step is cut to land on a snapshot, at most output.every = {} long, under {:.0}% of the stable step: {} Lanczos steps settle that, and ρ is within a few per cent of a full estimate's)",
                     sph_diffusion::plan::number(sc.every.min(sc.t_end)),
