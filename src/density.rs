@@ -302,7 +302,8 @@ fn solve_with<K: Kernel>(
                     iterations,
                 } => {
                     return Err(Error::DensityNotConverged {
-                        index: a,
+                        index: set.id[a] as usize,
+                        position: set.position(a),
                         iterations,
                         h,
                         change,
@@ -313,7 +314,10 @@ fn solve_with<K: Kernel>(
         if !again.is_empty() {
             if search >= half_box {
                 let a = again[0];
-                let (index, position, max_support) = (a, set.position(a), half_box);
+                // Named as the scene numbers it (the lattice's or the particle file's order),
+                // not by its place after the run's reordering by cell.
+                let (index, position, max_support) =
+                    (set.id[a] as usize, set.position(a), half_box);
                 return Err(if candidates.of(a).is_empty() {
                     Error::IsolatedParticle {
                         index,

@@ -38,7 +38,8 @@ pub enum Error {
          allows (R·h ≤ {max_support}); its density and smoothing length are undefined"
     )]
     IsolatedParticle {
-        /// Particle index.
+        /// The particle's number in the order the scene gives them (lattice or particle file,
+        /// from 0), kept through the run's reordering.
         index: usize,
         /// Its position.
         position: [f64; 3],
@@ -51,7 +52,8 @@ pub enum Error {
          shortest box side ({max_support}); use a larger box, more particles or a smaller hfact"
     )]
     SupportExceedsBox {
-        /// Particle index.
+        /// The particle's number in the order the scene gives them (lattice or particle file,
+        /// from 0), kept through the run's reordering.
         index: usize,
         /// Its position.
         position: [f64; 3],
@@ -59,10 +61,13 @@ pub enum Error {
         max_support: f64,
     },
     /// The h–ρ iteration did not converge.
-    #[error("density iteration did not converge for particle {index} after {iterations} iterations (h = {h}, relative change {change:e})")]
+    #[error("density iteration did not converge for particle {index} at {position:?} after {iterations} iterations (h = {h}, relative change {change:e})")]
     DensityNotConverged {
-        /// Particle index.
+        /// The particle's number in the order the scene gives them (lattice or particle file,
+        /// from 0), kept through the run's reordering.
         index: usize,
+        /// Its position.
+        position: [f64; 3],
         /// Iterations done.
         iterations: usize,
         /// Last h.

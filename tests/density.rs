@@ -225,4 +225,24 @@ fn isolated_particle_is_a_clear_error() {
         ),
         Err(Error::IsolatedParticle { index: 0, .. })
     ));
+    // Reordered by cell (as a run reorders them), the particle is still named by its number
+    // in the order given, with its position (review 2026-12-24: the place after sorting).
+    let mut sorted =
+        ParticleSet::from_positions(domain, &[[7.5, 0.0, 0.0], [2.5, 0.0, 0.0]], vec![1.0; 2]);
+    sorted.sort_by_cell(1.0);
+    assert_eq!(sorted.id, [1, 0]);
+    let err = solve_density(
+        &mut sorted,
+        KernelName::M4,
+        &DensityOptions::new(1.2),
+        CodePath::Fast,
+    )
+    .unwrap_err();
+    let Error::IsolatedParticle {
+        index, position, ..
+    } = err
+    else {
+        panic!("{err}");
+    };
+    assert_eq!((index, position), (1, [2.5, 0.0, 0.0]));
 }
