@@ -22,9 +22,6 @@ use rayon::prelude::*;
 /// Cells per search radius along each axis (the stencil reaches this many cells each way).
 const CELLS_PER_RADIUS: usize = 2;
 
-/// Particles per parallel task: their rows are collected in one buffer, not one vector each.
-const ROWS_PER_TASK: usize = 512;
-
 /// Builds the neighbour list of `set` under `criterion`.
 pub fn cell_list(set: &ParticleSet, criterion: Criterion) -> Result<NeighbourList> {
     let radius = criterion.check_box(set)?;
@@ -144,24 +141,12 @@ impl Grid {
 
     /// Every particle's row, in particle order, `D` the dimension.
     fn rows<const D: usize>(&self, set: &ParticleSet, criterion: Criterion) -> NeighbourList {
-        let n = set.len();
-        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(ROWS_PER_TASK))
-            .into_par_iter()
-            .map(|task| {
-                let (first, end) = (task * ROWS_PER_TASK, ((task + 1) * ROWS_PER_TASK).min(n));
-                let (mut indices, mut counts) = (Vec::new(), Vec::with_capacity(end - first));
-                let mut runs = Vec::new();
-                for a in first..end {
-                    self.runs(self.cell[a], &mut runs);
-                    let before = indices.len();
-                    self.row::<D>(set, criterion, a, &runs, &mut indices);
-                    indices[before..].sort_unstable();
-                    counts.push((indices.len() - before) as u32);
-                }
-                (indices, counts)
-            })
-            .collect();
-        NeighbourList::from_chunks(&chunks)
+        NeighbourList::from_parallel_rows(set.len(), Vec::new, |runs, a, out| {
+            self.runs(self.cell[a], runs);
+            let before = out.len();
+            self.row::<D>(set, criterion, a, runs, out);
+            out[before..].sort_unstable();
+        })
     }
 
     /// Appends particle a's neighbours (unsorted) to `out`.

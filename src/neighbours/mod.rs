@@ -72,8 +72,8 @@ impl Criterion {
     }
 }
 
-/// Particles per parallel task of [`NeighbourList::filtered`].
-const FILTER_ROWS_PER_TASK: usize = 512;
+/// Particles per parallel task of [`NeighbourList::from_parallel_rows`].
+const ROWS_PER_TASK: usize = 512;
 
 /// Squared minimum-image distance between particles `a` and `b`.
 #[inline(always)]
@@ -138,37 +138,48 @@ impl NeighbourList {
         if self.len() != set.len() || widest * widest > radius * radius {
             return cell_list(set, criterion);
         }
+        Ok(NeighbourList::from_parallel_rows(
+            set.len(),
+            || (),
+            |(), a, out| {
+                out.extend(self.of(a).iter().copied().filter(|&b| {
+                    let b = b as usize;
+                    criterion.accepts(distance2(set, a, b), set.h[a], set.h[b])
+                }))
+            },
+        ))
+    }
+
+    /// Builds the list of `n` particles in parallel: `row(scratch, a, out)` appends particle
+    /// a's neighbours, sorted, to `out`. Rows are collected [`ROWS_PER_TASK`] particles to a
+    /// task in one buffer, not one vector each (the allocations had the workers waiting on the
+    /// allocator's lock), each task with its own `scratch` from `init`.
+    pub(crate) fn from_parallel_rows<S>(
+        n: usize,
+        init: impl Fn() -> S + Sync,
+        row: impl Fn(&mut S, usize, &mut Vec<u32>) + Sync,
+    ) -> Self {
         use rayon::prelude::*;
-        let n = set.len();
-        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(FILTER_ROWS_PER_TASK))
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(ROWS_PER_TASK))
             .into_par_iter()
             .map(|task| {
-                let first = task * FILTER_ROWS_PER_TASK;
-                let end = (first + FILTER_ROWS_PER_TASK).min(n);
+                let first = task * ROWS_PER_TASK;
+                let end = (first + ROWS_PER_TASK).min(n);
                 let (mut indices, mut counts) = (Vec::new(), Vec::with_capacity(end - first));
+                let mut scratch = init();
                 for a in first..end {
                     let before = indices.len();
-                    indices.extend(self.of(a).iter().copied().filter(|&b| {
-                        let b = b as usize;
-                        criterion.accepts(distance2(set, a, b), set.h[a], set.h[b])
-                    }));
+                    row(&mut scratch, a, &mut indices);
                     counts.push((indices.len() - before) as u32);
                 }
                 (indices, counts)
             })
             .collect();
-        Ok(NeighbourList::from_chunks(&chunks))
-    }
-
-    /// Builds the list from consecutive particles' rows, collected task by task: each task's
-    /// row entries (each row sorted) and row lengths.
-    pub(crate) fn from_chunks(chunks: &[(Vec<u32>, Vec<u32>)]) -> Self {
         let pairs = chunks.iter().map(|(i, _)| i.len()).sum();
-        let rows = chunks.iter().map(|(_, c)| c.len()).sum::<usize>();
-        let mut offsets = Vec::with_capacity(rows + 1);
+        let mut offsets = Vec::with_capacity(n + 1);
         let mut indices = Vec::with_capacity(pairs);
         offsets.push(0);
-        for (entries, counts) in chunks {
+        for (entries, counts) in &chunks {
             for &c in counts {
                 offsets.push(offsets[offsets.len() - 1] + c as usize);
             }
