@@ -83,7 +83,14 @@ impl Grid {
             fill[flat(c)] += 1;
         }
         let copy = |v: &[f64]| -> Vec<f64> { members.iter().map(|&a| v[a as usize]).collect() };
-        let pos = [copy(&set.pos[0]), copy(&set.pos[1]), copy(&set.pos[2])];
+        // The axes beyond the dimension are never read.
+        let pos = std::array::from_fn(|k| {
+            if k < d.dim {
+                copy(&set.pos[k])
+            } else {
+                Vec::new()
+            }
+        });
         let h = copy(&set.h);
         Grid {
             nc,
@@ -204,10 +211,7 @@ simd_versions! {
         for (j, r2) in out.iter_mut().enumerate() {
             let mut s = 0.0;
             for k in 0..D {
-                let l = len[k];
-                let mut dx = xa[k] - pos[k][j];
-                dx = if dx > 0.5 * l { dx - l } else { dx };
-                dx = if dx < -0.5 * l { dx + l } else { dx };
+                let dx = PeriodicBox::minimum_image_axis(xa[k] - pos[k][j], len[k]);
                 s += dx * dx;
             }
             *r2 = s;

@@ -54,15 +54,20 @@ impl PeriodicBox {
     /// The minimum image of a difference of two positions inside the box (|d_k| < L_k).
     #[inline(always)]
     pub fn minimum_image(&self, d: [f64; 3]) -> [f64; 3] {
-        let mut out = [0.0; 3];
-        for k in 0..3 {
-            let l = self.len[k];
-            let mut dx = d[k];
-            dx = if dx > 0.5 * l { dx - l } else { dx };
-            dx = if dx < -0.5 * l { dx + l } else { dx };
-            out[k] = dx;
+        std::array::from_fn(|k| Self::minimum_image_axis(d[k], self.len[k]))
+    }
+
+    /// The minimum image of a difference `dx` (|dx| < l) along an axis of length `l`: the one
+    /// definition [`Self::minimum_image`] and the cell list's lanes share, so both classify
+    /// a pair at the search radius alike.
+    #[inline(always)]
+    pub fn minimum_image_axis(dx: f64, l: f64) -> f64 {
+        let dx = if dx > 0.5 * l { dx - l } else { dx };
+        if dx < -0.5 * l {
+            dx + l
+        } else {
+            dx
         }
-        out
     }
 
     /// Maps a point into the box.

@@ -390,14 +390,9 @@ mod tests {
         assert!(!spectrum_settles_steps(&every, edge * (1.0 + 1e-9)));
         // t_end shorter than every: the one step is t_end.
         let short = scene_every("", 5.0);
-        assert!(spectrum_settles_steps(
-            &short,
-            0.9 * 2.0 * 0.8 * (1.0 - 1e-9)
-        ));
-        assert!(!spectrum_settles_steps(
-            &short,
-            0.9 * 2.0 * 0.8 * (1.0 + 1e-9)
-        ));
+        let edge = 0.9 * 2.0 * SPECTRUM_SETTLE_FRACTION / 1.0;
+        assert!(spectrum_settles_steps(&short, edge * (1.0 - 1e-9)));
+        assert!(!spectrum_settles_steps(&short, edge * (1.0 + 1e-9)));
         // Nor an operator whose growing modes the later iterations find.
         for op in ["espanol_revenga", "direct_second_derivative"] {
             let mut growing = scene("");
