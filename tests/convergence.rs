@@ -51,14 +51,7 @@ fn error_2fd(n: usize) -> f64 {
     let k = 2.0 * PI;
     let t: Vec<f64> = (0..set.len()).map(|a| (k * set.pos[0][a]).sin()).collect();
     let cond = Conductivity::isotropic(set.len(), 2, 1.0).unwrap();
-    let ctx = Context {
-        set,
-        neighbours: &pr.neighbours,
-        kernel: KernelName::M4,
-        conductivity: &cond,
-        c_v: sph_diffusion::physics::SpecificHeat::unit(),
-        artificial: None,
-    };
+    let ctx = Context::new(set, &pr.neighbours, KernelName::M4, &cond);
     let mut out = Rates::new(set.len());
     rate(
         OperatorName::TwoFirstDerivatives,

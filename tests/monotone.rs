@@ -9,7 +9,9 @@ use proptest::prelude::*;
 use sph_diffusion::conductivity::Conductivity;
 use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::cached::CachedOperator;
-use sph_diffusion::operator::{limited_rate, rate, Context, OperatorName, Rates};
+use sph_diffusion::operator::{
+    limited_rate, rate, Context, OperatorName, Rates, DEFAULT_CHECKERBOARD_DAMPING,
+};
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::setup::Prepared;
 use sph_diffusion::step::timestep::estimate;
@@ -383,12 +385,21 @@ const ARTIFICIAL: sph_diffusion::operator::ArtificialConductivity =
     };
 
 /// 2FD's checkerboard null mode (T = 10 ± 2 on alternate particles of a perfect lattice,
-/// where every G_a is 0) is left alone by the limiter, which has no flux to act on, and is
-/// damped once artificial conductivity joins the limited fluxes: its pair terms are
-/// antisymmetric fluxes like 2FD's, so the step stays inside the local bounds and
-/// conservative. K = b bᵀ along x (κ_⊥ = 0) as on the ring.
+/// where every G_a is 0) has no 2FD flux for the limiter to act on. The limiter's damping of
+/// grid-scale extrema (on by default) damps it, and so does artificial conductivity limited
+/// with 2FD's fluxes; with neither it stays. Either way the steps stay inside the local
+/// bounds and conservative: the damped shares are antisymmetric fluxes like 2FD's. K = b bᵀ
+/// along x (κ_⊥ = 0) as on the ring.
 #[test]
-fn artificial_conductivity_damps_the_checkerboard_inside_the_bounds() {
+fn the_checkerboard_is_damped_inside_the_bounds() {
+    // (damping β, artificial conductivity): off, the default, a β large enough that the
+    // relaxation cap sets every pair's rate, and artificial conductivity alone.
+    let cases = [
+        (0.0, false),
+        (DEFAULT_CHECKERBOARD_DAMPING, false),
+        (1e3, false),
+        (0.0, true),
+    ];
     for (lattice, n) in [(Lattice::Square, 32), (Lattice::Cubic, 12)] {
         let p = prepared(lattice, n, 0.0, 1, KernelName::M4, 1.2);
         let dim = p.set.dim();
@@ -408,20 +419,26 @@ fn artificial_conductivity_damps_the_checkerboard_inside_the_bounds() {
             .collect();
         let amplitude = |t: &[f64]| t.iter().map(|x| (x - 10.0).abs()).fold(0.0, f64::max);
         let energy = |t: &[f64]| (0..t.len()).map(|a| p.set.mass[a] * t[a]).sum::<f64>();
-        for with_ac in [false, true] {
+        for (beta, with_ac) in cases {
             let mut ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+            ctx.checkerboard_damping = beta;
             if with_ac {
                 ctx.artificial = Some(ARTIFICIAL);
             }
             // The stable forward-Euler step of the unlimited operator, AC included.
             let dt = 0.9 * stable_dt_with(&p, &k, KernelName::M4, &board, ctx.artificial);
             for path in [CodePath::Reference, CodePath::Fast] {
+                let what = format!("{dim}D {path:?} β {beta} AC {with_ac}");
                 let mut t = board.clone();
                 let mut r = Rates::new(t.len());
-                for _ in 0..20 {
+                let mut after_one = f64::NAN;
+                for step in 0..20 {
                     limited_rate(OP, path, &ctx, &t, dt, PASSES, &mut r).unwrap();
                     for a in 0..t.len() {
                         t[a] += dt * r.du_dt[a];
+                    }
+                    if step == 0 {
+                        after_one = amplitude(&t) / 2.0;
                     }
                     // Inside [8, 12] to the round-off of T (the local bounds are these).
                     let (lo, hi) = t
@@ -429,27 +446,38 @@ fn artificial_conductivity_damps_the_checkerboard_inside_the_bounds() {
                         .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
                     assert!(
                         lo >= 8.0 - 1e-13 && hi <= 12.0 + 1e-13,
-                        "{dim}D {path:?} AC {with_ac}: [{lo}, {hi}]"
+                        "{what}: [{lo}, {hi}]"
                     );
                 }
                 let drift = (energy(&t) - energy(&board)).abs() / energy(&board);
                 // The conservation target (measured ≤ 7.7e-15 over the 20 steps).
-                assert!(
-                    drift <= 1e-12,
-                    "{dim}D {path:?} AC {with_ac}: drift {drift:e}"
-                );
+                assert!(drift <= 1e-12, "{what}: drift {drift:e}");
                 let left = amplitude(&t) / 2.0;
-                eprintln!("{dim}D {path:?} AC {with_ac}: amplitude left {left:e}, drift {drift:e}");
-                if with_ac {
-                    // Measured 6.0e-4 (2D) and 1.4e-3 (3D) of the amplitude left after 20
-                    // steps: the mode decays at about the operator's fastest rate, so anything
-                    // above half means it is not damped.
-                    assert!(left < 0.5, "{dim}D {path:?}: the checkerboard kept {left}");
-                } else {
+                eprintln!("{what}: amplitude left {left:e} (after one step {after_one:e}), drift {drift:e}");
+                if beta == 0.0 && !with_ac {
                     // 2FD's rate on the mode is round-off: the amplitude stays.
                     assert!(
                         (left - 1.0).abs() < 1e-10,
-                        "{dim}D {path:?}: 2FD alone changed it to {left}"
+                        "{what}: 2FD alone changed it to {left}"
+                    );
+                } else {
+                    // Measured: AC leaves 6.0e-4 (2D) and 1.4e-3 (3D) after 20 steps, the
+                    // damping less; anything above half means the mode is not damped.
+                    assert!(left < 0.5, "{what}: the checkerboard kept {left}");
+                }
+                if beta > 0.0 {
+                    // The damping takes the mode to the mean within a few steps (measured:
+                    // 2D at once, 3D to 8% in the first step and 9e-15 after 20): left with
+                    // the round-off of T. A stall (as with exact ties, at 8%) fails here.
+                    assert!(left < 1e-12, "{what}: the damping left {left}");
+                }
+                if beta >= 1e3 {
+                    // At the cap every particle moves half-way to its damped neighbours, all
+                    // of the other sign and the same size: one step leaves the mean, 10,
+                    // to the round-off of T.
+                    assert!(
+                        after_one < 1e-13,
+                        "{what}: one capped step left {after_one}"
                     );
                 }
             }
@@ -488,6 +516,11 @@ fn ring_scene_from(fixture: &str, n_from: &str, n_to: &str, extra: &str) -> Stri
 /// `operator.monotone` and its line.
 #[test]
 fn the_scene_refuses_combinations_without_a_bound() {
+    let refusal = |src: &str| {
+        sph_diffusion::scene::parse("m.toml", src)
+            .unwrap_err()
+            .to_string()
+    };
     let cases = [
         (
             "name = \"brookshaw\"",
@@ -501,29 +534,51 @@ fn the_scene_refuses_combinations_without_a_bound() {
         let src = format!(
             "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nmonotone = true\n{passes}\n"
         );
-        let e = sph_diffusion::scene::parse("m.toml", &src)
-            .unwrap_err()
-            .to_string();
+        let e = refusal(&src);
         assert!(
             e.contains("m.toml:6: operator.limiter_passes") && e.contains("must be 1 to"),
             "{e}"
         );
     }
     let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nlimiter_passes = 1\n";
-    let e = sph_diffusion::scene::parse("m.toml", src)
-        .unwrap_err()
-        .to_string();
+    let e = refusal(src);
     assert!(
         e.contains("m.toml:5: operator.limiter_passes") && e.contains("monotone = true only"),
         "{e}"
     );
+    // The damping of grid-scale extrema: a finite β ≥ 0, with monotone only.
+    for beta in ["-0.1", "inf", "nan"] {
+        let src = format!(
+            "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nmonotone = true\ncheckerboard_damping = {beta}\n"
+        );
+        let e = refusal(&src);
+        assert!(
+            e.contains("m.toml:6: operator.checkerboard_damping")
+                && e.contains("finite number ≥ 0"),
+            "{beta}: {e}"
+        );
+    }
+    let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\ncheckerboard_damping = 0.3\n";
+    let e = refusal(src);
+    assert!(
+        e.contains("m.toml:5: operator.checkerboard_damping") && e.contains("monotone = true only"),
+        "{e}"
+    );
+    for (beta, value) in [
+        ("", DEFAULT_CHECKERBOARD_DAMPING),
+        ("checkerboard_damping = 0", 0.0),
+    ] {
+        let src = format!(
+            "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nmonotone = true\n{beta}\n"
+        );
+        let scene = sph_diffusion::scene::parse("m.toml", &src).unwrap();
+        assert_eq!(scene.checkerboard_damping, value, "{beta}");
+    }
     for (op, section, needle) in cases {
         let src = format!(
             "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\n{op}\nmonotone = true\n{section}\n"
         );
-        let e = sph_diffusion::scene::parse("m.toml", &src)
-            .unwrap_err()
-            .to_string();
+        let e = refusal(&src);
         assert!(e.contains("m.toml:6: operator.monotone"), "{needle}: {e}");
         assert!(e.contains(needle), "{needle}: {e}");
     }

@@ -106,12 +106,8 @@ proptest! {
         let p = prepared(c.lattice, n, c.jitter, c.seed, c.kernel, c.hfact);
         let k = conductivity(&c, &p);
         let ctx = Context {
-            set: &p.set,
-            neighbours: &p.neighbours,
-            kernel: c.kernel,
-            conductivity: &k,
-            c_v: sph_diffusion::physics::SpecificHeat::unit(),
             artificial: c.artificial.then_some(ArtificialConductivity { alpha: 0.5, v_sig: 0.3 }),
+            ..Context::new(&p.set, &p.neighbours, c.kernel, &k)
         };
         let t = field_values(&p, c.seed);
         // Reordering a sum of N terms changes it by ≤ 2(N−1) ε Σ|terms| (Higham 2002, §4.2);
@@ -392,14 +388,7 @@ fn azimuthal_tensor_conducts_along_phi_not_r() {
         let iso = Conductivity::isotropic(set.len(), 2, 1.0).unwrap();
         let mut rates = Vec::new();
         for k in [&ring, &iso] {
-            let ctx = Context {
-                set,
-                neighbours: &p.neighbours,
-                kernel,
-                conductivity: k,
-                c_v: sph_diffusion::physics::SpecificHeat::unit(),
-                artificial: None,
-            };
+            let ctx = Context::new(set, &p.neighbours, kernel, k);
             let mut out = Rates::new(set.len());
             rate(
                 OperatorName::TwoFirstDerivatives,

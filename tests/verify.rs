@@ -452,6 +452,20 @@ fn checkerboard_is_2fds_null_mode_and_bad_params_are_named() {
     case(p, "metric = \"decay\"\nmin = 1e-6");
     let (code, out, _) = verify(&cases, &root.join("out"));
     assert_eq!(code, 1, "a zero decay passed `min = 1e-6`: {out}");
+    // The monotone limiter's damping takes the mode to the mean in one stage (2D); with the
+    // damping off the stage leaves the whole amplitude.
+    case(
+        &format!("{p}, monotone = true"),
+        "metric = \"amplitude_after_stage\"\nmax = 1e-12",
+    );
+    let (code, out, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 0, "{out}{err}");
+    case(
+        &format!("{p}, monotone = true, checkerboard_damping = 0"),
+        "metric = \"amplitude_after_stage\"\nmin = 0.999999999999",
+    );
+    let (code, out, err) = verify(&cases, &root.join("out"));
+    assert_eq!(code, 0, "{out}{err}");
     for (params, says) in [
         (p.replace("square", "hexagonal"), "needs square or cubic"),
         (
@@ -461,6 +475,14 @@ fn checkerboard_is_2fds_null_mode_and_bad_params_are_named() {
         (
             format!("{p}, artificial = {{ alpha = -1.0, v_sig = 1.0 }}"),
             "artificial.alpha",
+        ),
+        (
+            format!("{p}, monotone = 1"),
+            "monotone must be true or false",
+        ),
+        (
+            format!("{p}, monotone = true, checkerboard_damping = -1.0"),
+            "checkerboard_damping must be a finite number",
         ),
     ] {
         case(&params, "metric = \"decay\"\nmin = 0.0");

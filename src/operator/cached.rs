@@ -310,16 +310,16 @@ impl CachedOperator {
         out.magnitude.clear();
         let data = (gradient.as_slice(), divergence.as_slice(), own.as_slice());
         Ok(match self.dim {
-            1 => two_first_limited::<1>(ctx, data, t, dt, passes, out),
-            2 => two_first_limited::<2>(ctx, data, t, dt, passes, out),
-            _ => two_first_limited::<3>(ctx, data, t, dt, passes, out),
+            1 => super::monotone::over_cache::<1>(ctx, data, t, dt, passes, out),
+            2 => super::monotone::over_cache::<2>(ctx, data, t, dt, passes, out),
+            _ => super::monotone::over_cache::<3>(ctx, data, t, dt, passes, out),
         })
     }
 }
 
 /// Particle a's neighbours and its rows of a pair array with `D` f64 per pair.
 #[inline(always)]
-fn row<'d, const D: usize>(
+pub(super) fn row<'d, const D: usize>(
     nb: &'d crate::neighbours::NeighbourList,
     a: usize,
     data: &'d [f64],
@@ -330,7 +330,7 @@ fn row<'d, const D: usize>(
 
 /// q·v over the first `D` components.
 #[inline(always)]
-fn dot<const D: usize>(q: &[f64; 3], v: &[f64]) -> f64 {
+pub(super) fn dot<const D: usize>(q: &[f64; 3], v: &[f64]) -> f64 {
     let mut s = 0.0;
     for d in 0..D {
         s += q[d] * v[d];
@@ -339,7 +339,7 @@ fn dot<const D: usize>(q: &[f64; 3], v: &[f64]) -> f64 {
 }
 
 /// 2FD's cached gradient pass over the gradient vectors, and Q = K G.
-fn two_first_gradient_and_flux<const D: usize>(
+pub(super) fn two_first_gradient_and_flux<const D: usize>(
     ctx: &Context,
     gradient: &[f64],
     t: &[f64],
@@ -458,89 +458,6 @@ fn two_first_rate<const D: usize>(
     parallel(&mut out.du_dt, |start, o| {
         divergence_chunk::<D>(nb, divergence, own, q, start, o)
     });
-}
-
-/// The monotone 2FD rate over the cache (`super::monotone` has the scheme): the cached
-/// gradient and flux passes, then each pair's share f_ab = Q_a·w_ab r̂_ab/ρ_a + Q_b·v_ab r̂_ab
-/// (a's factor m_b F_a/(Ω_a ρ_a²) is the gradient's w_ab/ρ_a) beside the unlimited cached
-/// sum, then the limiter passes of the on-the-fly path.
-fn two_first_limited<const D: usize>(
-    ctx: &Context,
-    (gradient, divergence, own): (&[f64], &[f64], &[[f64; 3]]),
-    t: &[f64],
-    dt: f64,
-    passes: usize,
-    out: &mut Rates,
-) -> super::LimiterCount {
-    two_first_gradient_and_flux::<D>(ctx, gradient, t, out);
-    let Rates {
-        flux,
-        du_dt,
-        limiter,
-        ..
-    } = out;
-    let q = &*flux;
-    // Rows whose Q_a and every Q_b are zero carry no flux (a uniform neighbourhood: on the
-    // ring three quarters of the rows): one byte per neighbour read instead of its pair data.
-    let mut still = std::mem::take(&mut limiter.still);
-    still.resize(q.len(), false);
-    parallel(&mut still, |start, o| {
-        for (i, s) in o.iter_mut().enumerate() {
-            *s = q[start + i] == [0.0; 3];
-        }
-    });
-    let count =
-        super::monotone::limit_kept(ctx, t, dt, passes, du_dt, limiter, |first, ps, rs, rows| {
-            keep_chunk::<D>(
-                ctx, gradient, divergence, own, q, &still, t, dt, first, ps, rs, rows,
-            )
-        });
-    limiter.still = still;
-    count
-}
-
-simd_versions! {
-    /// The limiter's first pass over the rows from `first` ([`two_first_limited`]): each
-    /// pair's share, a's state and first ratios.
-    #[allow(clippy::too_many_arguments)]
-    fn keep_chunk<const D: usize>(
-        ctx: &Context,
-        gradient: &[f64],
-        divergence: &[f64],
-        own: &[[f64; 3]],
-        q: &[[f64; 3]],
-        still: &[bool],
-        t: &[f64],
-        dt: f64,
-        first: usize,
-        ps: &mut [super::monotone::Particle],
-        rs: &mut [[f64; 2]],
-        rows: &mut [f64],
-    ) {
-        let (nb, rho) = (ctx.neighbours, &ctx.set.rho);
-        let base = nb.offsets[first];
-        for (i, (p, r)) in ps.iter_mut().zip(rs.iter_mut()).enumerate() {
-            let a = first + i;
-            let ((idx, w), (_, v)) = (row::<D>(nb, a, gradient), row::<D>(nb, a, divergence));
-            if still[a] && idx.iter().all(|&b| still[b as usize]) {
-                (*p, *r) = super::monotone::without_flux(ctx.c_v, t, a);
-                continue;
-            }
-            let row_a = &mut rows[nb.offsets[a] - base..nb.offsets[a + 1] - base];
-            let (qa, inv_rho) = (&q[a], 1.0 / rho[a]);
-            // b's halves first, summed in the cached rate's lane order (its bits, without
-            // gathering Q_b twice), then a's halves added (f64 addition commutes).
-            for (j, f) in row_a.iter_mut().enumerate() {
-                *f = dot::<D>(&q[idx[j] as usize], &v[D * j..]);
-            }
-            let [s] = sum_lanes(idx.len(), |j| [row_a[j]]);
-            let unlimited = dot::<D>(qa, &own[a]) + s;
-            for (j, f) in row_a.iter_mut().enumerate() {
-                *f += dot::<D>(qa, &w[D * j..]) * inv_rho;
-            }
-            (*p, *r) = super::monotone::kept::<4>(ctx.c_v, dt, t, idx, a, row_a, unlimited);
-        }
-    }
 }
 
 /// 2FD's stored pair data from its pair numbers.

@@ -52,7 +52,8 @@ pub(crate) use tables::KernelTables;
 pub use artificial::ArtificialConductivity;
 pub use cached::{CacheMode, CachedOperator};
 pub use monotone::{
-    LimiterCount, DEFAULT_PASSES as DEFAULT_LIMITER_PASSES, MAX_PASSES as MAX_LIMITER_PASSES,
+    LimiterCount, DEFAULT_CHECKERBOARD_DAMPING, DEFAULT_PASSES as DEFAULT_LIMITER_PASSES,
+    MAX_PASSES as MAX_LIMITER_PASSES,
 };
 
 use crate::conductivity::Conductivity;
@@ -219,10 +220,14 @@ pub struct Context<'a> {
     pub c_v: &'a SpecificHeat,
     /// Price (2008) artificial conductivity, off unless a scene asks for it.
     pub artificial: Option<ArtificialConductivity>,
+    /// β of the limited rate's damping of grid-scale extrema (2FD's checkerboard mode; 0 turns
+    /// it off): read by [`limited_rate`] only (`operator/monotone/damping.rs`).
+    pub checkerboard_damping: f64,
 }
 
 impl<'a> Context<'a> {
-    /// A context with c_v = 1 and no artificial conductivity (set those fields for more).
+    /// A context with c_v = 1, no artificial conductivity and the default damping of the
+    /// limited rate, [`DEFAULT_CHECKERBOARD_DAMPING`] (set those fields for more).
     pub fn new(
         set: &'a ParticleSet,
         neighbours: &'a NeighbourList,
@@ -236,6 +241,7 @@ impl<'a> Context<'a> {
             conductivity,
             c_v: SpecificHeat::unit(),
             artificial: None,
+            checkerboard_damping: DEFAULT_CHECKERBOARD_DAMPING,
         }
     }
 

@@ -210,5 +210,6 @@ pub fn system<'a>(scene: &Scene, p: &'a Prepared, source: ConductivitySource) ->
     sys.model = scene.model;
     sys.monotone = scene.monotone;
     sys.limiter_passes = scene.limiter_passes;
+    sys.checkerboard_damping = scene.checkerboard_damping;
     sys
 }

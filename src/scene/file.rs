@@ -116,6 +116,8 @@ pub struct OperatorSection {
     pub monotone: Option<bool>,
     /// Limiter passes per rate evaluation (with monotone).
     pub limiter_passes: Option<i64>,
+    /// β of the limiter's damping of grid-scale extrema (with monotone; 0 turns it off).
+    pub checkerboard_damping: Option<f64>,
     /// auto | on | off: store the pair data that the fixed particles never change.
     pub cache: Option<String>,
 }

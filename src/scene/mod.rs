@@ -199,6 +199,9 @@ pub struct Scene {
     pub monotone: bool,
     /// Limiter passes per rate evaluation (monotone only).
     pub limiter_passes: usize,
+    /// β of the limiter's damping of grid-scale extrema, 2FD's checkerboard mode (monotone
+    /// only; 0 is off): `operator/monotone/damping.rs`.
+    pub checkerboard_damping: f64,
     /// Whether unlimited rate evaluations stream over stored pair data
     /// ([`crate::operator::cached`]); `auto` decides in [`crate::plan::admit`].
     pub cache: crate::operator::CacheMode,

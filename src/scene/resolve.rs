@@ -83,7 +83,7 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         && crate::operator::has_monotone_form(operator)
         && matches!(stepper, Stepper::Explicit(_))
         && artificial.is_none();
-    let (monotone, limiter_passes) =
+    let (monotone, limiter_passes, checkerboard_damping) =
         monotone(&raw.operator, r, operator, stepper, default_monotone)?;
     let nonlinear = matches!(conductivity, ConductivitySpec::PorousMedium { .. })
         || model != crate::physics::Model::Heat;
@@ -137,6 +137,7 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         path,
         monotone,
         limiter_passes,
+        checkerboard_damping,
         cache,
         conductivity,
         mean,
@@ -412,14 +413,15 @@ fn stepper(
     Ok(stepper)
 }
 
-/// `[operator] monotone` and `limiter_passes`, and the steppers they combine with.
+/// `[operator] monotone`, `limiter_passes` and `checkerboard_damping`, and the steppers they
+/// combine with.
 fn monotone(
     o: &OperatorSection,
     r: &Reporter,
     operator: OperatorName,
     stepper: Stepper,
     default: bool,
-) -> Result<(bool, usize)> {
+) -> Result<(bool, usize, f64)> {
     let monotone = o.monotone.unwrap_or(default);
     let max = crate::operator::MAX_LIMITER_PASSES;
     let limiter_passes = match o.limiter_passes {
@@ -436,6 +438,24 @@ fn monotone(
             ))
         }
     };
+    let damping = match o.checkerboard_damping {
+        None => crate::operator::DEFAULT_CHECKERBOARD_DAMPING,
+        Some(_) if !monotone => {
+            return Err(r.err(
+                "operator",
+                "checkerboard_damping",
+                "applies with operator.monotone = true only (the unlimited operators have no limiter to damp within; artificial_conductivity damps any of them)",
+            ))
+        }
+        Some(b) if b >= 0.0 && b.is_finite() => b,
+        Some(b) => {
+            return Err(r.err(
+                "operator",
+                "checkerboard_damping",
+                format!("must be a finite number ≥ 0 (0 turns the damping of grid-scale extrema off; {} is the default); got {b}", crate::operator::DEFAULT_CHECKERBOARD_DAMPING),
+            ))
+        }
+    };
     if monotone {
         let refuse = |why: String| Err(r.err("operator", "monotone", why));
         if !crate::operator::has_monotone_form(operator) {
@@ -447,7 +467,7 @@ fn monotone(
             Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages".into()),
         }
     }
-    Ok((monotone, limiter_passes))
+    Ok((monotone, limiter_passes, damping))
 }
 
 /// `[operator] cache`; `on` is refused where the cache cannot serve the run's evaluations.

@@ -56,6 +56,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
          path = \"{}\"                 # fast | reference\n\
          monotone = {}              # true: flux-limited 2FD, no new extrema (explicit euler, rk2 or ssprk42)\n\
          # limiter_passes = {}          # with monotone: 2 keeps smooth fields within 1% of 2FD, 1 clips more\n\
+         # checkerboard_damping = {:?}  # with monotone: damps pairs of opposite grid-scale extrema (2FD's checkerboard); 0: off\n\
          cache = \"{}\"                # auto | on | off: store the pair data the fixed particles never change (auto: where it serves the run and fits in memory)\n",
         sc.kernel,
         sc.hfact,
@@ -63,6 +64,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         sc.path.as_str(),
         sc.monotone,
         sc.limiter_passes,
+        sc.checkerboard_damping,
         sc.cache,
     );
     conductivity(w, &sc, p);

@@ -107,6 +107,9 @@ pub struct Diffusion<'a> {
     pub monotone: bool,
     /// Limiter passes per limited evaluation.
     pub limiter_passes: usize,
+    /// β of the limited evaluations' damping of grid-scale extrema
+    /// ([`crate::operator::Context::checkerboard_damping`]).
+    pub checkerboard_damping: f64,
     /// What the limiter did, summed over the limited evaluations.
     pub limiter: LimiterCount,
     /// What the scene models: maps T onto the reported field ([`Self::primary`]).
@@ -145,6 +148,7 @@ impl<'a> Diffusion<'a> {
             rates: Rates::new(set.len()),
             monotone: false,
             limiter_passes: crate::operator::DEFAULT_LIMITER_PASSES,
+            checkerboard_damping: crate::operator::DEFAULT_CHECKERBOARD_DAMPING,
             limiter: LimiterCount::default(),
             model: Model::Heat,
             flux_ratio_max: None,
@@ -254,6 +258,7 @@ impl<'a> Diffusion<'a> {
         let ctx = Context {
             c_v: &self.c_v,
             artificial: self.artificial,
+            checkerboard_damping: self.checkerboard_damping,
             ..Context::new(self.set, self.neighbours, self.kernel, k)
         };
         match (limit_dt, &self.cache) {

@@ -5,19 +5,28 @@
 //! (Price 2008) damps it; particle disorder breaks the exact cancellation.
 //!
 //! Params: operator, kernel, lattice (square | cubic), hfact, n (particles a side), jitter
-//! (default 0), and `artificial = { alpha, v_sig }` (optional). The rate is evaluated once on
+//! (default 0), `artificial = { alpha, v_sig }` (optional), and `monotone = true` with an
+//! optional `checkerboard_damping` (β, default the scene default): the limited rate of a
+//! forward-Euler stage at 0.9 of the stable step instead (2FD only). The rate is evaluated once on
 //! the particles (fast path). Metrics: `decay` = −⟨T du/dt⟩/⟨T²⟩ in units of κ/(ρ h²) (κ = 1,
 //! ρ and h the means) and `eigen_residual` = ‖du/dt + decay T‖/‖du/dt‖ (0 when the checkerboard
-//! is an eigenmode; undefined, reported as 0, when du/dt = 0).
+//! is an eigenmode; undefined, reported as 0, when du/dt = 0); with `monotone`, also
+//! `amplitude_after_stage` = max |T + dt du/dt|, the mode's amplitude after the stage.
 
 use super::measured::Output;
 use super::params::{number, number_or, text};
 use super::Case;
 use crate::conductivity::Conductivity;
 use crate::kernel::KernelName;
-use crate::operator::{rate, ArtificialConductivity, Context, OperatorName, Rates};
+use crate::operator::{
+    limited_rate, rate, ArtificialConductivity, Context, OperatorName, Rates,
+    DEFAULT_CHECKERBOARD_DAMPING, DEFAULT_LIMITER_PASSES,
+};
 use crate::particles::{Lattice, LatticeSpec};
+use crate::plan::SPECTRUM_ITERATIONS;
 use crate::setup::prepare;
+use crate::step::timestep::estimate;
+use crate::step::Diffusion;
 use crate::CodePath;
 
 /// Evaluates the checkerboard's decay for the case.
@@ -59,6 +68,16 @@ pub fn run(case: &Case) -> Result<Output, String> {
             })
         }
     };
+    let monotone = match case.params.get("monotone") {
+        None => false,
+        Some(v) => v
+            .as_bool()
+            .ok_or_else(|| bad("monotone must be true or false"))?,
+    };
+    let damping = number_or(case, "checkerboard_damping", DEFAULT_CHECKERBOARD_DAMPING)?;
+    if !(damping >= 0.0 && damping.is_finite()) {
+        return Err(bad("checkerboard_damping must be a finite number ≥ 0"));
+    }
     let dim = lattice.dim();
     let spec = LatticeSpec::unit_box(lattice, n as usize, jitter, 1);
     let p = prepare(&spec, kernel, hfact, CodePath::Fast).map_err(|e| bad(&e.to_string()))?;
@@ -81,10 +100,32 @@ pub fn run(case: &Case) -> Result<Output, String> {
     let k = Conductivity::isotropic(np, dim, 1.0).map_err(|e| e.to_string())?;
     let ctx = Context {
         artificial,
+        checkerboard_damping: damping,
         ..Context::new(&p.set, &p.neighbours, kernel, &k)
     };
     let mut out = Rates::new(np);
-    rate(op, CodePath::Fast, &ctx, &t, &mut out).map_err(|e| bad(&e.to_string()))?;
+    let mut stage_dt = None;
+    if monotone {
+        // The stage a run would take: 0.9 of the unlimited operator's stable forward-Euler step.
+        let (set, nl) = (&p.set, &p.neighbours);
+        let mut sys = Diffusion::fixed(op, CodePath::Fast, set, nl, kernel, k.clone());
+        sys.artificial = artificial;
+        let spectrum = estimate(&mut sys, &t, SPECTRUM_ITERATIONS).map_err(|e| e.to_string())?;
+        let dt = 0.9 * 2.0 / spectrum.radius;
+        limited_rate(
+            op,
+            CodePath::Fast,
+            &ctx,
+            &t,
+            dt,
+            DEFAULT_LIMITER_PASSES,
+            &mut out,
+        )
+        .map_err(|e| bad(&e.to_string()))?;
+        stage_dt = Some(dt);
+    } else {
+        rate(op, CodePath::Fast, &ctx, &t, &mut out).map_err(|e| bad(&e.to_string()))?;
+    }
     let tt: f64 = t.iter().map(|x| x * x).sum();
     let tr: f64 = t.iter().zip(&out.du_dt).map(|(x, r)| x * r).sum();
     let decay = -tr / tt;
@@ -100,5 +141,13 @@ pub fn run(case: &Case) -> Result<Output, String> {
     let mut o = Output::default();
     o.put("decay", decay * rho * h * h);
     o.put("eigen_residual", if rr > 0.0 { res / rr } else { 0.0 });
+    if let Some(dt) = stage_dt {
+        let left = t
+            .iter()
+            .zip(&out.du_dt)
+            .map(|(x, r)| (x + dt * r).abs())
+            .fold(0.0, f64::max);
+        o.put("amplitude_after_stage", left);
+    }
     Ok(o)
 }

@@ -201,14 +201,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
                 (t, exact, cond)
             }
         };
-        let ctx = Context {
-            set,
-            neighbours: &pr.neighbours,
-            kernel,
-            conductivity: &cond,
-            c_v: crate::physics::SpecificHeat::unit(),
-            artificial: None,
-        };
+        let ctx = Context::new(set, &pr.neighbours, kernel, &cond);
         let mut rates = Rates::new(np);
         rate(op, CodePath::Fast, &ctx, &t, &mut rates).map_err(fail)?;
         let (mut num, mut den, mut dot) = (0.0, 0.0, 0.0);

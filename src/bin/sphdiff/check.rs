@@ -389,13 +389,18 @@ fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -
     };
     match (median(false), median(true)) {
         (Some(plain), Some(limited)) => out!(
-            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; {}; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
             if sys.artificial.is_some() {
                 " and artificial conductivity's"
             } else {
                 ""
             },
             sys.limiter_passes,
+            if sys.checkerboard_damping > 0.0 {
+                format!("pairs of opposite grid-scale extrema (2FD's checkerboard) damped at checkerboard_damping = {}", sys.checkerboard_damping)
+            } else {
+                "no damping of grid-scale extrema (checkerboard_damping = 0: 2FD's checkerboard mode stays)".to_string()
+            },
             1e3 * limited,
             1e3 * plain,
             limited / plain

@@ -37,8 +37,8 @@
 //! f_ab = F_ab/m_a that 2FD's divergence pass sums), which leaves every R and α unchanged.
 //!
 //! Artificial conductivity, where the scene adds it, is limited with 2FD: its pair terms are
-//! antisymmetric fluxes too, so they join f_ab before step 2 (the one way to damp 2FD's
-//! checkerboard null mode, whose 2FD fluxes are zero).
+//! antisymmetric fluxes too, so they join f_ab before step 2 (it damps every mode everywhere;
+//! [`damping`] damps only the grid-scale extrema that 2FD cannot see, its checkerboard).
 //!
 //! Why this form (`verification/monotonicity.md` has the measurements): a linear stencil
 //! cannot be monotone for κ_⊥ = 0 (Huang 2015), so the limiter is nonlinear; a zero low-order
@@ -56,11 +56,18 @@ use crate::kernel::Kernel;
 use crate::lanes::{gather_sum_each, PairSink};
 use crate::physics::SpecificHeat;
 use crate::simd::simd_versions;
+pub use damping::DEFAULT_CHECKERBOARD_DAMPING;
+pub(crate) use over_cache::over_cache;
 use rayon::prelude::*;
 pub(crate) use row::{kept, without_flux, Particle};
 use row::{pass_particle, passes_whole, Pass};
+pub(crate) use start::StageStart;
+use start::{stage_start, start_of};
 
+mod damping;
+mod over_cache;
 mod row;
+mod start;
 
 /// Limiter passes at most per rate evaluation unless a scene says otherwise; each lets through
 /// a share of what the last one held back. Measured (`verification/monotonicity.md`): one pass
@@ -123,6 +130,11 @@ pub(crate) struct LimiterScratch {
     /// The particle's first ratios are [1, 1]: the first pass's test of a whole row reads a
     /// byte per neighbour instead of its two ratios.
     whole: Vec<bool>,
+    /// Each particle's range of u over its neighbourhood at the stage's start.
+    bounds: Vec<[f64; 2]>,
+    /// Each particle's extremum kind and damping sum ([`damping`]).
+    kinds: Vec<i8>,
+    sums: Vec<f64>,
 }
 
 /// The passes over `ratios` (the particles' ratios, and room for the next pass's):
@@ -165,6 +177,17 @@ pub(crate) fn reference<F: Form>(
     let mut held = vec![0.0; nl.pairs()];
     let mut particles = Vec::with_capacity(n);
     let mut ratios = [Vec::with_capacity(n), vec![[1.0; 2]; n]];
+    let (mut bounds, mut kinds, mut sums) = (Vec::new(), Vec::new(), Vec::new());
+    let damped = stage_start::<1>(
+        ctx,
+        t,
+        &out.gradient,
+        false,
+        &mut bounds,
+        &mut kinds,
+        &mut sums,
+    );
+    let start = start_of(ctx, dt, damped, &bounds, &kinds, &sums);
     for a in 0..n {
         let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
         for (g, &b) in row.iter_mut().zip(nl.of(a)) {
@@ -175,7 +198,8 @@ pub(crate) fn reference<F: Form>(
                 *g += ac.conduction_term(form, ctx, a, b, t[a] - t[b]);
             }
         }
-        let (p, r) = kept::<1>(c_v, dt, t, nl.of(a), a, row, unlimited[a]);
+        let unlimited = start.damped(ctx, t, a, row, unlimited[a]);
+        let (p, r) = kept::<1>(dt, c_v.at(a) * t[a], bounds[a], row, unlimited);
         particles.push(p);
         ratios[0].push(r);
     }
@@ -226,6 +250,7 @@ pub(crate) fn fast<K: Kernel>(
     let tables = two_first_derivatives::gradient_and_flux_fast(form, ctx, t, out);
     let Rates {
         flux,
+        gradient,
         du_dt,
         limiter,
         ..
@@ -234,17 +259,22 @@ pub(crate) fn fast<K: Kernel>(
     let count = limit_kept(
         ctx,
         t,
+        gradient,
         dt,
         max_passes,
         du_dt,
         limiter,
         // Two instances: the artificial-conductivity branch in the loop, even untaken, made
         // the plain one 2.6× slower (measured, 2D 1e5 on the Xeon).
-        |first, o, r, rows| {
+        |start, first, o, r, rows| {
             if ctx.artificial.is_some() {
-                keep_chunk::<K, WithArtificial>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+                keep_chunk::<K, WithArtificial>(
+                    form.0, ctx, &tables, q, t, dt, start, first, o, r, rows,
+                )
             } else {
-                keep_chunk::<K, NoArtificial>(form.0, ctx, &tables, q, t, dt, first, o, r, rows)
+                keep_chunk::<K, NoArtificial>(
+                    form.0, ctx, &tables, q, t, dt, start, first, o, r, rows,
+                )
             }
         },
     );
@@ -253,19 +283,23 @@ pub(crate) fn fast<K: Kernel>(
 }
 
 /// The fast paths' limiter (on the fly, and over the cached pair data,
-/// [`super::cached`]): `keep(first, particles, ratios, rows)` fills, for the chunk of
-/// [`CHUNK`] particles from `first`, each particle's row of shares (its entries of the
-/// neighbour list), its state and first ratios ([`kept`]); then the limiter passes, rayon over
-/// particle chunks, and the rate into `du_dt`. Every sum runs over one particle's row in a
+/// [`super::cached`]), from 2FD's first pass (`gradient`, G): the bounds at the stage's
+/// start ([`StageStart`]), then
+/// `keep(start, first, particles, ratios, rows)` fills, for the chunk of [`CHUNK`] particles
+/// from `first`, each particle's row of shares (its entries of the neighbour list, damped
+/// shares included, [`StageStart::damped`]), its state and first ratios ([`kept`]); then the
+/// limiter passes, rayon over particle chunks, and the rate into `du_dt`. Every sum runs over one particle's row in a
 /// fixed order (the passes' four lanes), so the result is the same for any thread count.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn limit_kept(
     ctx: &Context,
     t: &[f64],
+    gradient: &[[f64; 3]],
     dt: f64,
     max_passes: usize,
     du_dt: &mut [f64],
     storage: &mut LimiterScratch,
-    keep: impl Fn(usize, &mut [Particle], &mut [[f64; 2]], &mut [f64]) + Sync,
+    keep: impl Fn(&StageStart, usize, &mut [Particle], &mut [[f64; 2]], &mut [f64]) + Sync,
 ) -> LimiterCount {
     let mut scratch = std::mem::take(storage);
     let (n, nl, c_v) = (t.len(), ctx.neighbours, ctx.c_v);
@@ -274,13 +308,21 @@ pub(crate) fn limit_kept(
     for r in &mut scratch.ratios {
         r.resize(n, [1.0; 2]);
     }
+    let (mut bounds, mut kinds, mut sums) = (
+        std::mem::take(&mut scratch.bounds),
+        std::mem::take(&mut scratch.kinds),
+        std::mem::take(&mut scratch.sums),
+    );
+    let damped = stage_start::<4>(ctx, t, gradient, true, &mut bounds, &mut kinds, &mut sums);
+    let start = start_of(ctx, dt, damped, &bounds, &kinds, &sums);
     scratch
         .particles
         .par_chunks_mut(CHUNK)
         .zip(scratch.ratios[0].par_chunks_mut(CHUNK))
         .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
         .enumerate()
-        .for_each(|(c, ((o, r), rows))| keep(c * CHUNK, o, r, rows));
+        .for_each(|(c, ((o, r), rows))| keep(&start, c * CHUNK, o, r, rows));
+    (scratch.bounds, scratch.kinds, scratch.sums) = (bounds, kinds, sums);
     scratch.whole.resize(n, false);
     let ratios = &scratch.ratios[0];
     scratch
@@ -356,6 +398,7 @@ simd_versions! {
         q: &[[f64; 3]],
         t: &[f64],
         dt: f64,
+        start: &StageStart,
         first: usize,
         out: &mut [Particle],
         out_ratios: &mut [[f64; 2]],
@@ -375,7 +418,9 @@ simd_versions! {
                 // Its pair terms join the limited shares; the sum is the unlimited term's own.
                 unlimited += artificial::add_to_row(ac, FastForm(kern), ctx, t, a, row);
             }
-            (*o, out_ratios[i]) = kept::<4>(ctx.c_v, dt, t, nb, a, row, unlimited);
+            let unlimited = start.damped(ctx, t, a, row, unlimited);
+            let ua = ctx.c_v.at(a) * t[a];
+            (*o, out_ratios[i]) = kept::<4>(dt, ua, start.bounds[a], row, unlimited);
         }
     }
 }

@@ -82,7 +82,7 @@ fn flows<const W: usize>(row: &[f64]) -> ([f64; 2], u32) {
 /// c_v > 0 (exact: rounding c_v x is monotone in x), where the reference's one chain of
 /// NaN-aware min/max through u_b = c_v(b) T_b was a quarter of the cached keep pass.
 #[inline(always)]
-fn bounds<const W: usize>(
+pub(super) fn bounds<const W: usize>(
     c_v: &SpecificHeat,
     t: &[f64],
     nb: &[u32],
@@ -142,36 +142,27 @@ fn ratios(
 }
 
 /// Particle a before the first pass, once its row of shares f_ab is kept in `row`: its state
-/// (the bounds of u = c_v T over a and its neighbours, and `unlimited`, the rate it gets if
-/// nothing is held back), and its ratios with nothing accepted. `W`: the lanes of the row's
-/// sums ([`flows`]; 1 on the reference path).
+/// (`bounds`, the range of u = c_v T over a and its neighbours at the stage's start, from
+/// [`bounds`], and `unlimited`, the rate it gets if nothing is held back), and its ratios with
+/// nothing accepted. `W`: the lanes of the row's sums ([`flows`]; 1 on the reference path).
 #[inline(always)]
 pub(crate) fn kept<const W: usize>(
-    c_v: &SpecificHeat,
     dt: f64,
-    t: &[f64],
-    nb: &[u32],
-    a: usize,
+    ua: f64,
+    bounds: [f64; 2],
     row: &[f64],
     unlimited: f64,
 ) -> (Particle, [f64; 2]) {
-    let ua = c_v.at(a) * t[a];
     let ([inflow, outflow], flowing) = flows::<W>(row);
-    // A row without flux never reads its bounds (its ratios are [1, 1] whatever they are).
-    let [lo, hi] = if flowing > 0 {
-        bounds::<W>(c_v, t, nb, a, ua)
-    } else {
-        [ua, ua]
-    };
     let p = Particle {
-        bounds: [lo, hi],
+        bounds,
         accepted: 0.0,
         unlimited,
         flowing,
         open: flowing > 0,
         cut: false,
     };
-    (p, ratios(dt, ua, [lo, hi], 0.0, [inflow, outflow], 1.0))
+    (p, ratios(dt, ua, bounds, 0.0, [inflow, outflow], 1.0))
 }
 
 /// What [`kept`] gives particle a when its row of shares is all zero because Q is zero at a
