@@ -427,13 +427,29 @@ fn the_checkerboard_is_damped_inside_the_bounds() {
             }
             // The stable forward-Euler step of the unlimited operator, AC included.
             let dt = 0.9 * stable_dt_with(&p, &k, KernelName::M4, &board, ctx.artificial);
-            for path in [CodePath::Reference, CodePath::Fast] {
-                let what = format!("{dim}D {path:?} β {beta} AC {with_ac}");
+            // The cache holds 2FD's geometry only, so not with artificial conductivity.
+            let cache = (!with_ac).then(|| CachedOperator::new(OP, &ctx).unwrap());
+            for path in ["reference", "fast", "cached"] {
+                if path == "cached" && cache.is_none() {
+                    continue;
+                }
+                let what = format!("{dim}D {path} β {beta} AC {with_ac}");
                 let mut t = board.clone();
                 let mut r = Rates::new(t.len());
                 let mut after_one = f64::NAN;
                 for step in 0..20 {
-                    limited_rate(OP, path, &ctx, &t, dt, PASSES, &mut r).unwrap();
+                    match (path, &cache) {
+                        ("cached", Some(cache)) => {
+                            cache.limited_rate(&ctx, &t, dt, PASSES, &mut r).unwrap();
+                        }
+                        ("reference", _) => {
+                            limited_rate(OP, CodePath::Reference, &ctx, &t, dt, PASSES, &mut r)
+                                .unwrap();
+                        }
+                        _ => {
+                            limited_rate(OP, CodePath::Fast, &ctx, &t, dt, PASSES, &mut r).unwrap();
+                        }
+                    };
                     for a in 0..t.len() {
                         t[a] += dt * r.du_dt[a];
                     }
@@ -466,10 +482,11 @@ fn the_checkerboard_is_damped_inside_the_bounds() {
                     assert!(left < 0.5, "{what}: the checkerboard kept {left}");
                 }
                 if beta > 0.0 {
-                    // The damping takes the mode to the mean within a few steps (measured:
-                    // 2D at once, 3D to 8% in the first step and 9e-15 after 20): left with
-                    // the round-off of T. A stall (as with exact ties, at 8%) fails here.
-                    assert!(left < 1e-12, "{what}: the damping left {left}");
+                    // The damping takes the mode to the mean geometrically (measured: 2D at
+                    // once; 3D, where only the pairs along x damp, 25% after the first step,
+                    // then a third of that each step, 7.3e-10 after 20). A stall (as with
+                    // exact ties, at 8%) stays far above this.
+                    assert!(left < 1e-6, "{what}: the damping left {left}");
                 }
                 if beta >= 1e3 {
                     // At the cap every particle moves half-way to its damped neighbours, all
@@ -481,6 +498,85 @@ fn the_checkerboard_is_damped_inside_the_bounds() {
                     );
                 }
             }
+        }
+    }
+}
+
+/// Fields that vary only across the field lines are steady solutions of ρ du/dt = ∇·(K∇T)
+/// with κ_⊥ = 0, whatever their scale: rows that alternate across b = x̂ (2D and 3D), and the
+/// checkerboard with b along the lattice diagonal (constant along b). 2FD keeps them (G = 0,
+/// or K G = 0), and so must the damping of grid-scale extrema: its extrema are taken over the
+/// neighbours along K, which are equal here. (Without that, a review measured the rows at
+/// 0.97 of their amplitude after one step and 7e-13 by t = 0.5.)
+#[test]
+fn fields_that_vary_only_across_the_field_stay() {
+    // (lattice, n, K's factor for psd_from, the axes whose cell numbers set the sign).
+    let cases = [
+        (
+            Lattice::Square,
+            32,
+            [[1, 0, 0], [0, 0, 0], [0, 0, 0]],
+            [0, 1, 0],
+        ),
+        (
+            Lattice::Cubic,
+            12,
+            [[1, 0, 0], [0, 0, 0], [0, 0, 0]],
+            [0, 1, 0],
+        ),
+        (
+            Lattice::Square,
+            32,
+            [[1, 1, 0], [1, 1, 0], [0, 0, 0]],
+            [1, 1, 0],
+        ),
+    ];
+    for (lattice, n, tensor, parity_axes) in cases {
+        let p = prepared(lattice, n, 0.0, 1, KernelName::M4, 1.2);
+        let dim = p.set.dim();
+        let spacing = p.set.domain.len[0] / n as f64;
+        let k = Conductivity::constant_tensor(p.set.len(), psd_from(&tensor, dim)).unwrap();
+        let field: Vec<f64> = (0..p.set.len())
+            .map(|a| {
+                let parity: i64 = (0..dim)
+                    .map(|d| {
+                        parity_axes[d]
+                            * ((p.set.pos[d][a] - p.set.domain.lo[d]) / spacing).floor() as i64
+                    })
+                    .sum();
+                10.0 + if parity % 2 == 0 { 2.0 } else { -2.0 }
+            })
+            .collect();
+        let ctx = Context::new(&p.set, &p.neighbours, KernelName::M4, &k);
+        assert!(ctx.checkerboard_damping > 0.0);
+        let dt = 0.9 * stable_dt_with(&p, &k, KernelName::M4, &field, None);
+        let cache = CachedOperator::new(OP, &ctx).unwrap();
+        for path in ["reference", "fast", "cached"] {
+            let mut t = field.clone();
+            let mut r = Rates::new(t.len());
+            for _ in 0..20 {
+                match path {
+                    "cached" => cache.limited_rate(&ctx, &t, dt, PASSES, &mut r).unwrap(),
+                    "reference" => {
+                        limited_rate(OP, CodePath::Reference, &ctx, &t, dt, PASSES, &mut r).unwrap()
+                    }
+                    _ => limited_rate(OP, CodePath::Fast, &ctx, &t, dt, PASSES, &mut r).unwrap(),
+                };
+                for a in 0..t.len() {
+                    t[a] += dt * r.du_dt[a];
+                }
+            }
+            // 2FD's rate on these fields is round-off of the pair terms (G or K G is zero):
+            // the field moves by that, not by a damping of order 1.
+            let moved = t
+                .iter()
+                .zip(&field)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                moved < 1e-10,
+                "{dim}D {path} K {tensor:?}: a steady field moved by {moved:e}"
+            );
         }
     }
 }

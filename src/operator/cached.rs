@@ -281,7 +281,8 @@ impl CachedOperator {
     /// The monotone (flux-limited) 2FD rate of a stage of length `dt` over the cached pair
     /// data, in at most `passes` limiter passes: the on-the-fly fast path's scheme and bounds
     /// ([`super::limited_rate`]), with the pair fluxes streamed from the cache; a field the
-    /// limiter leaves alone gets the cached rate bit for bit.
+    /// limiter leaves alone, and that has no pair to damp (`monotone/damping.rs`), gets the
+    /// cached rate bit for bit.
     pub fn limited_rate(
         &self,
         ctx: &Context,

@@ -52,8 +52,8 @@ pub(crate) use tables::KernelTables;
 pub use artificial::ArtificialConductivity;
 pub use cached::{CacheMode, CachedOperator};
 pub use monotone::{
-    LimiterCount, DEFAULT_CHECKERBOARD_DAMPING, DEFAULT_PASSES as DEFAULT_LIMITER_PASSES,
-    MAX_PASSES as MAX_LIMITER_PASSES,
+    LimiterCount, BYTES_PER_PARTICLE as LIMITER_BYTES_PER_PARTICLE, DEFAULT_CHECKERBOARD_DAMPING,
+    DEFAULT_PASSES as DEFAULT_LIMITER_PASSES, MAX_PASSES as MAX_LIMITER_PASSES,
 };
 
 use crate::conductivity::Conductivity;

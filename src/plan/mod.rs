@@ -194,9 +194,10 @@ pub fn estimate(scene: &Scene) -> Estimate {
         ),
     ];
     if scene.monotone {
-        // The held shares per pair; per particle its state, two sets of ratios, the flags,
-        // and the stage start's bounds, extremum kind and damping sum (25 B).
-        memory.push(("monotone limiter", n * (8.0 * neighbours + 137.0)));
+        memory.push((
+            "monotone limiter",
+            n * (8.0 * neighbours + crate::operator::LIMITER_BYTES_PER_PARTICLE),
+        ));
     }
     if let Stepper::Implicit { solver, .. } = scene.stepper {
         memory.extend(implicit::memory(scene, solver, n, neighbours, support));

@@ -452,7 +452,7 @@ fn monotone(
             return Err(r.err(
                 "operator",
                 "checkerboard_damping",
-                format!("must be a finite number ≥ 0 (0 turns the damping of grid-scale extrema off; {} is the default); got {b}", crate::operator::DEFAULT_CHECKERBOARD_DAMPING),
+                format!("must be a finite number ≥ 0 (0 turns the damping of grid-scale extrema off; {} is the default); got {b:?}", crate::operator::DEFAULT_CHECKERBOARD_DAMPING),
             ))
         }
     };

@@ -78,6 +78,11 @@ pub fn run(case: &Case) -> Result<Output, String> {
     if !(damping >= 0.0 && damping.is_finite()) {
         return Err(bad("checkerboard_damping must be a finite number ≥ 0"));
     }
+    if case.params.contains_key("checkerboard_damping") && !monotone {
+        return Err(bad(
+            "checkerboard_damping applies with monotone = true only",
+        ));
+    }
     let dim = lattice.dim();
     let spec = LatticeSpec::unit_box(lattice, n as usize, jitter, 1);
     let p = prepare(&spec, kernel, hfact, CodePath::Fast).map_err(|e| bad(&e.to_string()))?;

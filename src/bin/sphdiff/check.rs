@@ -369,7 +369,9 @@ fn cache_cost(
 /// an unlimited one (medians of 5, this machine, the initial field at the stable step), and
 /// returns the limiter's bytes per particle (a pair flux per neighbour, two particle states).
 fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -> f64 {
-    let bytes = 8.0 * sys.neighbours.mean_count() + 2.0 * 56.0;
+    // The plan's figure (`plan::estimate`), so the two lines agree.
+    let bytes =
+        8.0 * sys.neighbours.mean_count() + sph_diffusion::operator::LIMITER_BYTES_PER_PARTICLE;
     sys.monotone = true;
     let mut out = vec![0.0; t.len()];
     let mut median = |limited: bool| -> Option<f64> {
@@ -397,7 +399,7 @@ fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -
             },
             sys.limiter_passes,
             if sys.checkerboard_damping > 0.0 {
-                format!("pairs of opposite grid-scale extrema (2FD's checkerboard) damped at checkerboard_damping = {}", sys.checkerboard_damping)
+                format!("pairs of opposite grid-scale extrema (2FD's checkerboard) damped at checkerboard_damping = {:?}", sys.checkerboard_damping)
             } else {
                 "no damping of grid-scale extrema (checkerboard_damping = 0: 2FD's checkerboard mode stays)".to_string()
             },

@@ -5,18 +5,28 @@
 //! flux, nothing for the limiter to act on, and the mode never decays (docs/theory.md §3.3).
 //! Artificial conductivity damps it, but everywhere, at the price of a κ_⊥ of its own.
 //!
-//! Here a pair is damped only where the field is rough at the scale of the particles and 2FD
-//! does not see it: a is a local maximum of u = c_v T over its neighbourhood (u_a = u^max >
-//! u^min, to within [`TIE`] of the range) with a gradient G_a that does not account for the
-//! range ([`GRADIENT_FRACTION`]), and b a local minimum of the same kind, or the other way
-//! round. A smooth field has no such pair (a crest's neighbours are not minima), and at a
-//! jump G is large, so the sine mode, a linear field, the slabs and the ring get 2FD's rate
-//! untouched. The pair's share of du_a/dt is
+//! Here a pair is damped only where the field is rough along K at the scale of the particles
+//! and 2FD does not see it:
+//! - a is a *candidate* ([`candidate`]): it is at the top or bottom of its neighbourhood's
+//!   range [u^min, u^max] of u = c_v T, the range is not flat (nor round-off, [`NOISE`]), and
+//!   2FD's gradient does not account for it ([`GRADIENT_FRACTION`]);
+//! - a candidate is a maximum (minimum) when u_a is at the top (bottom), to within [`TIE`], of
+//!   the range over its *aligned* neighbours, those along K: r̂·K̄ r̂ ≥ [`ALIGNED`] M_a, M_a
+//!   the largest r̂·K̄ r̂ over a's neighbours (K's largest eigenvalue as a's neighbourhood
+//!   samples it; every neighbour for an isotropic K);
+//! - the pair is aligned, a and b are extrema of opposite kinds, and T_a − T_b has the sign of
+//!   a's kind.
+//!
+//! A smooth field has no such pair (a crest's neighbours are not minima), and at a jump or on
+//! a slope G is large. A field that varies only across the field lines (rows alternating
+//! across b, the checkerboard with b along a lattice diagonal) is a steady solution of
+//! ρ du/dt = ∇·(K∇T), and its aligned neighbours are equal, so it is left alone. The pair's
+//! share of du_a/dt is
 //!
 //!   d_ab = θ_ab c_ab (T_b − T_a),  c_ab = −k̄_ab m_b [F_a/(Ω_a ρ_a²) + F_b/(Ω_b ρ_b²)]/r_ab ≥ 0,
 //!
-//! with k̄_ab = r̂·½(K_a + K_b) r̂ (the conductivity along the pair: nothing across a field line
-//! where κ_⊥ = 0) and F = ∂W/∂r. m_a d_ab is antisymmetric, so Σ m u is conserved, and the
+//! with k̄_ab = r̂·½(K_a + K_b) r̂ (≥ 0, clamped against a K that is positive semi-definite only
+//! to round-off) and F = ∂W/∂r. m_a d_ab is antisymmetric, so Σ m u is conserved, and the
 //! shares join 2FD's before the limiter, which keeps the bounds as for any flux. θ_ab =
 //! min(β, γ / (dt max(S_a, S_b))), S_a = Σ_b c_ab / c_v(a) over a's damped pairs: β (the scene's
 //! `operator.checkerboard_damping`) sets the rate on the scale of K, and the cap γ = ½ keeps
@@ -24,9 +34,13 @@
 //! a pair never swaps sides (at the cap a perfect checkerboard is flat after one stage).
 //!
 //! Every path computes these shares with this module's functions, one pair at a time in list
-//! order and with the reference kernel forms: the damped pairs are few (on the ring and the
-//! slabs a little grid-scale round-off noise), so their cost is in finding them, one byte
-//! per neighbour, and the paths give the same shares to the bit.
+//! order and with the reference kernel forms, so given the same kinds the paths give the
+//! same shares to the bit. (The candidate test reads G, whose round-off differs between the
+//! paths, so a particle exactly at the threshold could be a candidate on one path only.) In
+//! the runs measured the damped particles are few (on the n = 128 ring a few hundred
+//! candidates and about twenty damped particles per stage, where the limiter's clipping leaves
+//! grid-scale extrema): the cost is the pass that finds the candidates. Where every particle
+//! is one (an exact checkerboard) a stage costs several times more until the mode is gone.
 
 use super::super::{Context, Pair};
 use crate::conductivity::quad;
@@ -34,10 +48,9 @@ use crate::kernel::{Kernel, Normalised};
 use crate::lanes::at;
 use crate::with_kernel;
 
-/// β unless a scene says otherwise. Measured (`verification/monotonicity.md`, 2D, n = 64):
-/// at 0.3 the ring's l1 moves by +0.2% and its leak by +0.3%, the 30° slab's l1 falls by a
-/// third (the first stage smooths the initial jump as the exact solution does), the sine mode
-/// is unchanged to the bit, and a checkerboard is gone after one stage; at 1 the ring loses 4%.
+/// β unless a scene says otherwise. With the cap ([`RELAXATION_CAP`]) it decides little: a 2D
+/// checkerboard is flat after one stage at 0.3 as at 1000 (`tests/monotone.rs`), and the
+/// other cases of `verification/monotonicity.md` move by under 1% in l1.
 pub const DEFAULT_CHECKERBOARD_DAMPING: f64 = 0.3;
 
 /// γ: the most a stage may move a particle towards its damped neighbours, as a fraction of
@@ -59,16 +72,42 @@ pub(crate) const TIE: f64 = 0.01;
 /// from particle to particle with G ≈ 0: the checkerboard, G = 0 to round-off.
 pub(crate) const GRADIENT_FRACTION: f64 = 0.05;
 
-/// +1 where u_a is at the top of its neighbourhood's range [lo, hi] (with lo < hi; within
-/// [`TIE`] of the range), −1 where it is at the bottom, 0 otherwise (inside, a flat
-/// neighbourhood, or where 2FD's gradient `g` = |G_a| h_a c_v,a explains the range,
-/// [`GRADIENT_FRACTION`]).
+/// How close to K's direction a neighbour must lie to count as aligned: r̂·K̄ r̂ ≥ this
+/// fraction of M, the largest over the neighbourhood (within 12.9° of the best-aligned
+/// neighbour for a rank-one K). Not 0.9: on a square lattice with b along the diagonal, the
+/// (2, 1) neighbours sit at exactly 0.9, where round-off would decide.
+pub(crate) const ALIGNED: f64 = 0.95;
+
+/// The smallest range of u, relative to |u|, that the damping looks at. Below it a
+/// neighbourhood's variation is the round-off that a long run leaves on a uniform field
+/// (about 1e-11 of it outside the ring's annulus), whose 2FD rate is round-off too: damping it
+/// changes nothing a user can see, and measured, finding and sorting such particles was a
+/// third of a limited ring run (every particle of the flat field outside the annulus).
+pub(crate) const NOISE: f64 = 1e-9;
+
+/// Whether particle a, at u_a = `ua`, is a candidate for the damping: its neighbourhood's
+/// range [lo, hi] of u is not flat (above [`NOISE`], and finite), u_a is at its top or bottom
+/// ([`kind`]; a particle at the top of its aligned neighbours but not of all is no
+/// checkerboard), and 2FD's gradient `g` = |G_a| h_a c_v,a does not explain the range
+/// ([`GRADIENT_FRACTION`]). Written so that a NaN anywhere gives false.
 #[inline(always)]
-pub(crate) fn kind(ua: f64, [lo, hi]: [f64; 2], g: f64) -> i8 {
-    let tie = TIE * (hi - lo);
-    // Written so that a NaN anywhere gives 0 (every comparison with NaN is false).
-    let rough = lo < hi && g <= GRADIENT_FRACTION * (hi - lo);
-    if !rough {
+pub(crate) fn candidate(ua: f64, [lo, hi]: [f64; 2], g: f64) -> bool {
+    let range = hi - lo;
+    range > NOISE * lo.abs().max(hi.abs())
+        && range.is_finite()
+        && g <= GRADIENT_FRACTION * range
+        && kind(ua, [lo, hi]) != 0
+}
+
+/// +1 where u_a is at the top of the range [lo, hi] (within [`TIE`] of it), −1 at the bottom,
+/// 0 otherwise (inside, or a flat range).
+#[inline(always)]
+fn kind(ua: f64, [lo, hi]: [f64; 2]) -> i8 {
+    let (tie, flat) = (
+        TIE * (hi - lo),
+        hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater),
+    );
+    if flat {
         0
     } else if ua >= hi - tie {
         1
@@ -79,32 +118,87 @@ pub(crate) fn kind(ua: f64, [lo, hi]: [f64; 2], g: f64) -> i8 {
     }
 }
 
-/// Whether the pair of kinds is a damped pair: extrema of opposite kinds.
+/// K̄_ab along the pair, r̂·½(K_a + K_b) r̂, clamped at 0.
 #[inline(always)]
-fn damped(ka: i8, kb: i8) -> bool {
-    ka as i32 * kb as i32 == -1
+fn along(ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
+    let k = ctx.conductivity.tensor();
+    (0.5 * (quad(&k[a], pair.rhat) + quad(&k[b], pair.rhat))).max(0.0)
 }
 
-/// c_ab of the module's formula (β = 1), with the reference kernel form.
+/// K̄_ab along the pair where it is aligned with K for both: at least [`ALIGNED`] of
+/// ½(M_a + M_b) (`most`, each candidate's [`aligned_kind`] M); `None` otherwise.
 #[inline(always)]
-fn coefficient<K: Kernel>(kern: Normalised<K>, ctx: &Context, a: usize, b: usize) -> f64 {
+fn aligned(ctx: &Context, most: &[f64], a: usize, b: usize, pair: &Pair) -> Option<f64> {
+    let k = along(ctx, a, b, pair);
+    (k > 0.0 && k >= ALIGNED * 0.5 * (most[a] + most[b])).then_some(k)
+}
+
+/// A candidate's kind ([`kind`]) over its aligned neighbours (K̄ along the pair at least
+/// [`ALIGNED`] of M_a), and M_a, the largest K̄ along a pair of a's.
+pub(crate) fn aligned_kind(ctx: &Context, t: &[f64], a: usize) -> (i8, f64) {
+    let (c_v, set, nb) = (ctx.c_v, ctx.set, ctx.neighbours.of(a));
+    let k: Vec<f64> = nb
+        .iter()
+        .map(|&b| along(ctx, a, b as usize, &Pair::new(set, a, b as usize)))
+        .collect();
+    let most = k.iter().copied().fold(0.0, f64::max);
+    let ua = c_v.at(a) * t[a];
+    let (mut lo, mut hi) = (ua, ua);
+    for (&b, &k) in nb.iter().zip(&k) {
+        if k >= ALIGNED * most {
+            let ub = c_v.at(b as usize) * t[b as usize];
+            lo = lo.min(ub);
+            hi = hi.max(ub);
+        }
+    }
+    (if most > 0.0 { kind(ua, [lo, hi]) } else { 0 }, most)
+}
+
+/// Whether (a, b) may be a damped pair by their kinds: extrema of opposite kinds, T_a − T_b of
+/// the sign of a's kind (the same condition seen from b).
+#[inline(always)]
+fn damped(ka: i8, kb: i8, t: &[f64], a: usize, b: usize) -> bool {
+    ka as i32 * kb as i32 == -1 && ka as f64 * (t[a] - t[b]) > 0.0
+}
+
+/// c_ab of the module's formula (β = 1), with the reference kernel form; 0 where the pair is
+/// not aligned with K.
+#[inline(always)]
+fn coefficient<K: Kernel>(
+    kern: Normalised<K>,
+    ctx: &Context,
+    most: &[f64],
+    a: usize,
+    b: usize,
+) -> f64 {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
-    let k = ctx.conductivity.tensor();
-    let along = 0.5 * (quad(&k[a], pair.rhat) + quad(&k[b], pair.rhat));
+    let Some(along) = aligned(ctx, most, a, b, &pair) else {
+        return 0.0;
+    };
     let half = |c: usize| kern.dw(pair.r, set.h[c]) / (set.omega[c] * set.rho[c] * set.rho[c]);
-    -along * set.mass[b] * (half(a) + half(b)) / pair.r
+    // F ≤ 0 and Ω > 0 for a solved particle set; the clamp keeps c ≥ 0 whatever the round-off.
+    (-along * set.mass[b] * (half(a) + half(b)) / pair.r).max(0.0)
 }
 
 /// S_a = Σ_b c_ab / c_v(a) over a's damped pairs (0 where a is not an extremum), in list
 /// order.
-pub(crate) fn relaxation_sum(ctx: &Context, kinds: &[i8], a: usize) -> f64 {
+pub(crate) fn relaxation_sum(
+    ctx: &Context,
+    most: &[f64],
+    kinds: &[i8],
+    t: &[f64],
+    a: usize,
+) -> f64 {
     let ka = kinds[a];
     if ka == 0 {
         return 0.0;
     }
     let nb = ctx.neighbours.of(a);
-    if !nb.iter().any(|&b| damped(ka, at(kinds, b as usize))) {
+    if !nb
+        .iter()
+        .any(|&b| damped(ka, at(kinds, b as usize), t, a, b as usize))
+    {
         return 0.0;
     }
     with_kernel!(ctx.kernel, K => {
@@ -112,8 +206,8 @@ pub(crate) fn relaxation_sum(ctx: &Context, kinds: &[i8], a: usize) -> f64 {
         let mut s = 0.0;
         for &b in nb {
             let b = b as usize;
-            if damped(ka, kinds[b]) {
-                s += coefficient(kern, ctx, a, b);
+            if damped(ka, kinds[b], t, a, b) {
+                s += coefficient(kern, ctx, most, a, b);
             }
         }
         s / ctx.c_v.at(a)
@@ -127,8 +221,10 @@ pub(crate) struct Damping<'a> {
     pub beta: f64,
     /// The stage's step.
     pub dt: f64,
-    /// Each particle's [`kind`].
+    /// Each particle's kind: [`aligned_kind`] for the candidates, 0 for the rest.
     pub kinds: &'a [i8],
+    /// Each candidate's M, the largest K̄ along a pair of its ([`aligned_kind`]).
+    pub most: &'a [f64],
     /// Each particle's [`relaxation_sum`].
     pub sums: &'a [f64],
 }
@@ -146,11 +242,11 @@ impl Damping<'_> {
             let mut total = 0.0;
             for (f, &b) in row.iter_mut().zip(ctx.neighbours.of(a)) {
                 let b = b as usize;
-                if damped(ka, self.kinds[b]) {
+                if damped(ka, self.kinds[b], t, a, b) {
                     let theta = self
                         .beta
                         .min(RELAXATION_CAP / (self.dt * self.sums[a].max(self.sums[b])));
-                    let d = theta * coefficient(kern, ctx, a, b) * (t[b] - t[a]);
+                    let d = theta * coefficient(kern, ctx, self.most, a, b) * (t[b] - t[a]);
                     *f += d;
                     total += d;
                 }

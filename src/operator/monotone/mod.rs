@@ -32,8 +32,8 @@
 //! fill every particle's range to its edge where 2FD's disorder and jump noise would take it.
 //!
 //! A particle whose shares all went through by the last pass gets the unlimited rate (2FD's,
-//! plus artificial conductivity's where the scene adds it) bit for bit (each path returns its
-//! own unlimited sum). Everything here is divided by m_a (the shares
+//! plus artificial conductivity's where the scene adds it, plus its damped shares where it
+//! has any, [`damping`]) bit for bit (each path returns its own unlimited sum). Everything here is divided by m_a (the shares
 //! f_ab = F_ab/m_a that 2FD's divergence pass sums), which leaves every R and α unchanged.
 //!
 //! Artificial conductivity, where the scene adds it, is limited with 2FD: its pair terms are
@@ -45,9 +45,10 @@
 //! flux adds no diffusion across the field, unlike a Brookshaw-type low-order flux, and keeps
 //! 2FD's stable step. The cost is 8 bytes per pair and, per rate evaluation, one pass that
 //! keeps the pair fluxes plus a light pass (two gathers per pair) per limiter pass: measured
-//! (BENCHMARKS.md §8) 1.3–1.5× an unlimited step on the fly, 3.4–3.8× over the cache, whose
+//! (BENCHMARKS.md §8) 1.3–1.5× an unlimited step on the fly, 3.3–4× over the cache, whose
 //! unlimited rate is much cheaper (a cached row whose Q is zero at a and every neighbour is
-//! skipped, [`without_flux`]).
+//! skipped, [`without_flux`]). The bounds (and the damping's candidates) take a pass of their
+//! own before the keep pass (`start.rs`: 7% of a limited ring run over the cache).
 
 use super::artificial;
 use super::two_first_derivatives::{self, DivergenceLanes};
@@ -61,8 +62,8 @@ pub(crate) use over_cache::over_cache;
 use rayon::prelude::*;
 pub(crate) use row::{kept, without_flux, Particle};
 use row::{pass_particle, passes_whole, Pass};
-pub(crate) use start::StageStart;
 use start::{stage_start, start_of};
+pub(crate) use start::{DampingScratch, StageStart};
 
 mod damping;
 mod over_cache;
@@ -75,6 +76,11 @@ mod start;
 /// offering [`LATER_PASS_ROOM`]); passes beyond two change the ring's and the slab's l1 by
 /// under 1% and cost 10% of a step each.
 pub const DEFAULT_PASSES: usize = 2;
+
+/// The limiter's memory: 8 bytes per neighbour pair (the held shares) and this many per
+/// particle (its state, two sets of ratios, the flags, the stage start's bounds, and the
+/// damping's kind, M and sum, and its search for them).
+pub const BYTES_PER_PARTICLE: f64 = 112.0 + 16.0 + DampingScratch::BYTES_PER_PARTICLE;
 
 /// The most passes a scene may ask for (more change nothing measurable).
 pub const MAX_PASSES: usize = 16;
@@ -132,9 +138,8 @@ pub(crate) struct LimiterScratch {
     whole: Vec<bool>,
     /// Each particle's range of u over its neighbourhood at the stage's start.
     bounds: Vec<[f64; 2]>,
-    /// Each particle's extremum kind and damping sum ([`damping`]).
-    kinds: Vec<i8>,
-    sums: Vec<f64>,
+    /// The damping's per-particle numbers ([`damping`]).
+    damping: DampingScratch,
 }
 
 /// The passes over `ratios` (the particles' ratios, and room for the next pass's):
@@ -177,17 +182,9 @@ pub(crate) fn reference<F: Form>(
     let mut held = vec![0.0; nl.pairs()];
     let mut particles = Vec::with_capacity(n);
     let mut ratios = [Vec::with_capacity(n), vec![[1.0; 2]; n]];
-    let (mut bounds, mut kinds, mut sums) = (Vec::new(), Vec::new(), Vec::new());
-    let damped = stage_start::<1>(
-        ctx,
-        t,
-        &out.gradient,
-        false,
-        &mut bounds,
-        &mut kinds,
-        &mut sums,
-    );
-    let start = start_of(ctx, dt, damped, &bounds, &kinds, &sums);
+    let (mut bounds, mut scratch) = (Vec::new(), DampingScratch::default());
+    let damped = stage_start::<1>(ctx, t, &out.gradient, false, &mut bounds, &mut scratch);
+    let start = start_of(ctx, dt, damped, &bounds, &scratch);
     for a in 0..n {
         let row = &mut held[nl.offsets[a]..nl.offsets[a + 1]];
         for (g, &b) in row.iter_mut().zip(nl.of(a)) {
@@ -308,13 +305,12 @@ pub(crate) fn limit_kept(
     for r in &mut scratch.ratios {
         r.resize(n, [1.0; 2]);
     }
-    let (mut bounds, mut kinds, mut sums) = (
+    let (mut bounds, mut damping) = (
         std::mem::take(&mut scratch.bounds),
-        std::mem::take(&mut scratch.kinds),
-        std::mem::take(&mut scratch.sums),
+        std::mem::take(&mut scratch.damping),
     );
-    let damped = stage_start::<4>(ctx, t, gradient, true, &mut bounds, &mut kinds, &mut sums);
-    let start = start_of(ctx, dt, damped, &bounds, &kinds, &sums);
+    let damped = stage_start::<4>(ctx, t, gradient, true, &mut bounds, &mut damping);
+    let start = start_of(ctx, dt, damped, &bounds, &damping);
     scratch
         .particles
         .par_chunks_mut(CHUNK)
@@ -322,7 +318,7 @@ pub(crate) fn limit_kept(
         .zip(rows_by_chunk(&mut scratch.held, &nl.offsets))
         .enumerate()
         .for_each(|(c, ((o, r), rows))| keep(&start, c * CHUNK, o, r, rows));
-    (scratch.bounds, scratch.kinds, scratch.sums) = (bounds, kinds, sums);
+    (scratch.bounds, scratch.damping) = (bounds, damping);
     scratch.whole.resize(n, false);
     let ratios = &scratch.ratios[0];
     scratch

@@ -13,7 +13,7 @@ pub(crate) struct Particle {
     /// Rate let through so far.
     pub(super) accepted: f64,
     /// The path's own unlimited sum (the unlimited rate bit for bit: 2FD's, plus artificial
-    /// conductivity's where there is one).
+    /// conductivity's where there is one, plus the particle's damped shares where it has any).
     pub(super) unlimited: f64,
     /// Pairs of the row with a non-zero flux.
     pub(super) flowing: u32,

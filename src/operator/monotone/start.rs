@@ -43,23 +43,56 @@ impl StageStart<'_> {
     }
 }
 
-/// The bounds, kinds and damping sums of every particle, `W` the lanes of the bounds
-/// (1 on the reference path; the same numbers either way, minima and maxima being exact),
-/// serially or in parallel. Returns whether any particle is an extremum that the damping
-/// looks at (without one, or with β = 0, no damping sums are made and `sums` stays empty).
+/// The damping's per-particle numbers, kept between evaluations so a run allocates them once.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct DampingScratch {
+    /// Each particle's extremum kind (0 for the particles that are not candidates).
+    kinds: Vec<i8>,
+    /// Each candidate's M, the largest K̄ along a pair of its (0 for the others).
+    most: Vec<f64>,
+    /// Each particle's damping sum S.
+    sums: Vec<f64>,
+    /// The candidates' search: kind and M, before they are split into the two above.
+    found: Vec<(i8, f64)>,
+}
+
+impl DampingScratch {
+    /// The bytes per particle it holds while damping acts.
+    pub(crate) const BYTES_PER_PARTICLE: f64 = 1.0 + 8.0 + 8.0 + 16.0;
+}
+
+/// Runs `body(a)` into `out[a]` for every particle, serially or in parallel.
+fn each<T: Send>(out: &mut [T], parallel: bool, body: impl Fn(usize) -> T + Sync) {
+    if parallel {
+        out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, o)| {
+            for (i, x) in o.iter_mut().enumerate() {
+                *x = body(c * CHUNK + i);
+            }
+        });
+    } else {
+        for (a, x) in out.iter_mut().enumerate() {
+            *x = body(a);
+        }
+    }
+}
+
+/// The bounds of every particle, `W` the lanes of the bounds (1 on the reference path; the
+/// same numbers either way, minima and maxima being exact), serially or in parallel, and,
+/// where β > 0 and some particle is a damping candidate ([`damping::candidate`]), the kinds,
+/// the candidates' M and the damping sums. Returns whether the damping acts in this stage (otherwise
+/// `scratch` is not read).
 pub(super) fn stage_start<const W: usize>(
     ctx: &Context,
     t: &[f64],
     gradient: &[[f64; 3]],
     parallel: bool,
     bounds_out: &mut Vec<[f64; 2]>,
-    kinds: &mut Vec<i8>,
-    sums: &mut Vec<f64>,
+    scratch: &mut DampingScratch,
 ) -> bool {
     let n = t.len();
     bounds_out.resize(n, [0.0; 2]);
+    let kinds = &mut scratch.kinds;
     kinds.resize(n, 0);
-    sums.clear();
     let any = if parallel {
         bounds_out
             .par_chunks_mut(CHUNK)
@@ -70,32 +103,33 @@ pub(super) fn stage_start<const W: usize>(
     } else {
         bounds_chunk::<W>(ctx, t, gradient, 0, bounds_out, kinds)
     };
-    let damped = any && ctx.checkerboard_damping > 0.0;
-    if damped {
-        sums.resize(n, 0.0);
-        let kinds = &*kinds;
-        let sum = |a: usize| match kinds[a] {
-            0 => 0.0,
-            _ => damping::relaxation_sum(ctx, kinds, a),
-        };
-        if parallel {
-            sums.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ss)| {
-                for (i, s) in ss.iter_mut().enumerate() {
-                    *s = sum(c * CHUNK + i);
-                }
-            });
-        } else {
-            for (a, s) in sums.iter_mut().enumerate() {
-                *s = sum(a);
-            }
-        }
+    if !(any && ctx.checkerboard_damping > 0.0) {
+        return false;
     }
-    damped
+    // A candidate's kind reads the field and the geometry only, not the other kinds.
+    let found = &mut scratch.found;
+    found.resize(n, (0, 0.0));
+    let candidates: &[i8] = kinds;
+    each(found, parallel, |a| match candidates[a] {
+        0 => (0, 0.0),
+        _ => damping::aligned_kind(ctx, t, a),
+    });
+    scratch.most.clear();
+    scratch.most.extend(found.iter().map(|f| f.1));
+    kinds.clear();
+    kinds.extend(found.iter().map(|f| f.0));
+    let most = &*scratch.most;
+    let kinds = &*kinds;
+    scratch.sums.resize(n, 0.0);
+    each(&mut scratch.sums, parallel, |a| {
+        damping::relaxation_sum(ctx, most, kinds, t, a)
+    });
+    true
 }
 
 simd_versions! {
-    /// The bounds and [`damping::kind`] of the particles from `first`; whether any kind is
-    /// not 0.
+    /// The bounds of the particles from `first`, and in `kinds` 1 for a damping candidate,
+    /// 0 otherwise; whether any is a candidate.
     fn bounds_chunk<const W: usize>(
         ctx: &Context,
         t: &[f64],
@@ -112,8 +146,9 @@ simd_versions! {
             *b = bounds::<W>(c_v, t, nl.of(a), a, ua);
             let g = gradient[a];
             let slope = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() * h[a] * c_v.at(a);
-            *k = damping::kind(ua, *b, slope);
-            any |= *k != 0;
+            let candidate = damping::candidate(ua, *b, slope);
+            *k = candidate as i8;
+            any |= candidate;
         }
         any
     }
@@ -125,16 +160,16 @@ pub(super) fn start_of<'a>(
     dt: f64,
     damped: bool,
     bounds: &'a [[f64; 2]],
-    kinds: &'a [i8],
-    sums: &'a [f64],
+    scratch: &'a DampingScratch,
 ) -> StageStart<'a> {
     StageStart {
         bounds,
         damping: damped.then_some(Damping {
             beta: ctx.checkerboard_damping,
             dt,
-            kinds,
-            sums,
+            kinds: &scratch.kinds,
+            most: &scratch.most,
+            sums: &scratch.sums,
         }),
     }
 }
