@@ -125,33 +125,48 @@ fn along(ctx: &Context, a: usize, b: usize, pair: &Pair) -> f64 {
     (0.5 * (quad(&k[a], pair.rhat) + quad(&k[b], pair.rhat))).max(0.0)
 }
 
+/// A particle's side of the damping: its extremum kind (+1, −1, or 0 where it is none) and
+/// M, the largest K̄ along a pair of its (0 where it is no candidate), from [`aligned_kind`].
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Extremum {
+    /// +1, −1 or 0.
+    pub kind: i8,
+    /// M.
+    pub most: f64,
+}
+
 /// K̄_ab along the pair where it is aligned with K for both: at least [`ALIGNED`] of
-/// ½(M_a + M_b) (`most`, each candidate's [`aligned_kind`] M); `None` otherwise.
+/// ½(M_a + M_b); `None` otherwise.
 #[inline(always)]
-fn aligned(ctx: &Context, most: &[f64], a: usize, b: usize, pair: &Pair) -> Option<f64> {
+fn aligned(ctx: &Context, ext: &[Extremum], a: usize, b: usize, pair: &Pair) -> Option<f64> {
     let k = along(ctx, a, b, pair);
-    (k > 0.0 && k >= ALIGNED * 0.5 * (most[a] + most[b])).then_some(k)
+    (k > 0.0 && k >= ALIGNED * 0.5 * (ext[a].most + ext[b].most)).then_some(k)
 }
 
 /// A candidate's kind ([`kind`]) over its aligned neighbours (K̄ along the pair at least
-/// [`ALIGNED`] of M_a), and M_a, the largest K̄ along a pair of a's.
-pub(crate) fn aligned_kind(ctx: &Context, t: &[f64], a: usize) -> (i8, f64) {
+/// [`ALIGNED`] of M_a), and M_a, the largest K̄ along a pair of a's; `k` holds the row's K̄
+/// (a buffer the caller reuses, so the search allocates nothing per candidate).
+pub(crate) fn aligned_kind(ctx: &Context, t: &[f64], a: usize, k: &mut Vec<f64>) -> Extremum {
     let (c_v, set, nb) = (ctx.c_v, ctx.set, ctx.neighbours.of(a));
-    let k: Vec<f64> = nb
-        .iter()
-        .map(|&b| along(ctx, a, b as usize, &Pair::new(set, a, b as usize)))
-        .collect();
+    k.clear();
+    k.extend(
+        nb.iter()
+            .map(|&b| along(ctx, a, b as usize, &Pair::new(set, a, b as usize))),
+    );
     let most = k.iter().copied().fold(0.0, f64::max);
     let ua = c_v.at(a) * t[a];
     let (mut lo, mut hi) = (ua, ua);
-    for (&b, &k) in nb.iter().zip(&k) {
+    for (&b, &k) in nb.iter().zip(k.iter()) {
         if k >= ALIGNED * most {
             let ub = c_v.at(b as usize) * t[b as usize];
             lo = lo.min(ub);
             hi = hi.max(ub);
         }
     }
-    (if most > 0.0 { kind(ua, [lo, hi]) } else { 0 }, most)
+    Extremum {
+        kind: if most > 0.0 { kind(ua, [lo, hi]) } else { 0 },
+        most,
+    }
 }
 
 /// Whether (a, b) may be a damped pair by their kinds: extrema of opposite kinds, T_a − T_b of
@@ -167,13 +182,13 @@ fn damped(ka: i8, kb: i8, t: &[f64], a: usize, b: usize) -> bool {
 fn coefficient<K: Kernel>(
     kern: Normalised<K>,
     ctx: &Context,
-    most: &[f64],
+    ext: &[Extremum],
     a: usize,
     b: usize,
 ) -> f64 {
     let set = ctx.set;
     let pair = Pair::new(set, a, b);
-    let Some(along) = aligned(ctx, most, a, b, &pair) else {
+    let Some(along) = aligned(ctx, ext, a, b, &pair) else {
         return 0.0;
     };
     let half = |c: usize| kern.dw(pair.r, set.h[c]) / (set.omega[c] * set.rho[c] * set.rho[c]);
@@ -183,21 +198,15 @@ fn coefficient<K: Kernel>(
 
 /// S_a = Σ_b c_ab / c_v(a) over a's damped pairs (0 where a is not an extremum), in list
 /// order.
-pub(crate) fn relaxation_sum(
-    ctx: &Context,
-    most: &[f64],
-    kinds: &[i8],
-    t: &[f64],
-    a: usize,
-) -> f64 {
-    let ka = kinds[a];
+pub(crate) fn relaxation_sum(ctx: &Context, ext: &[Extremum], t: &[f64], a: usize) -> f64 {
+    let ka = ext[a].kind;
     if ka == 0 {
         return 0.0;
     }
     let nb = ctx.neighbours.of(a);
     if !nb
         .iter()
-        .any(|&b| damped(ka, at(kinds, b as usize), t, a, b as usize))
+        .any(|&b| damped(ka, at(ext, b as usize).kind, t, a, b as usize))
     {
         return 0.0;
     }
@@ -206,25 +215,23 @@ pub(crate) fn relaxation_sum(
         let mut s = 0.0;
         for &b in nb {
             let b = b as usize;
-            if damped(ka, kinds[b], t, a, b) {
-                s += coefficient(kern, ctx, most, a, b);
+            if damped(ka, ext[b].kind, t, a, b) {
+                s += coefficient(kern, ctx, ext, a, b);
             }
         }
         s / ctx.c_v.at(a)
     })
 }
 
-/// What one evaluation's damping reads: β, the stage's dt, every particle's kind and S.
+/// What one evaluation's damping reads: β, the stage's dt, every particle's extremum and S.
 #[derive(Clone, Copy)]
 pub(crate) struct Damping<'a> {
     /// β (> 0).
     pub beta: f64,
     /// The stage's step.
     pub dt: f64,
-    /// Each particle's kind: [`aligned_kind`] for the candidates, 0 for the rest.
-    pub kinds: &'a [i8],
-    /// Each candidate's M, the largest K̄ along a pair of its ([`aligned_kind`]).
-    pub most: &'a [f64],
+    /// Each particle's [`Extremum`]: [`aligned_kind`] for the candidates, 0 for the rest.
+    pub extrema: &'a [Extremum],
     /// Each particle's [`relaxation_sum`].
     pub sums: &'a [f64],
 }
@@ -236,17 +243,17 @@ impl Damping<'_> {
         if self.sums[a] == 0.0 {
             return 0.0;
         }
-        let ka = self.kinds[a];
+        let ka = self.extrema[a].kind;
         with_kernel!(ctx.kernel, K => {
             let kern = Normalised::<K>::new(ctx.set.dim());
             let mut total = 0.0;
             for (f, &b) in row.iter_mut().zip(ctx.neighbours.of(a)) {
                 let b = b as usize;
-                if damped(ka, self.kinds[b], t, a, b) {
+                if damped(ka, self.extrema[b].kind, t, a, b) {
                     let theta = self
                         .beta
                         .min(RELAXATION_CAP / (self.dt * self.sums[a].max(self.sums[b])));
-                    let d = theta * coefficient(kern, ctx, self.most, a, b) * (t[b] - t[a]);
+                    let d = theta * coefficient(kern, ctx, self.extrema, a, b) * (t[b] - t[a]);
                     *f += d;
                     total += d;
                 }

@@ -79,7 +79,7 @@ pub const DEFAULT_PASSES: usize = 2;
 
 /// The limiter's memory: 8 bytes per neighbour pair (the held shares) and this many per
 /// particle (its state, two sets of ratios, the flags, the stage start's bounds, and the
-/// damping's kind, M and sum, and its search for them).
+/// damping's extremum and sum).
 pub const BYTES_PER_PARTICLE: f64 = 112.0 + 16.0 + DampingScratch::BYTES_PER_PARTICLE;
 
 /// The most passes a scene may ask for (more change nothing measurable).

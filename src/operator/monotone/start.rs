@@ -3,7 +3,7 @@
 //! [`super::damping`] of grid-scale extrema, each particle's extremum kind and damping sum.
 
 use super::super::{Context, CHUNK};
-use super::damping::{self, Damping};
+use super::damping::{self, Damping, Extremum};
 use super::row::bounds;
 use crate::simd::simd_versions;
 use rayon::prelude::*;
@@ -46,40 +46,44 @@ impl StageStart<'_> {
 /// The damping's per-particle numbers, kept between evaluations so a run allocates them once.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct DampingScratch {
-    /// Each particle's extremum kind (0 for the particles that are not candidates).
-    kinds: Vec<i8>,
-    /// Each candidate's M, the largest K̄ along a pair of its (0 for the others).
-    most: Vec<f64>,
+    /// Each particle's extremum (first only whether it is a candidate, as its kind).
+    extrema: Vec<Extremum>,
     /// Each particle's damping sum S.
     sums: Vec<f64>,
-    /// The candidates' search: kind and M, before they are split into the two above.
-    found: Vec<(i8, f64)>,
 }
 
 impl DampingScratch {
     /// The bytes per particle it holds while damping acts.
-    pub(crate) const BYTES_PER_PARTICLE: f64 = 1.0 + 8.0 + 8.0 + 16.0;
+    pub(crate) const BYTES_PER_PARTICLE: f64 = 16.0 + 8.0;
 }
 
-/// Runs `body(a)` into `out[a]` for every particle, serially or in parallel.
-fn each<T: Send>(out: &mut [T], parallel: bool, body: impl Fn(usize) -> T + Sync) {
-    if parallel {
-        out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, o)| {
-            for (i, x) in o.iter_mut().enumerate() {
-                *x = body(c * CHUNK + i);
-            }
-        });
-    } else {
-        for (a, x) in out.iter_mut().enumerate() {
-            *x = body(a);
+/// Runs `body(a, &mut out[a], buffer)` for every particle, serially or in parallel, each
+/// chunk of [`CHUNK`] particles with a buffer of its own (allocated once per chunk, and only
+/// if `body` uses it).
+fn each<T: Send>(
+    out: &mut [T],
+    parallel: bool,
+    body: impl Fn(usize, &mut T, &mut Vec<f64>) + Sync,
+) {
+    let chunk = |c: usize, o: &mut [T]| {
+        let mut buffer = Vec::new();
+        for (i, x) in o.iter_mut().enumerate() {
+            body(c * CHUNK + i, x, &mut buffer);
         }
+    };
+    if parallel {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, o)| chunk(c, o));
+    } else {
+        chunk(0, out);
     }
 }
 
 /// The bounds of every particle, `W` the lanes of the bounds (1 on the reference path; the
 /// same numbers either way, minima and maxima being exact), serially or in parallel, and,
-/// where β > 0 and some particle is a damping candidate ([`damping::candidate`]), the kinds,
-/// the candidates' M and the damping sums. Returns whether the damping acts in this stage (otherwise
+/// where β > 0 and some particle is a damping candidate ([`damping::candidate`]), every
+/// particle's [`Extremum`] and damping sum. Returns whether the damping acts in this stage (otherwise
 /// `scratch` is not read).
 pub(super) fn stage_start<const W: usize>(
     ctx: &Context,
@@ -91,63 +95,59 @@ pub(super) fn stage_start<const W: usize>(
 ) -> bool {
     let n = t.len();
     bounds_out.resize(n, [0.0; 2]);
-    let kinds = &mut scratch.kinds;
-    kinds.resize(n, 0);
+    let extrema = &mut scratch.extrema;
+    extrema.resize(n, Extremum::default());
+    let look = ctx.checkerboard_damping > 0.0;
     let any = if parallel {
         bounds_out
             .par_chunks_mut(CHUNK)
-            .zip(kinds.par_chunks_mut(CHUNK))
+            .zip(extrema.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, (bs, ks))| bounds_chunk::<W>(ctx, t, gradient, c * CHUNK, bs, ks))
+            .map(|(c, (bs, es))| bounds_chunk::<W>(ctx, t, gradient, look, c * CHUNK, bs, es))
             .reduce(|| false, |x, y| x | y)
     } else {
-        bounds_chunk::<W>(ctx, t, gradient, 0, bounds_out, kinds)
+        bounds_chunk::<W>(ctx, t, gradient, look, 0, bounds_out, extrema)
     };
-    if !(any && ctx.checkerboard_damping > 0.0) {
+    if !any {
         return false;
     }
-    // A candidate's kind reads the field and the geometry only, not the other kinds.
-    let found = &mut scratch.found;
-    found.resize(n, (0, 0.0));
-    let candidates: &[i8] = kinds;
-    each(found, parallel, |a| match candidates[a] {
-        0 => (0, 0.0),
-        _ => damping::aligned_kind(ctx, t, a),
+    // A candidate's extremum reads the field and the geometry only, not the others', so the
+    // candidates are replaced in place.
+    each(extrema, parallel, |a, e, k| {
+        if e.kind != 0 {
+            *e = damping::aligned_kind(ctx, t, a, k);
+        }
     });
-    scratch.most.clear();
-    scratch.most.extend(found.iter().map(|f| f.1));
-    kinds.clear();
-    kinds.extend(found.iter().map(|f| f.0));
-    let most = &*scratch.most;
-    let kinds = &*kinds;
+    let extrema = &*extrema;
     scratch.sums.resize(n, 0.0);
-    each(&mut scratch.sums, parallel, |a| {
-        damping::relaxation_sum(ctx, most, kinds, t, a)
+    each(&mut scratch.sums, parallel, |a, s, _| {
+        *s = damping::relaxation_sum(ctx, extrema, t, a);
     });
     true
 }
 
 simd_versions! {
-    /// The bounds of the particles from `first`, and in `kinds` 1 for a damping candidate,
-    /// 0 otherwise; whether any is a candidate.
+    /// The bounds of the particles from `first`, and where `look` (the damping is on) each
+    /// candidate's extremum marked by kind 1; whether any is a candidate.
     fn bounds_chunk<const W: usize>(
         ctx: &Context,
         t: &[f64],
         gradient: &[[f64; 3]],
+        look: bool,
         first: usize,
         bounds_out: &mut [[f64; 2]],
-        kinds: &mut [i8],
+        extrema: &mut [Extremum],
     ) -> bool {
         let (nl, c_v, h) = (ctx.neighbours, ctx.c_v, &ctx.set.h);
         let mut any = false;
-        for (i, (b, k)) in bounds_out.iter_mut().zip(kinds.iter_mut()).enumerate() {
+        for (i, (b, e)) in bounds_out.iter_mut().zip(extrema.iter_mut()).enumerate() {
             let a = first + i;
             let ua = c_v.at(a) * t[a];
             *b = bounds::<W>(c_v, t, nl.of(a), a, ua);
             let g = gradient[a];
             let slope = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() * h[a] * c_v.at(a);
-            let candidate = damping::candidate(ua, *b, slope);
-            *k = candidate as i8;
+            let candidate = look && damping::candidate(ua, *b, slope);
+            *e = Extremum { kind: candidate as i8, most: 0.0 };
             any |= candidate;
         }
         any
@@ -167,8 +167,7 @@ pub(super) fn start_of<'a>(
         damping: damped.then_some(Damping {
             beta: ctx.checkerboard_damping,
             dt,
-            kinds: &scratch.kinds,
-            most: &scratch.most,
+            extrema: &scratch.extrema,
             sums: &scratch.sums,
         }),
     }
