@@ -696,6 +696,22 @@ fn the_scene_refuses_combinations_without_a_bound() {
     );
 }
 
+/// `summary.json` states the limiter's options as the scene set them, and null where the
+/// option is off.
+#[test]
+fn the_summary_states_the_limiter_options() {
+    let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 16\n[time]\nt_end = 0.001\n[operator]\nmonotone = true\nlimiter_passes = 3\ncheckerboard_damping = 0.5\n";
+    let sc = sph_diffusion::scene::parse("m.toml", src).unwrap();
+    let (s, _, _) = common::try_run(&sc, "limiter_options").unwrap();
+    assert!(s.monotone);
+    assert_eq!(s.limiter_passes, Some(3));
+    assert_eq!(s.checkerboard_damping, Some(0.5));
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["limiter_passes"], 3);
+    assert_eq!(json["checkerboard_damping"], 0.5);
+    assert_eq!(json["monotone"], true);
+}
+
 /// A monotone run, forward Euler, SSP-RK2 and SSPRK(4,2), on the reference path, the fast path on the
 /// fly and the fast path over the cache (the default): T stays in the initial range
 /// [10, 12] over the whole run (field_min/field_max are over every step), Σ m u is
@@ -745,6 +761,13 @@ fn monotone_ring_runs(fixture: &str, n_from: &str, n_to: &str) {
             );
             let f = s.limited_fraction.expect("reported when on");
             assert!(f > 0.0 && f < 1.0, "{tag}: limited_fraction {f}");
+            assert!(s.monotone, "{tag}");
+            assert_eq!(s.limiter_passes, Some(PASSES), "{tag}");
+            assert_eq!(
+                s.checkerboard_damping,
+                Some(DEFAULT_CHECKERBOARD_DAMPING),
+                "{tag}"
+            );
             // Unlimited 2FD undershoots on this case (the guard against a test that cannot fail).
             l1.push((tag, s.l1.unwrap()));
         }
@@ -758,6 +781,7 @@ fn monotone_ring_runs(fixture: &str, n_from: &str, n_to: &str) {
         s.field_min
     );
     assert!(s.limited_fraction.is_none());
+    assert!(!s.monotone && s.limiter_passes.is_none() && s.checkerboard_damping.is_none());
     // The paths agree to round-off amplified over the run (the limiter's choices are
     // continuous in the fluxes).
     for group in l1.chunks(3) {

@@ -126,6 +126,14 @@ pub struct Summary {
     /// Monotone runs: the mean fraction of pair fluxes (with a non-zero flux) that the
     /// limiter reduced, over every limited rate evaluation; null when the option is off.
     pub limited_fraction: Option<f64>,
+    /// `[operator] monotone`: whether the explicit stages were flux-limited.
+    pub monotone: bool,
+    /// Monotone runs: `[operator] limiter_passes`, the limiter's passes per rate evaluation;
+    /// null when the option is off.
+    pub limiter_passes: Option<usize>,
+    /// Monotone runs: `[operator] checkerboard_damping`, β of the damping of grid-scale
+    /// extrema (0: off); null when the option is off.
+    pub checkerboard_damping: Option<f64>,
     /// `on` when the rate evaluations streamed over the cached operator (stored pair data,
     /// `[operator] cache`), `off` when every pair was evaluated on the fly.
     pub cache: String,
@@ -255,6 +263,9 @@ pub(super) fn summarise(
             .map(|h| h.near_null_vectors()),
         preconditioner_bytes: implicit.map(|i| i.preconditioner_bytes()),
         limited_fraction: scene.monotone.then(|| sys.limiter.fraction()),
+        monotone: scene.monotone,
+        limiter_passes: scene.monotone.then_some(scene.limiter_passes),
+        checkerboard_damping: scene.monotone.then_some(scene.checkerboard_damping),
         cache: if sys.cache().is_some() { "on" } else { "off" }.into(),
         cache_bytes: sys.cache().map_or(0, |c| c.bytes()),
         cache_reason: measured.cache_reason,
