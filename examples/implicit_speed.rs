@@ -154,8 +154,8 @@ fn main() {
                 tolerance,
                 ..ImplicitOptions::default()
             };
-            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT, AMG_DROP: the hierarchy's
-            // settings, for tuning;
+            // AMG_STRENGTH, AMG_DEGREE, AMG_LOWER, AMG_QUOTIENT, AMG_STIFF_QUOTIENT, AMG_DROP:
+            // the hierarchy's settings, for tuning;
             // AMG_F64 (set): the cycle multiplies by the f64 matrix, not its f32 copy.
             let env = |k: &str| std::env::var(k).ok().map(|v| v.parse::<f64>().expect(k));
             let mut amg = sph_diffusion::step::implicit::amg_options(op, dim);
@@ -170,6 +170,9 @@ fn main() {
             }
             if let Some(v) = env("AMG_QUOTIENT") {
                 amg.near_null_quotient = v;
+            }
+            if let Some(v) = env("AMG_STIFF_QUOTIENT") {
+                amg.stiff_near_null_quotient = Some(v);
             }
             if let Some(v) = env("AMG_DROP") {
                 amg.drop_tolerance = v;

@@ -247,6 +247,52 @@ fn the_parity_patterns_join_the_hierarchy_where_they_are_null() {
     }
 }
 
+/// In 2D a stiff system (about 900× the explicit limit and beyond) keeps 2FD's parity
+/// patterns on a jittered lattice too, where they sit at the smoother's lower end
+/// (`AmgOptions::stiff_near_null_quotient`): at 10⁴× the hierarchy carries them and CG
+/// needs far fewer iterations than with constants alone (1e6 particles: 36 against 67,
+/// BENCHMARKS.md §10); at 100× the system is not stiff and the hierarchy is the one of
+/// constants. The 3D options keep the constant alone at either dt.
+#[test]
+fn a_stiff_2d_system_keeps_the_parity_patterns_of_a_jittered_lattice() {
+    let p = prepared(Lattice::Square, 48, 0.1, 3, KernelName::M4, 1.2);
+    let two_fd = OperatorName::TwoFirstDerivatives;
+    let mut sys = system(&p, two_fd, iso(&p));
+    let t0 = random(p.set.len(), 4);
+    let mut run = |factor: f64, dim: usize, constants_only: bool| {
+        let dt = dt_at(&mut sys, &t0, factor);
+        let mut amg = amg_options(two_fd, dim);
+        amg.max_coarse = 40;
+        if constants_only {
+            amg.stiff_near_null_quotient = None;
+        }
+        let options = ImplicitOptions {
+            solver: Some(Solver::Amg),
+            amg: Some(amg),
+            ..ImplicitOptions::default()
+        };
+        let mut imp = Implicit::new(&mut sys, &t0, dt, options).unwrap();
+        let mut t = t0.clone();
+        let r = imp.step(&mut t).unwrap();
+        (r.iterations, imp.hierarchy().unwrap().near_null_vectors())
+    };
+    let (patterns, kept) = run(1e4, 2, false);
+    let (constants, one) = run(1e4, 2, true);
+    println!("2D 2FD, 48², jitter 0.1, 1e4× the limit: {patterns} iterations with the parity patterns ({kept} vectors), {constants} with constants only ({one})");
+    // 2^ν − 1 patterns, 2ν envelopes of the all-axes one, and the constant.
+    assert_eq!((kept, one), (8, 1));
+    assert!(
+        3 * patterns <= 2 * constants,
+        "{patterns} iterations with the parity patterns, {constants} without"
+    );
+    assert_eq!(run(100.0, 2, false).1, 1, "100× is not stiff");
+    assert_eq!(
+        run(1e4, 3, false).1,
+        1,
+        "the 3D options keep the constant alone"
+    );
+}
+
 #[test]
 fn ilu_bicgstab_reaches_the_lu_step_of_the_direct_operator() {
     for dim in 2..=3 {

@@ -82,11 +82,13 @@ pub(super) fn memory(
         // entry) and the Krylov vectors.
         Solver::Amg => {
             // Against the finest matrix: below it with constants alone (0.46–0.64
-            // Brookshaw, 0.05–0.17 2FD); where 2FD's parity patterns can be null (an
-            // unjittered square or cubic lattice) operator complexity 1.9 (2D), 3.0 (3D).
+            // Brookshaw, 0.05–0.17 2FD); where the hierarchy may carry 2FD's parity
+            // patterns, operator complexity 1.9 (2D), 3.0 (3D). That is an unjittered
+            // square or cubic lattice, where they are null, and in 2D any lattice, whose
+            // patterns a stiff system keeps (`amg_options`; the estimate does not know dt).
             let parity = scene.operator == OperatorName::TwoFirstDerivatives
                 && scene.particle_file.is_none()
-                && scene.lattice.jitter == 0.0
+                && (scene.lattice.jitter == 0.0 || dim == 2)
                 && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
             let hierarchy = match (parity, dim) {
                 (true, 3) => 3.0,

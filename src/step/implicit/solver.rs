@@ -195,6 +195,13 @@ impl Default for ImplicitOptions {
 /// 10⁴× the explicit limit (BENCHMARKS.md §10). In 2D (30% of the entries) the iterations
 /// grew about as much as the bytes fell (0.87–0.95× at 100×, 1.02–1.13× at 10⁴×), and
 /// Brookshaw's 39% in 3D cost it 3 iterations for no time: they keep every entry.
+///
+/// In 2D, where the system is stiff (`AmgOptions::STIFF_SYSTEM`: from about 900× the
+/// explicit limit), 2FD keeps the lattice's parity patterns up to 2× the smoother's lower end
+/// (`stiff_near_null_quotient`): on a lattice with jitter 0.1 that halves the iterations at
+/// 10³× and 10⁴× the limit (1e6 particles at 10⁴×: 36 against 67) for about the same time per
+/// step, 2.4× the setup and operator complexity 1.9 (BENCHMARKS.md §10). In 3D they cost
+/// 1.5–2× the time per step for 61 against 79 iterations: left out.
 pub fn amg_options(op: OperatorName, dim: usize) -> AmgOptions {
     let mut options = AmgOptions::default();
     if op == OperatorName::TwoFirstDerivatives {
@@ -202,6 +209,8 @@ pub fn amg_options(op: OperatorName, dim: usize) -> AmgOptions {
         options.smoother_lower = 0.01;
         if dim == 3 {
             options.drop_tolerance = 1e-3;
+        } else {
+            options.stiff_near_null_quotient = Some(2.0);
         }
     }
     options

@@ -68,6 +68,16 @@ pub struct AmgOptions {
     /// about 2× the time per iteration, BENCHMARKS.md §10. Without jitter they are exact
     /// null vectors: 264 to 43 in 2D).
     pub near_null_quotient: f64,
+    /// In place of `near_null_quotient` where the system is much stiffer than its mass
+    /// matrix: where the constant vector's Rayleigh quotient is at most [`AmgOptions::STIFF_SYSTEM`] of
+    /// the smoother's lower end (2FD in 2D: from about 900× the explicit limit; that
+    /// quotient falls as 1/dt, and is 0.46 of the lower end at 100×). There the spectrum
+    /// reaches far below the smoother, and vectors near its lower end are slow modes of the
+    /// cycle too. None (the default) is `near_null_quotient`; 2FD in 2D keeps its parity
+    /// patterns up to 2× the lower end there (the implicit stepper's `amg_options`; on a
+    /// lattice with jitter 0.1 they sit at 0.56–1.95× it: half the iterations at 10³× and
+    /// 10⁴× the limit for about the same time per step, BENCHMARKS.md §10).
+    pub stiff_near_null_quotient: Option<f64>,
     /// The cycle multiplies by an f32 copy of the finest matrix with 32-bit indices (8 bytes
     /// per entry instead of 16; the products are bandwidth-bound). CG itself multiplies by
     /// the f64 matrix, so the solution's tolerance is unchanged.
@@ -80,6 +90,13 @@ pub struct AmgOptions {
     pub drop_tolerance: f64,
 }
 
+impl AmgOptions {
+    /// A system is stiff for [`AmgOptions::stiff_near_null_quotient`] where the constant
+    /// vector's Rayleigh quotient xᵀAx / xᵀDx (for C − θ dt L about the mass matrix's share
+    /// of the diagonal) is at most this fraction of the smoother's lower end.
+    pub const STIFF_SYSTEM: f64 = 0.05;
+}
+
 impl Default for AmgOptions {
     fn default() -> Self {
         AmgOptions {
@@ -89,6 +106,7 @@ impl Default for AmgOptions {
             smoother_degree: 2,
             smoother_lower: 1.0 / 30.0,
             near_null_quotient: 0.1,
+            stiff_near_null_quotient: None,
             single_precision: true,
             drop_tolerance: 0.0,
         }
@@ -187,12 +205,18 @@ impl Amg {
         // Judged in A's energy: CG's slow modes are A's.
         let diagonal = a.diagonal();
         let mut vectors = vec![vec![1.0; n]];
+        let keep =
+            if rayleigh_quotient(a, &diagonal, &vectors[0]) <= AmgOptions::STIFF_SYSTEM * lower {
+                options
+                    .stiff_near_null_quotient
+                    .unwrap_or(options.near_null_quotient)
+            } else {
+                options.near_null_quotient
+            };
         vectors.extend(
             offered
                 .iter()
-                .filter(|v| {
-                    rayleigh_quotient(a, &diagonal, v) <= options.near_null_quotient * lower
-                })
+                .filter(|v| rayleigh_quotient(a, &diagonal, v) <= keep * lower)
                 .cloned(),
         );
         if vectors.len() > 1 && filtered.is_some() {
