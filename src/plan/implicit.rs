@@ -85,14 +85,19 @@ pub(super) fn memory(
             // Brookshaw, 0.05–0.17 2FD); where the hierarchy may carry 2FD's parity
             // patterns, operator complexity 1.9 (2D), 3.0 (3D). That is an unjittered
             // square or cubic lattice, where they are null, and in 2D any lattice, whose
-            // patterns a stiff system keeps (`amg_options`; the estimate does not know dt).
+            // patterns a stiff system keeps (`amg_options`; the estimate does not know dt,
+            // so a 2D run that is not stiff is overestimated, by up to 2×). In 2D the
+            // multi-vector setup's transients (the smoothed P with a column per vector,
+            // A P, the QR per aggregate) set the peak: about 5× A's bytes beyond A itself
+            // (measured 2026-12-25: the n = 256 ring at 1305× the limit, 505 MB against
+            // A's 76 MB; 1e6 particles with jitter 0.1 at 10⁴×, 7.35 GB against 1.16 GB).
             let parity = scene.operator == OperatorName::TwoFirstDerivatives
                 && scene.particle_file.is_none()
                 && (scene.lattice.jitter == 0.0 || dim == 2)
                 && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
             let hierarchy = match (parity, dim) {
                 (true, 3) => 3.0,
-                (true, _) => 2.0,
+                (true, _) => 4.5,
                 (false, _) => 1.0,
             };
             n * row * (16.0 * hierarchy + 8.0) + n * 8.0 * 12.0
