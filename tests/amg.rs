@@ -13,7 +13,9 @@ use sph_diffusion::kernel::KernelName;
 use sph_diffusion::operator::OperatorName;
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::setup::Prepared;
-use sph_diffusion::step::implicit::{amg_options, Implicit, ImplicitOptions, Solver};
+use sph_diffusion::step::implicit::{
+    amg_options, amg_options_for, Implicit, ImplicitOptions, Solver,
+};
 use sph_diffusion::step::timestep::estimate;
 use sph_diffusion::step::Diffusion;
 use sph_diffusion::CodePath;
@@ -206,7 +208,8 @@ fn amg_cg_reaches_the_cholesky_step_on_every_operator_and_dimension() {
 /// far fewer iterations than with constants alone (measured 43 against 264 at 128², 97
 /// against 292 at 22³; here see the printout: 47 against 204 at 48², 121 against 298 at
 /// 16³). Brookshaw's parity pattern is its highest-energy mode, and on a jittered
-/// lattice 2FD's sit where the smoother reaches: both are left out.
+/// lattice 2FD's sit where the smoother reaches: both are left out (with the 3D options
+/// that `with` uses; a stiff 2D system keeps the jittered ones, the next test).
 #[test]
 fn the_parity_patterns_join_the_hierarchy_where_they_are_null() {
     let iterations = |dim: usize, side: usize, jitter: f64, op: OperatorName, quotient: f64| {
@@ -252,7 +255,7 @@ fn the_parity_patterns_join_the_hierarchy_where_they_are_null() {
 /// (`AmgOptions::stiff_near_null_quotient`): at 10⁴× the hierarchy carries them and CG
 /// needs far fewer iterations than with constants alone (1e6 particles: 36 against 67,
 /// BENCHMARKS.md §10); at 100× the system is not stiff and the hierarchy is the one of
-/// constants. The 3D options keep the constant alone at either dt.
+/// constants. 1D, 3D, Brookshaw and an anisotropic K do not have the rule.
 #[test]
 fn a_stiff_2d_system_keeps_the_parity_patterns_of_a_jittered_lattice() {
     let p = prepared(Lattice::Square, 48, 0.1, 3, KernelName::M4, 1.2);
@@ -286,10 +289,22 @@ fn a_stiff_2d_system_keeps_the_parity_patterns_of_a_jittered_lattice() {
         "{patterns} iterations with the parity patterns, {constants} without"
     );
     assert_eq!(run(100.0, 2, false).1, 1, "100× is not stiff");
+    // Only 2FD in 2D with an isotropic K has the rule.
+    for (op, dim) in [(two_fd, 1), (two_fd, 3), (OperatorName::Brookshaw, 2)] {
+        assert_eq!(
+            amg_options(op, dim).stiff_near_null_quotient,
+            None,
+            "{op} {dim}D"
+        );
+    }
+    let along_x = Conductivity::field_aligned(&p.set, 1.0, 0.0, |_| Some([1.0, 0.0, 0.0])).unwrap();
     assert_eq!(
-        run(1e4, 3, false).1,
-        1,
-        "the 3D options keep the constant alone"
+        amg_options_for(two_fd, 2, &along_x).stiff_near_null_quotient,
+        None
+    );
+    assert_eq!(
+        amg_options_for(two_fd, 2, &iso(&p)).stiff_near_null_quotient,
+        Some(2.0)
     );
 }
 

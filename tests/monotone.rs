@@ -782,6 +782,11 @@ fn monotone_ring_runs(fixture: &str, n_from: &str, n_to: &str) {
     );
     assert!(s.limited_fraction.is_none());
     assert!(!s.monotone && s.limiter_passes.is_none() && s.checkerboard_damping.is_none());
+    // Written as null, not left out.
+    let json = serde_json::to_value(&s).unwrap();
+    for key in ["limiter_passes", "checkerboard_damping", "limited_fraction"] {
+        assert_eq!(json.get(key), Some(&serde_json::Value::Null), "{key}");
+    }
     // The paths agree to round-off amplified over the run (the limiter's choices are
     // continuous in the fluxes).
     for group in l1.chunks(3) {

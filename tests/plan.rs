@@ -427,3 +427,51 @@ fn estimates_are_within_one_and_a_half_of_the_measured_memory_and_output() {
     }
     println!("{}", table.join("\n"));
 }
+
+/// A 2D 2FD AMG run's memory estimate counts the hierarchy that carries the lattice's parity
+/// patterns (and its setup's peak) where a stiff system may keep them, with an isotropic K on
+/// a lattice with jitter up to 0.15 at θ dt far past the explicit limit, and the constants'
+/// one otherwise: an anisotropic K, a jitter of 0.2, a small dt.
+#[test]
+fn the_amg_estimate_counts_the_parity_patterns_only_where_they_may_be_kept() {
+    let solver_part = |dt: f64, jitter: &str, kappa_perp: &str| {
+        let text = edited(
+            "sine_2d",
+            &[
+                ("particles", "n", "128"),
+                ("particles", "jitter", jitter),
+                ("conductivity", "kappa_perp", kappa_perp),
+                ("time", "stepper", "\"implicit\""),
+                ("time", "solver", "\"amg\""),
+                ("time", "dt", &dt.to_string()),
+                ("time", "t_end", &(4.0 * dt).to_string()),
+                ("output", "every", &dt.to_string()),
+            ],
+        );
+        let text: String = text
+            .lines()
+            .filter(|l| !l.starts_with("integrator") && !l.starts_with("safety"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        let scene = sph_diffusion::scene::parse("sine.toml", &text).unwrap();
+        let est = sph_diffusion::plan::estimate(&scene);
+        est.memory
+            .iter()
+            .find(|(name, _)| name.starts_with("implicit solver"))
+            .unwrap()
+            .1
+    };
+    // The explicit limit here is about 1e-4 (h = 1.2/128, K = 1): 1e-5 is not stiff, 1 is.
+    let (small, stiff) = (
+        solver_part(1e-5, "0.1", "1.0"),
+        solver_part(1.0, "0.1", "1.0"),
+    );
+    assert!(stiff > 2.0 * small, "{stiff:e} against {small:e}");
+    for (jitter, kappa_perp) in [("0.1", "0.0"), ("0.2", "1.0")] {
+        assert_eq!(
+            solver_part(1.0, jitter, kappa_perp),
+            solver_part(1e-5, jitter, kappa_perp),
+            "jitter {jitter}, kappa_perp {kappa_perp}"
+        );
+    }
+}

@@ -82,22 +82,22 @@ pub(super) fn memory(
         // entry) and the Krylov vectors.
         Solver::Amg => {
             // Against the finest matrix: below it with constants alone (0.46–0.64
-            // Brookshaw, 0.05–0.17 2FD); where the hierarchy may carry 2FD's parity
-            // patterns, operator complexity 1.9 (2D), 3.0 (3D). That is an unjittered
-            // square or cubic lattice, where they are null, and in 2D any lattice, whose
-            // patterns a stiff system keeps (`amg_options`; the estimate does not know dt,
-            // so a 2D run that is not stiff is overestimated, by up to 2×). In 2D the
-            // multi-vector setup's transients (the smoothed P with a column per vector,
-            // A P, the QR per aggregate) set the peak: about 5× A's bytes beyond A itself
-            // (measured 2026-12-25: the n = 256 ring at 1305× the limit, 505 MB against
-            // A's 76 MB; 1e6 particles with jitter 0.1 at 10⁴×, 7.35 GB against 1.16 GB).
-            let parity = scene.operator == OperatorName::TwoFirstDerivatives
+            // Brookshaw, 0.05–0.17 2FD); where the hierarchy carries 2FD's parity patterns
+            // (an unjittered square or cubic lattice, where they are null; in 2D also a
+            // stiff system with an isotropic K, [`may_keep_patterns`]), operator complexity
+            // 1.9 (2D), 3.0 (3D). In 2D the multi-vector setup's transients (the smoothed P
+            // with a column per vector, A P, the QR per aggregate) set the peak: about 5×
+            // A's bytes beyond A itself (measured 2026-12-25: the n = 256 ring at 1305× the
+            // limit, 505 MB against A's 76 MB; 1e6 particles with jitter 0.1 at 10⁴×,
+            // 7.35 GB against 1.16 GB).
+            let two_fd = scene.operator == OperatorName::TwoFirstDerivatives;
+            let null = two_fd
                 && scene.particle_file.is_none()
-                && (scene.lattice.jitter == 0.0 || dim == 2)
+                && scene.lattice.jitter == 0.0
                 && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
-            let hierarchy = match (parity, dim) {
+            let hierarchy = match (null || (two_fd && may_keep_patterns(scene)), dim) {
                 (true, 3) => 3.0,
-                (true, _) => 4.5,
+                (true, _) => 5.0,
                 (false, _) => 1.0,
             };
             n * row * (16.0 * hierarchy + 8.0) + n * 8.0 * 12.0
@@ -113,4 +113,61 @@ pub(super) fn memory(
             factor.max(assembly - matrix),
         ),
     ]
+}
+
+/// Whether a 2D 2FD run's hierarchy may keep the lattice's parity patterns although they are
+/// not null (`amg_options_for`: θ dt past about 900× the explicit limit, K isotropic): a square
+/// lattice with jitter up to 0.15 (at 0.2 and 0.3 they were never kept, even at 10⁴×) or a
+/// particle file, whose order is unknown. The step is judged against the paper's step
+/// C h²/κ (docs/theory.md §5, an estimate of the limit) with a margin of 3, for a constant
+/// K; a K(x), and the radiation and dust models, may be stiff anywhere, so they count as
+/// stiff; a K(T) never keeps them (the stepper's rule is off where the hierarchy is rebuilt at
+/// every Picard iterate).
+fn may_keep_patterns(scene: &Scene) -> bool {
+    use crate::scene::{ConductivitySpec, Stepper};
+    let lattice = match &scene.particle_file {
+        Some(_) => true,
+        None => scene.lattice.lattice == Lattice::Square && scene.lattice.jitter <= 0.15,
+    };
+    let Stepper::Implicit { theta, .. } = scene.stepper else {
+        return false;
+    };
+    if scene.dim != 2 || !lattice {
+        return false;
+    }
+    let volume: f64 = (0..2)
+        .map(|k| scene.lattice.hi[k] - scene.lattice.lo[k])
+        .product();
+    let n = match &scene.particle_file {
+        Some(f) => f.positions.len() as f64,
+        None => scene.lattice.count().unwrap_or(f64::NAN),
+    };
+    let h = scene.hfact * (volume / n).sqrt();
+    let dt = scene.dt.unwrap_or(scene.every);
+    match &scene.conductivity {
+        // Radiation and dust set their own diffusivities: counted as stiff.
+        _ if !matches!(scene.model, crate::physics::Model::Heat) => true,
+        // K(T) rebuilds the hierarchy at every Picard iterate: the stepper keeps the rule off.
+        ConductivitySpec::PorousMedium { .. } => false,
+        ConductivitySpec::Expression(_) => true,
+        // The run's K is a scalar where a constant tensor is k I (`run::system`).
+        spec @ (ConductivitySpec::Isotropic(_)
+        | ConductivitySpec::Tensor(_)
+        | ConductivitySpec::FieldAligned { .. }) => {
+            let t = spec.tensor(2);
+            if t[3] != 0.0 || t[0] != t[1] {
+                return false;
+            }
+            let paper = crate::step::timestep::paper_coefficient(scene.operator, 2)
+                * h
+                * h
+                * scene.rho0
+                * scene.c_v
+                / t[0];
+            // NaN (an unknown count) counts as stiff: the estimate stays an upper bound.
+            let ratio = theta * dt / paper;
+            ratio.is_nan() || ratio >= 300.0
+        }
+        _ => false,
+    }
 }

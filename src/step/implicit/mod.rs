@@ -33,7 +33,7 @@ mod near_null;
 mod solve;
 mod solver;
 
-pub use solver::{amg_options, ImplicitOptions, Solver};
+pub use solver::{amg_options, amg_options_for, ImplicitOptions, Solver};
 
 use std::fmt;
 
@@ -359,9 +359,16 @@ impl<'a> Implicit<'a> {
         let result = match (&mut self.factor, self.solver) {
             (_, Solver::Amg) => Amg::with_near_null(
                 &self.a,
-                self.options
-                    .amg
-                    .unwrap_or_else(|| amg_options(self.op, self.set.dim())),
+                self.options.amg.unwrap_or_else(|| {
+                    let mut o = amg_options_for(self.op, self.set.dim(), &self.k);
+                    // K(T) rebuilds the hierarchy at every Picard iterate, where the
+                    // patterns' setup (2.2–3.6× the constants') costs more than their
+                    // iterations save (setup and solve 10.8 against 6.4 s at 2.6e5).
+                    if self.source.depends_on_field() {
+                        o.stiff_near_null_quotient = None;
+                    }
+                    o
+                }),
                 // Recomputed at each setup rather than kept: 2^ν − 1 + 2ν vectors (100 MB at
                 // 1e6 particles in 3D) against a pass over the positions, small beside the
                 // hierarchy's setup.

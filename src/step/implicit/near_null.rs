@@ -25,7 +25,9 @@
 //! mode is its highest-energy one), the vectors are not near-null, and the hierarchy drops
 //! them by their Rayleigh quotient (`sph_sparse::AmgOptions::near_null_quotient`); so does
 //! a jittered lattice, where the patterns sit at about 1% of λ_max(D⁻¹A), within the
-//! smoother's reach.
+//! smoother's reach, unless the system is stiff (2D, isotropic K, θ dt from about 900× the
+//! explicit limit: `AmgOptions::stiff_near_null_quotient`, `amg_options_for`), where they
+//! are slow modes of the cycle and are kept.
 
 use crate::particles::ParticleSet;
 

@@ -158,7 +158,7 @@ pub struct ImplicitOptions {
     /// ILU(0)-BiCGStab instead of LU (whose factor of the 2D direct operator took 4 GB at
     /// 2.6e5 particles and did not fit beyond).
     pub max_lu_particles: usize,
-    /// The AMG hierarchy's settings; `None`: [`amg_options`] for the operator.
+    /// The AMG hierarchy's settings; `None`: [`amg_options_for`] the operator and K.
     pub amg: Option<AmgOptions>,
 }
 
@@ -196,12 +196,15 @@ impl Default for ImplicitOptions {
 /// grew about as much as the bytes fell (0.87–0.95× at 100×, 1.02–1.13× at 10⁴×), and
 /// Brookshaw's 39% in 3D cost it 3 iterations for no time: they keep every entry.
 ///
-/// In 2D, where the system is stiff (`AmgOptions::STIFF_SYSTEM`: from about 900× the
+/// In 2D, where the system is stiff (`AmgOptions::STIFF_SYSTEM`: from θ dt about 900× the
 /// explicit limit), 2FD keeps the lattice's parity patterns up to 2× the smoother's lower end
-/// (`stiff_near_null_quotient`): on a lattice with jitter 0.1 that halves the iterations at
-/// 10³× and 10⁴× the limit (1e6 particles at 10⁴×: 36 against 67) for about the same time per
-/// step, 2.4× the setup and operator complexity 1.9 (BENCHMARKS.md §10). In 3D they cost
-/// 1.5–2× the time per step for 61 against 79 iterations: left out.
+/// (`stiff_near_null_quotient`): on a lattice with jitter 0.1 and K = I that halves the
+/// iterations at 10³× and 10⁴× the limit (1e6 particles at 10⁴×: 36 against 67) for about
+/// the same time per step, 2.2–3.6× the setup and operator complexity 1.9 (BENCHMARKS.md
+/// §10). In 3D they cost 3.2× the time per step for 61 against 84 iterations, and in 1D it was
+/// not measured: both keep the constant alone. These are the settings for an isotropic K;
+/// the implicit stepper turns the stiff rule off for an anisotropic one
+/// ([`amg_options_for`]) and for a K(T), whose hierarchy is rebuilt at every Picard iterate.
 pub fn amg_options(op: OperatorName, dim: usize) -> AmgOptions {
     let mut options = AmgOptions::default();
     if op == OperatorName::TwoFirstDerivatives {
@@ -209,9 +212,24 @@ pub fn amg_options(op: OperatorName, dim: usize) -> AmgOptions {
         options.smoother_lower = 0.01;
         if dim == 3 {
             options.drop_tolerance = 1e-3;
-        } else {
+        } else if dim == 2 {
             options.stiff_near_null_quotient = Some(2.0);
         }
+    }
+    options
+}
+
+/// [`amg_options`] for a system assembled with `k`. With an anisotropic K the stiff rule is
+/// off: on the ring (κ_⊥ = 0, n = 128, jitter 0.1, just above the switch) the patterns gave
+/// 98 against 97 iterations for 4× the hierarchy's bytes and 1.15–2× the time per step.
+pub fn amg_options_for(
+    op: OperatorName,
+    dim: usize,
+    k: &crate::conductivity::Conductivity,
+) -> AmgOptions {
+    let mut options = amg_options(op, dim);
+    if k.scalar().is_none() {
+        options.stiff_near_null_quotient = None;
     }
     options
 }

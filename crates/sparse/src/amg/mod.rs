@@ -70,8 +70,8 @@ pub struct AmgOptions {
     pub near_null_quotient: f64,
     /// In place of `near_null_quotient` where the system is much stiffer than its mass
     /// matrix: where the constant vector's Rayleigh quotient is at most [`AmgOptions::STIFF_SYSTEM`] of
-    /// the smoother's lower end (2FD in 2D: from about 900× the explicit limit; that
-    /// quotient falls as 1/dt, and is 0.46 of the lower end at 100×). There the spectrum
+    /// the smoother's lower end (2FD in 2D: from θ dt about 900× the explicit limit; that
+    /// quotient falls as 1/(θ dt), and is 0.46 of the lower end at 100× with θ = 1). There the spectrum
     /// reaches far below the smoother, and vectors near its lower end are slow modes of the
     /// cycle too. None (the default) is `near_null_quotient`; 2FD in 2D keeps its parity
     /// patterns up to 2× the lower end there (the implicit stepper's `amg_options`; on a
@@ -173,7 +173,8 @@ impl Amg {
     }
 
     /// Builds the hierarchy of `a` with the constant vector and those of `offered` whose
-    /// Rayleigh quotient is low (`AmgOptions::near_null_quotient`) as near-null vectors, so
+    /// Rayleigh quotient is low (`AmgOptions::near_null_quotient`, or
+    /// `stiff_near_null_quotient` where the system is stiff) as near-null vectors, so
     /// that the coarse levels can represent low-energy modes that are not smooth (2FD's
     /// lattice parity modes). Each aggregate then carries one coarse unknown per kept
     /// vector (multi-vector smoothed aggregation).
