@@ -6,7 +6,10 @@
 //! (backward Euler, M4, h_fact 1.2, K = I, jitter 0.1, tolerance 1e-10; DT_FACTOR × the
 //! explicit limit, 100 by default; ROUNDS alternations, 5; TAU the drop tolerance, 1e-3;
 //! DEGREE the first stepper's Chebyshev degree, the default's unless given; the second
-//! stepper keeps every entry and the default degree).
+//! stepper keeps every entry and the default degree). With `STIFF_OFF` set in the
+//! environment, the second stepper also has the stiff rule off
+//! (`AmgOptions::stiff_near_null_quotient`): with TAU = 0 the pair is the rule against
+//! without it, in one run.
 
 use sph_diffusion::conductivity::Conductivity;
 use sph_diffusion::kernel::KernelName;
@@ -53,9 +56,13 @@ fn main() {
     let mut rng = SplitMix64::new(7);
     let t0: Vec<f64> = (0..n).map(|_| rng.symmetric()).collect();
     let dt = dt_factor * 2.0 / estimate(&mut sys, &t0, 40).unwrap().radius;
-    let options = |tau: f64, degree: Option<usize>| {
+    let stiff_off = std::env::var("STIFF_OFF").is_ok();
+    let options = |tau: f64, degree: Option<usize>, stiff: bool| {
         let mut amg = amg_options(op, dim);
         amg.drop_tolerance = tau;
+        if !stiff {
+            amg.stiff_near_null_quotient = None;
+        }
         if let Some(d) = degree {
             amg.smoother_degree = d;
         }
@@ -67,8 +74,8 @@ fn main() {
         }
     };
     let mut steppers = [
-        Implicit::new(&mut sys, &t0, dt, options(tau, degree)).expect("stepper"),
-        Implicit::new(&mut sys, &t0, dt, options(0.0, None)).expect("stepper"),
+        Implicit::new(&mut sys, &t0, dt, options(tau, degree, true)).expect("stepper"),
+        Implicit::new(&mut sys, &t0, dt, options(0.0, None, !stiff_off)).expect("stepper"),
     ];
     let mut fields = [t0.clone(), t0.clone()];
     let mut times: [Vec<f64>; 2] = Default::default();
@@ -96,11 +103,14 @@ fn main() {
     println!("| hierarchy of | iterations/step | step ms (median) | setup s | hierarchy MB |");
     println!("|---|---|---|---|---|");
     let mut medians = [0.0; 2];
-    let first = match degree {
-        Some(d) => format!("Ã (τ = {tau:e}), degree {d}"),
-        None => format!("Ã (τ = {tau:e})"),
+    let first = match (degree, tau > 0.0) {
+        (Some(d), true) => format!("Ã (τ = {tau:e}), degree {d}"),
+        (Some(d), false) => format!("A, degree {d}"),
+        (None, true) => format!("Ã (τ = {tau:e})"),
+        (None, false) => "A".to_string(),
     };
-    for (s, label) in [first, "A".to_string()].iter().enumerate() {
+    let second = if stiff_off { "A, stiff rule off" } else { "A" };
+    for (s, label) in [first, second.to_string()].iter().enumerate() {
         medians[s] = median(&mut times[s]);
         let imp = &steppers[s];
         println!(

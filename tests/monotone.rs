@@ -636,12 +636,6 @@ fn the_scene_refuses_combinations_without_a_bound() {
             "{e}"
         );
     }
-    let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\nlimiter_passes = 1\n";
-    let e = refusal(src);
-    assert!(
-        e.contains("m.toml:5: operator.limiter_passes") && e.contains("monotone = true only"),
-        "{e}"
-    );
     // The damping of grid-scale extrema: a finite β ≥ 0, with monotone only.
     for beta in ["-0.1", "inf", "nan"] {
         let src = format!(
@@ -654,12 +648,16 @@ fn the_scene_refuses_combinations_without_a_bound() {
             "{beta}: {e}"
         );
     }
-    let src = "name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\ncheckerboard_damping = 0.3\n";
-    let e = refusal(src);
-    assert!(
-        e.contains("m.toml:5: operator.checkerboard_damping") && e.contains("monotone = true only"),
-        "{e}"
-    );
+    // Either key without the option is refused at its line.
+    for (key, value) in [("limiter_passes", "1"), ("checkerboard_damping", "0.3")] {
+        let src =
+            format!("name = \"m\"\ndim = 2\nproblem = \"sine\"\n[operator]\n{key} = {value}\n");
+        let e = refusal(&src);
+        assert!(
+            e.contains(&format!("m.toml:5: operator.{key}")) && e.contains("monotone = true only"),
+            "{key}: {e}"
+        );
+    }
     for (beta, value) in [
         ("", DEFAULT_CHECKERBOARD_DAMPING),
         ("checkerboard_damping = 0", 0.0),

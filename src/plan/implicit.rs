@@ -36,12 +36,13 @@ fn cholesky_fill(op: OperatorName, dim: usize, n: f64) -> f64 {
 }
 
 /// The assembled matrix, and the solver's memory or the assembly's transients beyond the
-/// matrix, whichever is larger, for `n` particles with `neighbours` each, the kernel support
-/// `support` in units of the spacing.
+/// matrix, whichever is larger, for `n` particles `spacing` apart with `neighbours` each, the
+/// kernel support `support` in units of the spacing.
 pub(super) fn memory(
     scene: &Scene,
     solver: Option<Solver>,
     n: f64,
+    spacing: f64,
     neighbours: f64,
     support: f64,
 ) -> [(&'static str, f64); 2] {
@@ -95,7 +96,7 @@ pub(super) fn memory(
                 && scene.particle_file.is_none()
                 && scene.lattice.jitter == 0.0
                 && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
-            let hierarchy = match (null || (two_fd && may_keep_patterns(scene)), dim) {
+            let hierarchy = match (null || (two_fd && may_keep_patterns(scene, spacing)), dim) {
                 (true, 3) => 3.0,
                 (true, _) => 5.0,
                 (false, _) => 1.0,
@@ -123,7 +124,7 @@ pub(super) fn memory(
 /// K; a K(x), and the radiation and dust models, may be stiff anywhere, so they count as
 /// stiff; a K(T) never keeps them (the stepper's rule is off where the hierarchy is rebuilt at
 /// every Picard iterate).
-fn may_keep_patterns(scene: &Scene) -> bool {
+fn may_keep_patterns(scene: &Scene, spacing: f64) -> bool {
     use crate::scene::{ConductivitySpec, Stepper};
     let lattice = match &scene.particle_file {
         Some(_) => true,
@@ -135,14 +136,7 @@ fn may_keep_patterns(scene: &Scene) -> bool {
     if scene.dim != 2 || !lattice {
         return false;
     }
-    let volume: f64 = (0..2)
-        .map(|k| scene.lattice.hi[k] - scene.lattice.lo[k])
-        .product();
-    let n = match &scene.particle_file {
-        Some(f) => f.positions.len() as f64,
-        None => scene.lattice.count().unwrap_or(f64::NAN),
-    };
-    let h = scene.hfact * (volume / n).sqrt();
+    let h = scene.hfact * spacing;
     let dt = scene.dt.unwrap_or(scene.every);
     match &scene.conductivity {
         // Radiation and dust set their own diffusivities: counted as stiff.

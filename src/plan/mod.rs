@@ -200,7 +200,9 @@ pub fn estimate(scene: &Scene) -> Estimate {
         ));
     }
     if let Stepper::Implicit { solver, .. } = scene.stepper {
-        memory.extend(implicit::memory(scene, solver, n, neighbours, support));
+        memory.extend(implicit::memory(
+            scene, solver, n, spacing, neighbours, support,
+        ));
     }
     let snapshots = 1.0 + (scene.t_end / scene.every * (1.0 - 1e-12)).ceil();
     let mut est = Estimate {
