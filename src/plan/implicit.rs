@@ -55,29 +55,48 @@ pub(super) fn memory(
     };
     // A = C − θ dt L, values and indices (L is turned into it in place).
     let matrix = n * row * 16.0;
-    // The assembly's peak, before the solver exists: a matrix built from triplets holds them
-    // (24 bytes an entry), two sort orders (16) and itself (16). 2FD's G, K G and D have
-    // ν N (neighbours + 1) entries each: D is built beside K G (16 + 56), then L = D (K G)
-    // beside both; artificial conductivity adds its pairwise matrix to L through triplets of
-    // both (L, the sum and their triplets: about 72 bytes an entry of L).
+    // The assembly's peak, before the solver exists. A matrix built from triplets holds them
+    // twice while rayon's chunks of them are joined (24 bytes an entry each, the chunks' up to
+    // twice that from their growth: 72), then two sort orders (16) and itself (16); 88 bytes
+    // an entry covers both phases. 2FD's G and D have ν N (neighbours + 1) entries each, and
+    // so has K G (each of a's ν rows couples a's neighbours, whatever K's block): D is built
+    // beside K G (16 + 88 bytes an entry of G), then L = D (K G) beside both. Artificial
+    // conductivity adds its pairwise matrix to L through triplets of both (L, the sum and
+    // their triplets: about 72 bytes an entry of L). Measured with the product allocated at
+    // its size (`sphdiff matrix` of the ring, n = 128 / 512: 82 and 1121 MB peaks, 97 and 90
+    // bytes an entry of G beyond the particles, against 104 here; 3D, the ring extruded,
+    // 8192 particles, a CG run: 116 MB against 164 MB).
     let factor_entries = dim as f64 * n * (neighbours + 1.0);
     let assembly = match scene.operator {
         OperatorName::TwoFirstDerivatives => {
-            let product = (72.0 * factor_entries).max(32.0 * factor_entries + matrix);
+            let kg = 16.0 * factor_entries;
+            let product = (kg + 88.0 * factor_entries).max(kg + 16.0 * factor_entries + matrix);
             if scene.artificial.is_some() {
                 product.max(72.0 * n * row)
             } else {
                 product
             }
         }
-        _ => 56.0 * n * row,
+        _ => 88.0 * n * row,
     };
     let lower = n * (row + 1.0) / 2.0;
     let fill = cholesky_fill(scene.operator, dim, n);
     let solver = solver.unwrap_or_else(|| automatic_solver(scene.operator, dim, n));
     let factor = match solver {
         Solver::Cholesky => lower * fill * 16.0,
-        Solver::Lu => 2.0 * 2.0 * lower * fill * 16.0,
+        // L and U, each about a Cholesky factor, twice for faer's workspace. 2FD's LU (a user's
+        // choice: its L is SPD, Cholesky the automatic one) fills faster with N: measured
+        // on the ring, 118 MB at 4096 particles and 1077 MB at 16 384 against 133 and 753
+        // without the growth term (the direct operator's, LU's real use, 1.2–1.3× above
+        // its peaks at 4096 to 32 761).
+        Solver::Lu => {
+            let growth = if scene.operator == OperatorName::TwoFirstDerivatives {
+                (n / 4096.0).max(1.0).powf(0.3)
+            } else {
+                1.0
+            };
+            2.0 * 2.0 * lower * fill * 16.0 * growth
+        }
         Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
         // The hierarchy (BENCHMARKS.md §10), the finest matrix's f32 copy (8 bytes per
         // entry) and the Krylov vectors.
@@ -103,8 +122,9 @@ pub(super) fn memory(
             };
             n * row * (16.0 * hierarchy + 8.0) + n * 8.0 * 12.0
         }
-        // ILU(0) on A's pattern, and the transposed copy it is built from.
-        Solver::Bicgstab => 2.0 * n * row * 16.0 + n * 8.0 * 12.0,
+        // ILU(0) on A's pattern, the transposed copy it is built from, and the copy the
+        // factorisation works in (measured: the n = 128 ring peaked 2% above two copies).
+        Solver::Bicgstab => 3.0 * n * row * 16.0 + n * 8.0 * 12.0,
     };
     // The assembly's transients and the solver are never held together.
     [

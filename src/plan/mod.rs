@@ -24,6 +24,7 @@ pub use matrix::admit_matrix;
 pub use step::*;
 
 use crate::operator::OperatorName;
+use crate::particles::Lattice;
 use crate::scene::{Scene, SceneError, Stepper};
 use std::path::{Path, PathBuf};
 
@@ -95,6 +96,41 @@ pub fn stepping_bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
         } + 16.0; // kernel tables
     let workspace = 16.0; // RK2: k1 and the stage
     set + list + conductivity + field + rates + workspace
+}
+
+/// Neighbours of a particle within `support` (in lattice spacings), self excluded: the
+/// continuum's count, unit ball × support^ν − 1, or on a line, square or cubic lattice its own
+/// count where that is larger (the points strictly inside the support: 20 in 2D at support
+/// 2.4 against the continuum's 17.1, which left the memory estimates of such scenes 10–20%
+/// under their peaks). A jittered lattice's count lies between the two.
+fn expected_neighbours(scene: &Scene, support: f64) -> f64 {
+    let dim = scene.dim;
+    let continuum = (unit_ball(dim) * support.powi(dim as i32) - 1.0).max(0.0);
+    let on_grid = scene.particle_file.is_none()
+        && matches!(
+            scene.lattice.lattice,
+            Lattice::Line | Lattice::Square | Lattice::Cubic
+        );
+    if !on_grid || !support.is_finite() || support > 64.0 {
+        return continuum;
+    }
+    let reach = support.floor() as i64;
+    let offsets = || -reach..=reach;
+    let inside = |r2: i64| (r2 as f64) < support * support;
+    let count = match dim {
+        1 => offsets().filter(|&i| inside(i * i)).count(),
+        2 => offsets()
+            .flat_map(|i| offsets().map(move |j| i * i + j * j))
+            .filter(|&r2| inside(r2))
+            .count(),
+        _ => offsets()
+            .flat_map(|i| {
+                offsets().flat_map(move |j| offsets().map(move |k| i * i + j * j + k * k))
+            })
+            .filter(|&r2| inside(r2))
+            .count(),
+    };
+    continuum.max(count as f64 - 1.0)
 }
 
 /// Volume of the unit ball in ν dimensions.
@@ -171,7 +207,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
         .product();
     let spacing = (volume / particles).powf(1.0 / dim as f64);
     let support = scene.kernel.radius() * scene.hfact;
-    let neighbours = (unit_ball(dim) * support.powi(dim as i32) - 1.0).max(0.0);
+    let neighbours = expected_neighbours(scene, support);
     let fields = snapshot_fields(scene) as f64;
     let n = particles;
     let mut memory = vec![

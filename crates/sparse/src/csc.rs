@@ -259,12 +259,28 @@ impl Csc {
                 ),
             });
         }
-        let mut work = vec![0.0; self.nrows];
+        // A symbolic pass first counts each column's rows, so that the product is allocated
+        // once at its size: grown by doubling, its vectors held up to 3× its bytes while they
+        // were copied, and kept up to 2× as spare capacity (2FD's assembly, L = D (K G), peaked
+        // at twice the bytes it was estimated at; measured on the n = 128 ring).
         let mut mark = vec![usize::MAX; self.nrows];
+        let mut nnz = 0;
+        for j in 0..b.ncols {
+            for &k in &b.row_idx[b.col_ptr[j]..b.col_ptr[j + 1]] {
+                for &i in &self.row_idx[self.col_ptr[k]..self.col_ptr[k + 1]] {
+                    if mark[i] != j {
+                        mark[i] = j;
+                        nnz += 1;
+                    }
+                }
+            }
+        }
+        mark.iter_mut().for_each(|m| *m = usize::MAX);
+        let mut work = vec![0.0; self.nrows];
         let mut col_ptr = Vec::with_capacity(b.ncols + 1);
         col_ptr.push(0);
-        let mut row_idx = Vec::new();
-        let mut values = Vec::new();
+        let mut row_idx = Vec::with_capacity(nnz);
+        let mut values = Vec::with_capacity(nnz);
         let mut rows = Vec::new();
         for j in 0..b.ncols {
             rows.clear();
