@@ -13,7 +13,7 @@ use common::prepared;
 use proptest::prelude::*;
 use sph_diffusion::conductivity::{Conductivity, Mean};
 use sph_diffusion::kernel::KernelName;
-use sph_diffusion::operator::{CachedOperator, Context, OperatorName, Rates};
+use sph_diffusion::operator::{CachedOperator, Context, LimiterBounds, OperatorName, Rates};
 use sph_diffusion::particles::{Lattice, SplitMix64};
 use sph_diffusion::physics::{Dust, Limiter, Model, Opacity, Radiation, StoppingTime};
 use sph_diffusion::setup::Prepared;
@@ -212,16 +212,16 @@ fn fast_and_reference_paths_agree_on_the_models() {
 }
 
 /// Rough (per-particle random) or smooth initial data, 20 SSP-RK2 steps of the monotone 2FD
-/// at 0.9 of the stable step re-estimated as K changes: every step keeps the evolved
-/// u = c_v T (ξ = E/ρ, ε − 1) inside its initial range (the limiter's discrete maximum
-/// principle), so E ≥ 0 and ε in [0, 1], to round-off, and Σ m c_v T (Σ m ξ, Σ m (ε − 1))
-/// moves by round-off only.
+/// at 0.9 of the stable step re-estimated as K changes: every step keeps the limiter's
+/// variable inside its initial range (its discrete maximum principle), so E ≥ 0 and ε in
+/// [0, 1], to round-off, and the conserved Σ m ξ (Σ m ε) moves by round-off only.
 ///
-/// The limiter bounds u, not the operator's field: for dust T = (ε − 1) ρ c_s² orders like ε
-/// only where ρ is uniform, and bounding T let ε reach −4.5e-7 on this jittered set (a denser
-/// neighbour pulls dust out of an empty particle). For radiation the range of E = ρξ itself is
-/// not kept where ρ varies (a denser particle may reach its neighbour's ξ: seed 394, rough,
-/// took E from 0.9975 to 1.0117), but E ≥ 0 is, because ξ ≥ its initial minimum ≥ 0.
+/// The variable is the model's (`Model::limiter_bounds`). For dust it is ε itself, not the
+/// operator's field: T = (ε − 1) ρ c_s² orders like ε only where ρ is uniform, and bounding T
+/// let ε reach −4.5e-7 on this jittered set (a denser neighbour pulls dust out of an empty
+/// particle). For radiation it is E, the field, whose maximum principle the PDE has: bounding
+/// ξ = E/ρ instead let E leave its range where ρ varies (a denser particle reaching its
+/// neighbour's ξ: seed 394, rough, took E from 0.9975 to 1.0117).
 fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError> {
     let p = prepared(Lattice::Square, 16, 0.15, seed, KernelName::M4, 1.2);
     let mut rng = SplitMix64::new(seed);
@@ -243,9 +243,13 @@ fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError
         .collect();
     let mut sys = model_system(&p, OperatorName::TwoFirstDerivatives, CodePath::Fast, model);
     sys.monotone = true;
+    let bounded = model.limiter_bounds();
     let u_range = |sys: &Diffusion, t: &[f64]| {
         (0..t.len())
-            .map(|a| sys.c_v.at(a) * t[a])
+            .map(|a| match bounded {
+                LimiterBounds::Field => t[a],
+                LimiterBounds::Evolved => sys.c_v.at(a) * t[a],
+            })
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), u| {
                 (l.min(u), h.max(u))
             })
@@ -264,7 +268,7 @@ fn bounded_run(model: Model, rough: bool, seed: u64) -> Result<(), TestCaseError
         let slack = 64.0 * EPS * (hi0.abs().max(lo0.abs()) + 1.0);
         prop_assert!(
             l >= lo0 - slack && h <= hi0 + slack,
-            "{} step {step}: u in [{l:e}, {h:e}] left [{lo0:e}, {hi0:e}]",
+            "{} step {step}: {bounded:?} in [{l:e}, {h:e}] left [{lo0:e}, {hi0:e}]",
             model.name()
         );
         // What the model needs of it: E ≥ 0, 0 ≤ ε ≤ 1.

@@ -184,6 +184,118 @@ proptest! {
     }
 }
 
+/// With a c_v that differs per particle (the radiation and dust models: c_v = 1/ρ, 1/(ρ c_s²)),
+/// `LimiterBounds::Field` keeps T_a = u_a/c_v,a in T's range over its neighbourhood (E has the
+/// maximum principle) and `LimiterBounds::Evolved` keeps u_a in u's (what bounds dust's ε); on
+/// every path, conserving Σ m u. The two ranges differ: the evolved-variable limiter takes T out
+/// of T's range here, so the first check is not one that any limiter passes. One long stage
+/// (10× the stable step) of a step field on a jittered 2D lattice with K along 30°, κ_⊥ = 0,
+/// and c_v,a = (0.5 … 2)/ρ_a.
+#[test]
+fn the_limiter_keeps_the_field_or_the_evolved_variable_in_range() {
+    use sph_diffusion::operator::LimiterBounds;
+    use sph_diffusion::physics::SpecificHeat;
+    let (lattice, kernel) = (Lattice::Square, KernelName::M4);
+    let p = prepared(lattice, 24, 0.2, 3, kernel, 1.2);
+    let n = p.set.len();
+    let b = [30f64.to_radians().cos(), 30f64.to_radians().sin(), 0.0];
+    let tensor = sph_diffusion::conductivity::field_aligned(1.0, 0.0, b, 2);
+    let k = Conductivity::constant_tensor(n, tensor).unwrap();
+    let mut rng = SplitMix64::new(11);
+    let c_v = SpecificHeat::PerParticle(
+        (0..n)
+            .map(|a| (1.25 + 0.75 * rng.symmetric()) / p.set.rho[a])
+            .collect(),
+    );
+    let t = rough_field(&p, 0, 5);
+    let dt = 10.0 * stable_dt(&p, &k, kernel, &t);
+    let nb = &p.neighbours;
+    let m = &p.set.mass;
+    let n_ngb = (0..n).map(|a| nb.of(a).len()).max().unwrap() as f64;
+    let c_round = 2.0 * n_ngb + 64.0;
+    let mut field_run_leaves_u_range = false;
+    let mut evolved_run_leaves_t_range = false;
+    for kind in [LimiterBounds::Field, LimiterBounds::Evolved] {
+        let ctx = Context {
+            c_v: &c_v,
+            limiter_bounds: kind,
+            ..Context::new(&p.set, &p.neighbours, kernel, &k)
+        };
+        let mut reference = Rates::new(n);
+        limited_rate(
+            OP,
+            CodePath::Reference,
+            &ctx,
+            &t,
+            dt,
+            PASSES,
+            &mut reference,
+        )
+        .unwrap();
+        let mut fast = Rates::new(n);
+        limited_rate(OP, CodePath::Fast, &ctx, &t, dt, PASSES, &mut fast).unwrap();
+        let mut cached = Rates::new(n);
+        CachedOperator::new(OP, &ctx)
+            .unwrap()
+            .limited_rate(&ctx, &t, dt, PASSES, &mut cached)
+            .unwrap();
+        let u = |a: usize| c_v.at(a) * t[a];
+        let u_scale = (0..n).fold(0.0f64, |s, a| s.max(u(a).abs()));
+        for (path, r) in [
+            ("reference", &reference),
+            ("fast", &fast),
+            ("cached", &cached),
+        ] {
+            for a in 0..n {
+                let next = u(a) + dt * r.du_dt[a];
+                // The proptest's bound above, in u: the sums' rounding times dt, and an ε of u.
+                let tol = c_round * EPS * dt * reference.magnitude[a] + 4.0 * EPS * u_scale;
+                let range = |x: &dyn Fn(usize) -> f64| {
+                    nb.of(a).iter().fold((x(a), x(a)), |(lo, hi), &b| {
+                        (lo.min(x(b as usize)), hi.max(x(b as usize)))
+                    })
+                };
+                let (t_lo, t_hi) = range(&|b| t[b]);
+                let (u_lo, u_hi) = range(&u);
+                let c = c_v.at(a);
+                let in_t = next >= c * t_lo - tol && next <= c * t_hi + tol;
+                let in_u = next >= u_lo - tol && next <= u_hi + tol;
+                match kind {
+                    LimiterBounds::Field => {
+                        assert!(
+                            in_t,
+                            "{path} particle {a}: T → {} outside [{t_lo}, {t_hi}]",
+                            next / c
+                        );
+                        field_run_leaves_u_range |= !in_u;
+                    }
+                    LimiterBounds::Evolved => {
+                        assert!(
+                            in_u,
+                            "{path} particle {a}: u → {next} outside [{u_lo}, {u_hi}]"
+                        );
+                        evolved_run_leaves_t_range |= !in_t;
+                    }
+                }
+            }
+            let total: f64 = (0..n).map(|a| m[a] * r.du_dt[a]).sum();
+            let scale: f64 = (0..n).map(|a| m[a] * reference.magnitude[a]).sum();
+            assert!(
+                total.abs() <= (c_round + 2.0 * n as f64) * EPS * scale,
+                "{kind:?} {path}: Σ m du/dt = {total:e} (scale {scale:e})"
+            );
+        }
+    }
+    assert!(
+        evolved_run_leaves_t_range,
+        "the evolved-variable limiter kept T in T's range too: the case does not tell the two apart"
+    );
+    assert!(
+        field_run_leaves_u_range,
+        "the field limiter kept u in u's range too: the case does not tell the two apart"
+    );
+}
+
 /// On a linear field away from the periodic seam the limiter holds nothing back, and the rate
 /// is 2FD's bit for bit on every path (the cached limited rate is the cached rate's); with
 /// artificial conductivity, 2FD + AC's on the on-the-fly paths. On a smooth mode, sin(πx), the

@@ -52,8 +52,9 @@ pub(crate) use tables::KernelTables;
 pub use artificial::ArtificialConductivity;
 pub use cached::{CacheMode, CachedOperator};
 pub use monotone::{
-    LimiterCount, BYTES_PER_PARTICLE as LIMITER_BYTES_PER_PARTICLE, DEFAULT_CHECKERBOARD_DAMPING,
-    DEFAULT_PASSES as DEFAULT_LIMITER_PASSES, MAX_PASSES as MAX_LIMITER_PASSES,
+    LimiterBounds, LimiterCount, BYTES_PER_PARTICLE as LIMITER_BYTES_PER_PARTICLE,
+    DEFAULT_CHECKERBOARD_DAMPING, DEFAULT_PASSES as DEFAULT_LIMITER_PASSES,
+    MAX_PASSES as MAX_LIMITER_PASSES,
 };
 
 use crate::conductivity::Conductivity;
@@ -216,8 +217,10 @@ pub struct Context<'a> {
     pub kernel: KernelName,
     /// K of every particle.
     pub conductivity: &'a Conductivity,
-    /// u = c_v T (the artificial-conductivity term diffuses u; the limiter bounds T).
+    /// u = c_v T (the artificial-conductivity term diffuses u).
     pub c_v: &'a SpecificHeat,
+    /// Whose local range the limited rate keeps: T's (the default) or u's.
+    pub limiter_bounds: LimiterBounds,
     /// Price (2008) artificial conductivity, off unless a scene asks for it.
     pub artificial: Option<ArtificialConductivity>,
     /// β of the limited rate's damping of grid-scale extrema (2FD's checkerboard mode; 0 turns
@@ -240,6 +243,7 @@ impl<'a> Context<'a> {
             kernel,
             conductivity,
             c_v: SpecificHeat::unit(),
+            limiter_bounds: LimiterBounds::Field,
             artificial: None,
             checkerboard_damping: DEFAULT_CHECKERBOARD_DAMPING,
         }

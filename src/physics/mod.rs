@@ -104,6 +104,25 @@ impl Model {
         }
     }
 
+    /// o in the conserved Σ m (c_v T + o): 1 for dust (ε = c_v T + 1, so the sum is the dust
+    /// mass Σ m ε), 0 otherwise.
+    pub fn conserved_offset(&self) -> f64 {
+        match self {
+            Model::Dust(_) => 1.0,
+            Model::Heat | Model::Radiation(_) => 0.0,
+        }
+    }
+
+    /// Whose local range the monotone limiter keeps: T (E) for heat and radiation, whose
+    /// field has the maximum principle; ε for dust, whose bound 0 ≤ ε ≤ 1 is the one that
+    /// matters and holds for ε's range, not for T's, where ρ varies.
+    pub fn limiter_bounds(&self) -> crate::operator::LimiterBounds {
+        match self {
+            Model::Heat | Model::Radiation(_) => crate::operator::LimiterBounds::Field,
+            Model::Dust(_) => crate::operator::LimiterBounds::Evolved,
+        }
+    }
+
     /// c_v of every particle (`heat_c_v` is the scene's, which only heat reads).
     pub fn specific_heat(&self, set: &ParticleSet, heat_c_v: f64) -> SpecificHeat {
         match self {

@@ -54,23 +54,40 @@ fn in_annulus(r: f64) -> bool {
     r > R_INNER && r < R_OUTER
 }
 
-/// Heat outside the annulus, Σ_{r ∉ (0.5, 0.7)} V_a (T_a − 10), and the same with |T_a − 10|:
-/// the first lets undershoots below 10 cancel heat that leaked out, the second does not. In 3D
-/// (the ring extruded along z) both are per unit length in z, so they compare with 2D's.
-pub fn leak(set: &crate::particles::ParticleSet, t: &[f64]) -> (f64, f64) {
+/// What lies outside the annulus at the end of a ring run ([`leak`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Leak {
+    /// Σ_{r ∉ (0.5, 0.7)} V_a (T_a − 10): undershoots below 10 cancel heat that leaked out.
+    pub signed: f64,
+    /// Σ_{r ∉ (0.5, 0.7)} V_a |T_a − 10|: neither cancels the other.
+    pub abs: f64,
+    /// Σ_{r ∉ (0.5, 0.7)} V_a max(T_a − 10, 0): the heat found outside, undershoots left
+    /// out. A scheme that keeps T ≥ 10 has all three equal; for one that undershoots, the
+    /// signed sum is this heat less the undershoots, so it reads small where the scheme
+    /// both leaks and undershoots.
+    pub heat: f64,
+}
+
+/// [`Leak`] of the field `t`. In 3D (the ring extruded along z) each is per unit length in
+/// z, so it compares with 2D's.
+pub fn leak(set: &crate::particles::ParticleSet, t: &[f64]) -> Leak {
     let length = if set.dim() == 3 {
         set.domain.len[2]
     } else {
         1.0
     };
-    let (s, m) = (0..set.len())
-        .filter(|&a| !in_annulus(radius(set.position(a))))
-        .map(|a| {
-            let e = set.volume(a) * (t[a] - T_BACKGROUND);
-            (e, e.abs())
-        })
-        .fold((0.0, 0.0), |(s, m), (e, ea)| (s + e, m + ea));
-    (s / length, m / length)
+    let mut sums = [0.0; 3];
+    for a in (0..set.len()).filter(|&a| !in_annulus(radius(set.position(a)))) {
+        let e = set.volume(a) * (t[a] - T_BACKGROUND);
+        sums[0] += e;
+        sums[1] += e.abs();
+        sums[2] += e.max(0.0);
+    }
+    Leak {
+        signed: sums[0] / length,
+        abs: sums[1] / length,
+        heat: sums[2] / length,
+    }
 }
 
 /// Initial condition: 12 where 0.5 < r < 0.7 and |φ| < π/12, else 10.
@@ -142,6 +159,33 @@ mod tests {
             sum += libm::erf((c + WIDTH / 2.0) / ell) - libm::erf((c - WIDTH / 2.0) / ell);
         }
         T_BACKGROUND + sum
+    }
+
+    /// Four particles with volumes 1/2 (m = 1, ρ = 2): one inside the annulus (never
+    /// counted), one on its inner edge r = 0.5 (outside: the annulus is open), two beyond.
+    /// Every number is a sum of halves of small dyadic values, so the sums are exact.
+    #[test]
+    fn the_leak_separates_the_heat_outside_from_the_undershoots() {
+        let domain = crate::particles::PeriodicBox::new(2, [-1.0; 3], [1.0; 3]);
+        let positions = [
+            polar(0.6, 0.3),
+            [0.5, 0.0, 0.0],
+            polar(0.3, 1.0),
+            polar(0.9, 2.0),
+        ];
+        let mut set =
+            crate::particles::ParticleSet::from_positions(domain, &positions, vec![1.0; 4]);
+        set.rho = vec![2.0; 4];
+        let t = [11.5, 10.25, 9.5, 10.75];
+        let leak = leak(&set, &t);
+        // Outside: V (T − 10) = 0.125, −0.25, 0.375.
+        assert_eq!(leak.signed, 0.25);
+        assert_eq!(leak.abs, 0.75);
+        assert_eq!(leak.heat, 0.5);
+        // A field at or above the background has the three equal.
+        let above = [12.0, 10.25, 10.0, 10.75];
+        let l = super::leak(&set, &above);
+        assert_eq!((l.signed, l.abs), (l.heat, l.heat));
     }
 
     #[test]

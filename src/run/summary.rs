@@ -50,11 +50,11 @@ pub struct Summary {
     pub t_end: f64,
     /// Wall-clock seconds of the whole run.
     pub wall_seconds: f64,
-    /// Σ m c_v T at the start.
+    /// The conserved Σ m u at the start: Σ m c_v T (heat), Σ m ξ (radiation), Σ m ε (dust).
     pub energy_initial: Option<f64>,
-    /// Σ m c_v T at the end.
+    /// The same at the end.
     pub energy_final: Option<f64>,
-    /// (final − initial) / Σ m c_v |T₀|.
+    /// (final − initial) / Σ m |u₀| (u = c_v T, ξ or ε).
     pub energy_rel_drift: Option<f64>,
     /// Smallest value of T over all particles and every step (not only the snapshots).
     pub field_min: Option<f64>,
@@ -72,6 +72,10 @@ pub struct Summary {
     /// Ring: Σ_{r ∉ (0.5, 0.7)} V |T − 10| (undershoots no longer cancel leaked heat).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub e_leak_abs: Option<f64>,
+    /// Ring: Σ_{r ∉ (0.5, 0.7)} V max(T − 10, 0), the heat found outside the annulus
+    /// (undershoots left out, where `e_leak` subtracts them).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub e_leak_heat: Option<f64>,
     /// Loops: κ_∥ / κ_⊥,eff.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub kappa_ratio: Option<f64>,
@@ -240,8 +244,9 @@ pub(super) fn summarise(
         l1: errs.and_then(|e| finite(e.0)),
         l2: errs.and_then(|e| finite(e.1)),
         linf: errs.and_then(|e| finite(e.2)),
-        e_leak: leak.map(|l| l.0).and_then(finite),
-        e_leak_abs: leak.map(|l| l.1).and_then(finite),
+        e_leak: leak.map(|l| l.signed).and_then(finite),
+        e_leak_abs: leak.map(|l| l.abs).and_then(finite),
+        e_leak_heat: leak.map(|l| l.heat).and_then(finite),
         kappa_ratio: loops_ratio(scene, set, t, time).and_then(finite),
         flux_ratio_max: sys.flux_ratio_max,
         front_radius: front_radius(scene, set, t),

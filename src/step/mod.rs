@@ -259,6 +259,7 @@ impl<'a> Diffusion<'a> {
             c_v: &self.c_v,
             artificial: self.artificial,
             checkerboard_damping: self.checkerboard_damping,
+            limiter_bounds: self.model.limiter_bounds(),
             ..Context::new(self.set, self.neighbours, self.kernel, k)
         };
         match (limit_dt, &self.cache) {
@@ -298,14 +299,17 @@ impl<'a> Diffusion<'a> {
         Ok(())
     }
 
-    /// Σ_a m_a c_v,a T_a, the conserved energy (Σ m ξ for radiation, Σ m (ε − 1) for dust).
+    /// The conserved quantity Σ_a m_a (c_v,a T_a + o), o the model's offset
+    /// ([`Model::conserved_offset`]): Σ m c_v T for heat, Σ m ξ for radiation, Σ m ε for dust
+    /// (the dust mass, not Σ m (ε − 1), whose −Σ m would hide its drift).
     pub fn energy(&self, t: &[f64]) -> f64 {
+        let offset = self.model.conserved_offset();
         self.set
             .mass
             .iter()
             .zip(t)
             .enumerate()
-            .map(|(a, (m, x))| m * self.c_v.at(a) * x)
+            .map(|(a, (m, x))| m * (self.c_v.at(a) * x + offset))
             .sum()
     }
 
@@ -366,14 +370,16 @@ impl<'a> Diffusion<'a> {
             })
     }
 
-    /// Σ_a m_a c_v,a |T_a|, the scale that energy drift is measured against.
+    /// Σ_a m_a |c_v,a T_a + o| ([`Self::energy`]'s terms), the scale that its drift is
+    /// measured against.
     pub fn energy_scale(&self, t: &[f64]) -> f64 {
+        let offset = self.model.conserved_offset();
         self.set
             .mass
             .iter()
             .zip(t)
             .enumerate()
-            .map(|(a, (m, x))| m * self.c_v.at(a) * x.abs())
+            .map(|(a, (m, x))| m * (self.c_v.at(a) * x + offset).abs())
             .sum()
     }
 }

@@ -274,7 +274,7 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         });
         monotone_cost(&mut sys, &t, dt)
     } else {
-        out!("monotone     off: T may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler, rk2 or ssprk42)");
+        out!("monotone     off: {} may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler, rk2 or ssprk42)", sc.model.primary_name());
         0.0
     };
     let fields: Vec<&str> = sph_diffusion::plan::snapshot_field_names(&sc)
@@ -391,13 +391,14 @@ fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -
     };
     match (median(false), median(true)) {
         (Some(plain), Some(limited)) => out!(
-            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle leaves its neighbourhood's range; {}; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle's {} leaves its neighbourhood's range; {}; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
             if sys.artificial.is_some() {
                 " and artificial conductivity's"
             } else {
                 ""
             },
             sys.limiter_passes,
+            sys.model.primary_name(),
             if sys.checkerboard_damping > 0.0 {
                 format!("pairs of opposite grid-scale extrema (2FD's checkerboard) damped at checkerboard_damping = {:?}", sys.checkerboard_damping)
             } else {

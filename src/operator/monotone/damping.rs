@@ -43,6 +43,7 @@
 //! is one (an exact checkerboard) a stage costs several times more until the mode is gone.
 
 use super::super::{Context, Pair};
+use super::LimiterBounds;
 use crate::conductivity::quad;
 use crate::kernel::{Kernel, Normalised};
 use crate::lanes::at;
@@ -158,7 +159,11 @@ pub(crate) fn aligned_kind(ctx: &Context, t: &[f64], a: usize, k: &mut Vec<f64>)
     let (mut lo, mut hi) = (ua, ua);
     for (&b, &k) in nb.iter().zip(k.iter()) {
         if k >= ALIGNED * most {
-            let ub = c_v.at(b as usize) * t[b as usize];
+            // The limiter's variable (its bounds, `LimiterBounds`), seen from a.
+            let ub = match ctx.limiter_bounds {
+                LimiterBounds::Field => c_v.at(a) * t[b as usize],
+                LimiterBounds::Evolved => c_v.at(b as usize) * t[b as usize],
+            };
             lo = lo.min(ub);
             hi = hi.max(ub);
         }

@@ -4,9 +4,10 @@
 //! 2FD's rate is a sum of antisymmetric pair fluxes: m_a du_a/dt = Σ_b F_ab with
 //! F_ab = m_a m_b [Q_a·∇_a W_ab(h_a)/(Ω_a ρ_a²) + Q_b·∇_a W_ab(h_b)/(Ω_b ρ_b²)] = −F_ba. A
 //! forward-Euler step of length dt (one stage of an explicit integrator) is limited pair by pair:
-//! 1. the bounds u_a^max, u_a^min of u = c_v T over a and its neighbours at the start of the
-//!    stage (the evolved variable: T for heat, whose c_v is one number; ξ = E/ρ for radiation,
-//!    ε − 1 for dust, whose c_v differs per particle);
+//! 1. the bounds u_a^max, u_a^min of u = c_v T at the start of the stage: c_v,a times the range
+//!    of T over a and its neighbours for heat and radiation (T, E: the maximum principle of
+//!    the field), the range of u itself for dust (ε − 1, whose [0, 1] the range of T would not
+//!    keep where ρ varies; [`LimiterBounds`]);
 //! 2. the inflow and outflow P_a^± = Σ_b max(F_ab, 0), Σ_b min(F_ab, 0), and the room left
 //!    Q_a^± = m_a (u_a^max − u_a)/dt, m_a (u_a^min − u_a)/dt;
 //! 3. R_a^± = min(1, Q_a^±/P_a^±), 1 where P_a^± = 0;
@@ -94,6 +95,21 @@ pub const MAX_PASSES: usize = 16;
 /// a half clips what 2FD's noise would add near the bounds and leaves smooth fields
 /// almost alone; 0.4 clips the sine mode by 2.6%, 0.6 helps the slab half as much.
 pub const LATER_PASS_ROOM: f64 = 0.5;
+
+/// Whose local range the limiter keeps each particle in: the operator's field T, or the
+/// evolved variable u = c_v T. The two are the same where c_v is one number (heat).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LimiterBounds {
+    /// T_a stays within the range of T over a and its neighbours: the maximum principle of
+    /// ρ c_v ∂T/∂t = ∇·(K∇T) for T (heat's T; radiation's E, whose ξ = E/ρ has no maximum
+    /// principle where ρ varies). Particle a's bounds of u are c_v,a times T's range.
+    #[default]
+    Field,
+    /// u_a = c_v,a T_a stays within the range of u (dust's ε − 1): what keeps 0 ≤ ε ≤ 1 where ρ
+    /// varies, and T's range would not (a denser neighbour's T = (ε − 1)ρc_s² can lie below
+    /// −ρ_a c_s², which is ε_a < 0).
+    Evolved,
+}
 
 /// What the limiter did in one rate evaluation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

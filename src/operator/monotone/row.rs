@@ -2,6 +2,7 @@
 //! its room over what flows, α for each pair, and one pass over the row, shared by the
 //! reference path (one pair at a time) and the fast paths (lanes of `W` pairs).
 
+use super::LimiterBounds;
 use crate::lanes::at;
 use crate::physics::SpecificHeat;
 
@@ -76,21 +77,27 @@ fn flows<const W: usize>(row: &[f64]) -> ([f64; 2], u32) {
     ([add(inflow), add(outflow)], flowing)
 }
 
-/// [u^min, u^max] of u = c_v T over particle a (at u_a = `ua`) and its neighbours `nb`.
-/// Minima and maxima are exact in any order, so every path gets the same bounds; the fast
-/// paths' `W > 1` takes them over T in `W` independent lanes and scales them by a uniform
-/// c_v > 0 (exact: rounding c_v x is monotone in x), where the reference's one chain of
-/// NaN-aware min/max through u_b = c_v(b) T_b was a quarter of the cached keep pass.
+/// Particle a's bounds [lo, hi] of u = c_v T (at u_a = `ua`) over a and its neighbours `nb`:
+/// c_v,a times the range of T for [`LimiterBounds::Field`], the range of u for
+/// [`LimiterBounds::Evolved`] (the same numbers where c_v is one number: rounding c x is
+/// monotone in x for c > 0). Minima and maxima are exact in any order, so every path gets the
+/// same bounds; the fast paths' `W > 1` takes T's in `W` independent lanes, where the
+/// reference's one chain of NaN-aware min/max was a quarter of the cached keep pass.
 #[inline(always)]
 pub(super) fn bounds<const W: usize>(
     c_v: &SpecificHeat,
+    kind: LimiterBounds,
     t: &[f64],
     nb: &[u32],
     a: usize,
     ua: f64,
 ) -> [f64; 2] {
-    match c_v.uniform() {
-        Some(c) if W > 1 && c > 0.0 => {
+    let scale = match (kind, c_v.uniform()) {
+        (LimiterBounds::Field, _) => Some(c_v.at(a)),
+        (LimiterBounds::Evolved, uniform) => uniform,
+    };
+    match scale {
+        Some(c) if c > 0.0 && W > 1 => {
             let (mut lo, mut hi) = ([t[a]; W], [t[a]; W]);
             let mut lists = nb.chunks_exact(W);
             for bs in &mut lists {
@@ -108,6 +115,15 @@ pub(super) fn bounds<const W: usize>(
             let low = lo.into_iter().fold(t[a], |m, x| if x < m { x } else { m });
             let high = hi.into_iter().fold(t[a], |m, x| if x > m { x } else { m });
             [c * low, c * high]
+        }
+        Some(c) if c > 0.0 => {
+            let (mut lo, mut hi) = (t[a], t[a]);
+            for &b in nb {
+                let tb = at(t, b as usize);
+                lo = lo.min(tb);
+                hi = hi.max(tb);
+            }
+            [c * lo, c * hi]
         }
         _ => {
             let (mut lo, mut hi) = (ua, ua);

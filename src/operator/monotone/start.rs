@@ -143,7 +143,7 @@ simd_versions! {
         for (i, (b, e)) in bounds_out.iter_mut().zip(extrema.iter_mut()).enumerate() {
             let a = first + i;
             let ua = c_v.at(a) * t[a];
-            *b = bounds::<W>(c_v, t, nl.of(a), a, ua);
+            *b = bounds::<W>(c_v, ctx.limiter_bounds, t, nl.of(a), a, ua);
             let g = gradient[a];
             let slope = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt() * h[a] * c_v.at(a);
             let candidate = look && damping::candidate(ua, *b, slope);
