@@ -475,3 +475,90 @@ fn the_amg_estimate_counts_the_parity_patterns_only_where_they_may_be_kept() {
         );
     }
 }
+
+/// The direct solvers' and AMG's estimates off the lattices their laws were fitted on: 3D,
+/// a kernel twice as wide, and an unjittered lattice at a dt where the hierarchy keeps the
+/// constant alone. Within 1.5× of the measured peak, as for the fixtures above. The fixed
+/// 4× of LU's estimate was 2.0× over on the 3D direct operator (365 against 183 MB) and
+/// 1.4× under on the wide 2D one; the patterns counted on every unjittered lattice put the
+/// 3D AMG run 1.8× over (149 against 83 MB). (16 bytes per Cholesky entry put the 3D sine
+/// 1.5–1.7× over at 8000–13 824 particles; at this test's size, 1.37×.)
+#[test]
+fn implicit_estimates_hold_in_3d_for_wide_kernels_and_unjittered_lattices() {
+    let scene = |dim: usize, problem: &str, n: usize, hfact: f64, operator: &str, solver: &str| {
+        format!(
+            "name = \"est\"\ndim = {dim}\nproblem = \"{problem}\"\n[particles]\nn = {n}\n\
+             [kernel]\nname = \"m4\"\nhfact = {hfact}\n[operator]\nname = \"{operator}\"\n\
+             [time]\nstepper = \"implicit\"\nsolver = \"{solver}\"\ndt = 2.0\nt_end = 4.0\n\
+             [output]\nevery = 1000.0\n"
+        )
+    };
+    let cases = [
+        (
+            "3D direct, LU",
+            scene(3, "sine", 16, 1.2, "direct_second_derivative", "lu"),
+        ),
+        (
+            "3D 2FD, LU",
+            scene(3, "sine", 12, 1.2, "two_first_derivatives", "lu"),
+        ),
+        (
+            "3D Brookshaw, Cholesky",
+            scene(3, "sine", 16, 1.2, "brookshaw", "cholesky"),
+        ),
+        (
+            "2D direct, wide, LU",
+            scene(2, "sine", 128, 1.8, "direct_second_derivative", "lu"),
+        ),
+        (
+            "3D 2FD, unjittered, AMG",
+            scene(3, "gaussian_pulse", 16, 1.2, "two_first_derivatives", "amg"),
+        ),
+    ];
+    let mut table = Vec::new();
+    for (what, text) in cases {
+        let dir = temp(&format!(
+            "implicit_estimate_{}",
+            what.replace([' ', ','], "_")
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("scene.toml");
+        std::fs::write(&path, &text).unwrap();
+        let est = sph_diffusion::plan::estimate(&sph_diffusion::scene::load(&path).unwrap());
+        let o = bin()
+            .args(["run", path.to_str().unwrap(), "--out"])
+            .arg(dir.join("out"))
+            .output()
+            .unwrap();
+        common::process::assert_success(what, &o);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+                .unwrap();
+        let peak = summary["peak_memory_bytes"]
+            .as_f64()
+            .expect("Linux reports VmHWM");
+        if let Some(nnz) = summary["factor_nnz"].as_f64() {
+            // The factor's values (8 bytes an entry) and the indices of its structure, which
+            // a supernodal factor keeps per supernode: inside the process's peak (16 bytes an
+            // entry was 103 MB against a 75 MB peak here).
+            let bytes = summary["preconditioner_bytes"].as_f64().unwrap();
+            assert!(
+                8.0 * nnz <= bytes && bytes < peak,
+                "{what}: {bytes} bytes of factor for {nnz} entries, peak {peak}"
+            );
+        }
+        let m = est.memory_bytes() / peak;
+        table.push(format!(
+            "{what}: {:.1} MB against {:.1} MB ({m:.2})",
+            est.memory_bytes() / 1e6,
+            peak / 1e6
+        ));
+        assert!(
+            (1.0 / 1.5..=1.5).contains(&m),
+            "{what}: {}",
+            table.last().unwrap()
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    println!("{}", table.join("\n"));
+}

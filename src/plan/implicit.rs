@@ -35,6 +35,41 @@ fn cholesky_fill(op: OperatorName, dim: usize, n: f64) -> f64 {
     (c * n.max(1.0).powf(p)).max(1.0)
 }
 
+/// The matrix row (entries per row) of the lattices that [`cholesky_fill`] was measured on
+/// (M4, h_fact 1.2: a support of 2.4 spacings; 2FD couples neighbours of neighbours, twice
+/// that). A wider kernel's factor fills less per entry of A.
+fn reference_row(two_fd: bool, dim: usize) -> f64 {
+    match (dim, two_fd) {
+        (1, false) => 5.0,
+        (1, true) => 9.6,
+        (2, false) => 21.0,
+        (2, true) => unit_ball(2) * 4.8f64.powi(2),
+        (_, false) => 57.9,
+        (_, true) => unit_ball(3) * 4.8f64.powi(3),
+    }
+}
+
+/// A sparse LU's peak (faer: COLAMD ordering, partial pivoting; L, U and their workspace)
+/// against 16 bytes an entry of the Cholesky factor's estimate of the same matrix, for a row `wider` times the
+/// reference one. Fitted to peaks measured 2026-12-25 (sine and ring lattices, M4 at
+/// h_fact 1.2, 1.5, 1.8 and 2.4; peak beyond the process, particles and matrix, against the
+/// Cholesky estimate): in 2D the direct operator and Brookshaw 3.3 at 20 neighbours and
+/// 4096–65 536 particles, 5.0–6.5 at 40 and 6.4–10.8 at 71 (LU fills faster than
+/// Cholesky with the row); in 3D 1.8–2.1 at 57 neighbours and 1728–13 824 particles, 1.4
+/// at 112 (slower); 2FD 3.6 at 4096 particles in 2D, growing as about N^0.4 (5.9 at
+/// 16 384) and falling with the row (2.4 at 163 entries, 1.8 at 290), and in 3D 1.0 at
+/// 4096 growing as N^0.25 (1.26 at 13 824), 0.88 at twice the row. The fixed 4× of
+/// before was 2–4.5× over in 3D and up to 1.9× under for wide kernels in 2D.
+fn lu_against_cholesky(two_fd: bool, dim: usize, n: f64, wider: f64) -> f64 {
+    let beyond = |p: f64| (n / 4096.0).max(1.0).powf(p);
+    match (dim, two_fd) {
+        (3, false) => 2.2 * wider.powf(-0.6),
+        (3, true) => 1.05 * wider.powf(-0.2) * beyond(0.25),
+        (_, false) => 3.6 * wider,
+        (_, true) => 3.8 * wider.powf(-0.2) * beyond(0.4),
+    }
+}
+
 /// The assembled matrix, and the solver's memory or the assembly's transients beyond the
 /// matrix, whichever is larger, for `n` particles `spacing` apart with `neighbours` each, the
 /// kernel support `support` in units of the spacing.
@@ -80,22 +115,32 @@ pub(super) fn memory(
         _ => 88.0 * n * row,
     };
     let lower = n * (row + 1.0) / 2.0;
-    let fill = cholesky_fill(scene.operator, dim, n);
+    let two_fd = scene.operator == OperatorName::TwoFirstDerivatives;
+    let wider = (row / reference_row(two_fd, dim)).max(1.0);
+    // The factor's entries; a kernel wider than the fill laws' fills less per entry of A
+    // (measured against them: 2D 0.72 at twice the row and 0.62 at 3.5 times it, 3D 0.6 at
+    // twice; the exponents are the safe side of those).
+    // At most dense: n², as a supernodal factor stores its diagonal blocks whole (measured
+    // 12.0e6 entries at 4096 particles, 3D 2FD, where n(n + 1)/2 is 8.4e6).
+    let entries = (lower
+        * cholesky_fill(scene.operator, dim, n)
+        * wider.powf(match dim {
+            2 => -0.3,
+            3 => -0.6,
+            _ => 0.0,
+        }))
+    .min(n * n);
     let solver = solver.unwrap_or_else(|| automatic_solver(scene.operator, dim, n));
     let factor = match solver {
-        Solver::Cholesky => lower * fill * 16.0,
-        // L and U, each about a Cholesky factor, twice for faer's workspace. 2FD's LU (a user's
-        // choice: its L is SPD, Cholesky the automatic one) fills faster with N: measured
-        // on the ring, 118 MB at 4096 particles and 1077 MB at 16 384 against 133 and 753
-        // without the growth term (the direct operator's, LU's real use, 1.2–1.3× above
-        // its peaks at 4096 to 32 761).
+        // Measured beyond the process, particles and matrix (2026-12-25, 1728–32 761
+        // particles, 1.4e6–1.1e8 entries): 8.5–10 bytes an entry above 2e7 entries (8 of
+        // values; a supernodal factor stores its row indices per supernode), up to 17 below
+        // 5e6, where the ordering's and the symbolic analysis's copies of A's pattern weigh.
+        Solver::Cholesky => entries * (12.0 + 8.0 * (2e6 / entries.max(1.0)).min(1.0)),
+        // At most dense, 16 bytes per n² (4096 particles in 3D with 2FD's 463-entry rows: 12.7;
+        // in 2D with 112 neighbours: 8.9).
         Solver::Lu => {
-            let growth = if scene.operator == OperatorName::TwoFirstDerivatives {
-                (n / 4096.0).max(1.0).powf(0.3)
-            } else {
-                1.0
-            };
-            2.0 * 2.0 * lower * fill * 16.0 * growth
+            (16.0 * entries * lu_against_cholesky(two_fd, dim, n, wider)).min(16.0 * n * n)
         }
         Solver::Cg | Solver::Minres => n * 8.0 * 8.0,
         // The hierarchy (BENCHMARKS.md §10), the finest matrix's f32 copy (8 bytes per
@@ -110,12 +155,7 @@ pub(super) fn memory(
             // A's bytes beyond A itself (measured 2026-12-25: the n = 256 ring at 1305× the
             // limit, 505 MB against A's 76 MB; 1e6 particles with jitter 0.1 at 10⁴×,
             // 7.35 GB against 1.16 GB).
-            let two_fd = scene.operator == OperatorName::TwoFirstDerivatives;
-            let null = two_fd
-                && scene.particle_file.is_none()
-                && scene.lattice.jitter == 0.0
-                && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
-            let hierarchy = match (null || (two_fd && may_keep_patterns(scene, spacing)), dim) {
+            let hierarchy = match (two_fd && may_keep_patterns(scene, spacing), dim) {
                 (true, 3) => 3.0,
                 (true, _) => 5.0,
                 (false, _) => 1.0,
@@ -136,52 +176,71 @@ pub(super) fn memory(
     ]
 }
 
-/// Whether a 2D 2FD run's hierarchy may keep the lattice's parity patterns although they are
-/// not null (`amg_options_for`: θ dt past about 900× the explicit limit, K isotropic): a square
-/// lattice with jitter up to 0.15 (at 0.2 and 0.3 they were never kept, even at 10⁴×) or a
-/// particle file, whose order is unknown. The step is judged against the paper's step
-/// C h²/κ (docs/theory.md §5, an estimate of the limit) with a margin of 3, for a constant
-/// K; a K(x), and the radiation and dust models, may be stiff anywhere, so they count as
-/// stiff; a K(T) never keeps them (the stepper's rule is off where the hierarchy is rebuilt at
-/// every Picard iterate).
+/// Whether a 2FD run's hierarchy may keep the lattice's parity patterns. The hierarchy keeps
+/// an offered pattern whose Rayleigh quotient xᵀAx / xᵀDx is low against the smoother
+/// (`sph_sparse::AmgOptions`), which takes a θ dt far past the explicit limit: the mass
+/// matrix C keeps every vector's quotient near C / (C + θ dt |L_aa|).
+/// - On an unjittered square or cubic lattice the patterns are null vectors of L, kept
+///   where the quotient is at most 0.1 of the smoother's lower end: measured at n = 64,
+///   between 474 and 1422 paper steps θ dt / (C h²/κ) with K = I (not at 474) and between
+///   593 and 1778 on the ring.
+/// - In 2D with an isotropic K they are kept where the system is stiffer still (the
+///   stepper's stiff rule, `amg_options_for`) on a lattice with jitter up to 0.15 (at 0.2
+///   and 0.3 never, even at 10⁴×) or a particle file, whose order is unknown.
+///
+/// Both are judged against the paper's step C h²/κ (docs/theory.md §5, an estimate of the
+/// limit) at 300 of them, a margin of 2–5 below the smallest ratio measured to keep them; κ
+/// is K's largest diagonal entry. A K(x), and the
+/// radiation and dust models, may be stiff anywhere, so they count as stiff; a K(T) counts
+/// as stiff on an unjittered lattice and never under the stiff rule (the stepper turns it
+/// off where the hierarchy is rebuilt at every Picard iterate).
 fn may_keep_patterns(scene: &Scene, spacing: f64) -> bool {
     use crate::scene::{ConductivitySpec, Stepper};
-    let lattice = match &scene.particle_file {
-        Some(_) => true,
-        None => scene.lattice.lattice == Lattice::Square && scene.lattice.jitter <= 0.15,
-    };
     let Stepper::Implicit { theta, .. } = scene.stepper else {
         return false;
     };
-    if scene.dim != 2 || !lattice {
+    let null = scene.particle_file.is_none()
+        && scene.lattice.jitter == 0.0
+        && matches!(scene.lattice.lattice, Lattice::Square | Lattice::Cubic);
+    let stiff_rule = scene.dim == 2
+        && match &scene.particle_file {
+            Some(_) => true,
+            None => scene.lattice.lattice == Lattice::Square && scene.lattice.jitter <= 0.15,
+        };
+    if !null && !stiff_rule {
         return false;
     }
     let h = scene.hfact * spacing;
     let dt = scene.dt.unwrap_or(scene.every);
+    let ratio = |kappa: f64| {
+        let paper = crate::step::timestep::paper_coefficient(scene.operator, scene.dim)
+            * h
+            * h
+            * scene.rho0
+            * scene.c_v
+            / kappa;
+        theta * dt / paper
+    };
+    // NaN (an unknown count) counts as stiff: the estimate stays an upper bound.
+    let stiff_past = |kappa: f64| {
+        let r = ratio(kappa);
+        r.is_nan() || r >= 300.0
+    };
     match &scene.conductivity {
         // Radiation and dust set their own diffusivities: counted as stiff.
         _ if !matches!(scene.model, crate::physics::Model::Heat) => true,
-        // K(T) rebuilds the hierarchy at every Picard iterate: the stepper keeps the rule off.
-        ConductivitySpec::PorousMedium { .. } => false,
-        ConductivitySpec::Expression(_) => true,
-        // The run's K is a scalar where a constant tensor is k I (`run::system`).
-        spec @ (ConductivitySpec::Isotropic(_)
-        | ConductivitySpec::Tensor(_)
-        | ConductivitySpec::FieldAligned { .. }) => {
-            let t = spec.tensor(2);
-            if t[3] != 0.0 || t[0] != t[1] {
-                return false;
-            }
-            let paper = crate::step::timestep::paper_coefficient(scene.operator, 2)
-                * h
-                * h
-                * scene.rho0
-                * scene.c_v
-                / t[0];
-            // NaN (an unknown count) counts as stiff: the estimate stays an upper bound.
-            let ratio = theta * dt / paper;
-            ratio.is_nan() || ratio >= 300.0
+        ConductivitySpec::PorousMedium { .. } => null,
+        ConductivitySpec::Expression(_) | ConductivitySpec::TensorExpression(_) => true,
+        // The run's K is a scalar where a constant tensor is k I (`run::system`); the ring's
+        // azimuthal K reaches κ_∥ on each axis.
+        spec => {
+            let t = spec.tensor(scene.dim).0;
+            let diagonal = &t[..scene.dim];
+            let largest = diagonal.iter().fold(0.0f64, |m, &k| m.max(k));
+            let isotropic = !matches!(spec, ConductivitySpec::Azimuthal { .. })
+                && t[3..].iter().all(|&k| k == 0.0)
+                && diagonal.iter().all(|&k| k == t[0]);
+            (null || (stiff_rule && isotropic)) && stiff_past(largest)
         }
-        _ => false,
     }
 }

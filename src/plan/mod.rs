@@ -102,7 +102,9 @@ pub fn stepping_bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
 /// continuum's count, unit ball × support^ν − 1, or on a line, square or cubic lattice its own
 /// count where that is larger (the points strictly inside the support: 20 in 2D at support
 /// 2.4 against the continuum's 17.1, which left the memory estimates of such scenes 10–20%
-/// under their peaks). A jittered lattice's count lies between the two.
+/// under their peaks). A jittered lattice's count can exceed both: the list keeps a pair
+/// within either particle's support, and jitter spreads h (measured in 3D at support 2.4:
+/// 61.4 at jitter 0.2 and 57.8 at 0.45 against 56.9; the estimates move by under 5%).
 fn expected_neighbours(scene: &Scene, support: f64) -> f64 {
     let dim = scene.dim;
     let continuum = (unit_ball(dim) * support.powi(dim as i32) - 1.0).max(0.0);
@@ -295,7 +297,10 @@ pub fn number(x: f64) -> String {
 /// where given, else what the machine has available (None where it cannot be read).
 fn memory_limit_of(given: Option<f64>) -> (Option<f64>, &'static str) {
     match given {
-        Some(m) => (Some(m), "the --memory limit"),
+        Some(m) => (
+            Some(m),
+            "the --memory limit; its k, M, G and T are powers of 1024",
+        ),
         None => match memory_available() {
             Some((m, what)) => (Some(m), what),
             None => (None, ""),

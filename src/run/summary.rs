@@ -56,9 +56,10 @@ pub struct Summary {
     pub energy_final: Option<f64>,
     /// (final − initial) / Σ m |u₀| (u = c_v T, ξ or ε).
     pub energy_rel_drift: Option<f64>,
-    /// Smallest value of T over all particles and every step (not only the snapshots).
+    /// Smallest value of the field (T; E for radiation, ε for dust) over all particles and
+    /// every step (not only the snapshots).
     pub field_min: Option<f64>,
-    /// Largest value of T over all particles and every step.
+    /// Largest value of the field over all particles and every step.
     pub field_max: Option<f64>,
     /// Σ V|e| / Σ V at t_end, e = T − T_ref.
     pub l1: Option<f64>,
@@ -66,7 +67,8 @@ pub struct Summary {
     pub l2: Option<f64>,
     /// max |e|.
     pub linf: Option<f64>,
-    /// Ring: Σ_{r ∉ (0.5, 0.7)} V (T − 10).
+    /// Ring: Σ_{r ∉ (0.5, 0.7)} V (T − 10). The problem's own keys (the ring's three, the
+    /// loops' ratio) hold their value even where it is not finite, which JSON writes as null.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub e_leak: Option<f64>,
     /// Ring: Σ_{r ∉ (0.5, 0.7)} V |T − 10| (undershoots no longer cancel leaked heat).
@@ -244,10 +246,12 @@ pub(super) fn summarise(
         l1: errs.and_then(|e| finite(e.0)),
         l2: errs.and_then(|e| finite(e.1)),
         linf: errs.and_then(|e| finite(e.2)),
-        e_leak: leak.map(|l| l.signed).and_then(finite),
-        e_leak_abs: leak.map(|l| l.abs).and_then(finite),
-        e_leak_heat: leak.map(|l| l.heat).and_then(finite),
-        kappa_ratio: loops_ratio(scene, set, t, time).and_then(finite),
+        // The problem's own keys are written for their problem whatever their value: a
+        // non-finite one as JSON null (serde_json's form of NaN and ±∞), not left out.
+        e_leak: leak.map(|l| l.signed),
+        e_leak_abs: leak.map(|l| l.abs),
+        e_leak_heat: leak.map(|l| l.heat),
+        kappa_ratio: loops_ratio(scene, set, t, time),
         flux_ratio_max: sys.flux_ratio_max,
         front_radius: front_radius(scene, set, t),
         spectral_radius: finite(first.radius),

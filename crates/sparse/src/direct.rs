@@ -110,6 +110,21 @@ impl Cholesky {
     pub fn factor_nnz(&self) -> usize {
         self.symbolic.len_val()
     }
+
+    /// Bytes of the factor: its values and the row indices of its structure, which a
+    /// supernodal factor stores once per supernode rather than once per entry (faer chooses
+    /// supernodal for the fill of 2D and 3D operators; 16 bytes an entry would count a
+    /// simplicial factor's indices for it, up to 1.4× the whole process's peak).
+    pub fn factor_bytes(&self) -> usize {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        let indices = match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => s.row_idx().len() + s.col_ptr().len(),
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                s.row_idx().len() + s.col_ptr_for_row_idx().len() + s.col_ptr_for_val().len()
+            }
+        };
+        8 * self.symbolic.len_val() + std::mem::size_of::<usize>() * indices
+    }
 }
 
 /// A sparse LU factorisation (COLAMD ordering, partial pivoting) of a square matrix.

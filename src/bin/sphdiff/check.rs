@@ -293,8 +293,8 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             + limiter_bytes
             + cache_bytes / n as f64;
     out!(
-        "memory       stepping ≈ {:.1} MiB ({per_particle:.0} bytes per particle: particles, neighbour lists, work arrays, cache; the whole run's estimate is the first line); checked in {:.2} s",
-        per_particle * n as f64 / 1048576.0,
+        "memory       stepping ≈ {} ({per_particle:.0} bytes per particle: particles, neighbour lists, work arrays, cache; the whole run's estimate is the first line); checked in {:.2} s",
+        sph_diffusion::plan::bytes(per_particle * n as f64),
         start.elapsed().as_secs_f64()
     );
     if let Some(e) = refused {

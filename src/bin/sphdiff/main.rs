@@ -107,7 +107,9 @@ enum Command {
         /// directory); the result equals an uninterrupted run bit for bit.
         #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
         resume: Option<PathBuf>,
-        /// Memory the run may use (8G, 512M, 1.5e9; default: MemAvailable). A scene
+        /// Memory the run may use (8G, 512M, 1.5e9: k, M, G, T are powers of 1024, as in
+        /// GiB; sizes are printed in decimal units, 1 MB = 10⁶ bytes; default: MemAvailable).
+        /// A scene
         /// estimated above it is refused (exit 2) before anything is allocated or written.
         #[arg(long, value_name = "SIZE", value_parser = memory_size)]
         memory: Option<f64>,
@@ -119,7 +121,8 @@ enum Command {
     Check {
         /// The scene file (TOML).
         scene: PathBuf,
-        /// Memory a run may use (8G, 512M, 1.5e9; default: MemAvailable).
+        /// Memory a run may use (8G, 512M, 1.5e9: k, M, G, T are powers of 1024, as in GiB;
+        /// sizes are printed in decimal units, 1 MB = 10⁶ bytes; default: MemAvailable).
         #[arg(long, value_name = "SIZE", value_parser = memory_size)]
         memory: Option<f64>,
     },
@@ -209,7 +212,8 @@ enum Command {
         /// replaced, nothing else is touched).
         #[arg(long)]
         out: PathBuf,
-        /// Memory the assembly may use (8G, 512M, 1.5e9; default: MemAvailable). A scene
+        /// Memory the assembly may use (8G, 512M, 1.5e9: k, M, G, T are powers of 1024, as in
+        /// GiB; sizes are printed in decimal units; default: MemAvailable). A scene
         /// whose L is estimated above it, or whose files would not fit the disk, is refused
         /// (exit 2) before anything is allocated or written.
         #[arg(long, value_name = "SIZE", value_parser = memory_size)]

@@ -286,7 +286,7 @@ impl<'a> Implicit<'a> {
     pub fn preconditioner_bytes(&self) -> usize {
         match &self.factor {
             Factor::None => 0,
-            Factor::Cholesky(c) => 16 * c.factor_nnz(),
+            Factor::Cholesky(c) => c.factor_bytes(),
             // faer's sparse LU does not report its factor's size (README: not measured).
             Factor::Lu(_) => 0,
             Factor::Amg(h) => h.bytes(),
