@@ -320,6 +320,12 @@ fn scenes_that_can_never_finish_are_refused() {
                 err.contains(&format!(": {key}: ")) && err.contains("more than any run can take"),
                 "{verb} {file}: {err}"
             );
+            // An explicit step is held at the stable one: the remedy is a stepper that may
+            // step past it, not a longer dt.
+            assert!(
+                !err.contains("longer time.dt") && err.contains("\"implicit\""),
+                "{verb} {file}: {err}"
+            );
             assert_eq!(listing(dir.path()), before, "{verb} {file} wrote files");
         }
     }

@@ -48,6 +48,56 @@ fn new_prints_a_scene_check_accepts_for_every_preset_and_dimension() {
     );
 }
 
+/// The template's comment invites switching the stepper: with rkl2 or implicit its live
+/// `integrator` line is refused with a message that says to delete it, and once deleted the
+/// scene is accepted; the implicit stepper's `solver` and `theta` are in the template as
+/// comments that `check` accepts once uncommented.
+#[test]
+fn a_new_scene_switched_to_another_stepper_says_what_to_delete() {
+    let dir = TempDir::new("new-stepper");
+    let new = sphdiff(dir.path(), &["new", "ring", "--dim", "2"]);
+    assert_ok("sphdiff new ring", &new);
+    for stepper in ["rkl2", "implicit"] {
+        let switched = new
+            .stdout
+            .replace(
+                "stepper = \"explicit\"",
+                &format!("stepper = \"{stepper}\""),
+            )
+            .replace("# dt = 1e-3 ", "dt = 1.0 ");
+        assert_ne!(
+            switched, new.stdout,
+            "the template's stepper and dt lines moved"
+        );
+        let scene = dir.write(&format!("{stepper}.toml"), &switched);
+        let err =
+            assert_bad_input(stepper, &sphdiff(dir.path(), &["check", utf8(&scene)])).to_string();
+        assert!(
+            err.contains("time.integrator: applies to the explicit stepper only: delete the line"),
+            "{stepper}: {err}"
+        );
+        let mut fixed: String = switched
+            .lines()
+            .filter(|l| !l.starts_with("integrator"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        if stepper == "implicit" {
+            fixed = fixed
+                .replace("# solver = ", "solver = ")
+                .replace("# theta = ", "theta = ");
+            assert!(
+                fixed.contains("\nsolver = ") && fixed.contains("\ntheta = "),
+                "{fixed}"
+            );
+        }
+        let scene = dir.write(&format!("{stepper}_fixed.toml"), &fixed);
+        assert_ok(
+            &format!("check of the {stepper} scene"),
+            &sphdiff(dir.path(), &["check", utf8(&scene)]),
+        );
+    }
+}
+
 #[test]
 fn new_refuses_ring_and_loops_outside_their_dimensions_and_unknown_problems() {
     let dir = TempDir::new("new-bad");

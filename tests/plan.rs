@@ -279,6 +279,15 @@ fn an_output_dir_on_a_read_only_file_system_names_where_it_was_measured() {
                 .contains("/proc/sphdiff_out (measured at /proc: a full or read-only file system)"),
         "{err}"
     );
+    // Given on the command line, the directory is --out's, not the scene's line.
+    let (code, _, err) = limited(&dir, &["run", "scene.toml", "--out", "/proc/sphdiff_flag"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("scene.toml: --out: nothing can be written under /proc/sphdiff_flag")
+            && !err.contains("output.dir")
+            && !err.contains("fewer snapshots"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -18,6 +18,55 @@ fn verify(cases: &std::path::Path, out: &std::path::Path) -> (i32, String, Strin
     common::process::outcome(o)
 }
 
+/// `--case` takes a name per flag or a comma-separated list; an unknown name is refused with
+/// the names there are, and a missing cases directory says how to point at one.
+#[test]
+fn cases_are_named_one_by_one_or_as_a_list_and_unknown_names_list_the_known_ones() {
+    let root = std::env::temp_dir().join(format!("sphdiff_verify_case_{}", std::process::id()));
+    let cases = root.join("cases");
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&cases).unwrap();
+    let gate = "metric = \"c_dt\"\nmin = 1.70\nmax = 1.73\nreason = \"linear analysis\"\n";
+    for name in ["first", "second", "third"] {
+        write_case(&cases, name, gate);
+    }
+    let run_in = |dir: &std::path::Path, extra: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+            .args(["verify", "--cases"])
+            .arg(dir)
+            .arg("--out")
+            .arg(root.join("out"))
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+        (
+            o.status.code().unwrap_or(-1),
+            text(&o.stdout),
+            text(&o.stderr),
+        )
+    };
+    let run = |extra: &[&str]| run_in(&cases, extra);
+    for args in [
+        &["--case", "first,third"][..],
+        &["--case", "first", "--case", "third"][..],
+    ] {
+        let (code, out, err) = run(args);
+        assert_eq!(code, 0, "{args:?}: {out}{err}");
+        assert!(out.contains("2 passed, 0 failed"), "{args:?}: {out}");
+    }
+    let (code, _, err) = run(&["--case", "fourth"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("no case named `fourth`") && err.contains("first, second, third"),
+        "{err}"
+    );
+    let (code, _, err) = run_in(&root.join("nowhere"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("give --cases DIR"), "{err}");
+    let _ = std::fs::remove_dir_all(&root);
+}
+
 #[test]
 fn gates_pass_fail_and_expected_failures_are_judged() {
     let root = std::env::temp_dir().join(format!("sphdiff_verify_test_{}", std::process::id()));

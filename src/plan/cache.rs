@@ -73,7 +73,7 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
     }
     match limit {
         Some(limit) if without_cache(est) + size > CACHE_BUDGET * limit => off(format!(
-            "the run with its {} would exceed {:.0}% of the {} available",
+            "the run with the cache's {} would exceed {:.0}% of the {} available",
             bytes(size),
             100.0 * CACHE_BUDGET,
             bytes(limit)

@@ -41,7 +41,7 @@ pub fn admit_matrix(
             section,
             key,
             format!(
-                "{} particles need about {} of memory to assemble L, but {} are available ({source}); use fewer particles",
+                "{} particles need about {} of memory to assemble L, but {} are available ({source}); use fewer particles or a larger --memory",
                 super::count(n),
                 bytes(need),
                 bytes(limit)

@@ -579,6 +579,19 @@ pub fn admit(
         } else {
             out_dir.display().to_string()
         };
+        let from_flag = out_dir != Path::new(&scene.output_dir);
+        if est.output_bytes > free && free == 0.0 && from_flag {
+            // The directory the user gave on the command line, not the scene's.
+            return Err(crate::scene::SceneError {
+                file: scene.origin.file.clone(),
+                line: None,
+                key: "--out".into(),
+                message: format!(
+                    "nothing can be written under {place}; give --out a directory on a writable file system with {} free",
+                    bytes(est.output_bytes)
+                ),
+            });
+        }
         if est.output_bytes > free {
             let given = |s, k| crate::scene::line_of(&scene.origin.text, s, k).is_some();
             // Nothing free is the directory's file system (full or read-only), not the

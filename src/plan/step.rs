@@ -113,11 +113,18 @@ pub fn step_refusal(scene: &Scene, dt: f64) -> Option<crate::scene::SceneError> 
         return None;
     }
     let key = if scene.dt.is_some() { "dt" } else { "t_end" };
+    // An explicit step is held at the stable one: a longer dt would only blow up.
+    let remedy = match scene.stepper {
+        crate::scene::Stepper::Explicit(_) => {
+            "a shorter time.t_end, or stepper = \"rkl2\" or \"implicit\", whose steps may be far longer than the explicit limit"
+        }
+        _ => "a longer time.dt or a shorter time.t_end",
+    };
     Some(scene.error(
         "time",
         key,
         format!(
-            "t_end = {:e} in steps of {dt:.4e} is {steps:.4e} steps, more than any run can take ({MAX_STEPS:e}); give a longer time.dt or a shorter time.t_end",
+            "t_end = {:e} in steps of {dt:.4e} is {steps:.4e} steps, more than any run can take ({MAX_STEPS:e}); give {remedy}",
             scene.t_end
         ),
     ))

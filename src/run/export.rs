@@ -141,7 +141,8 @@ fn readme_text(scene: &Scene, what: &str) -> String {
          | `capacity.mtx` | C, N × N diagonal |\n\
          | `T0.mtx` | the initial field T⁰, N × 1 array |\n\
          | `positions.mtx` | the particle positions, N × 3 array (x, y, z; unused axes 0) |\n\n\
-         Rows and columns are in particle order (the order of the snapshots' `id` array).\n\
+         Row and column k belong to the k-th point of the snapshots (their k-th entry of every\n\
+         field; the `id` array gives that particle's id, which need not be k).\n\
          Indices are 1-based (Matrix Market); values are written so that they read back bit\n\
          for bit.{frozen}{model}\n\n\
          ```python\n\

@@ -402,13 +402,25 @@ fn stepper(
         }
     };
     if t.solver.is_some() && !matches!(stepper, Stepper::Implicit { .. }) {
-        return Err(r.err("time", "solver", "applies to the implicit stepper only"));
+        return Err(r.err(
+            "time",
+            "solver",
+            "applies to the implicit stepper only: delete the line, or set stepper = \"implicit\"",
+        ));
     }
     if t.theta.is_some() && !matches!(stepper, Stepper::Implicit { .. }) {
-        return Err(r.err("time", "theta", "applies to the implicit stepper only"));
+        return Err(r.err(
+            "time",
+            "theta",
+            "applies to the implicit stepper only: delete the line, or set stepper = \"implicit\"",
+        ));
     }
     if t.integrator.is_some() && !matches!(stepper, Stepper::Explicit(_)) {
-        return Err(r.err("time", "integrator", "applies to the explicit stepper only"));
+        return Err(r.err(
+            "time",
+            "integrator",
+            "applies to the explicit stepper only: delete the line, or set stepper = \"explicit\"",
+        ));
     }
     Ok(stepper)
 }

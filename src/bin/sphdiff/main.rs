@@ -69,7 +69,7 @@ fn at_least_one_step(s: &str) -> Result<usize, String> {
     long_about = "Isotropic and anisotropic diffusion ρ du/dt = ∇·(K∇T) with smoothed particle \
                   hydrodynamics (Biriukov & Price 2019).\n\n\
                   A scene (TOML) names a problem preset, particles, kernel, operator, conductivity, \
-                  stepper and output; `sphdiff new PROBLEM` prints one with every default written out.\n\n\
+                  stepper and output; `sphdiff new PROBLEM` prints one with its stepper's defaults written out and the other steppers' keys as comments.\n\n\
                   Environment: SPHDIFF_SIMD = avx512 | avx2 | portable forces a lower SIMD version of \
                   the fast paths than the CPU's best (the same numbers, bit for bit; for testing and \
                   timing).\n\n\
@@ -137,8 +137,9 @@ enum Command {
         /// too, the report in out/verify).
         #[arg(long)]
         full: bool,
-        /// Only the named case(s).
-        #[arg(long)]
+        /// Only the named case (repeat the flag for several: --case a --case b; a comma-separated
+        /// list a,b works too).
+        #[arg(long, value_delimiter = ',')]
         case: Vec<String>,
         /// Where the cases are (default: verification/cases).
         #[arg(long, default_value = "verification/cases")]

@@ -188,7 +188,7 @@ pub(crate) fn run_scene(
                 // Finite, so the run went to its end, but no diffusion gets there: a CI gate on
                 // the exit status must see it (the outputs show the growth).
                 err!(
-                    "error: the field blew up: its range over the run [{}, {}] is more than 10× as wide as at t = 0 (a growing mode; see the warnings above and in summary.json, whose blown_up is true)",
+                    "error: the field blew up: its range over the run [{}, {}] is more than 10× as wide as at t = 0 (a growing mode; summary.json, whose blown_up is true, lists the run's warnings)",
                     show(s.field_min),
                     show(s.field_max)
                 );

@@ -47,11 +47,20 @@ pub(crate) fn verify(
     };
     let all = match verify::load_cases(dir) {
         Ok(c) => c,
-        Err(e) => return refuse(e.to_string()),
+        Err(e) => {
+            return refuse(format!(
+                "{e} (the cases are read from verification/cases under the current directory: run from the repository's top level, or give --cases DIR)"
+            ))
+        }
     };
     for n in names {
         if !all.iter().any(|c| &c.name == n) {
-            return refuse(format!("no case named `{n}` in {}", dir.display()));
+            let known: Vec<&str> = all.iter().map(|c| c.name.as_str()).collect();
+            return refuse(format!(
+                "no case named `{n}` in {}; the cases are: {}",
+                dir.display(),
+                known.join(", ")
+            ));
         }
     }
     let selected: Vec<_> = all
