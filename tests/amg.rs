@@ -525,3 +525,41 @@ fn failures_name_the_step_solver_iterations_and_residual() {
         }
     }
 }
+
+/// CG multiplies by the system matrix through the hierarchy (`Amg::product`): with the 2D
+/// options the f32 copy is of A and its 32-bit indices are read with A's values; with the 3D
+/// options the copy is of the filtered Ã and A's own product is used. Either way the numbers
+/// are A's product bit for bit (the same terms in the same order), so AMG-CG's iterates are
+/// those of the plain product; a misplaced index or value would not be.
+#[test]
+fn the_hierarchy_multiplies_by_the_system_matrix_bit_for_bit() {
+    for dim in [2, 3] {
+        let (lattice, n) = lattice(dim);
+        let p = prepared(lattice, n, 0.1, 2, KernelName::M4, 1.2);
+        let mut sys = system(&p, OperatorName::TwoFirstDerivatives, iso(&p));
+        let mut t = random(p.set.len(), 5);
+        let dt = dt_at(&mut sys, &t, 100.0);
+        for options_dim in [2, 3] {
+            let mut amg = amg_options(OperatorName::TwoFirstDerivatives, options_dim);
+            amg.max_coarse = 40;
+            let options = ImplicitOptions {
+                solver: Some(Solver::Amg),
+                amg: Some(amg),
+                ..ImplicitOptions::default()
+            };
+            let mut imp = Implicit::new(&mut sys, &t, dt, options).unwrap();
+            imp.step(&mut t).unwrap();
+            let (a, h) = (imp.system_matrix(), imp.hierarchy().unwrap());
+            let x = random(a.nrows(), 7);
+            let (mut through, mut plain) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            h.product(a, &x, &mut through);
+            a.matvec_transpose(&x, &mut plain);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&through),
+                bits(&plain),
+                "{dim}D system, {options_dim}D options"
+            );
+        }
+    }
+}

@@ -236,10 +236,11 @@ impl<'a> Implicit<'a> {
     /// steps of the length A was assembled for, bit for bit). `gather`: A's product as the
     /// parallel gather Aᵀx, which is A x for the symmetric systems.
     fn product(&self, x: &[f64], y: &mut [f64], gather: bool) {
-        if gather {
-            self.a.matvec_transpose(x, y);
-        } else {
-            self.a.matvec(x, y);
+        match &self.factor {
+            // The same numbers, from 32-bit indices where the hierarchy keeps them.
+            Factor::Amg(h) if gather => h.product(&self.a, x, y),
+            _ if gather => self.a.matvec_transpose(x, y),
+            _ => self.a.matvec(x, y),
         }
         let r = self.ratio();
         if r != 1.0 {

@@ -56,8 +56,26 @@ impl Product for Csc {
     }
 }
 
-impl Product for Compact {
-    fn product(&self, x: &[f64], y: &mut [f64]) {
+impl Compact {
+    /// y = A x with A's own values (`values`, in the order of the matrix the copy was made
+    /// from, whose pattern it keeps): A's product bit for bit (the same terms summed in the
+    /// same order), reading 32-bit row indices, 12 bytes an entry instead of 16.
+    pub(super) fn product_with(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+        assert_eq!(
+            values.len(),
+            self.row_idx.len(),
+            "product_with: values of another pattern"
+        );
+        self.gather(values, |v| v, x, y);
+    }
+
+    fn gather<V: Copy + Sync>(
+        &self,
+        values: &[V],
+        to_f64: impl Fn(V) -> f64 + Sync,
+        x: &[f64],
+        y: &mut [f64],
+    ) {
         use rayon::prelude::*;
         assert_eq!(
             x.len() + 1,
@@ -73,10 +91,10 @@ impl Product for Compact {
             let range = self.col_ptr[j]..self.col_ptr[j + 1];
             crate::csc::lanes_dot(
                 &self.row_idx[range.clone()],
-                &self.values[range],
+                &values[range],
                 x,
                 |i| i as usize,
-                f64::from,
+                &to_f64,
             )
         };
         // The same split as Csc::matvec_transpose.
@@ -89,6 +107,12 @@ impl Product for Compact {
                 }
             });
         }
+    }
+}
+
+impl Product for Compact {
+    fn product(&self, x: &[f64], y: &mut [f64]) {
+        self.gather(&self.values, f64::from, x, y);
     }
 }
 
@@ -133,5 +157,11 @@ mod tests {
         }
         assert!(largest > 0.0, "the values were not rounded");
         assert_eq!(compact.bytes(), 8 * (n + 1) + 8 * a.nnz());
+        // With A's own values the 32-bit indices give A's product to the bit (the same
+        // terms in the same order); a misplaced index or value would not.
+        let mut with_values = vec![0.0; n];
+        compact.product_with(a.values(), &x, &mut with_values);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&with_values), bits(&exact));
     }
 }

@@ -144,6 +144,8 @@ pub struct Amg {
     compact: Option<Compact>,
     /// Ã in f64 where weak couplings are dropped and there is no f32 copy.
     filtered: Option<Csc>,
+    /// The f32 copy has A's pattern (not Ã's), so A's products may read its 32-bit indices.
+    compact_is_a: bool,
     /// The cycle's vectors, one set per level, kept between applications: a V-cycle at 1e6
     /// unknowns would otherwise allocate (and the kernel zero) about six vectors of 8 MB each
     /// on the finest level alone, every CG iteration. Behind a mutex so that `apply` keeps
@@ -232,6 +234,7 @@ impl Amg {
         let mut amg = Amg::build(m, options, finest, &vectors)?;
         // Recognised by A's shape, which the solver passes to `apply`.
         amg.fine = (a.nrows(), a.nnz());
+        amg.compact_is_a = filtered.is_none();
         if amg.compact.is_none() {
             amg.filtered = filtered;
         }
@@ -304,6 +307,7 @@ impl Amg {
                 None
             },
             filtered: None,
+            compact_is_a: false,
             scratch: Mutex::new(Vec::new()),
         })
     }
@@ -343,7 +347,7 @@ impl Amg {
                 .sum::<usize>();
         let smoothers: usize = self.smoothers.iter().map(|s| 8 * s.dinv.len()).sum();
         let factor = match &self.coarsest {
-            Coarsest::Direct(c) => 16 * c.factor_nnz(),
+            Coarsest::Direct(c) => c.factor_bytes(),
             Coarsest::Smoother => 0,
         };
         matrices
@@ -351,6 +355,20 @@ impl Amg {
             + factor
             + self.compact.as_ref().map_or(0, Compact::bytes)
             + self.filtered.as_ref().map_or(0, Csc::bytes)
+    }
+
+    /// y = A x for the matrix `a` the hierarchy was built from (or one of its pattern: the
+    /// stepper's systems at another dt), bit for bit `a.matvec_transpose(x, y)` (A x, A being
+    /// symmetric), reading the f32 copy's 32-bit row indices with A's values where the
+    /// hierarchy keeps that copy of A: CG's product is bandwidth-bound, and its 16 bytes an
+    /// entry become 12.
+    pub fn product(&self, a: &Csc, x: &[f64], y: &mut [f64]) {
+        match &self.compact {
+            Some(c) if self.compact_is_a && (a.nrows(), a.nnz()) == self.fine => {
+                c.product_with(a.values(), x, y)
+            }
+            _ => a.matvec_transpose(x, y),
+        }
     }
 
     /// z = M⁻¹ r, one V-cycle from a zero start, for the matrix `a` the hierarchy was built
