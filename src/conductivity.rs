@@ -32,6 +32,15 @@ impl Sym3 {
         &self.0
     }
 
+    /// k where the tensor is k I in `dim` dimensions (no off-diagonal part, the first `dim`
+    /// diagonal entries equal): where a run takes a constant K as a scalar (`run::system`),
+    /// and the operators and solvers their isotropic forms.
+    pub fn scalar(&self, dim: usize) -> Option<f64> {
+        let t = &self.0;
+        let iso = t[3] == 0.0 && t[4] == 0.0 && t[5] == 0.0 && (0..dim).all(|i| t[i] == t[0]);
+        iso.then_some(t[0])
+    }
+
     /// The full matrix, row-major (VTK's order for tensors).
     pub fn to_matrix(&self) -> [f64; 9] {
         let s = &self.0;

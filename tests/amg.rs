@@ -528,9 +528,11 @@ fn failures_name_the_step_solver_iterations_and_residual() {
 
 /// CG multiplies by the system matrix through the hierarchy (`Amg::product`): with the 2D
 /// options the f32 copy is of A and its 32-bit indices are read with A's values; with the 3D
-/// options the copy is of the filtered Ã and A's own product is used. Either way the numbers
-/// are A's product bit for bit (the same terms in the same order), so AMG-CG's iterates are
-/// those of the plain product; a misplaced index or value would not be.
+/// options the copy is of the filtered Ã and A's own product is used (asserted, so a test of
+/// the plain product against itself cannot pass for the first). Either way the numbers are
+/// A's product bit for bit (the same terms in the same order), so AMG-CG's iterates are those
+/// of the plain product; a misplaced index or value would not be. Another matrix of the same
+/// size is not read through the copy's indices.
 #[test]
 fn the_hierarchy_multiplies_by_the_system_matrix_bit_for_bit() {
     for dim in [2, 3] {
@@ -550,6 +552,13 @@ fn the_hierarchy_multiplies_by_the_system_matrix_bit_for_bit() {
             let mut imp = Implicit::new(&mut sys, &t, dt, options).unwrap();
             imp.step(&mut t).unwrap();
             let (a, h) = (imp.system_matrix(), imp.hierarchy().unwrap());
+            // The 2D options keep an f32 copy of A itself; the 3D options' copy is of the
+            // filtered Ã (weak couplings dropped), whose indices are not A's.
+            assert_eq!(
+                h.reads_copy_indices(a),
+                options_dim == 2,
+                "{dim}D system, {options_dim}D options"
+            );
             let x = random(a.nrows(), 7);
             let (mut through, mut plain) = (vec![0.0; x.len()], vec![0.0; x.len()]);
             h.product(a, &x, &mut through);
@@ -560,6 +569,24 @@ fn the_hierarchy_multiplies_by_the_system_matrix_bit_for_bit() {
                 bits(&plain),
                 "{dim}D system, {options_dim}D options"
             );
+            // The same size, another pattern: a's columns, each with its entries moved to
+            // the next row (cyclically), so the column pointers match but not the indices.
+            let n = a.nrows();
+            let shifted: Vec<(usize, usize, f64)> = (0..n)
+                .flat_map(|j| {
+                    let (rows, vals) = a.column(j);
+                    rows.iter()
+                        .zip(vals)
+                        .map(move |(&i, &v)| ((i + 1) % n, j, v))
+                        .collect::<Vec<_>>()
+                })
+                .collect();
+            let other = sph_sparse::Csc::from_triplets(n, n, &shifted).unwrap();
+            assert_eq!(other.col_ptr(), a.col_ptr(), "the column counts stay");
+            assert!(!h.reads_copy_indices(&other), "{dim}D, another pattern");
+            h.product(&other, &x, &mut through);
+            other.matvec_transpose(&x, &mut plain);
+            assert_eq!(bits(&through), bits(&plain), "{dim}D, another pattern");
         }
     }
 }

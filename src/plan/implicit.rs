@@ -50,19 +50,22 @@ fn reference_row(two_fd: bool, dim: usize) -> f64 {
 }
 
 /// A sparse LU's peak (faer: COLAMD ordering, partial pivoting; L, U and their workspace)
-/// against 16 bytes an entry of the Cholesky factor's estimate of the same matrix, for a row `wider` times the
-/// reference one. Fitted to peaks measured 2026-12-25 (sine and ring lattices, M4 at
+/// against 16 bytes an entry of the Cholesky factor's estimate of the same matrix, for a row
+/// `wider` times the reference one. Fitted to peaks measured 2026-12-25 (sine and ring lattices, M4 at
 /// h_fact 1.2, 1.5, 1.8 and 2.4; peak beyond the process, particles and matrix, against the
 /// Cholesky estimate): in 2D the direct operator and Brookshaw 3.3 at 20 neighbours and
 /// 4096–65 536 particles, 5.0–6.5 at 40 and 6.4–10.8 at 71 (LU fills faster than
 /// Cholesky with the row); in 3D 1.8–2.1 at 57 neighbours and 1728–13 824 particles, 1.4
 /// at 112 (slower); 2FD 3.6 at 4096 particles in 2D, growing as about N^0.4 (5.9 at
 /// 16 384) and falling with the row (2.4 at 163 entries, 1.8 at 290), and in 3D 1.0 at
-/// 4096 growing as N^0.25 (1.26 at 13 824), 0.88 at twice the row. The fixed 4× of
+/// 4096 growing as N^0.25 (1.26 at 13 824), 0.88 at twice the row; in 1D 3.6. The fixed 4× of
 /// before was 2–4.5× over in 3D and up to 1.9× under for wide kernels in 2D.
 fn lu_against_cholesky(two_fd: bool, dim: usize, n: f64, wider: f64) -> f64 {
     let beyond = |p: f64| (n / 4096.0).max(1.0).powf(p);
     match (dim, two_fd) {
+        // A banded matrix: L and U stay in the band (4096 and 1e5 particles, both operators:
+        // 0.89–0.98 of the peaks).
+        (1, _) => 3.6,
         (3, false) => 2.2 * wider.powf(-0.6),
         (3, true) => 1.05 * wider.powf(-0.2) * beyond(0.25),
         (_, false) => 3.6 * wider,
@@ -149,7 +152,8 @@ pub(super) fn memory(
             // Against the finest matrix: below it with constants alone (0.46–0.64
             // Brookshaw, 0.05–0.17 2FD); where the hierarchy carries 2FD's parity patterns
             // (an unjittered square or cubic lattice, where they are null; in 2D also a
-            // stiff system with an isotropic K, [`may_keep_patterns`]), operator complexity
+            // jittered lattice with an isotropic K; both only at θ dt of 300 paper steps or
+            // more, [`may_keep_patterns`]), operator complexity
             // 1.9 (2D), 3.0 (3D). In 2D the multi-vector setup's transients (the smoothed P
             // with a column per vector, A P, the QR per aggregate) set the peak: about 5×
             // A's bytes beyond A itself (measured 2026-12-25: the n = 256 ring at 1305× the
@@ -190,10 +194,11 @@ pub(super) fn memory(
 ///
 /// Both are judged against the paper's step C h²/κ (docs/theory.md §5, an estimate of the
 /// limit) at 300 of them, a margin of 2–5 below the smallest ratio measured to keep them; κ
-/// is K's largest diagonal entry. A K(x), and the
-/// radiation and dust models, may be stiff anywhere, so they count as stiff; a K(T) counts
-/// as stiff on an unjittered lattice and never under the stiff rule (the stepper turns it
-/// off where the hierarchy is rebuilt at every Picard iterate).
+/// is K's largest diagonal entry. A k(x) I may be stiff anywhere, so it counts as stiff. A K
+/// that depends on the field (K(T), the radiation and dust models) or has no scalar form (a
+/// tensor expression) counts as stiff on an unjittered lattice and never under the stiff
+/// rule, which the stepper turns off for them (`amg_options_for`; a hierarchy rebuilt at
+/// every Picard iterate would pay the patterns' setup each time).
 fn may_keep_patterns(scene: &Scene, spacing: f64) -> bool {
     use crate::scene::{ConductivitySpec, Stepper};
     let Stepper::Implicit { theta, .. } = scene.stepper else {
@@ -227,19 +232,20 @@ fn may_keep_patterns(scene: &Scene, spacing: f64) -> bool {
         r.is_nan() || r >= 300.0
     };
     match &scene.conductivity {
-        // Radiation and dust set their own diffusivities: counted as stiff.
-        _ if !matches!(scene.model, crate::physics::Model::Heat) => true,
-        ConductivitySpec::PorousMedium { .. } => null,
-        ConductivitySpec::Expression(_) | ConductivitySpec::TensorExpression(_) => true,
+        // A K that depends on the field (radiation's and dust's diffusivities, K(T)) or has
+        // no scalar form (a tensor expression): the stepper keeps the stiff rule off, and
+        // the magnitude is unknown here, so an unjittered lattice counts as stiff.
+        _ if !matches!(scene.model, crate::physics::Model::Heat) => null,
+        ConductivitySpec::PorousMedium { .. } | ConductivitySpec::TensorExpression(_) => null,
+        // k(x) I: a scalar K, the stiff rule on, its magnitude unknown.
+        ConductivitySpec::Expression(_) => true,
         // The run's K is a scalar where a constant tensor is k I (`run::system`); the ring's
         // azimuthal K reaches κ_∥ on each axis.
         spec => {
-            let t = spec.tensor(scene.dim).0;
-            let diagonal = &t[..scene.dim];
-            let largest = diagonal.iter().fold(0.0f64, |m, &k| m.max(k));
+            let t = spec.tensor(scene.dim);
+            let largest = t.0[..scene.dim].iter().fold(0.0f64, |m, &k| m.max(k));
             let isotropic = !matches!(spec, ConductivitySpec::Azimuthal { .. })
-                && t[3..].iter().all(|&k| k == 0.0)
-                && diagonal.iter().all(|&k| k == t[0]);
+                && t.scalar(scene.dim).is_some();
             (null || (stiff_rule && isotropic)) && stiff_past(largest)
         }
     }

@@ -174,11 +174,9 @@ pub fn conductivity(scene: &Scene, p: &Prepared) -> Result<ConductivitySource> {
         }
         ref spec => {
             let t = spec.tensor(dim);
-            let iso = t[3] == 0.0 && t[4] == 0.0 && t[5] == 0.0 && (0..dim).all(|i| t[i] == t[0]);
-            if iso {
-                ConductivitySource::Fixed(Conductivity::isotropic(n, dim, t[0])?)
-            } else {
-                ConductivitySource::Fixed(Conductivity::constant_tensor(n, t)?)
+            match t.scalar(dim) {
+                Some(k) => ConductivitySource::Fixed(Conductivity::isotropic(n, dim, k)?),
+                None => ConductivitySource::Fixed(Conductivity::constant_tensor(n, t)?),
             }
         }
     })

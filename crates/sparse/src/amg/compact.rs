@@ -57,6 +57,11 @@ impl Product for Csc {
 }
 
 impl Compact {
+    /// Whether the copy has these column pointers.
+    pub(super) fn has_col_ptr(&self, col_ptr: &[usize]) -> bool {
+        self.col_ptr == col_ptr
+    }
+
     /// y = A x with A's own values (`values`, in the order of the matrix the copy was made
     /// from, whose pattern it keeps): A's product bit for bit (the same terms summed in the
     /// same order), reading 32-bit row indices, 12 bytes an entry instead of 16.

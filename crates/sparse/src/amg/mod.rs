@@ -146,6 +146,8 @@ pub struct Amg {
     filtered: Option<Csc>,
     /// The f32 copy has A's pattern (not Ã's), so A's products may read its 32-bit indices.
     compact_is_a: bool,
+    /// Where A's row indices were when the hierarchy was built (an identity, never read).
+    fine_indices: usize,
     /// The cycle's vectors, one set per level, kept between applications: a V-cycle at 1e6
     /// unknowns would otherwise allocate (and the kernel zero) about six vectors of 8 MB each
     /// on the finest level alone, every CG iteration. Behind a mutex so that `apply` keeps
@@ -235,6 +237,7 @@ impl Amg {
         // Recognised by A's shape, which the solver passes to `apply`.
         amg.fine = (a.nrows(), a.nnz());
         amg.compact_is_a = filtered.is_none();
+        amg.fine_indices = a.row_idx().as_ptr() as usize;
         if amg.compact.is_none() {
             amg.filtered = filtered;
         }
@@ -308,6 +311,7 @@ impl Amg {
             },
             filtered: None,
             compact_is_a: false,
+            fine_indices: 0,
             scratch: Mutex::new(Vec::new()),
         })
     }
@@ -357,18 +361,31 @@ impl Amg {
             + self.filtered.as_ref().map_or(0, Csc::bytes)
     }
 
-    /// y = A x for the matrix `a` the hierarchy was built from (or one of its pattern: the
-    /// stepper's systems at another dt), bit for bit `a.matvec_transpose(x, y)` (A x, A being
-    /// symmetric), reading the f32 copy's 32-bit row indices with A's values where the
-    /// hierarchy keeps that copy of A: CG's product is bandwidth-bound, and its 16 bytes an
-    /// entry become 12.
+    /// y = A x for the matrix `a` the hierarchy was built from, bit for bit
+    /// `a.matvec_transpose(x, y)` (A x, A being symmetric), reading the f32 copy's 32-bit row
+    /// indices with A's values where [`Amg::reads_copy_indices`]: CG's product is
+    /// bandwidth-bound, and its 16 bytes an entry become 12.
     pub fn product(&self, a: &Csc, x: &[f64], y: &mut [f64]) {
         match &self.compact {
-            Some(c) if self.compact_is_a && (a.nrows(), a.nnz()) == self.fine => {
-                c.product_with(a.values(), x, y)
-            }
+            Some(c) if self.reads_copy_indices(a) => c.product_with(a.values(), x, y),
             _ => a.matvec_transpose(x, y),
         }
+    }
+
+    /// Whether [`Amg::product`] reads the f32 copy's row indices for `a`: the copy is of A
+    /// (not of the filtered Ã), and `a` is A itself, the same row-index storage the hierarchy
+    /// was built from, with its shape and column pointers. Another matrix of the same size,
+    /// whose product through these indices would be wrong, or a copy of A, gets its own
+    /// product. (The stepper passes only the matrix the hierarchy was built from, and drops
+    /// the hierarchy when it assembles another.)
+    pub fn reads_copy_indices(&self, a: &Csc) -> bool {
+        self.compact_is_a
+            && a.row_idx().as_ptr() as usize == self.fine_indices
+            && (a.nrows(), a.nnz()) == self.fine
+            && self
+                .compact
+                .as_ref()
+                .is_some_and(|c| c.has_col_ptr(a.col_ptr()))
     }
 
     /// z = M⁻¹ r, one V-cycle from a zero start, for the matrix `a` the hierarchy was built
