@@ -8,11 +8,21 @@ mod common;
 use common::cases::{temp_root, write_case};
 
 fn verify(cases: &std::path::Path, out: &std::path::Path) -> (i32, String, String) {
+    verify_with(cases, out, &[])
+}
+
+/// `sphdiff verify --cases CASES --out OUT EXTRA…`.
+fn verify_with(
+    cases: &std::path::Path,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> (i32, String, String) {
     let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
         .args(["verify", "--cases"])
         .arg(cases)
         .arg("--out")
         .arg(out)
+        .args(extra)
         .output()
         .unwrap();
     common::process::outcome(o)
@@ -22,31 +32,14 @@ fn verify(cases: &std::path::Path, out: &std::path::Path) -> (i32, String, Strin
 /// the names there are, and a missing cases directory says how to point at one.
 #[test]
 fn cases_are_named_one_by_one_or_as_a_list_and_unknown_names_list_the_known_ones() {
-    let root = std::env::temp_dir().join(format!("sphdiff_verify_case_{}", std::process::id()));
+    let root = temp_root("case");
     let cases = root.join("cases");
-    let _ = std::fs::remove_dir_all(&root);
-    std::fs::create_dir_all(&cases).unwrap();
     let gate = "metric = \"c_dt\"\nmin = 1.70\nmax = 1.73\nreason = \"linear analysis\"\n";
     for name in ["first", "second", "third"] {
         write_case(&cases, name, gate);
     }
-    let run_in = |dir: &std::path::Path, extra: &[&str]| {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_sphdiff"))
-            .args(["verify", "--cases"])
-            .arg(dir)
-            .arg("--out")
-            .arg(root.join("out"))
-            .args(extra)
-            .output()
-            .unwrap();
-        let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
-        (
-            o.status.code().unwrap_or(-1),
-            text(&o.stdout),
-            text(&o.stderr),
-        )
-    };
-    let run = |extra: &[&str]| run_in(&cases, extra);
+    let out = root.join("out");
+    let run = |extra: &[&str]| verify_with(&cases, &out, extra);
     for args in [
         &["--case", "first,third"][..],
         &["--case", "first", "--case", "third"][..],
@@ -61,7 +54,7 @@ fn cases_are_named_one_by_one_or_as_a_list_and_unknown_names_list_the_known_ones
         err.contains("no case named `fourth`") && err.contains("first, second, third"),
         "{err}"
     );
-    let (code, _, err) = run_in(&root.join("nowhere"), &[]);
+    let (code, _, err) = verify_with(&root.join("nowhere"), &out, &[]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("give --cases DIR"), "{err}");
     let _ = std::fs::remove_dir_all(&root);
