@@ -51,15 +51,15 @@ fn reference_row(two_fd: bool, dim: usize) -> f64 {
 
 /// A sparse LU's peak (faer: COLAMD ordering, partial pivoting; L, U and their workspace)
 /// against 16 bytes an entry of the Cholesky factor's estimate of the same matrix, for a row
-/// `wider` times the reference one. Fitted to peaks measured 2026-12-25 (sine and ring lattices, M4 at
-/// h_fact 1.2, 1.5, 1.8 and 2.4; peak beyond the process, particles and matrix, against the
-/// Cholesky estimate): in 2D the direct operator and Brookshaw 3.3 at 20 neighbours and
-/// 4096–65 536 particles, 5.0–6.5 at 40 and 6.4–10.8 at 71 (LU fills faster than
-/// Cholesky with the row); in 3D 1.8–2.1 at 57 neighbours and 1728–13 824 particles, 1.4
-/// at 112 (slower); 2FD 3.6 at 4096 particles in 2D, growing as about N^0.4 (5.9 at
-/// 16 384) and falling with the row (2.4 at 163 entries, 1.8 at 290), and in 3D 1.0 at
-/// 4096 growing as N^0.25 (1.26 at 13 824), 0.88 at twice the row; in 1D 3.6. The fixed 4× of
-/// before was 2–4.5× over in 3D and up to 1.9× under for wide kernels in 2D.
+/// `wider` times the reference one. Fitted to peaks measured 2026-12-25 (sine and ring
+/// lattices, M4 at h_fact 1.2, 1.5, 1.8 and 2.4; peak beyond the process, particles and
+/// matrix, against the Cholesky estimate): in 2D the direct operator and Brookshaw 3.3 at
+/// 20 neighbours and 4096–65 536 particles, 5.0–6.5 at 40 and 6.4–10.8 at 71 (LU fills
+/// faster than Cholesky with the row); in 3D 1.8–2.1 at 57 neighbours and 1728–13 824
+/// particles, 1.4 at 112 (slower); 2FD 3.6 at 4096 particles in 2D, growing as about N^0.4
+/// (5.9 at 16 384) and falling with the row (2.4 at 163 entries, 1.8 at 290), and in 3D 1.0
+/// at 4096 growing as N^0.25 (1.26 at 13 824), 0.88 at twice the row; in 1D 3.6. The fixed
+/// 4× of before was 2–4.5× over in 3D and up to 1.9× under for wide kernels in 2D.
 fn lu_against_cholesky(two_fd: bool, dim: usize, n: f64, wider: f64) -> f64 {
     let beyond = |p: f64| (n / 4096.0).max(1.0).powf(p);
     match (dim, two_fd) {
@@ -120,11 +120,11 @@ pub(super) fn memory(
     let lower = n * (row + 1.0) / 2.0;
     let two_fd = scene.operator == OperatorName::TwoFirstDerivatives;
     let wider = (row / reference_row(two_fd, dim)).max(1.0);
-    // The factor's entries; a kernel wider than the fill laws' fills less per entry of A
+    // The factor's entries. A kernel wider than the fill laws' fills less per entry of A
     // (measured against them: 2D 0.72 at twice the row and 0.62 at 3.5 times it, 3D 0.6 at
-    // twice; the exponents are the safe side of those).
-    // At most dense: n², as a supernodal factor stores its diagonal blocks whole (measured
-    // 12.0e6 entries at 4096 particles, 3D 2FD, where n(n + 1)/2 is 8.4e6).
+    // twice; the exponents are the safe side of those). At most dense: n², as a supernodal
+    // factor stores its diagonal blocks whole (measured 12.0e6 entries at 4096 particles,
+    // 3D 2FD, where n(n + 1)/2 is 8.4e6).
     let entries = (lower
         * cholesky_fill(scene.operator, dim, n)
         * wider.powf(match dim {

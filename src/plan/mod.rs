@@ -579,9 +579,8 @@ pub fn admit(
         } else {
             out_dir.display().to_string()
         };
-        let from_flag = out_dir != Path::new(&scene.output_dir);
-        if est.output_bytes > free && free == 0.0 && from_flag {
-            // The directory the user gave on the command line, not the scene's.
+        if est.output_bytes > free && free == 0.0 && out_dir != Path::new(&scene.output_dir) {
+            // Nothing free under the directory given on the command line, not the scene's.
             return Err(crate::scene::SceneError {
                 file: scene.origin.file.clone(),
                 line: None,

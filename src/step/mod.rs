@@ -303,14 +303,18 @@ impl<'a> Diffusion<'a> {
     /// ([`Model::conserved_offset`]): Σ m c_v T for heat, Σ m ξ for radiation, Σ m ε for dust
     /// (the dust mass, not Σ m (ε − 1), whose −Σ m would hide its drift).
     pub fn energy(&self, t: &[f64]) -> f64 {
+        self.conserved_terms(t).sum()
+    }
+
+    /// m_a (c_v,a T_a + o) of every particle: [`Self::energy`]'s terms.
+    fn conserved_terms<'t>(&'t self, t: &'t [f64]) -> impl Iterator<Item = f64> + 't {
         let offset = self.model.conserved_offset();
         self.set
             .mass
             .iter()
             .zip(t)
             .enumerate()
-            .map(|(a, (m, x))| m * (self.c_v.at(a) * x + offset))
-            .sum()
+            .map(move |(a, (m, x))| m * (self.c_v.at(a) * x + offset))
     }
 
     /// The field the model reports (T, E or ε) of every particle.
@@ -373,14 +377,7 @@ impl<'a> Diffusion<'a> {
     /// Σ_a m_a |c_v,a T_a + o| ([`Self::energy`]'s terms), the scale that its drift is
     /// measured against.
     pub fn energy_scale(&self, t: &[f64]) -> f64 {
-        let offset = self.model.conserved_offset();
-        self.set
-            .mass
-            .iter()
-            .zip(t)
-            .enumerate()
-            .map(|(a, (m, x))| m * (self.c_v.at(a) * x + offset).abs())
-            .sum()
+        self.conserved_terms(t).map(f64::abs).sum()
     }
 }
 

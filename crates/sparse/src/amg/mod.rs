@@ -144,10 +144,9 @@ pub struct Amg {
     compact: Option<Compact>,
     /// Ã in f64 where weak couplings are dropped and there is no f32 copy.
     filtered: Option<Csc>,
-    /// The f32 copy has A's pattern (not Ã's), so A's products may read its 32-bit indices.
-    compact_is_a: bool,
-    /// Where A's row indices were when the hierarchy was built (an identity, never read).
-    fine_indices: usize,
+    /// Where A's row indices were when the hierarchy was built, where the f32 copy is of A
+    /// (not of Ã), so that A's products may read its 32-bit indices (an identity, never read).
+    copy_of: Option<usize>,
     /// The cycle's vectors, one set per level, kept between applications: a V-cycle at 1e6
     /// unknowns would otherwise allocate (and the kernel zero) about six vectors of 8 MB each
     /// on the finest level alone, every CG iteration. Behind a mutex so that `apply` keeps
@@ -236,8 +235,7 @@ impl Amg {
         let mut amg = Amg::build(m, options, finest, &vectors)?;
         // Recognised by A's shape, which the solver passes to `apply`.
         amg.fine = (a.nrows(), a.nnz());
-        amg.compact_is_a = filtered.is_none();
-        amg.fine_indices = a.row_idx().as_ptr() as usize;
+        amg.copy_of = filtered.is_none().then_some(a.row_idx().as_ptr() as usize);
         if amg.compact.is_none() {
             amg.filtered = filtered;
         }
@@ -310,8 +308,7 @@ impl Amg {
                 None
             },
             filtered: None,
-            compact_is_a: false,
-            fine_indices: 0,
+            copy_of: None,
             scratch: Mutex::new(Vec::new()),
         })
     }
@@ -379,8 +376,7 @@ impl Amg {
     /// product. (The stepper passes only the matrix the hierarchy was built from, and drops
     /// the hierarchy when it assembles another.)
     pub fn reads_copy_indices(&self, a: &Csc) -> bool {
-        self.compact_is_a
-            && a.row_idx().as_ptr() as usize == self.fine_indices
+        self.copy_of == Some(a.row_idx().as_ptr() as usize)
             && (a.nrows(), a.nnz()) == self.fine
             && self
                 .compact
