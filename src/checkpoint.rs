@@ -176,11 +176,46 @@ pub fn first_difference(stored: &SceneFields, now: &SceneFields) -> Option<Strin
         |(name, hash, preview)| match stored.iter().find(|(n, ..)| n == name) {
             Some((_, h, _)) if h == hash => None,
             Some((_, _, old)) => Some(format!(
-                "{name}: {old} in the checkpoint, {preview} in the scene"
+                "{}: {} in the checkpoint, {} in the scene",
+                scene_key(name),
+                scene_value(old),
+                scene_value(preview)
             )),
             None => Some(format!("{name}: not in the checkpoint")),
         },
     )
+}
+
+/// The scene-file key of a [`crate::scene::Scene`] field (as [`identity`] names it) where the
+/// two are spelled differently: `monotone` is `operator.monotone`, `lattice.n` is
+/// `particles.n`, `stepper.theta` is `time.theta`; other names as they are.
+fn scene_key(field: &str) -> String {
+    let (head, rest) = field.split_once('.').unwrap_or((field, ""));
+    let section = match head {
+        "operator" | "kernel" if rest.is_empty() => return format!("{head}.name"),
+        "output_dir" => return "output.dir".into(),
+        "lattice" if !rest.is_empty() => return format!("particles.{rest}"),
+        "stepper" if !rest.is_empty() => return format!("time.{rest}"),
+        "path" | "monotone" | "limiter_passes" | "checkerboard_damping" | "cache" => "operator",
+        "hfact" => "kernel",
+        "conductivity" | "mean" | "artificial" => "conductivity",
+        "rho0" | "c_v" | "model" => "physics",
+        "stepper" | "t_end" | "safety" | "dt" => "time",
+        "every" | "compress" => "output",
+        "lattice" => "particles",
+        _ => return field.into(),
+    };
+    format!("{section}.{field}")
+}
+
+/// A field's value as a scene file spells it where the Debug text differs: a unit enum
+/// (`Auto`) as its lower-case string.
+fn scene_value(value: &str) -> String {
+    let word = value.chars().all(|c| c.is_ascii_alphabetic());
+    match value.chars().next() {
+        Some(c) if word && c.is_ascii_uppercase() => format!("\"{}\"", value.to_ascii_lowercase()),
+        _ => value.into(),
+    }
 }
 
 /// 64-bit FNV-1a: the scene's fingerprint and the file's checksum.
@@ -417,8 +452,22 @@ mod tests {
         let other = fields("S { a: 1, b: Y { c: 2, e: [1, 2] }, d: 3 }");
         assert_eq!(
             first_difference(&old, &other).as_deref(),
-            Some("b: X in the checkpoint, Y in the scene")
+            Some("b: \"x\" in the checkpoint, \"y\" in the scene")
         );
         assert_eq!(first_difference(&old, &old), None);
+        // A scene field is named by its key in the scene file.
+        let (old, new) = (
+            fields("S { monotone: false, lattice: L { n: 64 } }"),
+            fields("S { monotone: true, lattice: L { n: 64 } }"),
+        );
+        assert_eq!(
+            first_difference(&old, &new).as_deref(),
+            Some("operator.monotone: false in the checkpoint, true in the scene")
+        );
+        let new = fields("S { monotone: false, lattice: L { n: 48 } }");
+        assert_eq!(
+            first_difference(&old, &new).as_deref(),
+            Some("particles.n: 64 in the checkpoint, 48 in the scene")
+        );
     }
 }

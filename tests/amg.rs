@@ -478,11 +478,11 @@ fn amg_and_bicgstab_steps_are_identical_for_any_thread_count() {
 fn failures_name_the_step_solver_iterations_and_residual() {
     // 48² = 2304 particles: more than the 1000 that AMG solves directly on one level.
     let p = prepared(Lattice::Square, 48, 0.1, 2, KernelName::M4, 1.2);
-    // AMG on an operator whose system is not SPD is refused before anything is built.
-    for op in [
-        OperatorName::EspanolRevenga,
-        OperatorName::DirectSecondDerivative,
-    ] {
+    // AMG on an operator whose system is not SPD is refused before anything is built (the
+    // direct operator's is not symmetric; Español–Revenga's only where a growing mode makes
+    // it indefinite at the step's dt, tests/implicit.rs, and not with this isotropic K).
+    {
+        let op = OperatorName::DirectSecondDerivative;
         let mut sys = system(&p, op, iso(&p));
         let t = random(p.set.len(), 1);
         let e = Implicit::new(&mut sys, &t, 1.0, with(Solver::Amg))
@@ -520,6 +520,8 @@ fn failures_name_the_step_solver_iterations_and_residual() {
             name,
             "not converged after 2 iterations",
             "relative residual",
+            // and what to change
+            "a smaller time.dt",
         ] {
             assert!(e.contains(part), "{op}: `{part}` missing from: {e}");
         }

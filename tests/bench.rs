@@ -64,6 +64,26 @@ fn bench_prints_every_operator_with_ratio_and_exponents() {
         assert!(last_number(line).is_finite(), "{line}");
     }
     assert!(rest.contains("bytes/particle"), "{rest}");
+    // The machine's peaks, measured in the same run, and each rate row's fractions of them.
+    assert!(
+        table.contains("memory bandwidth: STREAM triad") && table.contains("floating-point peak:"),
+        "{table}"
+    );
+    let rate = table
+        .lines()
+        .find(|l| l.starts_with("| rate | brookshaw |"))
+        .unwrap();
+    assert_eq!(rate.matches("%)").count(), 2, "{rate}");
+    // The memory table counts the cache a default run takes, so it is the larger figure.
+    let row = rest
+        .lines()
+        .find(|l| l.starts_with("| brookshaw | "))
+        .unwrap_or_else(|| panic!("{rest}"));
+    let cells: Vec<f64> = row
+        .split('|')
+        .filter_map(|c| c.trim().parse::<f64>().ok())
+        .collect();
+    assert!(cells.len() == 4 && cells[2] > cells[0], "{row}");
 }
 
 #[test]

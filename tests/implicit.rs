@@ -376,18 +376,31 @@ fn espanol_revenga_growth_is_flagged_and_failures_name_the_solver() {
             .as_ref()
             .map(|r| (r.iterations, r.residual, r.near_singular))
     );
-    // Beyond it C − dt L is indefinite: a forced Cholesky fails and says so.
-    let opts = ImplicitOptions {
-        solver: Some(Solver::Cholesky),
-        ..ImplicitOptions::default()
-    };
-    let mut imp = Implicit::new(&mut sys, &t0, 3.0 / lp, opts).unwrap();
-    let err = imp.step(&mut t0.clone()).unwrap_err().to_string();
-    println!("{err}");
-    assert!(
-        err.contains("Cholesky") && err.contains("not positive definite") && err.contains("step 1"),
-        "{err}"
-    );
+    // Beyond it C − dt L is indefinite: every solver that needs it definite (Cholesky, CG,
+    // AMG-CG) is refused before the first step, with the rule, the figure and a remedy.
+    for solver in [Solver::Cholesky, Solver::Cg, Solver::Amg] {
+        let opts = ImplicitOptions {
+            solver: Some(solver),
+            ..ImplicitOptions::default()
+        };
+        let err = match Implicit::new(&mut sys, &t0, 3.0 / lp, opts) {
+            Ok(_) => panic!("{solver} accepted an indefinite system"),
+            Err(e) => e.to_string(),
+        };
+        println!("{err}");
+        assert!(
+            err.contains(&format!("{solver} needs C − θ dt L positive definite"))
+                && err.contains("use minres or lu"),
+            "{err}"
+        );
+        // Below the bound each takes the step.
+        let opts = ImplicitOptions {
+            solver: Some(solver),
+            ..ImplicitOptions::default()
+        };
+        let mut imp = Implicit::new(&mut sys, &t0, 0.5 / lp, opts).unwrap();
+        imp.step(&mut t0.clone()).unwrap();
+    }
     // An iteration limit too small: CG says it did not converge, with its residual.
     let mut sys = system(&p, OperatorName::TwoFirstDerivatives, iso(&p));
     let opts = ImplicitOptions {

@@ -442,6 +442,47 @@ fn a_dust_fraction_outside_0_1_is_bad_input() {
     assert!(!dir.join("out").join("summary.json").exists());
 }
 
+/// An implicit step of the radiation front whose Picard iteration for K(E) stalls (16× the
+/// explicit step: max |ΔE| stops near 2e-8 relative, above the 1e-10 asked) is split in
+/// halves instead of failing the run, and the run says so once; it conserves E as a run at
+/// a quarter of that step does.
+#[test]
+fn a_stalled_picard_step_is_split_not_failed() {
+    let base = format!(
+        "{}[time]\nstepper = \"implicit\"\n[output]\nevery = 0.5\n",
+        fixture_text("models/radiation_front_1d")
+    );
+    let dir = TempDir::new("picard_split");
+    let mut summaries = Vec::new();
+    for (name, dt) in [("long", "0.03125"), ("short", "0.0078125")] {
+        let scene = dir.write(
+            &format!("{name}.toml"),
+            &set_line(&base, "time", "dt", &format!("dt = {dt}")),
+        );
+        let out = dir.join(name);
+        let o = sphdiff(dir.path(), &["run", utf8(&scene), "--out", utf8(&out)]);
+        assert_ok(name, &o);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        summaries.push(summary);
+    }
+    let warned = |s: &serde_json::Value| {
+        s["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|w| w.as_str().unwrap().contains("split it into"))
+            .count()
+    };
+    assert_eq!(warned(&summaries[0]), 1, "{}", summaries[0]);
+    assert_eq!(warned(&summaries[1]), 0, "{}", summaries[1]);
+    for s in &summaries {
+        // Σ m ξ = Σ V E is conserved by every solve to its round-off.
+        assert!(s["energy_rel_drift"].as_f64().unwrap().abs() < 1e-12, "{s}");
+    }
+}
+
 /// A radiation scene without c: exit 2, naming `physics.c` at the [physics] header.
 #[test]
 fn radiation_without_c_is_bad_input() {

@@ -222,6 +222,126 @@ fn the_memory_limit_can_be_given() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Where a Cholesky factor would not fit, the automatic solver takes AMG-CG: `check` says so
+/// and sizes the run for it, and the run uses it (a 3D 2FD scene under `--memory`: the fill
+/// law picks Cholesky at 20³ particles, whose factor is about 30× AMG-CG's memory).
+#[test]
+fn the_automatic_solver_takes_amg_where_a_factor_would_not_fit() {
+    let dir = temp("auto_amg");
+    let scene = edited(
+        "sine_3d",
+        &[
+            ("particles", "n", "20"),
+            ("particles", "jitter", "0.1"),
+            ("time", "stepper", "\"implicit\""),
+            ("time", "dt", "0.001"),
+            ("time", "t_end", "0.002"),
+            ("output", "every", "0.002"),
+        ],
+    )
+    .replace("integrator = \"rk2\"", "");
+    std::fs::write(dir.join("scene.toml"), scene).unwrap();
+    // Without a limit: Cholesky.
+    let (code, out, err) = limited(&dir, &["check", "scene.toml"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("solver       cholesky (automatic"), "{out}");
+    let total = |out: &str| -> f64 {
+        let s = out.split("memory ≈ ").nth(1).unwrap();
+        let (v, unit) = s.split_once(' ').unwrap();
+        let scale = match &unit[..2] {
+            "kB" => 1e3,
+            "MB" => 1e6,
+            "GB" => 1e9,
+            _ => panic!("{unit}"),
+        };
+        v.parse::<f64>().unwrap() * scale
+    };
+    let cholesky = total(&out);
+    // A limit below that: AMG-CG, within it.
+    let limit = 0.5 * cholesky;
+    let arg = format!("{}k", (limit / 1024.0) as u64);
+    let (code, out, err) = limited(&dir, &["check", "scene.toml", "--memory", &arg]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("solver       amg (automatic: a Cholesky factor would not fit")
+            && out.contains("the automatic solver takes amg"),
+        "{out}"
+    );
+    assert!(total(&out) <= limit, "{out}");
+    let (code, _, err) = limited(
+        &dir,
+        &["run", "scene.toml", "--out", "out", "--memory", &arg],
+    );
+    assert_eq!(code, 0, "{err}");
+    let summary = std::fs::read_to_string(dir.join("out/summary.json")).unwrap();
+    assert!(summary.contains("\"solver\": \"amg\""), "{summary}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Where the memory limit turns `cache = "auto"` off, `check`'s estimate leaves the cache out
+/// and does not suggest `cache = "on"` when that would not fit either; a refused
+/// `cache = "on"` names the setting that would fit.
+#[test]
+fn the_cache_fallback_is_reported_as_the_run_will_be() {
+    let dir = temp("cache_fallback");
+    std::fs::write(dir.join("auto.toml"), edited("ring", &[])).unwrap();
+    let (code, out, err) = limited(&dir, &["check", "auto.toml", "--memory", "12M"]);
+    assert_eq!(code, 0, "{err}");
+    let estimate = out.lines().find(|l| l.starts_with("estimate")).unwrap();
+    assert!(!estimate.contains("cached operator"), "{estimate}");
+    let cache = out.lines().find(|l| l.starts_with("cache ")).unwrap();
+    assert!(
+        cache.contains("more than the limit itself") && !cache.contains("forces it"),
+        "{cache}"
+    );
+    std::fs::write(
+        dir.join("on.toml"),
+        edited("ring", &[("operator", "cache", "\"on\"")]),
+    )
+    .unwrap();
+    let (code, _, err) = limited(&dir, &["check", "on.toml", "--memory", "12M"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("without the cached operator it would fit"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// RKL2's default super-step is never shorter than the explicit step (2 stages there cost an
+/// RK2 step; shorter ones would cost more), and `check` says when that floor sets it; a given
+/// dt above the stable step of a monotone run is warned about as clipping, not growth.
+#[test]
+fn rkl2_defaults_no_shorter_than_the_explicit_step_and_monotone_steps_clip() {
+    let dir = temp("rkl2_floor");
+    let scene = edited("gaussian_pulse_2d", &[("time", "stepper", "\"rkl2\"")])
+        .replace("integrator = \"rk2\"", "");
+    std::fs::write(dir.join("pulse.toml"), scene).unwrap();
+    let (code, out, err) = limited(&dir, &["check", "pulse.toml"]);
+    assert_eq!(code, 0, "{err}");
+    let stepper = out.lines().find(|l| l.starts_with("stepper")).unwrap();
+    assert!(
+        stepper.contains("with 2 stages") && stepper.contains("the super-step is that step"),
+        "{stepper}"
+    );
+    let scene = edited(
+        "ring",
+        &[
+            ("operator", "monotone", "true"),
+            ("time", "integrator", "\"euler\""),
+            ("time", "dt", "10.0"),
+        ],
+    );
+    std::fs::write(dir.join("ring.toml"), scene).unwrap();
+    let (code, out, err) = limited(&dir, &["check", "ring.toml"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("the monotone limiter keeps the bounds") && !out.contains("expect growth"),
+        "{out}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `sphdiff matrix` is admitted like a run: a 3D n = 200 scene (8e6 particles, about 110 GB
 /// to assemble L) and a small one under `--memory 1M` are refused at particles.n before
 /// anything is written; it started assembling and had to be killed.

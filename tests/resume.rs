@@ -108,7 +108,15 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
     let (code, err) = run_scene(&other, "--resume", &out, &[]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("(every: 20.0 in the checkpoint, 10.0 in the scene)"),
+        err.contains("(output.every: 20.0 in the checkpoint, 10.0 in the scene)"),
+        "{err}"
+    );
+    // Named by the scene's key and value, not the code's field and Debug spelling.
+    std::fs::write(&other, format!("{RING}[operator]\ncache = \"off\"\n")).unwrap();
+    let (code, err) = run_scene(&other, "--resume", &out, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("(operator.cache: \"auto\" in the checkpoint, \"off\" in the scene)"),
         "{err}"
     );
     let empty = dir.join("empty");

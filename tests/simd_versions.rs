@@ -305,4 +305,11 @@ fn the_cli_takes_the_version_from_the_environment() {
             "{bad}: {err}"
         );
     }
+    // Writing a template computes nothing: the switch is not read.
+    let o = std::process::Command::new(common::cli::BIN)
+        .args(["new", "sine"])
+        .env("SPHDIFF_SIMD", "sse9")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }

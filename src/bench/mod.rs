@@ -199,6 +199,56 @@ pub fn triad_bandwidth(runs: usize) -> f64 {
     24.0 * N as f64 / seconds
 }
 
+/// The machine's floating-point peak for the arithmetic the fast paths issue, FLOP/s:
+/// separate multiplies and adds (they never fuse them, so that every SIMD version gives the
+/// same bits, [`crate::simd`]) in 8 independent chains of [`crate::lanes::LANES`] lanes per
+/// thread, in the selected SIMD version, rayon over all threads; the median of `runs` (at
+/// least 3). The table reads its GFLOP/s as a fraction of it.
+pub fn flop_peak(runs: usize) -> f64 {
+    use rayon::prelude::*;
+    const ROUNDS: usize = 1 << 18;
+    let threads = rayon::current_num_threads();
+    let seconds = time(runs.max(3), || {
+        let s: f64 = (0..threads)
+            .into_par_iter()
+            .map(|i| mul_add_chains(ROUNDS, std::hint::black_box(1.0 + i as f64 * 1e-9)))
+            .sum();
+        std::hint::black_box(s);
+        Ok(())
+    })
+    .expect("the peak loop cannot fail");
+    (threads * ROUNDS * CHAINS * crate::lanes::LANES * 2) as f64 / seconds
+}
+
+/// Independent multiply–add chains [`flop_peak`] keeps in flight: enough to cover the
+/// latency of two pipes on current x86-64 cores, and few enough for the compiler to keep them
+/// in registers (measured on an AMD EPYC with AVX-512: 8 chains 54 GFLOP/s on 2 threads, 12
+/// and 16 below 3, their arrays left in memory).
+const CHAINS: usize = 8;
+
+crate::simd::simd_versions! {
+    fn mul_add_chains(rounds: usize, seed: f64) -> f64 {
+        const L: usize = crate::lanes::LANES;
+        let mut acc = [[seed; L]; CHAINS];
+        // x ← 0.999 x + 0.001 stays near 1: no overflow, no subnormals.
+        let (m, a) = (std::hint::black_box(0.999), std::hint::black_box(0.001));
+        for _ in 0..rounds {
+            for c in 0..CHAINS {
+                for l in 0..L {
+                    acc[c][l] = acc[c][l] * m + a;
+                }
+            }
+        }
+        let mut sum = 0.0;
+        for c in 0..CHAINS {
+            for l in 0..L {
+                sum += acc[c][l];
+            }
+        }
+        sum
+    }
+}
+
 /// Peak resident memory of this process so far (Linux `VmHWM`), in bytes.
 pub fn peak_rss() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -284,10 +334,13 @@ mod tests {
 
     #[test]
     fn table_reports_throughput_and_ratio() {
-        let t = table(&[row(1000, 0.001)], None);
+        let t = table(&[row(1000, 0.001)], None, None);
         // 1000 particles in 1 ms; 1e4 pairs × 50 flops in 1 ms = 0.5 GFLOP/s; ratio 3.
         assert!(t.contains("| 1.000e6 | 1.000e7 | 0.5 |"), "{t}");
         assert!(t.contains("| 3.00 |"), "{t}");
+        // Against a peak of 2 GFLOP/s: a quarter.
+        let t = table(&[row(1000, 0.001)], None, Some(2e9));
+        assert!(t.contains("| 0.5 (25%) |"), "{t}");
     }
 
     #[test]

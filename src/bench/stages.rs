@@ -120,12 +120,12 @@ pub(super) fn stage_rows(
                 } else {
                     None
                 };
-                rows.push(row(
-                    op.to_string(),
-                    fast,
-                    reference,
-                    Some(flops_per_pair(op)),
-                ));
+                // The one array streamed per pair is the neighbour list (u32); the
+                // neighbours' gathered fields mostly hit the caches.
+                rows.push(Row {
+                    bytes_per_pair: Some(4.0),
+                    ..row(op.to_string(), fast, reference, Some(flops_per_pair(op)))
+                });
             }
         }
         Stage::Cached => {
@@ -148,7 +148,7 @@ pub(super) fn stage_rows(
                         format!("{op} (reference column: on the fly, fast path)"),
                         cached,
                         Some(fly),
-                        None,
+                        Some(cached_flops_per_pair(op, dim)),
                     )
                 });
                 rows.push(row(format!("{op} cache build"), build, None, None));
@@ -226,12 +226,15 @@ pub(super) fn stage_rows(
                 let fast = time(opts.runs, || {
                     step(&mut sys, Integrator::Rk2, &mut tt, 1e-9, &mut ws)
                 })?;
-                rows.push(row(
-                    format!("{op} RK2 step"),
-                    fast,
-                    None,
-                    Some(2.0 * flops_per_pair(op)),
-                ));
+                rows.push(Row {
+                    bytes_per_pair: Some(8.0),
+                    ..row(
+                        format!("{op} RK2 step"),
+                        fast,
+                        None,
+                        Some(2.0 * flops_per_pair(op)),
+                    )
+                });
             }
         }
         Stage::Monotone => monotone_rows(opts, p, &row, rows)?,
@@ -387,4 +390,14 @@ fn fast_system<'a>(
         opts.kernel,
         k.clone(),
     )
+}
+
+/// Floating-point operations per pair of a cached rate evaluation: a stored pair
+/// coefficient's T_a − T_b, product and sum (3); 2FD's gradient pass (T_b − T_a, then ν
+/// products and sums) and divergence pass (two ν-dot products and their sum): 6ν + 1.
+fn cached_flops_per_pair(op: OperatorName, dim: usize) -> f64 {
+    match op {
+        OperatorName::TwoFirstDerivatives => 6.0 * dim as f64 + 1.0,
+        _ => 3.0,
+    }
 }

@@ -34,11 +34,12 @@ pub fn scaling_exponents(rows: &[Row]) -> Vec<(Stage, String, f64)> {
         .collect()
 }
 
-/// The rows as a markdown table; `triad` (bytes/s, [`super::triad_bandwidth`]) gives the
-/// streaming stages' bandwidth as a fraction of the machine's.
-pub fn table(rows: &[Row], triad: Option<f64>) -> String {
+/// The rows as a markdown table; `triad` (bytes/s, [`super::triad_bandwidth`]) and `peak`
+/// (FLOP/s, [`super::flop_peak`]) give each stage's bandwidth and arithmetic as fractions
+/// of the machine's.
+pub fn table(rows: &[Row], triad: Option<f64>, peak: Option<f64>) -> String {
     let mut s = String::from(
-        "| stage | what | N | pairs | fast s | particles/s | pairs/s | GFLOP/s (est.) | GB/s (of triad) | reference s | fast/reference |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| stage | what | N | pairs | fast s | particles/s | pairs/s | GFLOP/s (est., of peak) | GB/s (of triad) | reference s | fast/reference |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         if r.fast.is_nan() {
@@ -52,7 +53,11 @@ pub fn table(rows: &[Row], triad: Option<f64>) -> String {
             continue;
         }
         let gflops = r.flops_per_pair.map_or(String::new(), |f| {
-            format!("{:.1}", f * r.pairs as f64 / r.fast / 1e9)
+            let rate = f * r.pairs as f64 / r.fast;
+            match peak {
+                Some(p) => format!("{:.1} ({:.0}%)", rate / 1e9, 100.0 * rate / p),
+                None => format!("{:.1}", rate / 1e9),
+            }
         });
         let bandwidth = r.bytes_per_pair.map_or(String::new(), |b| {
             let bw = b * r.pairs as f64 / r.fast;
@@ -62,11 +67,11 @@ pub fn table(rows: &[Row], triad: Option<f64>) -> String {
             }
         });
         let (reference, ratio) = match r.reference {
-            Some(t) => (format!("{t:.4}"), format!("{:.2}", t / r.fast)),
+            Some(t) => (format!("{t:.3e}"), format!("{:.2}", t / r.fast)),
             None => (String::new(), String::new()),
         };
         s += &format!(
-            "| {} | {} | {} | {} | {:.4} | {:.3e} | {:.3e} | {gflops} | {bandwidth} | {reference} | {ratio} |\n",
+            "| {} | {} | {} | {} | {:.3e} | {:.3e} | {:.3e} | {gflops} | {bandwidth} | {reference} | {ratio} |\n",
             r.stage.as_str(),
             r.what,
             r.n,

@@ -15,7 +15,8 @@ pub struct CacheChoice {
     /// Why, in words, for `check` and `summary.json`.
     pub reason: String,
     /// `operator.cache = "on"` could serve this run (the fast path, a cacheable operator and
-    /// K, an explicit or RKL2 stepper): what `check` may suggest where the cache is off.
+    /// K, an explicit or RKL2 stepper) within the memory limit: what `check` may suggest
+    /// where the cache is off.
     pub can_serve: bool,
 }
 
@@ -72,12 +73,26 @@ pub fn cache_choice(scene: &Scene, est: &Estimate, limit: Option<f64>) -> CacheC
         return off("the implicit stepper assembles its own matrix".into());
     }
     match limit {
-        Some(limit) if without_cache(est) + size > CACHE_BUDGET * limit => off(format!(
-            "the run with the cache's {} would exceed {:.0}% of the {} available",
-            bytes(size),
-            100.0 * CACHE_BUDGET,
-            bytes(limit)
-        )),
+        Some(limit) if without_cache(est) + size > CACHE_BUDGET * limit => {
+            let with = without_cache(est) + size;
+            let mut choice = off(format!(
+                "the run with the cache's {} would exceed {:.0}% of the {} available{}",
+                bytes(size),
+                100.0 * CACHE_BUDGET,
+                bytes(limit),
+                if with > limit {
+                    format!(
+                        " (it would need {}: more than the limit itself)",
+                        bytes(with)
+                    )
+                } else {
+                    String::new()
+                }
+            ));
+            // "on" would be refused at this limit: nothing to suggest.
+            choice.can_serve &= with <= limit;
+            choice
+        }
         _ => CacheChoice {
             on: true,
             bytes: size,

@@ -180,6 +180,25 @@ pub(super) fn memory(
     ]
 }
 
+/// Replaces the implicit parts of `est` (made by [`memory`] for `scene`) with those of
+/// `solver`.
+pub(super) fn replace_solver(scene: &Scene, est: &mut super::Estimate, solver: Solver) {
+    let support = scene.kernel.radius() * scene.hfact;
+    let parts = memory(
+        scene,
+        Some(solver),
+        est.particles,
+        est.spacing,
+        est.neighbours,
+        support,
+    );
+    for (what, b) in parts {
+        if let Some(part) = est.memory.iter_mut().find(|(w, _)| *w == what) {
+            part.1 = b;
+        }
+    }
+}
+
 /// Whether a 2FD run's hierarchy may keep the lattice's parity patterns. The hierarchy keeps
 /// an offered pattern whose Rayleigh quotient xᵀAx / xᵀDx is low against the smoother
 /// (`sph_sparse::AmgOptions`), which takes a θ dt far past the explicit limit: the mass

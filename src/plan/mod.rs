@@ -26,6 +26,7 @@ pub use step::*;
 use crate::operator::OperatorName;
 use crate::particles::Lattice;
 use crate::scene::{Scene, SceneError, Stepper};
+use crate::step::implicit::Solver;
 use std::path::{Path, PathBuf};
 
 /// Snapshots beyond which a scene is warned about.
@@ -442,6 +443,9 @@ pub struct Admission {
     pub estimate: Estimate,
     /// Whether the run caches its operator.
     pub cache: CacheChoice,
+    /// The implicit solver, where the memory limit changed the automatic choice (AMG-CG
+    /// where a Cholesky factor would not fit); None where the stepper chooses as usual.
+    pub solver: Option<Solver>,
     /// Things that will run but probably not as meant.
     pub warnings: Vec<String>,
 }
@@ -509,6 +513,28 @@ pub fn admit(
     if !cache.on {
         est.memory.retain(|(what, _)| *what != CACHE_PART);
     }
+    // Where Cholesky's factor would not fit, the automatic choice takes AMG-CG (whose
+    // hierarchy is a fraction of the matrix) rather than refusing the scene.
+    let mut solver = None;
+    let mut solver_note = None;
+    if let (Some(limit), Stepper::Implicit { solver: None, .. }) = (limit, scene.stepper) {
+        if est.memory_bytes() > limit
+            && automatic_solver(scene.operator, scene.dim, n) == Solver::Cholesky
+        {
+            let mut amg = est.clone();
+            implicit::replace_solver(scene, &mut amg, Solver::Amg);
+            if amg.memory_bytes() <= limit {
+                solver_note = Some(format!(
+                    "the automatic solver takes amg: a Cholesky factor would need about {} in all, above the {} available ({source}); AMG-CG needs about {}",
+                    bytes(est.memory_bytes()),
+                    bytes(limit),
+                    bytes(amg.memory_bytes())
+                ));
+                est = amg;
+                solver = Some(Solver::Amg);
+            }
+        }
+    }
     let need = est.memory_bytes();
     if let Some(limit) = limit {
         if need > limit {
@@ -521,11 +547,15 @@ pub fn admit(
                 section,
                 key,
                 format!(
-                    "{} particles need about {} of memory ({}), but {} are available ({source}); use fewer particles{}",
+                    "{} particles need about {} of memory ({}), but {} are available ({source}); {}use fewer particles{}",
                     count(n),
                     bytes(need),
                     parts.join(", "),
                     bytes(limit),
+                    match est.memory.iter().find(|(what, _)| *what == CACHE_PART) {
+                        Some((_, c)) if need - c <= limit => "without the cached operator it would fit: set [operator] cache = \"auto\" or \"off\", or ".to_string(),
+                        _ => String::new(),
+                    },
                     if memory_limit.is_some() { " or a larger --memory" } else { "" }
                 ),
             ));
@@ -626,9 +656,11 @@ pub fn admit(
             bytes(est.output_bytes)
         ));
     }
+    warnings.extend(solver_note);
     Ok(Admission {
         estimate: est,
         cache,
+        solver,
         warnings,
     })
 }

@@ -47,7 +47,8 @@ impl StepPlan {
 /// The step a run asks for before it is cut to land on a snapshot: the scene's `dt`, or
 /// `stable` (the safety fraction of the stable explicit step); for RKL2 the super-step (the
 /// scene's `dt`, or t_end / [`DEFAULT_SUPER_STEPS`](crate::step::rkl2::DEFAULT_SUPER_STEPS)
-/// and at most `to_output`, the time to the next snapshot), capped where RKL2's stage count
+/// but not below `stable`, and at most `to_output`, the time to the next snapshot), capped
+/// where RKL2's stage count
 /// stays accurate. One definition for the run loop, its warnings and `check`.
 pub fn wanted_step(scene: &Scene, stable: f64, to_output: f64) -> f64 {
     match scene.stepper {
@@ -55,8 +56,10 @@ pub fn wanted_step(scene: &Scene, stable: f64, to_output: f64) -> f64 {
         Stepper::Rkl2 => scene
             .dt
             .unwrap_or_else(|| {
+                // Never shorter than the explicit step: two stages there cost what an RK2
+                // step does, where a shorter super-step would cost more.
                 let steps = crate::step::rkl2::default_super_steps(scene.field_dependent_k());
-                to_output.min(scene.t_end / steps)
+                to_output.min((scene.t_end / steps).max(stable))
             })
             .min(crate::step::rkl2::max_super_step(stable)),
         // The scene validation makes dt required for the implicit stepper.
@@ -162,7 +165,12 @@ pub fn given_step_warnings(scene: &Scene, limit: f64, iterations: usize) -> Vec<
     } else {
         format!("dt = {dt:e}")
     };
-    if dt > limit {
+    if dt > limit && scene.monotone {
+        // The limiter holds every stage inside its bounds at any dt, by cutting fluxes.
+        vec![format!(
+            "{what} is above the stable explicit step {limit:.3e}: the monotone limiter keeps the bounds, but by cutting most fluxes (a ring at 10× the step: limited_fraction 0.99, l1 3.5× the default step's); a step at or below the limit keeps the accuracy"
+        )]
+    } else if dt > limit {
         vec![format!(
             "{what} is above the stable explicit step {limit:.3e}: expect growth"
         )]

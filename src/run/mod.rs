@@ -150,8 +150,8 @@ pub fn run_with_field(
     };
     // Refused scenes allocate nothing and write nothing (not even the output directory).
     let admission = crate::plan::admit(scene, &opts.out_dir, opts.memory_limit)?;
-    for w in admission.warnings {
-        warn(w, opts);
+    for w in &admission.warnings {
+        warn(w.clone(), opts);
     }
     let p = particles(scene).map_err(|e| setup_error(scene, e))?;
     // A field that is not finite, or outside the model's range, is bad input: refused before
@@ -265,7 +265,7 @@ pub fn run_with_field(
             .checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow())
             .write(&state_path)?;
     }
-    let mut stepping = Stepping::new(scene, &mut sys, &t)?;
+    let mut stepping = Stepping::new(scene, &mut sys, &t, admission.solver)?;
     let mut prev_variance = variance(set, &t);
     // Said once per run: a resumed run whose checkpoint has it does not say it again.
     let mut growth_reported = warnings.borrow().iter().any(|w| w.starts_with(GROWTH));

@@ -24,6 +24,8 @@ pub(super) enum Stepping<'a> {
         stepper: Box<Implicit<'a>>,
         theta: f64,
         singular_warned: bool,
+        /// A step split for K(T)'s Picard iteration was reported.
+        split_warned: bool,
         rates: Vec<f64>,
     },
 }
@@ -38,8 +40,14 @@ pub(super) struct Stepped {
 }
 
 impl<'a> Stepping<'a> {
-    /// The stepper `scene` asks for; the implicit one assembles its matrix at `t`.
-    pub fn new(scene: &Scene, sys: &mut Diffusion<'a>, t: &[f64]) -> Result<Self> {
+    /// The stepper `scene` asks for; the implicit one assembles its matrix at `t`, with
+    /// `solver` where the plan chose it (the memory limit, [`crate::plan::Admission`]).
+    pub fn new(
+        scene: &Scene,
+        sys: &mut Diffusion<'a>,
+        t: &[f64],
+        solver: Option<crate::step::implicit::Solver>,
+    ) -> Result<Self> {
         let n = t.len();
         Ok(match scene.stepper {
             Stepper::Explicit(integrator) => Stepping::Explicit {
@@ -50,10 +58,13 @@ impl<'a> Stepping<'a> {
                 workspace: rkl2::Workspace::new(n),
                 stages: None,
             },
-            Stepper::Implicit { theta, solver } => {
+            Stepper::Implicit {
+                theta,
+                solver: chosen,
+            } => {
                 let options = ImplicitOptions {
                     theta,
-                    solver,
+                    solver: chosen.or(solver),
                     ..Default::default()
                 };
                 let dt = scene.dt.expect("an implicit scene has a dt (validated)");
@@ -61,6 +72,7 @@ impl<'a> Stepping<'a> {
                     stepper: Box::new(Implicit::new(sys, t, dt, options)?),
                     theta,
                     singular_warned: false,
+                    split_warned: false,
                     rates: vec![0.0; n],
                 }
             }
@@ -96,6 +108,7 @@ impl<'a> Stepping<'a> {
                 stepper,
                 theta,
                 singular_warned,
+                split_warned,
                 rates,
             } => {
                 stepper.set_dt(dt)?;
@@ -104,6 +117,13 @@ impl<'a> Stepping<'a> {
                     linear_iterations: report.iterations + report.picard_iterations,
                     warning: None,
                 };
+                if report.substeps > 1 && !*split_warned {
+                    out.warning = Some(format!(
+                        "K(T)'s Picard iteration did not converge in a step of dt = {dt:.3e}: the stepper split it into {} substeps (and does so wherever it stalls); a shorter time.dt avoids the retries",
+                        report.substeps
+                    ));
+                    *split_warned = true;
+                }
                 if report.near_singular && !*singular_warned {
                     out.warning = Some(format!(
                         "θ dt = {:.3e} is within 10% of 1/λ₊ = {:.3e}: backward Euler is near singular for this operator's growing mode",

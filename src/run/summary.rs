@@ -108,7 +108,8 @@ pub struct Summary {
     /// Implicit: Krylov and Picard iterations, summed over steps.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub linear_iterations: Option<usize>,
-    /// Implicit, direct solvers: entries of the factor (the fill-in).
+    /// Implicit, Cholesky: the entries its supernodal factor stores (the fill-in, with the
+    /// zeros inside its dense blocks: it can exceed N(N + 1)/2).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub factor_nnz: Option<usize>,
     /// Implicit: the linear solver's preconditioner: `none` (direct solvers), `jacobi` (cg,

@@ -475,8 +475,8 @@ fn monotone(
         }
         match stepper {
             Stepper::Explicit(_) => {}
-            Stepper::Rkl2 => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): RKL2's stages are not convex combinations of forward-Euler steps, so no per-stage limit bounds them".into()),
-            Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages".into()),
+            Stepper::Rkl2 => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): RKL2's stages are not convex combinations of forward-Euler steps, so no per-stage limit bounds them; set monotone = false or stepper = \"explicit\"".into()),
+            Stepper::Implicit { .. } => return refuse("needs the explicit stepper (euler, rk2 or ssprk42): the implicit solve of 2FD has no maximum principle, and the limiter acts on explicit stages; set monotone = false or stepper = \"explicit\"".into()),
         }
     }
     Ok((monotone, limiter_passes, damping))

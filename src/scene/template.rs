@@ -320,13 +320,19 @@ fn time(w: &mut String, sc: &Scene) {
     let _ = writeln!(
         w,
         "[time]\n\
-         stepper = \"{stepper}\"          # explicit | rkl2 | implicit (for rkl2 or implicit, delete integrator)\n\
+         stepper = \"{stepper}\"          # explicit | rkl2 | implicit (for rkl2 or implicit, delete integrator{})\n\
          integrator = \"{integrator}\"            # euler | rk2 | ssprk42 (explicit stepper only)\n\
          t_end = {:?}\n\
          safety = {:?}                  # fraction of the stable step\n\
          # dt = 1e-3                   # fixed step (explicit), super-step (rkl2); required for implicit\n\
          # solver = \"cholesky\"         # implicit only: cholesky | lu | cg | minres | bicgstab | amg (default by the operator: cholesky, minres or lu; amg or bicgstab where a factor would be too large)\n\
          # theta = 1.0                 # implicit only: 1 backward Euler, 0.5 Crank–Nicolson\n",
-        sc.t_end, sc.safety
+        if sc.monotone {
+            " and set [operator] monotone = false"
+        } else {
+            ""
+        },
+        sc.t_end,
+        sc.safety
     );
 }

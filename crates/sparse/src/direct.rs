@@ -80,7 +80,11 @@ impl Cholesky {
             )
             .map_err(|e| SolveError::NotPositiveDefinite {
                 solver: CHOLESKY,
-                at: format!("{e:?}"),
+                at: match e {
+                    faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } => {
+                        format!("pivot {index}, a non-positive one")
+                    }
+                },
             })?;
         Ok(())
     }

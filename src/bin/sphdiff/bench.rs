@@ -102,12 +102,19 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     // Measured after the stages, in the same process, so the table's fractions compare
     // like with like.
     let triad = bench::triad_bandwidth(opts.runs);
+    let peak = bench::flop_peak(opts.runs);
     out!(
-        "memory bandwidth: STREAM triad {:.2} GB/s ({} threads, {cpu})\n",
+        "memory bandwidth: STREAM triad {:.2} GB/s ({} threads, {cpu})",
         triad / 1e9,
         rayon::current_num_threads()
     );
-    out_raw!("{}", bench::table(&rows, Some(triad)));
+    out!(
+        "floating-point peak: {:.1} GFLOP/s of separate multiplies and adds, as the fast paths issue them ({} threads, SIMD version {})\n",
+        peak / 1e9,
+        rayon::current_num_threads(),
+        sph_diffusion::simd::selected()
+    );
+    out_raw!("{}", bench::table(&rows, Some(triad), Some(peak)));
     let exponents = bench::scaling_exponents(&rows);
     if !exponents.is_empty() {
         out!("\nScaling exponent p of the fast path's time ∝ N^p over the sizes timed:\n");
@@ -118,11 +125,18 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     }
     if let Some(last) = rows.last() {
         let mean = last.pairs as f64 / last.n as f64;
-        out!("\nMemory of an explicit RK2 run, counted from the data structures ({mean:.1} neighbours):\n");
-        out!("| operator | bytes/particle | particles in 20 GiB |\n|---|---|---|");
+        out!("\nMemory of an explicit RK2 run, counted from the data structures ({mean:.1} neighbours), on the fly and with the cached operator that a run takes where it fits (`[operator] cache = \"auto\"`); 20 GiB is issue 14's budget for a 1e7-particle run:\n");
+        out!("| operator | bytes/particle, on the fly | particles in 20 GiB | bytes/particle, cached | particles in 20 GiB |\n|---|---|---|---|---|");
+        let budget = 20.0 * 1024f64.powi(3);
         for &op in &opts.operators {
             let b = bench::bytes_per_particle(op, mean);
-            out!("| {op} | {b:.0} | {:.2e} |", 20.0 * 1024f64.powi(3) / b);
+            let cached =
+                b + sph_diffusion::operator::cached::predicted_bytes(op, opts.dim, 1.0, mean);
+            out!(
+                "| {op} | {b:.0} | {:.2e} | {cached:.0} | {:.2e} |",
+                budget / b,
+                budget / cached
+            );
         }
         if let Some(peak) = bench::peak_rss() {
             out!(

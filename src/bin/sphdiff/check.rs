@@ -16,7 +16,8 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
     let est = sph_diffusion::plan::estimate(&sc);
     use sph_diffusion::plan::{count, number};
     let b = sph_diffusion::plan::bytes;
-    out!(
+    let print_estimate = |est: &sph_diffusion::plan::Estimate| {
+        out!(
         "estimate     {} particles, {:.1} neighbours each expected; memory ≈ {} ({:.0} bytes per particle: {}); output ≈ {} ({} snapshots of {})",
         count(est.particles),
         est.neighbours,
@@ -31,15 +32,20 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
         count(est.snapshots),
         b(est.snapshot_bytes)
     );
+    };
     let out_dir = PathBuf::from(&sc.output_dir);
-    let cache = match sph_diffusion::plan::admit(&sc, &out_dir, memory) {
+    // The admitted estimate: without the cache where the limit turned `auto` off, with
+    // AMG-CG's parts where a Cholesky factor would not fit.
+    let (cache, planned_solver) = match sph_diffusion::plan::admit(&sc, &out_dir, memory) {
         Ok(a) => {
+            print_estimate(&a.estimate);
             for w in a.warnings {
                 out!("warning      {w}");
             }
-            a.cache
+            (a.cache, a.solver)
         }
         Err(e) => {
+            print_estimate(&est);
             err!("error: {e}");
             return ExitCode::from(2);
         }
@@ -206,10 +212,17 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                         let reason = if sc.field_dependent_k() {
                             "K follows the field, so the stages must too (l1 within 5% of explicit RK2 on the dust front)"
                         } else {
-                            "they damp what RKL2's stages leave of the stiff modes (l1 within 0.1% of explicit RK2 on the fixtures)"
+                            "they damp what RKL2's stages leave of the stiff modes (l1 within 0.1% of explicit RK2 on the RKL2 fixtures, 1.5% on every fixture; a run many decay times long loses more, +18% on sine_2d to t = 0.03: set time.dt shorter there)"
+                        };
+                        let floor = if sc.t_end / steps < plan.stable {
+                            format!(
+                                "; t_end/{steps} is below the stable explicit step, so the super-step is that step, where 2 stages cost what an explicit RK2 step does: stepper = \"explicit\" is as fast"
+                            )
+                        } else {
+                            String::new()
                         };
                         format!(
-                            "default super-step min(t_end/{steps}, output.every): at least {steps} super-steps, because {reason}; time.dt sets another"
+                            "default super-step min(max(t_end/{steps}, the stable explicit step), output.every): about {steps} super-steps, because {reason}{floor}; time.dt sets another"
                         )
                     };
                     format!(
@@ -238,12 +251,33 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 count(est.snapshots)
             );
             if let scene::Stepper::Implicit { solver, .. } = sc.stepper {
-                let chosen = solver.unwrap_or_else(|| {
-                    sph_diffusion::plan::automatic_solver(sc.operator, sc.dim, est.particles)
-                });
+                let automatic =
+                    sph_diffusion::plan::automatic_solver(sc.operator, sc.dim, est.particles);
+                let theta = match sc.stepper {
+                    scene::Stepper::Implicit { theta, .. } => theta,
+                    _ => 1.0,
+                };
+                // The stepper's own rule: a growing mode past θ dt λ₊ = ½ keeps LU at any size.
+                let keeps_lu = automatic == sph_diffusion::step::implicit::Solver::Bicgstab
+                    && !sph_diffusion::step::implicit::bicgstab_converges(
+                        theta,
+                        dt,
+                        (s.lambda_max > 1e-10 * s.radius).then_some(s.lambda_max),
+                    );
+                let (chosen, why) = match (solver, planned_solver) {
+                    (Some(v), _) => (v, "time.solver".to_string()),
+                    (None, Some(v)) => (v, "automatic: a Cholesky factor would not fit".into()),
+                    (None, None) if keeps_lu => (
+                        sph_diffusion::step::implicit::Solver::Lu,
+                        format!(
+                            "automatic: θ dt λ₊ = {:.3e} ≥ ½, where BiCGStab diverges; LU's memory is more than the estimate above, which counts ILU(0)-BiCGStab",
+                            theta * dt * s.lambda_max
+                        ),
+                    ),
+                    (None, None) => (automatic, "automatic".into()),
+                };
                 out!(
-                    "solver       {chosen} ({}; preconditioner {}), dt = {:.3e} × the explicit limit",
-                    if solver.is_some() { "time.solver" } else { "automatic" },
+                    "solver       {chosen} ({why}; preconditioner {}), dt = {:.3e} × the explicit limit",
                     chosen.preconditioner(),
                     dt / dt_fe
                 );
@@ -272,7 +306,11 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
             scene::Stepper::Explicit(i) => i.stage_length(p.step),
             _ => p.step,
         });
-        monotone_cost(&mut sys, &t, dt)
+        let evaluations = match sc.stepper {
+            scene::Stepper::Explicit(i) => i.evaluations(),
+            _ => 1,
+        };
+        monotone_cost(&mut sys, &t, dt, evaluations)
     } else {
         out!("monotone     off: {} may leave its neighbourhood's range ([operator] monotone = true bounds it, two_first_derivatives with euler, rk2 or ssprk42)", sc.model.primary_name());
         0.0
@@ -352,12 +390,12 @@ fn cache_cost(
     let what = sys.cache().map(|c| c.describe()).unwrap_or_default();
     let line = match (plain, cached) {
         (Some(plain), Some(cached)) => format!(
-            "cache        on ({}): {what}, {}, built in {:.2} s; a rate evaluation takes {:.2} ms cached against {:.2} ms on the fly ({:.2}× faster)",
+            "cache        on ({}): {what}, {}, built in {:.2} s; a rate evaluation takes {} cached against {} on the fly ({:.2}× faster)",
             choice.reason,
             b(built as f64),
             build,
-            1e3 * cached,
-            1e3 * plain,
+            seconds(cached),
+            seconds(plain),
             plain / cached
         ),
         _ => format!("cache        on ({}): {what}, {}", choice.reason, b(built as f64)),
@@ -365,33 +403,45 @@ fn cache_cost(
     (built as f64, line)
 }
 
-/// Prints what the monotone option costs on this scene: one limited rate evaluation against
-/// an unlimited one (medians of 5, this machine, the initial field at the stable step), and
-/// returns the limiter's bytes per particle (a pair flux per neighbour, two particle states).
-fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -> f64 {
+/// Prints what the monotone option costs on this scene: a step's limited rate evaluations
+/// against unlimited ones (`evaluations` per step; limited and unlimited alternated, medians
+/// of 9, this machine, the initial field at the stable step), and returns the limiter's bytes
+/// per particle (a pair flux per neighbour, two particle states).
+fn monotone_cost(
+    sys: &mut sph_diffusion::step::Diffusion,
+    t: &[f64],
+    dt: f64,
+    evaluations: usize,
+) -> f64 {
     // The plan's figure (`plan::estimate`), so the two lines agree.
     let bytes =
         8.0 * sys.neighbours.mean_count() + sph_diffusion::operator::LIMITER_BYTES_PER_PARTICLE;
     sys.monotone = true;
     let mut out = vec![0.0; t.len()];
-    let mut median = |limited: bool| -> Option<f64> {
-        let mut v = Vec::new();
-        for _ in 0..5 {
-            let start = Instant::now();
-            let r = if limited {
-                sys.dtdt_stage(t, dt, &mut out)
-            } else {
-                sys.dtdt(t, &mut out)
-            };
-            r.ok()?;
-            v.push(start.elapsed().as_secs_f64());
+    // Alternated, so a change of the machine's load moves both alike.
+    let mut times = [Vec::new(), Vec::new()];
+    let mut measure = || -> Option<(f64, f64)> {
+        for _ in 0..9 {
+            for (limited, v) in times.iter_mut().enumerate() {
+                let start = Instant::now();
+                if limited == 1 {
+                    sys.dtdt_stage(t, dt, &mut out).ok()?;
+                } else {
+                    sys.dtdt(t, &mut out).ok()?;
+                }
+                v.push(start.elapsed().as_secs_f64());
+            }
         }
-        v.sort_by(f64::total_cmp);
-        Some(v[2])
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2] * evaluations as f64
+        };
+        let [plain, limited] = &mut times;
+        Some((median(plain), median(limited)))
     };
-    match (median(false), median(true)) {
-        (Some(plain), Some(limited)) => out!(
-            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle's {} leaves its neighbourhood's range; {}; a limited rate evaluation takes {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, {bytes:.0} more bytes per particle",
+    match measure() {
+        Some((plain, limited)) => out!(
+            "monotone     on: 2FD pair fluxes{} limited (Zalesak FCT, up to {} passes) so no particle's {} leaves its neighbourhood's range; {}; a step's {evaluations} limited rate evaluation{} take {:.2} ms against {:.2} ms unlimited ({:.2}×) on the initial field, where fewer pairs flow than in a running field (the ring: 3.5–4.5× a step over the cache), {bytes:.0} more bytes per particle",
             if sys.artificial.is_some() {
                 " and artificial conductivity's"
             } else {
@@ -404,6 +454,7 @@ fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -
             } else {
                 "no damping of grid-scale extrema (checkerboard_damping = 0: 2FD's checkerboard mode stays)".to_string()
             },
+            if evaluations == 1 { "" } else { "s" },
             1e3 * limited,
             1e3 * plain,
             limited / plain
@@ -411,4 +462,13 @@ fn monotone_cost(sys: &mut sph_diffusion::step::Diffusion, t: &[f64], dt: f64) -
         _ => out!("monotone     on (its cost could not be measured on the initial field)"),
     }
     bytes
+}
+
+/// A short time in ms, or µs below 0.1 ms (where two decimals of ms read 0.00).
+fn seconds(s: f64) -> String {
+    if s < 1e-4 {
+        format!("{:.1} µs", 1e6 * s)
+    } else {
+        format!("{:.2} ms", 1e3 * s)
+    }
 }

@@ -167,7 +167,19 @@ enum Command {
                       fast rate, which it shows in the reference column. Each figure is the \
                       median of --runs repetitions; the reference path is timed in the same process \
                       so the fast/reference ratio is not skewed by a busy machine. A STREAM triad \
-                      measured in the same run gives the memory bandwidth the cached stage is read against.\n\n\
+                      and a multiply–add loop measured in the same run give the machine's memory \
+                      bandwidth and floating-point peak that the table's fractions are of.\n\n\
+                      Columns: pairs are directed neighbour pairs (self excluded); fast s and \
+                      reference s are medians in seconds; particles/s and pairs/s are N and pairs over \
+                      fast s; GFLOP/s (est., of peak) counts the +, −, ×, ÷ and √ per pair that the \
+                      code issues (Brookshaw 52, Español–Revenga 81, direct 101, 2FD 96 on the fly; \
+                      3, or 6ν + 1 for 2FD, over the cache) against the measured peak of separate \
+                      multiplies and adds; GB/s (of triad) counts the bytes streamed per pair (the \
+                      u32 neighbour list on the fly, 4 B, 8 B an RK2 step; the stored pair numbers \
+                      and index over the cache, 12 B, or 2 (8ν + 4) B for 2FD), not the gathered \
+                      neighbour fields, which mostly hit the caches; fast/reference is the same-run \
+                      ratio. The memory table counts an explicit RK2 run's data structures with and \
+                      without the cached operator.\n\n\
                       Example: sphdiff bench --dim 3 --n 1e4,1e5 --stage rate,step"
     )]
     Bench {
@@ -234,7 +246,9 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Err(e) = sph_diffusion::simd::from_env() {
+    // Only where something is computed: writing a template needs no SIMD version.
+    let computes = !matches!(cli.command, Command::New { .. });
+    if let (true, Err(e)) = (computes, sph_diffusion::simd::from_env()) {
         err!("error: {e}");
         return ExitCode::from(2);
     }

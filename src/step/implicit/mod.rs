@@ -33,9 +33,26 @@ mod near_null;
 mod solve;
 mod solver;
 
-pub use solver::{amg_options, amg_options_for, ImplicitOptions, Solver};
+pub use solver::{amg_options, amg_options_for, bicgstab_converges, ImplicitOptions, Solver};
 
 use std::fmt;
+
+/// Halvings at most of a K(T) step whose Picard iteration stalls: down to dt/64.
+pub const MAX_PICARD_SPLITS: u32 = 6;
+
+/// Why [`Implicit::step_once`] failed: a Picard iteration that did not converge (a shorter
+/// step may), or anything else.
+enum StepFailure {
+    Stalled(String),
+    Failed(Error),
+}
+use StepFailure::{Failed, Stalled};
+
+impl From<Error> for StepFailure {
+    fn from(e: Error) -> Self {
+        Failed(e)
+    }
+}
 
 /// What one step did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -53,6 +70,21 @@ pub struct StepReport {
     /// θ dt is within 10% of 1/λ₊ (λ₊ > 0 the largest growing rate): C − θ dt L is nearly
     /// singular there, and beyond it the step hides the growth (docs/theory.md §5).
     pub near_singular: bool,
+    /// Substeps the step took: 1, or more where K(T)'s Picard iteration stalled at dt.
+    pub substeps: usize,
+}
+
+impl StepReport {
+    /// This step followed by `next` as one step: their work summed, the later state kept.
+    fn then(self, next: StepReport) -> StepReport {
+        StepReport {
+            iterations: self.iterations + next.iterations,
+            picard_iterations: self.picard_iterations + next.picard_iterations,
+            factorised: self.factorised || next.factorised,
+            substeps: self.substeps + next.substeps,
+            ..next
+        }
+    }
 }
 
 enum Factor {
@@ -169,6 +201,9 @@ impl<'a> Implicit<'a> {
         if let Some(why) = me.solver.refusal(me.op) {
             return Err(Error::Parameter(format!("implicit step: {why}")));
         }
+        if let Some(why) = me.solver.indefinite_at(options.theta, dt, lambda_plus) {
+            return Err(Error::Parameter(format!("implicit step: {why}")));
+        }
         me.cap = capacity(&me.ctx(&k));
         me.assemble(k)?;
         if options.solver.is_none() && me.solver == Solver::Cholesky {
@@ -183,7 +218,7 @@ impl<'a> Implicit<'a> {
         }
         // Past θ dt λ₊ = 1 a growing mode makes the non-symmetric system indefinite, where
         // BiCGStab diverges (tests/amg.rs): LU stays the choice there at any size.
-        let definite = lambda_plus.is_none_or(|lp| options.theta * dt * lp < 0.5);
+        let definite = solver::bicgstab_converges(options.theta, dt, lambda_plus);
         if options.solver.is_none()
             && me.solver == Solver::Lu
             && me.cap.len() > options.max_lu_particles
@@ -398,21 +433,64 @@ impl<'a> Implicit<'a> {
 
     fn solve_error(&self, e: SolveError) -> Error {
         let hint = if self.near_singular() {
-            " (θ dt is within 10% of 1/λ₊: the system is nearly singular)"
+            " (θ dt is within 10% of 1/λ₊: the system is nearly singular)".to_string()
         } else {
-            ""
+            match e {
+                // The residual grew past the right-hand side's size: the iteration diverged,
+                // and more iterations will not help.
+                SolveError::NotConverged { residual, .. } if residual > 1.0 => format!(
+                    " (the residual grew: the solver diverged on this system; {})",
+                    match self.solver {
+                        Solver::Bicgstab => "solver = \"lu\" solves it directly, or a smaller time.dt makes it better conditioned",
+                        _ => "a direct solver (cholesky, lu) or a smaller time.dt",
+                    }
+                ),
+                SolveError::NotConverged { .. } => {
+                    " (a smaller time.dt or a direct solver, cholesky or lu, converges)".into()
+                }
+                _ => String::new(),
+            }
         };
         self.fail(format!("{e}{hint}"))
     }
 
-    /// Advances `t` by one step of dt.
+    /// Advances `t` by one step of dt. For K(T), a step whose Picard iteration does not
+    /// converge is split in two halves, and so on down to [`MAX_PICARD_SPLITS`] halvings,
+    /// since the fixed point contracts faster over a shorter step (the radiation front at
+    /// 16× its explicit step converged at 8×); dt itself is unchanged for the next step.
     pub fn step(&mut self, t: &mut [f64]) -> Result<StepReport> {
+        let dt = self.dt;
+        let report = self.step_split(t, dt, 0);
+        self.set_dt(dt)?;
+        report
+    }
+
+    /// A step of `dt`, split in halves where Picard stalls (`depth` halvings so far).
+    fn step_split(&mut self, t: &mut [f64], dt: f64, depth: u32) -> Result<StepReport> {
+        self.set_dt(dt)?;
+        match self.step_once(t) {
+            Err(Stalled(_)) if depth < MAX_PICARD_SPLITS => {
+                let first = self.step_split(t, dt / 2.0, depth + 1)?;
+                let second = self.step_split(t, dt / 2.0, depth + 1)?;
+                Ok(first.then(second))
+            }
+            Err(Stalled(why)) => Err(self.fail(format!(
+                "{why}, in substeps of dt/{} (the step split {MAX_PICARD_SPLITS} times); reduce time.dt",
+                1u64 << depth
+            ))),
+            Err(Failed(e)) => Err(e),
+            Ok(report) => Ok(report),
+        }
+    }
+
+    /// One step of the current dt; a stalled Picard iteration is told apart from a failure.
+    fn step_once(&mut self, t: &mut [f64]) -> std::result::Result<StepReport, StepFailure> {
         let n = t.len();
         if n != self.cap.len() {
-            return Err(self.fail(format!(
+            return Err(Failed(self.fail(format!(
                 "field has {n} values for {} particles",
                 self.cap.len()
-            )));
+            ))));
         }
         let nonlinear = self.source.depends_on_field();
         if nonlinear {
@@ -459,7 +537,7 @@ impl<'a> Implicit<'a> {
                 break sol;
             }
             if picard == self.options.max_picard {
-                return Err(self.fail(format!(
+                return Err(Stalled(format!(
                     "{} with Picard iteration for K(T): no convergence after {picard} iterations (max |ΔT| = {change:e}, relative {:e}, tolerance {:e})",
                     self.solver,
                     change / scale,
@@ -472,10 +550,10 @@ impl<'a> Implicit<'a> {
             x_prev = sol.x;
         };
         if let Some(a) = last.x.iter().position(|v| !v.is_finite()) {
-            return Err(self.fail(format!(
+            return Err(Failed(self.fail(format!(
                 "{}: non-finite T at particle {a} (residual {:e})",
                 self.solver, last.residual
-            )));
+            ))));
         }
         t.copy_from_slice(&last.x);
         self.steps += 1;
@@ -486,6 +564,7 @@ impl<'a> Implicit<'a> {
             picard_iterations: picard,
             factorised,
             near_singular: self.near_singular(),
+            substeps: 1,
         })
     }
 

@@ -86,19 +86,26 @@ impl Solver {
                 "{self} needs a symmetric matrix, and {op}'s C − θ dt L is not symmetric; use bicgstab or lu"
             ));
         }
-        (self == Solver::Amg && !(p.symmetric && p.negative_semidefinite)).then(|| {
+        // A symmetric L with growing modes (Español–Revenga) is judged at the step's dt, as
+        // for Cholesky and CG ([`Solver::indefinite_at`]).
+        (self == Solver::Amg && !p.symmetric).then(|| {
             format!(
-                "the amg preconditioner needs a symmetric positive definite system, and {op}'s C − θ dt L is {}; use {}",
-                if p.symmetric {
-                    "indefinite at large dt (growing modes)"
-                } else {
-                    "not symmetric"
-                },
-                if p.symmetric {
-                    "minres, lu or bicgstab"
-                } else {
-                    "bicgstab or lu"
-                }
+                "the amg preconditioner needs a symmetric positive definite system, and {op}'s C − θ dt L is not symmetric; use bicgstab or lu"
+            )
+        })
+    }
+
+    /// Why this solver cannot take a θ-step of `dt` whose largest growth rate is
+    /// `lambda_plus` (None: no growing mode): C − θ dt L is positive definite only while
+    /// θ dt λ₊ < 1, and Cholesky, CG and AMG-CG need it so.
+    pub fn indefinite_at(self, theta: f64, dt: f64, lambda_plus: Option<f64>) -> Option<String> {
+        let lp = lambda_plus?;
+        let spd_only = matches!(self, Solver::Cholesky | Solver::Cg | Solver::Amg);
+        (spd_only && theta * dt * lp >= 1.0).then(|| {
+            format!(
+                "{self} needs C − θ dt L positive definite, which it is only for θ dt λ₊ < 1, and here θ dt λ₊ = {:.4e} (a growing mode λ₊ = {lp:.4e}); use minres or lu, or dt < {:.4e}",
+                theta * dt * lp,
+                1.0 / (theta * lp)
             )
         })
     }
@@ -125,6 +132,14 @@ impl FromStr for Solver {
             )),
         }
     }
+}
+
+/// Whether the automatic choice may take ILU(0)-BiCGStab for the non-symmetric system of a
+/// θ-step of `dt` with largest growth rate `lambda_plus` (None: no growing mode): past
+/// θ dt λ₊ = ½ a growing mode makes it indefinite, where BiCGStab diverges (tests/amg.rs),
+/// and LU stays the choice at any size.
+pub fn bicgstab_converges(theta: f64, dt: f64, lambda_plus: Option<f64>) -> bool {
+    lambda_plus.is_none_or(|lp| theta * dt * lp < 0.5)
 }
 
 /// Settings of the implicit stepper.
