@@ -17,6 +17,38 @@ fn dir() -> std::path::PathBuf {
     d
 }
 
+/// An exact solution that is not finite at some particle leaves every error norm out, with a
+/// warning: an l∞ over the finite particles alone (f64::max drops a NaN) would read as a
+/// measurement.
+#[test]
+fn an_exact_solution_that_is_nan_somewhere_gives_no_error_norms() {
+    for (tag, exact) in [("half", "sqrt(x - 0.5)"), ("all", "sqrt(-1)")] {
+        let scene = parse(
+            "c.toml",
+            &format!(
+                "name = \"c\"\ndim = 2\nproblem = \"custom\"\n[particles]\nn = 16\nbox = [[0.0, 1.0], [0.0, 1.0]]\n\
+                 [initial]\nexpression = \"1 + sin(2*pi*x)\"\nexact = \"{exact}\"\n[time]\nt_end = 0.001\n"
+            ),
+        )
+        .unwrap();
+        let (s, _, _) = run(&scene, &format!("nan_exact_{tag}"));
+        assert!(
+            s.l1.is_none() && s.l2.is_none() && s.linf.is_none(),
+            "{exact}: l1 {:?} l2 {:?} linf {:?}",
+            s.l1,
+            s.l2,
+            s.linf
+        );
+        assert!(
+            s.warnings
+                .iter()
+                .any(|w| w.contains("exact solution is not finite")),
+            "{exact}: {:?}",
+            s.warnings
+        );
+    }
+}
+
 #[test]
 fn expressions_reproduce_the_sine_preset_bit_for_bit() {
     // The same plane wave under the same tensor, once as the `sine` preset and once as

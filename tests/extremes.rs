@@ -271,8 +271,15 @@ fn an_unwritable_output_directory_is_a_clear_error() {
         Err(e) => e,
     };
     let _ = std::fs::remove_file(&file);
-    assert!(matches!(err, Error::Io(_)), "{err}");
-    assert!(err.to_string().contains("cannot create"), "{err}");
+    // Bad input, found before anything runs (the admission's probe), naming --out.
+    assert!(matches!(err, Error::Scene(_)), "{err}");
+    let text = err.to_string();
+    assert!(
+        text.contains("--out")
+            && text.contains("cannot be created")
+            && text.contains("is not a directory"),
+        "{err}"
+    );
 }
 
 /// Brookshaw's sine decays to round-off (l1 ~1e-15 by t = 0.6), where Σ m (T − T̄)² wobbles

@@ -342,6 +342,32 @@ fn rkl2_defaults_no_shorter_than_the_explicit_step_and_monotone_steps_clip() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// An output directory that cannot be made (a file where a parent directory should be) is
+/// bad input before anything runs, naming --out or output.dir.
+#[test]
+fn an_output_directory_that_cannot_be_made_is_bad_input() {
+    let dir = temp("out_under_file");
+    std::fs::write(dir.join("afile"), "not a directory").unwrap();
+    std::fs::write(
+        dir.join("scene.toml"),
+        edited("sine_1d", &[("output", "dir", "\"afile/sub\"")]),
+    )
+    .unwrap();
+    let (code, _, err) = limited(&dir, &["run", "scene.toml"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("output.dir") && err.contains("afile is not a directory"),
+        "{err}"
+    );
+    let (code, _, err) = limited(&dir, &["run", "scene.toml", "--out", "afile/other"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--out") && err.contains("is not a directory"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `sphdiff matrix` is admitted like a run: a 3D n = 200 scene (8e6 particles, about 110 GB
 /// to assemble L) and a small one under `--memory 1M` are refused at particles.n before
 /// anything is written; it started assembling and had to be killed.

@@ -575,7 +575,8 @@ pub fn admit(
                     "initial",
                     "wave",
                     format!(
-                        "{wave:?} waves per box side give a wavelength {wavelength:.4e}, {per:.3e} particle spacings: below the 2 spacings (Nyquist) the particles can represent; use fewer waves or more particles"
+                        "{:?} waves per box side give a wavelength {wavelength:.4e}, {per:.3e} particle spacings: below the 2 spacings (Nyquist) the particles can represent; use fewer waves or more particles",
+                        &wave[..scene.dim]
                     ),
                 ));
             }
@@ -648,6 +649,19 @@ pub fn admit(
             ));
         }
     }
+    if let Some(why) = unwritable(out_dir) {
+        let message = format!("{why}; the run writes its snapshots there");
+        return Err(if out_dir != Path::new(&scene.output_dir) {
+            crate::scene::SceneError {
+                file: scene.origin.file.clone(),
+                line: None,
+                key: "--out".into(),
+                message,
+            }
+        } else {
+            scene.error("output", "dir", message)
+        });
+    }
     if est.snapshots > MANY_SNAPSHOTS {
         warnings.push(format!(
             "output.every = {:e} gives {} snapshots (more than {MANY_SNAPSHOTS:e}), {} in all",
@@ -663,6 +677,42 @@ pub fn admit(
         solver,
         warnings,
     })
+}
+
+/// Why nothing can be written in `dir` or, where it does not exist yet, in the directory it
+/// would be created in (None: it can). A file is created there and removed at once: the
+/// permission bits alone do not say (root, ACLs, read-only mounts).
+fn unwritable(dir: &Path) -> Option<String> {
+    let mut at = dir;
+    while !at.exists() {
+        match at.parent() {
+            Some(p) if !p.as_os_str().is_empty() => at = p,
+            _ => {
+                at = Path::new(".");
+                break;
+            }
+        }
+    }
+    if !at.is_dir() {
+        return Some(format!(
+            "{} cannot be created: {} is not a directory",
+            dir.display(),
+            at.display()
+        ));
+    }
+    let probe = at.join(format!(".sphdiff-write-test-{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            None
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => None,
+        Err(e) => Some(format!("{} is not writable ({e})", at.display())),
+    }
 }
 
 #[cfg(test)]

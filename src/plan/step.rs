@@ -138,7 +138,8 @@ pub fn step_refusal(scene: &Scene, dt: f64) -> Option<crate::scene::SceneError> 
 /// whole interval and ⌈rest/step⌉ for a last partial one, with the run's relative tolerance
 /// 1e-14 on landing. `check` counts a run's steps this way.
 pub fn steps_with_snapshots(t_end: f64, every: f64, step: f64) -> f64 {
-    if !(step > 0.0 && step.is_finite()) {
+    // An unbounded step (nothing diffuses: K = 0) takes one step per snapshot interval.
+    if step.is_nan() || step <= 0.0 {
         return f64::INFINITY;
     }
     let every = every.min(t_end);
@@ -323,6 +324,8 @@ mod tests {
         // and 0.1 left (2 steps).
         assert_eq!(steps_with_snapshots(1.0, 0.3, 0.08), 14.0);
         assert!(steps_with_snapshots(1.0, 0.5, 0.0).is_infinite());
+        // Nothing diffuses (K = 0): one step per snapshot interval, as the run takes.
+        assert_eq!(steps_with_snapshots(1.0, 0.25, f64::INFINITY), 4.0);
     }
 
     #[test]

@@ -213,6 +213,14 @@ pub(super) fn summarise(
     let time = state.time;
     let energy_final = sys.energy(t);
     let errs = errors(scene, set, t, time);
+    let mut warnings = measured.warnings.clone();
+    if errs.is_some_and(|e| !e.2.is_finite()) {
+        // A NaN reference leaves every norm out: an l∞ over the finite particles alone
+        // would read as a measurement.
+        warnings.push(format!(
+            "the exact solution is not finite at some particle at t = {time:e}: l1, l2 and linf are left out"
+        ));
+    }
     let leak =
         matches!(scene.problem, ProblemSpec::Ring).then(|| crate::problem::ring::leak(set, t));
     let implicit = stepping.implicit();
@@ -285,7 +293,7 @@ pub(super) fn summarise(
         seconds_per_step: finite(measured.stepping_seconds / measured.steps_here.max(1) as f64),
         peak_memory_bytes: crate::bench::peak_rss(),
         snapshots: state.snapshots,
-        warnings: measured.warnings,
+        warnings,
         blown_up: state.blown_up(),
     }
 }
@@ -305,7 +313,12 @@ pub fn errors(scene: &Scene, set: &ParticleSet, t: &[f64], time: f64) -> Option<
         s1 += v * e.abs();
         s2 += v * e * e;
         vol += v;
-        linf = linf.max(e.abs());
+        // f64::max drops a NaN; the norm of a NaN error is NaN.
+        linf = if e.is_nan() || linf.is_nan() {
+            f64::NAN
+        } else {
+            linf.max(e.abs())
+        };
     }
     Some((s1 / vol, (s2 / vol).sqrt(), linf))
 }

@@ -107,9 +107,13 @@ fn physics(w: &mut String, sc: &Scene) {
         w,
         "[physics]\n\
          rho0 = {:?}                    # target density; masses follow from it and the lattice\n\
-         model = \"{}\"                # heat | radiation | dust",
+         model = \"{}\"                # {}",
         sc.rho0,
-        sc.model.name()
+        sc.model.name(),
+        match sc.model {
+            Model::Heat => "heat problems take heat (radiation and dust have presets of their own: sphdiff new radiation_diffusion, dust_diffusion, …)",
+            _ => "this problem's model",
+        }
     );
     let _ = match sc.model {
         Model::Heat => writeln!(w, "c_v = {:?}                     # u = c_v T", sc.c_v),
@@ -219,8 +223,13 @@ fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
     };
     let _ = writeln!(
         w,
-        "mean = \"{mean}\"             # pair mean of a varying k: harmonic | arithmetic\n\
-         # artificial_conductivity = {{ alpha = 1.0, v_sig = 1.0 }}   # off unless given\n"
+        "mean = \"{mean}\"             # pair mean of a varying k: {}\n\
+         # artificial_conductivity = {{ alpha = 1.0, v_sig = 1.0 }}   # off unless given\n",
+        if matches!(sc.problem, ProblemSpec::Barenblatt { .. }) {
+            "arithmetic (K = η T takes it: the harmonic one vanishes next to T = 0 and would freeze the front)"
+        } else {
+            "harmonic | arithmetic"
+        }
     );
 }
 
@@ -248,7 +257,7 @@ fn initial(w: &mut String, sc: &Scene) {
                 w,
                 mode,
                 sc.dim,
-                "plane | product | pulse (a Gaussian of E: mean, amplitude, sigma)",
+                "plane | product | pulse (a Gaussian of E: mean, amplitude, sigma; delete wave for it)",
             ),
             ProblemSpec::IsotropicPulse {
                 mean,

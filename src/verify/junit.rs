@@ -9,8 +9,9 @@ use super::{CaseResult, GateResult};
 use crate::output::xml_escape as escape;
 use std::fmt::Write as _;
 
-/// The JUnit XML of `results`, under the suite name `name` (e.g. `sphdiff verify --quick`).
-pub fn junit(results: &[CaseResult], name: &str) -> String {
+/// The JUnit XML of `results`, under the suite name `name` (e.g. `sphdiff verify --quick`),
+/// with the machine and command line (`run`) as properties of every suite.
+pub fn junit(results: &[CaseResult], name: &str, run: &super::RunInfo) -> String {
     let count = |f: &dyn Fn(&GateResult) -> bool| -> usize {
         results
             .iter()
@@ -31,13 +32,13 @@ pub fn junit(results: &[CaseResult], name: &str) -> String {
         escape(name)
     );
     for r in results {
-        suite(&mut x, r);
+        suite(&mut x, r, run);
     }
     x.push_str("</testsuites>\n");
     x
 }
 
-fn suite(x: &mut String, r: &CaseResult) {
+fn suite(x: &mut String, r: &CaseResult, run: &super::RunInfo) {
     let failures = r.gates.iter().filter(|g| g.unexpected).count();
     let skipped = r
         .gates
@@ -54,10 +55,14 @@ fn suite(x: &mut String, r: &CaseResult) {
     );
     let _ = writeln!(
         x,
-        "    <properties><property name=\"study\" value=\"{}\"/></properties>",
-        escape(&r.study)
+        "    <properties><property name=\"study\" value=\"{}\"/><property name=\"machine\" value=\"{}\"/><property name=\"command\" value=\"{}\"/></properties>",
+        escape(&r.study),
+        escape(&run.machine),
+        escape(&run.command)
     );
-    let class = escape(&format!("{}.{}", r.study, r.name));
+    // Reporters split a classname at its last dot (package.class): a case name's own dots
+    // (hfact_1.2) would cut it.
+    let class = escape(&format!("{}.{}", r.study, r.name.replace('.', "_")));
     if let Some(e) = &r.error {
         let _ = writeln!(
             x,
@@ -66,11 +71,22 @@ fn suite(x: &mut String, r: &CaseResult) {
             escape(e)
         );
     }
-    for g in &r.gates {
+    for (i, g) in r.gates.iter().enumerate() {
+        // Two gates on one metric are two test cases: the second and later carry their
+        // position among that metric's gates, so a reporter does not merge them.
+        let nth = r.gates[..i]
+            .iter()
+            .filter(|h| h.gate.metric == g.gate.metric)
+            .count();
+        let name = if nth == 0 {
+            g.gate.metric.clone()
+        } else {
+            format!("{} [{}]", g.gate.metric, nth + 1)
+        };
         let _ = write!(
             x,
             "    <testcase name=\"{}\" classname=\"{class}\" time=\"0\"",
-            escape(&g.gate.metric)
+            escape(&name)
         );
         match verdict(g) {
             None => x.push_str("/>\n"),

@@ -27,7 +27,7 @@ mod tradeoff;
 mod variants;
 
 pub use junit::junit;
-pub use report::{report, write_figures};
+pub use report::{machine, report, write_figures, RunInfo};
 
 use figures::FigureRef;
 use measured::{Series, Table};
@@ -132,12 +132,8 @@ pub fn load_cases(dir: &Path) -> Result<Vec<Case>, String> {
             std::fs::read_to_string(&f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
         let case: Case = toml::from_str(&text).map_err(|e| format!("{}: {e}", f.display()))?;
         for g in &case.gates {
-            if g.max.is_none() && g.min.is_none() && g.abs_max.is_none() {
-                return Err(format!(
-                    "{}: gate on `{}` has no threshold",
-                    f.display(),
-                    g.metric
-                ));
+            if let Some(why) = gate_problem(g) {
+                return Err(format!("{}: gate on `{}` {why}", f.display(), g.metric));
             }
         }
         if cases.iter().any(|c: &Case| c.name == case.name) {
@@ -159,6 +155,64 @@ pub fn load_cases(dir: &Path) -> Result<Vec<Case>, String> {
     Ok(cases)
 }
 
+/// Why a gate can never judge anything (None: it can): no threshold, a bound that is not a
+/// number, bounds that no value meets. Such a gate would pass as an expected failure forever.
+fn gate_problem(g: &Gate) -> Option<String> {
+    if g.max.is_none() && g.min.is_none() && g.abs_max.is_none() {
+        return Some("has no threshold".into());
+    }
+    for (key, v) in [("min", g.min), ("max", g.max), ("abs_max", g.abs_max)] {
+        if v.is_some_and(|v| v.is_nan()) {
+            return Some(format!("has {key} = nan, which no value meets"));
+        }
+    }
+    if let (Some(lo), Some(hi)) = (g.min, g.max) {
+        if lo > hi {
+            return Some(format!(
+                "has min = {lo:e} above max = {hi:e}: no value meets both"
+            ));
+        }
+    }
+    if g.abs_max.is_some_and(|m| m < 0.0) {
+        return Some("has a negative abs_max, which no value meets".into());
+    }
+    None
+}
+
+/// A gate on a metric the case did not produce is an error of the case file, never a
+/// failure (which an expected failure would count as met).
+fn missing_metrics(case: &Case, metrics: &BTreeMap<String, f64>) -> Option<String> {
+    let missing: Vec<&str> = case
+        .gates
+        .iter()
+        .map(|g| g.metric.as_str())
+        .filter(|m| !metrics.contains_key(*m))
+        .collect();
+    if missing.is_empty() {
+        return None;
+    }
+    let produced: Vec<&str> = metrics.keys().map(String::as_str).take(40).collect();
+    Some(format!(
+        "gate metric{} {} not produced by this case; it produced {}{}",
+        if missing.len() > 1 { "s" } else { "" },
+        missing
+            .iter()
+            .map(|m| format!("`{m}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        if produced.is_empty() {
+            "none".to_string()
+        } else {
+            produced.join(", ")
+        },
+        if metrics.len() > produced.len() {
+            format!(" and {} more", metrics.len() - produced.len())
+        } else {
+            String::new()
+        }
+    ))
+}
+
 fn judge(gate: &Gate, metrics: &BTreeMap<String, f64>) -> GateResult {
     let value = metrics.get(&gate.metric).copied();
     let passed = value.is_some_and(|v| {
@@ -177,10 +231,17 @@ fn judge(gate: &Gate, metrics: &BTreeMap<String, f64>) -> GateResult {
 
 /// Runs one case; `root` is the repository (scene paths are relative to it).
 pub fn run_case(case: &Case, root: &Path) -> CaseResult {
+    // The peak memory in a case's summaries is the process's from the case's start, not
+    // from the suite's (Linux: writing 5 to clear_refs resets VmHWM to the resident size,
+    // which still holds what the allocator kept from earlier cases: scene_sine_2d after an
+    // implicit case read 56 MB, against 186 MB before and 15 MB alone).
+    let _ = std::fs::write("/proc/self/clear_refs", "5");
     let start = std::time::Instant::now();
     let (out, error) = match studies::run(case, root) {
         Ok(out) => {
-            let bad = figures::check_series(&case.name, &case.kind, &case.figures, &out).err();
+            let bad = figures::check_series(&case.name, &case.kind, &case.figures, &out)
+                .err()
+                .or_else(|| missing_metrics(case, &out.metrics));
             (out, bad)
         }
         Err(e) => (measured::Output::default(), Some(e)),

@@ -55,6 +55,22 @@ pub fn text(case: &Case, key: &str) -> Result<String, String> {
         .ok_or_else(|| bad(case, key, "a string"))
 }
 
+/// `params.scene`, resolved against the repository `root` (the cases directory's
+/// grandparent, as `verification/cases` sits in it), and said so where the file is missing.
+pub fn scene_path(case: &Case, root: &std::path::Path) -> Result<std::path::PathBuf, String> {
+    let given = text(case, "scene")?;
+    let path = root.join(&given);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        Err(format!(
+            "case `{}`: params.scene `{given}` resolves to {}, which is not a file (scene paths are relative to the repository, taken as the cases directory's grandparent, where verification/cases sits)",
+            case.name,
+            path.display()
+        ))
+    }
+}
+
 fn as_number(v: &toml::Value) -> Option<f64> {
     match v {
         toml::Value::Float(f) => Some(*f),

@@ -18,7 +18,7 @@
 //!   `c_dt` = 2/|λ_min| · κ/(ρ c_v h²) (docs/theory.md §5). Params as for sine_accuracy, plus `n`.
 
 use super::measured::{Output, Series, Style};
-use super::params::{self, number, text};
+use super::params::{self, number};
 use super::Case;
 use crate::conductivity::{field_aligned, isotropic_tensor, Sym3};
 use crate::kernel::KernelName;
@@ -53,7 +53,7 @@ pub fn run(case: &Case, root: &Path) -> Result<Output, String> {
 }
 
 fn scene(case: &Case, root: &Path) -> Result<BTreeMap<String, f64>, String> {
-    let path = root.join(text(case, "scene")?);
+    let path = params::scene_path(case, root)?;
     let sc = crate::scene::load(&path).map_err(|e| e.to_string())?;
     let summary = run_scene(case, "scene", &sc)?;
     let mut m = summary_numbers(&summary)?;

@@ -3,13 +3,12 @@
 //! unset = ["section.key", …] }`, applied to the file's TOML before the scene is validated, so
 //! every variant is exactly a scene a user could write.
 
-use super::params::text;
 use super::Case;
 use std::path::{Path, PathBuf};
 
 /// `params.scene` read as a TOML table, and its path.
 pub(super) fn base_scene(case: &Case, root: &Path) -> Result<(PathBuf, toml::Table), String> {
-    let path = root.join(text(case, "scene")?);
+    let path = super::params::scene_path(case, root)?;
     let source = std::fs::read_to_string(&path)
         .map_err(|e| format!("case `{}`: cannot read {}: {e}", case.name, path.display()))?;
     let table = source

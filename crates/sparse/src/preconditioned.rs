@@ -151,35 +151,54 @@ pub fn bicgstab(
     let m = SliceOperator { n, f: precond };
     let identity = faer::matrix_free::IdentityPrecond { dim: n };
     let mut x = x0.to_vec();
-    let params = BicgParams {
-        initial_guess: InitialGuessStatus::MaybeNonZero,
-        rel_tolerance: rel_tol,
-        max_iters: max_iter,
-        ..Default::default()
-    };
     let mut buffer = MemBuffer::new(bicgstab_scratch(identity, &m, &a, 1, Par::Seq));
-    let result = faer_bicgstab(
-        ColMut::from_slice_mut(&mut x).as_mat_mut(),
-        identity,
-        &m,
-        &a,
-        ColRef::from_slice(b).as_mat(),
-        params,
-        |_| {},
-        Par::Seq,
-        MemStack::new(&mut buffer),
-    );
-    match result {
-        Ok(info) => Ok(Krylov {
-            residual: true_residual(apply, b, &x),
-            x,
-            iterations: info.iter_count,
-        }),
-        Err(BicgError::NoConvergence { rel_residual, .. }) => Err(SolveError::NotConverged {
-            solver: BICGSTAB,
-            iterations: max_iter,
-            residual: rel_residual,
-            tolerance: rel_tol,
-        }),
+    // In rounds of DIVERGENCE_CHECK iterations, restarted from the last x: a round that ends
+    // with the residual above ‖b‖ has diverged, and the solve stops there instead of
+    // spending the whole limit (faer's callback cannot stop it). The tolerance is relative
+    // to ‖b‖, so a restart keeps the same stopping test; solves shorter than a round (every
+    // one measured in BENCHMARKS.md §10) are unchanged.
+    let mut done = 0;
+    loop {
+        let round = (max_iter - done).min(DIVERGENCE_CHECK);
+        let params = BicgParams {
+            initial_guess: InitialGuessStatus::MaybeNonZero,
+            rel_tolerance: rel_tol,
+            max_iters: round,
+            ..Default::default()
+        };
+        let result = faer_bicgstab(
+            ColMut::from_slice_mut(&mut x).as_mat_mut(),
+            identity,
+            &m,
+            &a,
+            ColRef::from_slice(b).as_mat(),
+            params,
+            |_| {},
+            Par::Seq,
+            MemStack::new(&mut buffer),
+        );
+        match result {
+            Ok(info) => {
+                return Ok(Krylov {
+                    residual: true_residual(apply, b, &x),
+                    x,
+                    iterations: done + info.iter_count,
+                })
+            }
+            Err(BicgError::NoConvergence { rel_residual, .. }) => {
+                done += round;
+                if done >= max_iter || rel_residual.is_nan() || rel_residual > 1.0 {
+                    return Err(SolveError::NotConverged {
+                        solver: BICGSTAB,
+                        iterations: done,
+                        residual: rel_residual,
+                        tolerance: rel_tol,
+                    });
+                }
+            }
+        }
     }
 }
+
+/// BiCGStab iterations between divergence checks ([`bicgstab`]).
+const DIVERGENCE_CHECK: usize = 2000;

@@ -128,7 +128,9 @@ enum Command {
     },
     /// Run the verification suite (cases and gates in verification/cases/*.toml): writes
     /// report.md, results.json and figures/*.svg, exits 1 on any unexpected result (a gate failing, or an
-    /// expected failure passing).
+    /// expected failure passing, or a case that cannot run, a gate on a metric it does not
+    /// produce included) and 2 on bad input (a case file or gate that cannot be read or
+    /// can never be met, an unknown --case).
     Verify {
         /// Only the cases marked quick (what CI runs).
         #[arg(long, conflicts_with = "full")]
@@ -141,7 +143,8 @@ enum Command {
         /// list a,b works too).
         #[arg(long, value_delimiter = ',')]
         case: Vec<String>,
-        /// Where the cases are (default: verification/cases).
+        /// Where the cases are (default: verification/cases). A case's `params.scene` is
+        /// relative to the repository, taken as this directory's grandparent.
         #[arg(long, default_value = "verification/cases")]
         cases: PathBuf,
         /// Where report.md and results.json go (default: for --full the cases directory's

@@ -45,13 +45,15 @@ pub(crate) fn verify(
         }
         ExitCode::from(2)
     };
+    let default_dir = dir == std::path::Path::new("verification/cases");
     let all = match verify::load_cases(dir) {
         Ok(c) => c,
-        Err(e) => {
+        Err(e) if default_dir => {
             return refuse(format!(
                 "{e} (the cases are read from verification/cases under the current directory: run from the repository's top level, or give --cases DIR)"
             ))
         }
+        Err(e) => return refuse(e),
     };
     for n in names {
         if !all.iter().any(|c| &c.name == n) {
@@ -82,6 +84,7 @@ pub(crate) fn verify(
             dir.display()
         ));
     }
+    // Without --quick every case runs, as with --full.
     let mode = if !names.is_empty() {
         "case"
     } else if quick {
@@ -144,7 +147,17 @@ pub(crate) fn verify(
             return ExitCode::from(1);
         }
     };
-    let report = verify::report(&results, mode, &figures);
+    let run = verify::RunInfo {
+        mode: mode.into(),
+        command: std::env::args()
+            .enumerate()
+            .map(|(i, a)| if i == 0 { "sphdiff".to_string() } else { a })
+            .collect::<Vec<_>>()
+            .join(" "),
+        cases: dir.display().to_string(),
+        machine: verify::machine(),
+    };
+    let report = verify::report(&results, &run, &figures);
     let json = serde_json::to_string_pretty(&results).expect("results serialise");
     let mut files = vec![
         (out_dir.join("report.md"), report),
@@ -159,7 +172,7 @@ pub(crate) fn verify(
         }
         files.push((
             path,
-            verify::junit(&results, &format!("sphdiff verify ({mode})")),
+            verify::junit(&results, &format!("sphdiff verify ({mode})"), &run),
         ));
     }
     for (path, body) in files {
