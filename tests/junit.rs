@@ -207,10 +207,20 @@ fn bad_input_removes_an_earlier_runs_report_and_junit() {
     let o = verify();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    for f in &earlier {
+    for f in &earlier[..2] {
         assert!(!f.exists(), "{} stayed: {err}", f.display());
+    }
+    for f in &earlier {
         assert!(err.contains(&format!("removed {}", f.display())), "{err}");
     }
+    // The JUnit file is replaced by one that says why: an error a CI reporter shows.
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        xml.contains("type=\"bad input\"")
+            && xml.contains("b_broken.toml")
+            && !xml.contains("a_good"),
+        "{xml}"
+    );
     assert!(out.join("notes.md").is_file());
     // Files under those names that the verifier did not write stay: a user's report.md and
     // results.json, and a --junit that names a case file or a note.

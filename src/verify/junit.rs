@@ -38,6 +38,15 @@ pub fn junit(results: &[CaseResult], name: &str, run: &super::RunInfo) -> String
     x
 }
 
+/// The JUnit XML of a run refused as bad input (exit 2, nothing run): one test case with an
+/// `error` whose message is the refusal, so a CI reporter shows why rather than a missing file.
+pub fn junit_refusal(why: &str) -> String {
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"sphdiff verify (refused)\" tests=\"1\" failures=\"0\" errors=\"1\" skipped=\"0\" time=\"0\">\n  <testsuite name=\"configuration\" tests=\"1\" failures=\"0\" errors=\"1\" skipped=\"0\" time=\"0\">\n    <testcase name=\"(cases load)\" classname=\"sphdiff verify.configuration\" time=\"0\">\n      <error message=\"{}\" type=\"bad input\"/>\n    </testcase>\n  </testsuite>\n</testsuites>\n",
+        escape(why)
+    )
+}
+
 fn suite(x: &mut String, r: &CaseResult, run: &super::RunInfo) {
     let failures = r.gates.iter().filter(|g| g.unexpected).count();
     let skipped = r

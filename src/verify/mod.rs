@@ -26,7 +26,7 @@ mod svg;
 mod tradeoff;
 mod variants;
 
-pub use junit::junit;
+pub use junit::{junit, junit_refusal};
 pub use report::{machine, report, write_figures, RunInfo};
 
 use figures::FigureRef;

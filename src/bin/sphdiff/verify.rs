@@ -43,6 +43,18 @@ pub(crate) fn verify(
                 ),
             }
         }
+        // The JUnit file CI reads says why (a file there that is not the verifier's stays).
+        if let Some(path) = junit.as_ref().filter(|p| !p.exists()) {
+            let written = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .map_or(Ok(()), std::fs::create_dir_all)
+                .and_then(|()| std::fs::write(path, verify::junit_refusal(&why)));
+            match written {
+                Ok(()) => err!("wrote the refusal to {}", path.display()),
+                Err(e) => err!("warning: cannot write {}: {e}", path.display()),
+            }
+        }
         ExitCode::from(2)
     };
     let default_dir = dir == std::path::Path::new("verification/cases");
