@@ -150,8 +150,8 @@ pub fn run_with_field(
     };
     // Refused scenes allocate nothing and write nothing (not even the output directory).
     let admission = crate::plan::admit(scene, &opts.out_dir, opts.memory_limit)?;
-    for w in &admission.warnings {
-        warn(w.clone(), opts);
+    for w in admission.warnings {
+        warn(w, opts);
     }
     let p = particles(scene).map_err(|e| setup_error(scene, e))?;
     // A field that is not finite, or outside the model's range, is bad input: refused before
@@ -317,7 +317,7 @@ pub fn run_with_field(
         let stepped = stepping.step(&mut sys, &mut t, dt, stable, lands_on_output)?;
         stepping_seconds += step_start.elapsed().as_secs_f64();
         state.linear_iterations += stepped.linear_iterations;
-        if let Some(w) = stepped.warning {
+        for w in stepped.warnings {
             warn(w, opts);
         }
         state.time = if dt < wanted {

@@ -35,18 +35,19 @@ pub(super) enum Stepping<'a> {
 pub(super) struct Stepped {
     /// Krylov and Picard iterations of an implicit step.
     pub linear_iterations: usize,
-    /// A warning to raise (once per run).
-    pub warning: Option<String>,
+    /// Warnings to raise (each once per run).
+    pub warnings: Vec<String>,
 }
 
 impl<'a> Stepping<'a> {
     /// The stepper `scene` asks for; the implicit one assembles its matrix at `t`, with
-    /// `solver` where the plan chose it (the memory limit, [`crate::plan::Admission`]).
+    /// the `planned` solver where the scene names none and the plan chose one (the memory
+    /// limit, [`crate::plan::Admission`]).
     pub fn new(
         scene: &Scene,
         sys: &mut Diffusion<'a>,
         t: &[f64],
-        solver: Option<crate::step::implicit::Solver>,
+        planned: Option<crate::step::implicit::Solver>,
     ) -> Result<Self> {
         let n = t.len();
         Ok(match scene.stepper {
@@ -58,13 +59,10 @@ impl<'a> Stepping<'a> {
                 workspace: rkl2::Workspace::new(n),
                 stages: None,
             },
-            Stepper::Implicit {
-                theta,
-                solver: chosen,
-            } => {
+            Stepper::Implicit { theta, solver } => {
                 let options = ImplicitOptions {
                     theta,
-                    solver: chosen.or(solver),
+                    solver: solver.or(planned),
                     ..Default::default()
                 };
                 let dt = scene.dt.expect("an implicit scene has a dt (validated)");
@@ -115,17 +113,17 @@ impl<'a> Stepping<'a> {
                 let report = stepper.step(t)?;
                 let mut out = Stepped {
                     linear_iterations: report.iterations + report.picard_iterations,
-                    warning: None,
+                    warnings: Vec::new(),
                 };
                 if report.substeps > 1 && !*split_warned {
-                    out.warning = Some(format!(
+                    out.warnings.push(format!(
                         "K(T)'s Picard iteration did not converge in a step of dt = {dt:.3e}: the stepper split it into {} substeps (and does so wherever it stalls); a shorter time.dt avoids the retries",
                         report.substeps
                     ));
                     *split_warned = true;
                 }
                 if report.near_singular && !*singular_warned {
-                    out.warning = Some(format!(
+                    out.warnings.push(format!(
                         "θ dt = {:.3e} is within 10% of 1/λ₊ = {:.3e}: backward Euler is near singular for this operator's growing mode",
                         *theta * dt,
                         1.0 / stepper.lambda_plus().unwrap_or(f64::NAN)

@@ -213,7 +213,7 @@ pub(super) fn summarise(
     let time = state.time;
     let energy_final = sys.energy(t);
     let errs = errors(scene, set, t, time);
-    let mut warnings = measured.warnings.clone();
+    let mut warnings = measured.warnings;
     if errs.is_some_and(|e| !e.2.is_finite()) {
         // A NaN reference leaves every norm out: an l∞ over the finite particles alone
         // would read as a measurement.

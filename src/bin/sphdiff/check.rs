@@ -250,13 +250,9 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                 number(sc.t_end),
                 count(est.snapshots)
             );
-            if let scene::Stepper::Implicit { solver, .. } = sc.stepper {
+            if let scene::Stepper::Implicit { solver, theta } = sc.stepper {
                 let automatic =
                     sph_diffusion::plan::automatic_solver(sc.operator, sc.dim, est.particles);
-                let theta = match sc.stepper {
-                    scene::Stepper::Implicit { theta, .. } => theta,
-                    _ => 1.0,
-                };
                 // The stepper's own rule: a growing mode past θ dt λ₊ = ½ keeps LU at any size.
                 let keeps_lu = automatic == sph_diffusion::step::implicit::Solver::Bicgstab
                     && !sph_diffusion::step::implicit::bicgstab_converges(
