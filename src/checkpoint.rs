@@ -175,12 +175,12 @@ pub fn first_difference(stored: &SceneFields, now: &SceneFields) -> Option<Strin
     now.iter().find_map(
         |(name, hash, preview)| match stored.iter().find(|(n, ..)| n == name) {
             Some((_, h, _)) if h == hash => None,
-            Some((_, _, old)) => Some(format!(
-                "{}: {} in the checkpoint, {} in the scene",
-                scene_key(name),
-                scene_value(old),
-                scene_value(preview)
-            )),
+            Some((_, _, old)) => {
+                let (key, old, new) = spelled(name, old, preview);
+                Some(format!(
+                    "{key}: {old} in the checkpoint, {new} in the scene"
+                ))
+            }
             None => Some(format!("{name}: not in the checkpoint")),
         },
     )
@@ -191,6 +191,10 @@ pub fn first_difference(stored: &SceneFields, now: &SceneFields) -> Option<Strin
 /// `particles.n`, `stepper.theta` is `time.theta`; other names as they are.
 fn scene_key(field: &str) -> String {
     let (head, rest) = field.split_once('.').unwrap_or((field, ""));
+    // A nested field already under its section's name (`conductivity.kappa_parallel`).
+    if head == "conductivity" && !rest.is_empty() {
+        return field.into();
+    }
     let section = match head {
         "operator" | "kernel" if rest.is_empty() => return format!("{head}.name"),
         "output_dir" => return "output.dir".into(),
@@ -208,14 +212,63 @@ fn scene_key(field: &str) -> String {
     format!("{section}.{field}")
 }
 
-/// A field's value as a scene file spells it where the Debug text differs: a unit enum
-/// (`Auto`) as its lower-case string.
-fn scene_value(value: &str) -> String {
-    let word = value.chars().all(|c| c.is_ascii_alphabetic());
-    match value.chars().next() {
-        Some(c) if word && c.is_ascii_uppercase() => format!("\"{}\"", value.to_ascii_lowercase()),
-        _ => value.into(),
+/// A changed field's key and its two values as a scene file spells them: an explicit
+/// stepper's integrator is `time.integrator`, and an optional value is the value or "not
+/// given" (the Debug text's `Some(0.2)` and `None`).
+fn spelled(field: &str, old: &str, new: &str) -> (String, String, String) {
+    let inner = |v: &str, head: &str| {
+        v.strip_prefix(head)
+            .and_then(|v| v.strip_suffix(')'))
+            .map(str::to_string)
+    };
+    if field == "stepper" {
+        if let (Some(a), Some(b)) = (inner(old, "Explicit("), inner(new, "Explicit(")) {
+            return ("time.integrator".into(), scene_value(&a), scene_value(&b));
+        }
     }
+    let optional = |v: &str| match v {
+        "None" => Some("not given".to_string()),
+        _ => inner(v, "Some(").map(|v| scene_value(&v)),
+    };
+    let values = match (optional(old), optional(new)) {
+        (Some(a), Some(b)) if old.starts_with("Some(") || new.starts_with("Some(") => (a, b),
+        _ => (scene_value(old), scene_value(new)),
+    };
+    (scene_key(field), values.0, values.1)
+}
+
+/// A field's value as a scene file spells it where the Debug text differs: a unit enum
+/// (`TwoFirstDerivatives`, `M4`, `Auto`) as its snake-case string (`"two_first_derivatives"`,
+/// `"m4"`, `"auto"`), a variant with a payload (`Explicit(Rk2)`) as its name and the payload's.
+fn scene_value(value: &str) -> String {
+    if let Some((head, rest)) = value.split_once('(') {
+        if let Some(payload) = rest.strip_suffix(')') {
+            if is_variant(head) {
+                return format!("{} ({})", scene_value(head), scene_value(payload));
+            }
+        }
+    }
+    if !is_variant(value) {
+        return value.into();
+    }
+    // The integrator's name is one word in the scene file.
+    if value == "SspRk42" {
+        return "\"ssprk42\"".into();
+    }
+    let mut out = String::new();
+    for (i, c) in value.chars().enumerate() {
+        if c.is_ascii_uppercase() && i > 0 {
+            out.push('_');
+        }
+        out.push(c.to_ascii_lowercase());
+    }
+    format!("\"{out}\"")
+}
+
+/// Whether `word` reads as an enum variant's Debug name: a capital, then letters and digits.
+fn is_variant(word: &str) -> bool {
+    word.chars().next().is_some_and(|c| c.is_ascii_uppercase())
+        && word.chars().all(|c| c.is_ascii_alphanumeric())
 }
 
 /// 64-bit FNV-1a: the scene's fingerprint and the file's checksum.
@@ -469,5 +522,40 @@ mod tests {
             first_difference(&old, &new).as_deref(),
             Some("particles.n: 64 in the checkpoint, 48 in the scene")
         );
+    }
+
+    #[test]
+    fn changed_values_are_spelled_as_the_scene_file_spells_them() {
+        let differ = |a: &str, b: &str| first_difference(&scene_fields(a), &scene_fields(b));
+        let cases = [
+            (
+                "S { operator: TwoFirstDerivatives }",
+                "S { operator: EspanolRevenga }",
+                "operator.name: \"two_first_derivatives\" in the checkpoint, \"espanol_revenga\" in the scene",
+            ),
+            (
+                "S { kernel: M4 }",
+                "S { kernel: WendlandC2 }",
+                "kernel.name: \"m4\" in the checkpoint, \"wendland_c2\" in the scene",
+            ),
+            (
+                "S { stepper: Explicit(Rk2) }",
+                "S { stepper: Explicit(SspRk42) }",
+                "time.integrator: \"rk2\" in the checkpoint, \"ssprk42\" in the scene",
+            ),
+            (
+                "S { dt: None }",
+                "S { dt: Some(0.2) }",
+                "time.dt: not given in the checkpoint, 0.2 in the scene",
+            ),
+            (
+                "S { conductivity: FieldAligned { kappa_parallel: 0.01 } }",
+                "S { conductivity: FieldAligned { kappa_parallel: 0.02 } }",
+                "conductivity.kappa_parallel: 0.01 in the checkpoint, 0.02 in the scene",
+            ),
+        ];
+        for (old, new, want) in cases {
+            assert_eq!(differ(old, new).as_deref(), Some(want), "{old} → {new}");
+        }
     }
 }

@@ -147,6 +147,10 @@ pub enum Error {
         /// What is wrong with it.
         why: String,
     },
+    /// `--resume` found the series its checkpoint continues missing or incomplete (bad input:
+    /// nothing has run).
+    #[error("{0}")]
+    ResumeSeries(String),
     /// The scene asks for something that cannot work (too large for the memory or the disk,
     /// a support wider than the box, …): bad input, with the file, line and key.
     #[error(transparent)]

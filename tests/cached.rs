@@ -249,6 +249,7 @@ fn the_automatic_cache_falls_back_when_the_budget_is_small() {
             warn: &mut warn,
             resume: false,
             memory_limit: Some(limit),
+            interrupt: None,
         };
         let (summary, _, _) = run_with_field(&scene, &mut opts).unwrap();
         assert_eq!(

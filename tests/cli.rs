@@ -217,6 +217,13 @@ fn existing_non_empty_output_needs_force() {
     assert_ok("run --force", &o);
     assert!(out.join("summary.json").is_file());
     assert!(out.join("sine_1d.pvd").is_file());
+    // --force removes this scene's outputs only, and says what else is there.
+    assert_eq!(fs::read(out.join("notes.txt")).unwrap(), b"precious");
+    assert!(
+        o.stderr.contains("also holds notes.txt, sub"),
+        "the run should name what --force left: {}",
+        o.stderr
+    );
 
     // An existing but empty directory is not "non-empty": no --force needed.
     let empty = dir.join("empty");
@@ -327,6 +334,12 @@ fn one_and_two_threads_give_bit_identical_results() {
     let o = sphdiff(dir.path(), &["run", utf8(&scene), "--threads", "0"]);
     let line = assert_bad_input("--threads 0", &o);
     assert!(line.contains("--threads"), "{line}");
+    // Past 16 workers a core, only scheduling grows (10⁵ ran for minutes): refused.
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let many = (16 * cores + 1).to_string();
+    let o = sphdiff(dir.path(), &["run", utf8(&scene), "--threads", &many]);
+    let line = assert_bad_input("--threads beyond 16 a core", &o);
+    assert!(line.contains("16×"), "{line}");
     // Limits that mean nothing are bad flags, before anything runs (NaN used to mean no
     // limit, −1 to stop after one step, --max-steps 0 to take one step anyway).
     for (flag, value) in [

@@ -141,6 +141,21 @@ fn unknown_key_error_names_section_and_key() {
     });
 }
 
+/// An unknown `[section]` is named once, as a section (it read `radiation.radiation:
+/// unknown field`).
+#[test]
+fn an_unknown_section_is_named_as_a_section() {
+    let dir = TempDir::new("unknown_section");
+    let text = format!("{}[radiation]\nc = 1.0\n", fixture_text("sine_1d"));
+    let scene = dir.write("s.toml", &text);
+    let o = sphdiff(dir.path(), &["check", utf8(&scene)]);
+    let line = assert_bad_input("unknown section", &o);
+    assert!(
+        line.contains(": radiation: unknown section `radiation`"),
+        "{line}"
+    );
+}
+
 #[test]
 fn wrong_type_error_names_the_key() {
     single_case(&BadCase {

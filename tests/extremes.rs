@@ -265,6 +265,7 @@ fn an_unwritable_output_directory_is_a_clear_error() {
         warn: &mut warn,
         resume: false,
         memory_limit: None,
+        interrupt: None,
     };
     let err = match run_with_field(&scene, &mut opts) {
         Ok(_) => panic!("wrote under a regular file"),

@@ -477,6 +477,14 @@ fn a_stalled_picard_step_is_split_not_failed() {
     };
     assert_eq!(warned(&summaries[0]), 1, "{}", summaries[0]);
     assert_eq!(warned(&summaries[1]), 0, "{}", summaries[1]);
+    // The substeps are the steps taken: 16 steps of dt reach t = 0.5, and the split ones
+    // count each of their substeps, the shortest of which is dt_min.
+    let (long, short) = (&summaries[0], &summaries[1]);
+    assert!(long["steps"].as_u64().unwrap() > 16, "{long}");
+    assert!(long["dt_min"].as_f64().unwrap() <= 0.03125 / 2.0, "{long}");
+    assert_eq!(long["dt_max"].as_f64().unwrap(), 0.03125, "{long}");
+    assert_eq!(short["steps"].as_u64().unwrap(), 64, "{short}");
+    assert_eq!(short["dt_min"].as_f64().unwrap(), 0.0078125, "{short}");
     for s in &summaries {
         // Σ m ξ = Σ V E is conserved by every solve to its round-off.
         assert!(s["energy_rel_drift"].as_f64().unwrap().abs() < 1e-12, "{s}");

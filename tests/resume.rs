@@ -61,6 +61,100 @@ fn a_killed_run_resumes_to_the_same_files() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// SIGINT (Ctrl-C) stops the run after its step with a checkpoint of that step, exit 130,
+/// and names the command that resumes it; resumed, it gives the uninterrupted run's files.
+/// The checkpoint is newer than the last snapshot, so the steps after it are not lost.
+#[test]
+fn an_interrupted_run_keeps_its_last_step_and_resumes_to_the_same_files() {
+    let dir = temp("interrupt");
+    let sc = scene(&dir, RING);
+    let (full, stopped) = (dir.join("full"), dir.join("stopped"));
+    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
+    let child = bin()
+        .args([
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            stopped.as_os_str(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        let listed = std::fs::read_to_string(stopped.join("ring.pvd")).unwrap_or_default();
+        if listed.contains("ring_00002.vtu") || start.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("stopped after an interrupt"), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    // The checkpoint is of the step the run stopped at, at or past the last snapshot's time
+    // (at it only where the interrupt came in that snapshot's step).
+    let stopped_at: f64 = err
+        .split("at t = ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no stop time in {err}"));
+    let last_snapshot = std::fs::read_to_string(stopped.join("ring.pvd"))
+        .unwrap()
+        .matches("timestep=\"")
+        .count();
+    assert!(
+        stopped_at >= 20.0 * (last_snapshot as f64 - 1.0),
+        "stopped at {stopped_at} with {last_snapshot} snapshots every 20"
+    );
+    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &stopped);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A finished run resumed again is left as it is (its summary keeps the timings of the run
+/// that did the work), and a series that lost a snapshot the checkpoint continues is refused
+/// as bad input instead of being written on.
+#[test]
+fn a_finished_run_is_left_alone_and_a_broken_series_is_not_resumed() {
+    let dir = temp("finished");
+    let sc = scene(&dir, RING);
+    let full = dir.join("full");
+    assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
+    let before = std::fs::read(full.join("summary.json")).unwrap();
+    let o = bin()
+        .args([
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--resume".as_ref(),
+            full.as_os_str(),
+        ])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{said}");
+    assert!(said.contains("already complete"), "{said}");
+    assert_eq!(std::fs::read(full.join("summary.json")).unwrap(), before);
+
+    let stopped = dir.join("stopped");
+    let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "300"]);
+    assert_eq!(code, 1, "{err}");
+    std::fs::remove_file(stopped.join("ring_00001.vtu")).unwrap();
+    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("lists ring_00001.vtu"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Runs `sc` whole into DIR/full and stopped by `--max-steps steps` into DIR/stopped, resumes
 /// the stopped one and holds the two to the same files; returns both directories.
 fn stop_and_resume(

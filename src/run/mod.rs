@@ -90,6 +90,9 @@ pub struct RunOptions<'a> {
     /// Memory the run may use, bytes (None: MemAvailable); a scene estimated above it is
     /// refused before anything is allocated ([`crate::plan::admit`]).
     pub memory_limit: Option<f64>,
+    /// Stop after the step in progress once this is set (the binary sets it on SIGINT and
+    /// SIGTERM), as `--max-wall` does: with a checkpoint of that step, an error.
+    pub interrupt: Option<&'a std::sync::atomic::AtomicBool>,
 }
 
 /// Runs `scene` to its end time and returns the summary (also written as `summary.json`).
@@ -125,6 +128,7 @@ pub fn run_in_scratch_watched(
         warn,
         resume: false,
         memory_limit: None,
+        interrupt: None,
     };
     let result = run_with_field(scene, &mut opts);
     let _ = std::fs::remove_dir_all(&dir);
@@ -212,9 +216,28 @@ pub fn run_with_field(
         }
         t.copy_from_slice(&cp.field);
         // Snapshots the interrupted run wrote after its last checkpoint are dropped.
-        writer.pvd = Collection::read(&pvd_path)
-            .map_err(|e| Error::Io(format!("cannot read {}: {e}", pvd_path.display())))?;
+        // The checkpoint continues the series on disk: one that is gone or short of a file
+        // would be written on as if whole (a .pvd listing a snapshot that is not there).
+        let fresh_start = "start afresh with --force, or restore it";
+        writer.pvd = Collection::read(&pvd_path).map_err(|e| {
+            Error::ResumeSeries(format!(
+                "cannot read the series {} that the checkpoint continues ({e}); {fresh_start}",
+                pvd_path.display()
+            ))
+        })?;
         writer.pvd.truncate_after(cp.time);
+        if let Some((_, file)) = writer
+            .pvd
+            .entries()
+            .iter()
+            .find(|(_, f)| !out_dir.join(f).is_file())
+        {
+            return Err(Error::ResumeSeries(format!(
+                "the series {} lists {file}, which is not in {}; {fresh_start}",
+                pvd_path.display(),
+                out_dir.display()
+            )));
+        }
         {
             let mut list = warnings.borrow_mut();
             let here = std::mem::replace(&mut *list, cp.warnings.clone());
@@ -259,6 +282,17 @@ pub fn run_with_field(
         std::fs::create_dir_all(&opts.out_dir)
             .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
         sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
+        if let (Some(f), crate::scene::Stepper::Implicit { .. }) =
+            (sys.flux_ratio_max, scene.stepper)
+        {
+            // Free streaming somewhere (λR near its limit 1): the θ-method's solve reaches
+            // every particle in one step, so the front outruns c·t.
+            if f > 0.5 {
+                warn(format!(
+                    "the radiation flux is near its free-streaming limit (|F|/(cE) = {f:.3}) and the implicit stepper does not keep the front within c·t: the θ-method's solve carries energy ahead of it in every step (radiation_front_1d: backward Euler's front at 0.867 with dt = 0.002, about the explicit step, and 0.930 at dt = 0.01, Crank–Nicolson's at 0.836 and 0.852, against 0.836 explicit); the explicit steppers and RKL2 keep it at any dt"
+                ), opts);
+            }
+        }
         writer.write(&p, &sys, &t, 0.0)?;
         state.snapshots = writer.count;
         state
@@ -275,6 +309,11 @@ pub fn run_with_field(
             .model
             .bounds()
             .is_some_and(|(min, max, _)| outside_bounds((min, max), state.field_range));
+    // Bounded models also say once where the field leaves its initial range (diffusion makes
+    // no new extrema: E above its start's maximum is the operator's or the stepper's).
+    let mut range_warned = opts.resume
+        && scene.model.bounds().is_some()
+        && outside_bounds(state.initial_range, state.field_range);
     // Time inside the steps of this process (a resumed run reports its own part).
     let mut stepping_seconds = 0.0;
     let (steps_before, time_before) = (state.steps, state.time);
@@ -289,16 +328,28 @@ pub fn run_with_field(
     let stepping_start = Instant::now();
     let before_first_step = start.elapsed().as_secs_f64();
     let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
+    // A run stopped by a limit or an interrupt keeps its steps since the last snapshot: the
+    // checkpoint of the step it stops at resumes exactly there (a checkpoint holds everything
+    // the loop carries from one step to the next, at any step as at a snapshot).
+    let halt = |checkpoint: crate::checkpoint::Checkpoint, limit: String| {
+        let time = checkpoint.time;
+        match checkpoint.write(&state_path) {
+            Ok(()) => Error::Stopped {
+                limit,
+                time,
+                t_end: scene.t_end,
+            },
+            Err(e) => e,
+        }
+    };
     while unfinished(state.time) {
         // Before the step, so a resumed run whose checkpoint already has the steps stops
         // at once, as the uninterrupted run would have.
         if let Some(max) = opts.max_steps {
             if state.steps >= max {
-                return Err(Error::Stopped {
-                    limit: format!("--max-steps {max}"),
-                    time: state.time,
-                    t_end: scene.t_end,
-                });
+                let cp =
+                    state.checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow());
+                return Err(halt(cp, format!("--max-steps {max}")));
             }
         }
         if re_estimate && state.steps > 0 && state.steps % restimate_every(scene.stepper) == 0 {
@@ -326,7 +377,13 @@ pub fn run_with_field(
             state.time + dt
         };
         let range = sys.primary_range(&t);
-        state.record_step(dt, range);
+        match stepped.substeps {
+            // A split step's substeps are the steps taken (steps, dt_min and dt_max count them).
+            Some((count, shortest, longest)) => {
+                state.record_steps(count, (shortest, longest), range)
+            }
+            None => state.record_steps(1, (dt, dt), range),
+        }
         let time = state.time;
         check_finite(&t, time, set, "T")?;
         // A diffusion operator never increases Σ m (T − mean)²; if it does, a growing mode is
@@ -364,6 +421,21 @@ pub fn run_with_field(
                     opts,
                 );
                 bounds_warned = true;
+            } else if !range_warned && outside_bounds(state.initial_range, range) {
+                let (lo0, hi0) = state.initial_range;
+                let cure = if sys.monotone {
+                    "the limiter bounds each stage to its neighbourhood's range, so this is round-off beyond 1e-12 of the field or a bug: please report it"
+                } else {
+                    "the unlimited operator's or this stepper's overshoot; [operator] monotone = true (two_first_derivatives with euler, rk2 or ssprk42) keeps it"
+                };
+                warn(
+                    format!(
+                        "{} left its initial range [{lo0:.6e}, {hi0:.6e}] at t = {time:.4e}: range [{lo:.6e}, {hi:.6e}] (diffusion makes no new extrema: {cure})",
+                        scene.model.primary_name()
+                    ),
+                    opts,
+                );
+                range_warned = true;
             }
         }
         (opts.progress)(&Progress {
@@ -385,15 +457,19 @@ pub fn run_with_field(
                 .checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow())
                 .write(&state_path)?;
         }
-        let stop = |limit: String| Error::Stopped {
-            limit,
-            time,
-            t_end: scene.t_end,
-        };
-        if let Some(max) = opts.max_wall {
-            if start.elapsed().as_secs_f64() > max {
-                return Err(stop(format!("--max-wall {max} s")));
+        let limit = match opts.max_wall {
+            Some(max) if start.elapsed().as_secs_f64() > max => Some(format!("--max-wall {max} s")),
+            _ if opts
+                .interrupt
+                .is_some_and(|i| i.load(std::sync::atomic::Ordering::Relaxed)) =>
+            {
+                Some("an interrupt (SIGINT or SIGTERM)".to_string())
             }
+            _ => None,
+        };
+        if let Some(limit) = limit {
+            let cp = state.checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow());
+            return Err(halt(cp, limit));
         }
     }
     let measured = Measured {

@@ -134,10 +134,16 @@ impl RunState {
         hi - lo > BLOWN_UP_WIDTH * scale
     }
 
-    /// Records a step of `dt` that ended with the reported field in (`lo`, `hi`).
-    pub fn record_step(&mut self, dt: f64, (lo, hi): (f64, f64)) {
-        self.steps += 1;
-        self.dt_range = (self.dt_range.0.min(dt), self.dt_range.1.max(dt));
+    /// Records `count` steps, the shortest and longest given, that ended with the reported
+    /// field in (`lo`, `hi`).
+    pub fn record_steps(
+        &mut self,
+        count: usize,
+        (shortest, longest): (f64, f64),
+        (lo, hi): (f64, f64),
+    ) {
+        self.steps += count;
+        self.dt_range = (self.dt_range.0.min(shortest), self.dt_range.1.max(longest));
         self.field_range = (self.field_range.0.min(lo), self.field_range.1.max(hi));
     }
 }

@@ -37,6 +37,9 @@ pub(super) struct Stepped {
     pub linear_iterations: usize,
     /// Warnings to raise (each once per run).
     pub warnings: Vec<String>,
+    /// Where the step was split into substeps (an implicit K(T) step whose Picard
+    /// iteration stalled): how many, and the shortest and longest.
+    pub substeps: Option<(usize, f64, f64)>,
 }
 
 impl<'a> Stepping<'a> {
@@ -114,7 +117,15 @@ impl<'a> Stepping<'a> {
                 let mut out = Stepped {
                     linear_iterations: report.iterations + report.picard_iterations,
                     warnings: Vec::new(),
+                    substeps: (report.substeps > 1).then_some((
+                        report.substeps,
+                        report.substep_range.0,
+                        report.substep_range.1,
+                    )),
                 };
+                if let Some(f) = report.flux_ratio_max {
+                    sys.flux_ratio_max = Some(sys.flux_ratio_max.map_or(f, |m| m.max(f)));
+                }
                 if report.substeps > 1 && !*split_warned {
                     out.warnings.push(format!(
                         "K(T)'s Picard iteration did not converge in a step of dt = {dt:.3e}: the stepper split it into {} substeps (and does so wherever it stalls); a shorter time.dt avoids the retries",

@@ -119,6 +119,19 @@ pub(crate) fn toml_error(file: &str, source: &str, e: &toml::de::Error) -> Scene
         (None, k) => k,
     };
     let section = line.map(|l| section_at(source, l)).unwrap_or_default();
+    // An unknown `[section]` is named once, as a section (it was `radiation.radiation: unknown
+    // field`): the error's line is its header.
+    let header = line.and_then(|l| source.lines().nth(l - 1)).map(str::trim);
+    if let (Some(q), Some(h)) = (quoted, header) {
+        if h == format!("[{q}]") && msg.contains("unknown field") {
+            return SceneError {
+                file: file.to_string(),
+                line,
+                key: q.to_string(),
+                message: msg.replacen("unknown field", "unknown section", 1),
+            };
+        }
+    }
     let key = match key {
         Some(k) if !section.is_empty() && !msg.contains("missing field") => {
             format!("{section}.{k}")

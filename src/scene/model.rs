@@ -6,6 +6,9 @@ use super::presets::Preset;
 use super::{ConductivitySpec, Reporter, SceneError};
 use crate::physics::{Dust, Limiter, Model, Opacity, Radiation, StoppingTime};
 
+/// The largest |exponent| of the opacity law κ = κ₀ ρ^a T_r^b that a scene may give.
+const MAX_OPACITY_EXPONENT: f64 = 20.0;
+
 type Result<T> = std::result::Result<T, SceneError>;
 
 /// The values `physics.model` takes.
@@ -87,11 +90,17 @@ pub(super) fn model(raw: &SceneFile, r: &Reporter, preset: Preset) -> Result<Mod
             ))
         }
     };
-    let finite = |key: &str, v: f64| {
-        if v.is_finite() {
+    // κ₀ ρ^a T_r^b overflows or underflows for exponents of hundreds (ρ = 1.0018 to the
+    // power 1e300 is infinite, and the run then does nothing); opacity laws have a few.
+    let exponent = |key: &str, v: f64| {
+        if v.is_finite() && v.abs() <= MAX_OPACITY_EXPONENT {
             Ok(v)
         } else {
-            Err(r.err("physics", key, "must be finite"))
+            Err(r.err(
+                "physics",
+                key,
+                format!("must be in [−{MAX_OPACITY_EXPONENT}, {MAX_OPACITY_EXPONENT}] (opacity laws have exponents of a few: Kramers' κ ∝ ρ T^−3.5), got {v}"),
+            ))
         }
     };
     Ok(match name {
@@ -112,8 +121,8 @@ pub(super) fn model(raw: &SceneFile, r: &Reporter, preset: Preset) -> Result<Mod
             };
             let opacity = Opacity {
                 kappa0: positive("kappa", p.kappa.unwrap_or(default_kappa))?,
-                rho_exponent: finite("kappa_rho_exponent", p.kappa_rho_exponent.unwrap_or(0.0))?,
-                t_exponent: finite("kappa_t_exponent", p.kappa_t_exponent.unwrap_or(0.0))?,
+                rho_exponent: exponent("kappa_rho_exponent", p.kappa_rho_exponent.unwrap_or(0.0))?,
+                t_exponent: exponent("kappa_t_exponent", p.kappa_t_exponent.unwrap_or(0.0))?,
                 a_rad: positive("a_rad", p.a_rad.unwrap_or(1.0))?,
             };
             if preset == Preset::RadiationDiffusion

@@ -323,7 +323,13 @@ impl Preset {
         };
         match self {
             Preset::RadiationDiffusion if i.form.as_deref() == Some("pulse") => {
-                unused("wave", i.wave.is_some())?;
+                if i.wave.is_some() {
+                    return Err(r.err(
+                        "initial",
+                        "wave",
+                        "is the sine mode's, not used with form = \"pulse\": delete it",
+                    ));
+                }
                 Ok(ProblemSpec::RadiationDiffusion(Box::new(
                     ProblemSpec::IsotropicPulse {
                         mean: positive("mean", i.mean.unwrap_or(1.0))?,

@@ -77,9 +77,11 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
     }
     let (problem, particle_file) = initial(raw, r, preset, &conductivity, dim, &domain)?;
     let stepper = stepper(&raw.time, r, operator, isotropic)?;
-    // Dust is monotone by default where the limiter applies: unlimited 2FD takes ε below 0 at a
-    // coarse front (−0.026 on the 16³ dust_diffusion_3d), the limited stages keep 0 ≤ ε ≤ 1.
-    let default_monotone = matches!(model, crate::physics::Model::Dust(_))
+    // A model whose field has physical bounds (dust's 0 ≤ ε ≤ 1, radiation's E ≥ 0) is monotone
+    // by default where the limiter applies: unlimited 2FD takes ε below 0 at a coarse front
+    // (−0.026 on the 16³ dust_diffusion_3d) and E to −0.050 on the 24³ radiation_front_3d, whose
+    // edge is a quarter of the spacing; the limited stages keep both in range.
+    let default_monotone = model.bounds().is_some()
         && crate::operator::has_monotone_form(operator)
         && matches!(stepper, Stepper::Explicit(_))
         && artificial.is_none();

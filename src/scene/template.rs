@@ -39,9 +39,13 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
     // Writing to a String cannot fail.
     let _ = writeln!(
         w,
-        "# sphdiff scene: {name} in {dim}D. Every key but name, dim and problem is optional;\n\
+        "# sphdiff scene: {name} in {dim}D. Every key but name, dim and problem{} is optional;\n\
          # the values below are the preset's defaults.\n\
          name = \"{}\"\ndim = {dim}\nproblem = \"{name}\"\n",
+        match sc.model {
+            Model::Radiation(_) => " (and the radiation model's c)",
+            _ => "",
+        },
         sc.name
     );
     particles(w, &sc);
@@ -121,13 +125,18 @@ fn physics(w: &mut String, sc: &Scene) {
             w,
             "c = {:?}                       # the speed of light in the scene's units (required)\n\
              kappa = {:?}                 # opacity κ = kappa rho^kappa_rho_exponent T_r^kappa_t_exponent, T_r = (E/a_rad)^(1/4)\n\
-             kappa_rho_exponent = {:?}\n\
+             kappa_rho_exponent = {:?}{}\n\
              kappa_t_exponent = {:?}\n\
              a_rad = {:?}\n\
              limiter = \"{}\"   # levermore_pomraning: λ(R) = (2 + R)/(6 + 3R + R²) | none: λ = 1/3",
             r.c,
             r.opacity.kappa0,
             r.opacity.rho_exponent,
+            if matches!(sc.problem, ProblemSpec::RadiationDiffusion(_)) {
+                "        # both 0 here: this problem's exact solution is for a constant κ (problem = \"custom\" takes a power law)"
+            } else {
+                "        # each in [−20, 20]"
+            },
             r.opacity.t_exponent,
             r.opacity.a_rad,
             r.limiter.as_str()

@@ -308,6 +308,18 @@ pub const BAD_CASES: &[BadCase] = &[
         says: "positive",
     },
     BadCase {
+        what: "an opacity exponent that overflows κ",
+        fixture: "models/radiation_front_1d",
+        edits: &[(
+            "physics",
+            "kappa_rho_exponent",
+            "kappa_rho_exponent = 1e300",
+        )],
+        at: ("physics", "kappa_rho_exponent"),
+        key: Some("physics.kappa_rho_exponent"),
+        says: "must be in [−20, 20]",
+    },
+    BadCase {
         what: "dust fraction above 1",
         fixture: "models/dust_diffusion_1d",
         edits: &[("initial", "epsilon0", "epsilon0 = 1.5")],

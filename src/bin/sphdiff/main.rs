@@ -73,7 +73,7 @@ fn at_least_one_step(s: &str) -> Result<usize, String> {
                   Environment: SPHDIFF_SIMD = avx512 | avx2 | portable forces a lower SIMD version of \
                   the fast paths than the CPU's best (the same numbers, bit for bit; for testing and \
                   timing).\n\n\
-                  Exit status: 0 success, 1 the run failed (NaN, a field that blew up, solver, I/O), 2 bad input (scene, flags)."
+                  Exit status: 0 success, 1 the run failed (NaN, a field that blew up, solver, I/O) or --max-steps/--max-wall stopped it (resumable with --resume), 2 bad input (scene, flags), 130 an interrupt (SIGINT, SIGTERM) stopped it after its step, with a checkpoint of that step."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -96,15 +96,18 @@ enum Command {
         #[arg(long)]
         force: bool,
         /// Stop with an error after this many steps (at least 1; a resumed run counts the
-        /// steps its checkpoint had taken).
+        /// steps its checkpoint had taken), writing a checkpoint of the last one.
         #[arg(long, value_parser = at_least_one_step)]
         max_steps: Option<usize>,
         /// Stop with an error after this many wall-clock seconds (≥ 0; 0 stops after the
-        /// first step).
+        /// first step), writing a checkpoint of the last step: under a batch queue's limit,
+        /// --resume then loses nothing.
         #[arg(long, value_parser = wall_seconds)]
         max_wall: Option<f64>,
-        /// Continue an interrupted run from the last complete snapshot in DIR (its output
-        /// directory); the result equals an uninterrupted run bit for bit.
+        /// Continue an interrupted run from its last checkpoint in DIR (its output directory:
+        /// written with every snapshot and where --max-steps, --max-wall or an interrupt
+        /// stopped it); the result equals an uninterrupted run bit for bit. A finished run is
+        /// left as it is.
         #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
         resume: Option<PathBuf>,
         /// Memory the run may use (8G, 512M, 1.5e9: k, M, G, T are powers of 1024, as in
@@ -387,6 +390,12 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
     // More workers than cores give the same numbers, only slower (measured: 1000 threads on
     // 2 cores made a 0.17 s run take 6.6 s).
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    if n > 16 * cores {
+        // A hundred thousand workers ran for minutes where one took 0.2 s: refused, not
+        // warned about.
+        err!("error: --threads {n} is more than 16× the {cores} cores available: the results are the same for any count, and each worker beyond the cores only adds scheduling (1000 made a 0.2 s run take 11 s)");
+        return Err(ExitCode::from(2));
+    }
     if n > cores {
         err!("warning: --threads {n} is more than the {cores} cores available: the results are the same, the run slower");
     }

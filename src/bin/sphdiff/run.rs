@@ -6,6 +6,7 @@ use sph_diffusion::run::{run, Progress, RunOptions};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 pub(crate) fn run_scene(
@@ -22,6 +23,19 @@ pub(crate) fn run_scene(
         Err(c) => return c,
     };
     let out_dir = out.unwrap_or_else(|| PathBuf::from(&sc.output_dir));
+    // Before the admission's write probe, which would blame --out.
+    if resume && !out_dir.is_dir() {
+        err!(
+            "error: --resume: {} {} (give the output directory of the run to continue)",
+            out_dir.display(),
+            if out_dir.exists() {
+                "is not a directory"
+            } else {
+                "does not exist"
+            }
+        );
+        return ExitCode::from(2);
+    }
     // Before --force removes anything: a refused scene leaves the directory as it was.
     if let Err(e) = sph_diffusion::plan::admit(&sc, &out_dir, memory) {
         err!("error: {e}");
@@ -31,11 +45,51 @@ pub(crate) fn run_scene(
     // snapshots in a directory that may not exist).
     let checkpoint = sph_diffusion::run::checkpoint_path(&sc, &out_dir);
     if resume && !checkpoint.is_file() {
+        // Name the checkpoints that are there (a renamed scene looks for another name), and
+        // how to start over where only this scene's leftovers are.
+        let others: Vec<String> = std::fs::read_dir(&out_dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .filter(|n| n.ends_with(".checkpoint"))
+            .collect();
+        let hint = if !others.is_empty() {
+            format!(
+                "; {} holds {}: a checkpoint of a scene named otherwise (the name = key names it)",
+                out_dir.display(),
+                others.join(", ")
+            )
+        } else if sph_diffusion::run::earlier_outputs(&sc, &out_dir).is_empty() {
+            " (run without --resume to start)".to_string()
+        } else {
+            " (the run stopped before its first checkpoint: start it afresh with --force)"
+                .to_string()
+        };
         err!(
-            "error: --resume: no checkpoint {} to resume from (run without --resume to start)",
+            "error: --resume: no checkpoint {} to resume from{hint}",
             checkpoint.display()
         );
         return ExitCode::from(2);
+    }
+    if resume {
+        // A finished run is left as it is: resuming it again would rewrite its summary with
+        // the timings of a process that took no step.
+        if let Ok(cp) = sph_diffusion::checkpoint::Checkpoint::read(&checkpoint) {
+            let (fingerprint, _) = sph_diffusion::checkpoint::identity(&sc);
+            if cp.fingerprint == fingerprint
+                && cp.time >= sc.t_end * (1.0 - 1e-14)
+                && out_dir.join("summary.json").is_file()
+            {
+                out!(
+                    "{}: already complete at t = {:e}, its end time; nothing to do (the snapshots and summary.json in {} are the finished run's)",
+                    sc.name,
+                    cp.time,
+                    out_dir.display()
+                );
+                return ExitCode::SUCCESS;
+            }
+        }
     }
     // A file where the directory should be is named as such (--force cannot help).
     if out_dir.exists() && !out_dir.is_dir() {
@@ -68,8 +122,16 @@ pub(crate) fn run_scene(
                 hidden.join(", ")
             )
         };
+        let resumable = if checkpoint.is_file() {
+            format!(
+                ", or --resume to continue the run whose checkpoint {} is there",
+                checkpoint.display()
+            )
+        } else {
+            String::new()
+        };
         err!(
-            "error: output directory {} exists and is not empty{what}; pass --force to overwrite it",
+            "error: output directory {} exists and is not empty{what}; pass --force to overwrite it{resumable}",
             out_dir.display()
         );
         return ExitCode::from(2);
@@ -82,6 +144,27 @@ pub(crate) fn run_scene(
                 err!("error: cannot remove the earlier {}: {err}", file.display());
                 return ExitCode::from(1);
             }
+        }
+        // What is left is not this scene's: said, so a second .pvd beside the new one is
+        // not taken for this run's.
+        let mut left: Vec<String> = std::fs::read_dir(&out_dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .collect();
+        if !left.is_empty() {
+            left.sort();
+            let shown = left.iter().take(5).cloned().collect::<Vec<_>>().join(", ");
+            let more = if left.len() > 5 {
+                format!(" and {} more", left.len() - 5)
+            } else {
+                String::new()
+            };
+            err!(
+                "warning: --force removed this scene's earlier outputs only; {} also holds {shown}{more}, which this run neither writes nor lists",
+                out_dir.display()
+            );
         }
     }
     let terminal = std::io::stderr().is_terminal();
@@ -135,6 +218,17 @@ pub(crate) fn run_scene(
         }
     };
     let mut warn = |w: &str| err!("warning: {w}");
+    // The first SIGINT or SIGTERM stops the run after its step, with a checkpoint of it; a
+    // second stops the process at once (losing only what the checkpoint would have kept).
+    static INTERRUPT: AtomicBool = AtomicBool::new(false);
+    if let Err(e) = ctrlc::set_handler(|| {
+        if INTERRUPT.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: stopping after this step and writing its checkpoint (interrupt again to stop at once)");
+    }) {
+        err!("warning: cannot catch interrupts ({e}): an interrupted run resumes from its last snapshot");
+    }
     let mut opts = RunOptions {
         out_dir: out_dir.clone(),
         max_steps,
@@ -143,6 +237,7 @@ pub(crate) fn run_scene(
         warn: &mut warn,
         resume,
         memory_limit: memory,
+        interrupt: Some(&INTERRUPT),
     };
     let result = run(&sc, &mut opts);
     if let Some(b) = &bar {
@@ -201,7 +296,8 @@ pub(crate) fn run_scene(
             ExitCode::from(2)
         }
         Err(e @ sph_diffusion::Error::CheckpointMismatch { .. })
-        | Err(e @ sph_diffusion::Error::CheckpointInvalid { .. }) => {
+        | Err(e @ sph_diffusion::Error::CheckpointInvalid { .. })
+        | Err(e @ sph_diffusion::Error::ResumeSeries(_)) => {
             // The checkpoint is left as it was: bad input (another scene), not a failed run.
             err!("error: --resume: {e}");
             ExitCode::from(2)
@@ -214,13 +310,38 @@ pub(crate) fn run_scene(
                 .iter()
                 .filter(|f| f.extension().is_some_and(|x| x == "vtu"))
                 .count();
+            let stopped = matches!(e, sph_diffusion::Error::Stopped { .. });
             if kept > 0 {
                 err!(
-                    "{kept} snapshots written before the failure are kept in {}",
+                    "{kept} snapshot{} written before the {} {} kept in {}",
+                    if kept == 1 { "" } else { "s" },
+                    if stopped { "stop" } else { "failure" },
+                    if kept == 1 { "is" } else { "are" },
                     out_dir.display()
                 );
             }
+            if stopped {
+                err!(
+                    "its checkpoint resumes it from there: sphdiff run {} --resume {}",
+                    shell_word(path),
+                    shell_word(&out_dir)
+                );
+            }
+            if stopped && INTERRUPT.load(Ordering::SeqCst) {
+                return ExitCode::from(130);
+            }
             ExitCode::from(1)
         }
+    }
+}
+
+/// `path` as one shell word: quoted where it holds anything but letters, digits and `/._-+`.
+fn shell_word(path: &std::path::Path) -> String {
+    let text = path.display().to_string();
+    let plain = |c: char| c.is_alphanumeric() || "/._-+".contains(c);
+    if !text.is_empty() && text.chars().all(plain) {
+        text
+    } else {
+        format!("'{}'", text.replace('\'', r"'\''"))
     }
 }

@@ -72,6 +72,11 @@ pub struct StepReport {
     pub near_singular: bool,
     /// Substeps the step took: 1, or more where K(T)'s Picard iteration stalled at dt.
     pub substeps: usize,
+    /// The shortest and longest of those substeps (dt, dt for an unsplit step).
+    pub substep_range: (f64, f64),
+    /// Radiation: the largest |F|/(cE) of the K evaluations the step made (its start and
+    /// each Picard iterate); `None` for the other models.
+    pub flux_ratio_max: Option<f64>,
 }
 
 impl StepReport {
@@ -82,8 +87,21 @@ impl StepReport {
             picard_iterations: self.picard_iterations + next.picard_iterations,
             factorised: self.factorised || next.factorised,
             substeps: self.substeps + next.substeps,
+            substep_range: (
+                self.substep_range.0.min(next.substep_range.0),
+                self.substep_range.1.max(next.substep_range.1),
+            ),
+            flux_ratio_max: larger(self.flux_ratio_max, next.flux_ratio_max),
             ..next
         }
+    }
+}
+
+/// The larger of two optional figures (either one where the other is `None`).
+fn larger(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.max(b)),
+        (a, b) => a.or(b),
     }
 }
 
@@ -493,9 +511,11 @@ impl<'a> Implicit<'a> {
             ))));
         }
         let nonlinear = self.source.depends_on_field();
+        let mut flux_ratio_max = None;
         if nonlinear {
             // The explicit part and the first Picard iterate use K(T^n).
-            let k = self.conductivity_at(t)?;
+            let (k, flux_ratio) = self.conductivity_at(t)?;
+            flux_ratio_max = larger(flux_ratio_max, flux_ratio);
             self.assemble(k)?;
         }
         // b = C T^n + (1 − θ) dt L(T^n) T^n, with θ a_dt L T^n = C T^n − A T^n from the
@@ -545,7 +565,8 @@ impl<'a> Implicit<'a> {
                 )));
             }
             // Implicit part at the new iterate: K changes, the pattern does not.
-            let k = self.conductivity_at(&sol.x)?;
+            let (k, flux_ratio) = self.conductivity_at(&sol.x)?;
+            flux_ratio_max = larger(flux_ratio_max, flux_ratio);
             self.assemble(k)?;
             x_prev = sol.x;
         };
@@ -565,14 +586,15 @@ impl<'a> Implicit<'a> {
             factorised,
             near_singular: self.near_singular(),
             substeps: 1,
+            substep_range: (self.dt, self.dt),
+            flux_ratio_max,
         })
     }
 
-    fn conductivity_at(&self, t: &[f64]) -> Result<Conductivity> {
+    /// K for field `t`, and radiation's largest |F|/(cE) in it.
+    fn conductivity_at(&self, t: &[f64]) -> Result<(Conductivity, Option<f64>)> {
         let mut scratch = Rates::new(0);
-        Ok(self
-            .source
-            .evaluate(&self.ctx(&self.k), self.path, None, t, &mut scratch)?
-            .0)
+        self.source
+            .evaluate(&self.ctx(&self.k), self.path, None, t, &mut scratch)
     }
 }
