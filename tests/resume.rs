@@ -155,6 +155,53 @@ fn a_finished_run_is_left_alone_and_a_broken_series_is_not_resumed() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// One run writes a directory at a time: a --force or a --resume while another run is alive
+/// there is refused (they deleted or overwrote its files mid-write); the lock goes with the
+/// process, so a killed run's directory resumes at once.
+#[test]
+fn a_directory_in_use_by_a_live_run_is_refused() {
+    let dir = temp("in_use");
+    let sc = scene(&dir, RING);
+    let out = dir.join("out");
+    let mut child = bin()
+        .args([
+            "run".as_ref(),
+            sc.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !std::fs::read_to_string(out.join("ring.pvd"))
+        .unwrap_or_default()
+        .contains("ring_00000.vtu")
+        && start.elapsed() < Duration::from_secs(60)
+    {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let forced = run_scene(&sc, "--out", &out, &["--force"]);
+    let resumed = run_scene(&sc, "--resume", &out, &[]);
+    let finished = child.try_wait().unwrap().is_some();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // (A run that finished before the two were tried would hold no lock: nothing to test.)
+    if !finished {
+        for (what, (code, err)) in [("--force", forced), ("--resume", resumed)] {
+            assert_eq!(code, 2, "{what}: {err}");
+            assert!(
+                err.contains("in use by another sphdiff run"),
+                "{what}: {err}"
+            );
+        }
+        let (code, err) = run_scene(&sc, "--resume", &out, &[]);
+        assert_eq!(code, 0, "after the kill: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Runs `sc` whole into DIR/full and stopped by `--max-steps steps` into DIR/stopped, resumes
 /// the stopped one and holds the two to the same files; returns both directories.
 fn stop_and_resume(

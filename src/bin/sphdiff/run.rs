@@ -136,6 +136,29 @@ pub(crate) fn run_scene(
         );
         return ExitCode::from(2);
     }
+    // One run writes a directory at a time: a --force or --resume while another run is
+    // alive there deleted or overwrote its files mid-write. The directory is made here so
+    // that its lock is held from the start, and removed again if the run leaves it empty.
+    let created = !out_dir.exists();
+    // The outermost of the directories made here (output.dir's default is out/NAME).
+    let made_from = out_dir
+        .ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+        .last()
+        .map(std::path::Path::to_path_buf);
+    if created {
+        if let Err(e) = std::fs::create_dir_all(&out_dir) {
+            err!("error: cannot create {}: {e}", out_dir.display());
+            return ExitCode::from(1);
+        }
+    }
+    let _lock = match lock_directory(&out_dir) {
+        Ok(lock) => lock,
+        Err(why) => {
+            err!("error: {why}");
+            return ExitCode::from(2);
+        }
+    };
     if force && !resume {
         // Remove this scene's earlier outputs (and nothing else), so the new .pvd never sits
         // beside stale snapshots of a longer run.
@@ -240,6 +263,15 @@ pub(crate) fn run_scene(
         interrupt: Some(&INTERRUPT),
     };
     let result = run(&sc, &mut opts);
+    if let (true, Some(outermost)) = (result.is_err(), &made_from) {
+        // Made above for the lock: a run that wrote nothing leaves no empty directory
+        // (remove_dir removes only an empty one), nor the parents made with it.
+        for d in out_dir.ancestors() {
+            if std::fs::remove_dir(d).is_err() || d == outermost.as_path() {
+                break;
+            }
+        }
+    }
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -311,6 +343,7 @@ pub(crate) fn run_scene(
                 .filter(|f| f.extension().is_some_and(|x| x == "vtu"))
                 .count();
             let stopped = matches!(e, sph_diffusion::Error::Stopped { .. });
+
             if kept > 0 {
                 err!(
                     "{kept} snapshot{} written before the {} {} kept in {}",
@@ -343,5 +376,22 @@ fn shell_word(path: &std::path::Path) -> String {
         text
     } else {
         format!("'{}'", text.replace('\'', r"'\''"))
+    }
+}
+
+/// The lock on `dir` that this run holds while it writes there: `flock` on the directory
+/// itself, so no lock file can go stale (the kernel releases it when the process ends, however
+/// it ends). A file system without locks runs unlocked.
+fn lock_directory(dir: &std::path::Path) -> Result<Option<std::fs::File>, String> {
+    let Ok(handle) = std::fs::File::open(dir) else {
+        return Ok(None);
+    };
+    match fs4::FileExt::try_lock(&handle) {
+        Ok(()) => Ok(Some(handle)),
+        Err(fs4::TryLockError::WouldBlock) => Err(format!(
+            "{} is in use by another sphdiff run (it holds the directory's lock): wait for that run to end, or give another --out",
+            dir.display()
+        )),
+        Err(fs4::TryLockError::Error(_)) => Ok(None),
     }
 }
