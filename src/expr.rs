@@ -104,7 +104,15 @@ struct Parser<'a> {
     s: &'a [u8],
     pos: usize,
     allow_t: bool,
+    /// Open levels of the descent (parentheses, signs, exponents, arguments).
+    nesting: usize,
 }
+
+/// The deepest an expression may nest, in the parser's descent and in its tree, which
+/// evaluating and dropping it recurse through (a sum of n terms is n deep): 10 000
+/// parentheses or a 10⁵-term sum overflowed the stack (a crash, exit 134) where they now get
+/// an error.
+const MAX_NESTING: usize = 1000;
 
 impl Parser<'_> {
     fn err<T>(&self, message: impl Into<String>) -> Result<T, ExprError> {
@@ -132,21 +140,44 @@ impl Parser<'_> {
     }
     fn expr(&mut self) -> Result<Node, ExprError> {
         let mut left = self.term()?;
+        let outer = self.nesting;
         while let Some(op @ (b'+' | b'-')) = self.peek() {
             self.pos += 1;
+            self.deeper()?; // each operation of a chain deepens its left operand
             left = Node::Bin(op as char, Box::new(left), Box::new(self.term()?));
         }
+        self.nesting = outer;
         Ok(left)
     }
     fn term(&mut self) -> Result<Node, ExprError> {
         let mut left = self.unary()?;
+        let outer = self.nesting;
         while let Some(op @ (b'*' | b'/')) = self.peek() {
             self.pos += 1;
+            self.deeper()?;
             left = Node::Bin(op as char, Box::new(left), Box::new(self.unary()?));
         }
+        self.nesting = outer;
         Ok(left)
     }
+    /// One more level, or the error past [`MAX_NESTING`].
+    fn deeper(&mut self) -> Result<(), ExprError> {
+        self.nesting += 1;
+        if self.nesting > MAX_NESTING {
+            return self.err(format!(
+                "the expression nests more than {MAX_NESTING} levels deep (parentheses, signs, exponents, or the terms of one sum or product)"
+            ));
+        }
+        Ok(())
+    }
     fn unary(&mut self) -> Result<Node, ExprError> {
+        // Every level of the descent passes here, so this bounds its recursion.
+        self.deeper()?;
+        let node = self.signed();
+        self.nesting -= 1;
+        node
+    }
+    fn signed(&mut self) -> Result<Node, ExprError> {
         if self.eat(b'-') {
             return Ok(Node::Neg(Box::new(self.unary()?)));
         }
@@ -281,11 +312,13 @@ impl Expr {
             s: source.as_bytes(),
             pos: 0,
             allow_t,
+            nesting: 0,
         };
         let root = p.expr()?;
         if p.peek().is_some() {
             return p.err("unexpected trailing input");
         }
+
         Ok(Expr {
             source: source.to_string(),
             root,
@@ -353,6 +386,26 @@ mod tests {
         assert_eq!(v("step(x) + step(y)"), 1.0);
         assert_eq!(v("exp(-x^2 / 0.01)"), (-25.0f64).exp());
         assert!((v("sin(pi / 2)") - 1.0).abs() < 1e-16);
+    }
+
+    #[test]
+    fn too_deep_an_expression_is_an_error_not_a_crash() {
+        // Each of these overflowed the stack, in the parser or in evaluating and dropping
+        // the tree; at the limit they parse and evaluate.
+        let nested = |n: usize| format!("{}1{}", "(".repeat(n), ")".repeat(n));
+        let sum = |n: usize| vec!["x"; n].join("+");
+        let signs = |n: usize| format!("{}1", "-".repeat(n));
+        for too_deep in [
+            nested(10_000),
+            sum(100_000),
+            signs(10_000),
+            format!("2^{}", sum(5000)),
+        ] {
+            let e = Expr::parse(&too_deep, false).unwrap_err();
+            assert!(e.message.contains("nests more than 1000"), "{}", e.message);
+        }
+        assert_eq!(v(&nested(300)), 1.0);
+        assert_eq!(v(&sum(300)), 150.0);
     }
 
     #[test]

@@ -33,6 +33,12 @@ fn bench_prints_every_operator_with_ratio_and_exponents() {
         .output()
         .unwrap();
     common::process::assert_success("sphdiff bench", &o);
+    // Each size's rows reach stderr as that size ends, before the table: a run stopped in
+    // its last size keeps the others.
+    let progress = String::from_utf8_lossy(&o.stderr);
+    for n in ["N = 400 timed", "N = 1600 timed"] {
+        assert!(progress.contains(n), "{n} not in: {progress}");
+    }
     let all = String::from_utf8_lossy(&o.stdout);
     let (table, rest) = all
         .split_once("Scaling exponent")

@@ -282,13 +282,15 @@ fn check_accepts_every_fixture_and_reports_particles_and_a_stable_dt() {
             );
         } else {
             let dt = parse_f64(after(out, "stepper ", "steps of dt = "), "step", out);
-            // Explicit steps at safety × the stable step; a fixed dt (implicit) is the scene's.
+            // Explicit steps at safety × the stable step; a fixed dt (implicit) is the scene's;
+            // snapshots closer than that cut every step to their interval, which is printed.
             let want = float(&scene, "time", "dt").unwrap_or(safety * dt_fe);
-            assert!(
-                (dt / want - 1.0).abs() <= tol,
-                "{name}: step {dt} is not {want} (safety {safety} × {dt_fe}, or the scene's dt)"
-            );
             let every = float(&scene, "output", "every").unwrap_or(t_end / 4.0);
+            let taken = want.min(every).min(t_end);
+            assert!(
+                (dt / taken - 1.0).abs() <= tol,
+                "{name}: step {dt} is not {taken} (safety {safety} × {dt_fe}, or the scene's dt, within every = {every})"
+            );
             // The printed dt is rounded to 5 digits: count with the step the run takes.
             assert_eq!(
                 steps,

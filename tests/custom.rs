@@ -164,6 +164,12 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
         ),
         ("# nothing\n", "", "no particles"),
         ("0.1 0.1 0.25\n", "", "needs an initial field"),
+        // T given two ways: the file's column won silently.
+        (
+            "0.1 0.1 0.25 1\n",
+            "[initial]\nexpression = \"5\"\n",
+            "initial.expression: conflicts with the particle file's T column",
+        ),
     ];
     for (file, body, want) in cases {
         std::fs::write(d.join("bad.txt"), file).unwrap();
@@ -173,6 +179,20 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
         assert!(err.contains(want), "{want:?} not in: {err}");
         assert!(err.contains("b.toml:"), "no scene line in: {err}");
     }
+    // A lattice key beside a file makes no particles: refused, where it passed silently.
+    std::fs::write(d.join("bad.txt"), "0.1 0.1 0.25 1\n").unwrap();
+    let with_n = scene("").replace("[particles]\n", "[particles]\nn = 32\n");
+    let err = parse(d.join("b.toml").to_str().unwrap(), &with_n)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("particles.n: has no effect with particles.file"),
+        "{err}"
+    );
+    // A byte-order mark before the header (as Windows editors save) is not part of it.
+    std::fs::write(d.join("bad.txt"), "\u{feff}x y m T\n0.1 0.1 0.25 1\n").unwrap();
+    let sc = parse(d.join("b.toml").to_str().unwrap(), &scene("")).unwrap();
+    assert!(sc.particle_file.is_some());
     let expr = |init: &str| {
         format!("name = \"b\"\ndim = 2\nproblem = \"custom\"\n[initial]\nexpression = \"{init}\"\n[time]\nt_end = 1.0\n")
     };

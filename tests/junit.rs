@@ -159,13 +159,51 @@ fn verify_with_no_case_to_run_is_bad_input() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+    let verify = |flags: &[&str], out: &std::path::Path| {
+        let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+            .arg("verify")
+            .args(flags)
+            .arg("--cases")
+            .arg(&slow)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap();
+        let text = |b: &[u8]| String::from_utf8_lossy(b).to_string();
+        (o.status.code(), text(&o.stdout), text(&o.stderr))
+    };
+    // Named with --quick, the slow case runs as named, and the run says it is not quick.
+    let (code, _, err) = verify(&["--quick", "--case", "a_slow"], &root.join("out"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("a_slow is not a quick case"), "{err}");
+    // An --out that cannot be written is bad input before any case runs.
+    std::fs::write(root.join("afile"), "").unwrap();
+    let (code, out, err) = verify(&[], &root.join("afile").join("out"));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--out") && err.contains("is not a directory"),
+        "{err}"
+    );
+    assert!(!out.contains("a_slow"), "a case ran: {out}");
+    // A case without gates ran; it passed nothing, so it is not "ok".
+    std::fs::write(
+        slow.join("a_slow.toml"),
+        text.replace("quick = true", "quick = false")
+            .split("[[gates]]")
+            .next()
+            .unwrap(),
+    )
+    .unwrap();
+    let (code, out, err) = verify(&[], &root.join("out"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.contains("ran  a_slow"), "{out}");
 }
 
 /// A run refused as bad input (here a case file that does not parse) writes nothing, so the
 /// report and JUnit file an earlier run left would read as its own, green beside exit 2:
-/// they are removed, and a file that is not the verifier's stays.
+/// they are moved aside (`report.previous.md`), and a file that is not the verifier's stays.
 #[test]
-fn bad_input_removes_an_earlier_runs_report_and_junit() {
+fn bad_input_moves_an_earlier_runs_report_and_junit_aside() {
     let root = temp_root("stale_report");
     let cases = root.join("cases");
     write_case(
@@ -207,11 +245,18 @@ fn bad_input_removes_an_earlier_runs_report_and_junit() {
     let o = verify();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
+    // Moved aside, not lost (a mistyped --case removed a half-hour report).
+    let aside = |f: &std::path::Path| {
+        let name = f.file_name().unwrap().to_string_lossy().to_string();
+        let (stem, ext) = name.rsplit_once('.').unwrap();
+        f.with_file_name(format!("{stem}.previous.{ext}"))
+    };
     for f in &earlier[..2] {
         assert!(!f.exists(), "{} stayed: {err}", f.display());
     }
     for f in &earlier {
-        assert!(err.contains(&format!("removed {}", f.display())), "{err}");
+        assert!(aside(f).is_file(), "{} not kept aside: {err}", f.display());
+        assert!(err.contains(&format!("moved {} to", f.display())), "{err}");
     }
     // The JUnit file is replaced by one that says why: an error a CI reporter shows.
     let xml = std::fs::read_to_string(&junit).unwrap();

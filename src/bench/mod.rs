@@ -287,17 +287,24 @@ fn spec(dim: usize, n: usize, jitter: f64) -> Result<LatticeSpec> {
     Ok(LatticeSpec::unit_box(lattice, side, jitter, 1))
 }
 
-/// Times every requested stage at every size; `progress` is told what is running.
-pub fn run(opts: &BenchOptions, progress: &mut dyn FnMut(&str)) -> Result<Vec<Row>> {
+/// Times every requested stage at every size; `progress` is told what is running and
+/// `size_done` gets each size's rows as that size ends.
+pub fn run(
+    opts: &BenchOptions,
+    progress: &mut dyn FnMut(&str),
+    size_done: &mut dyn FnMut(&[Row]),
+) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for &n in &opts.sizes {
         progress(&format!("preparing {n} particles"));
         let spec = spec(opts.dim, n, opts.jitter)?;
         let p = prepare(&spec, opts.kernel, opts.hfact, CodePath::Fast)?;
+        let first = rows.len();
         for &stage in &opts.stages {
             progress(&format!("{} at N = {}", stage.as_str(), p.set.len()));
             stage_rows(opts, stage, &spec, &p, &mut rows)?;
         }
+        size_done(&rows[first..]);
     }
     Ok(rows)
 }

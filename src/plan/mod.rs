@@ -682,7 +682,7 @@ pub fn admit(
 /// Why nothing can be written in `dir` or, where it does not exist yet, in the directory it
 /// would be created in (None: it can). A file is created there and removed at once: the
 /// permission bits alone do not say (root, ACLs, read-only mounts).
-fn unwritable(dir: &Path) -> Option<String> {
+pub fn unwritable(dir: &Path) -> Option<String> {
     let mut at = dir;
     while !at.exists() {
         match at.parent() {

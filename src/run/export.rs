@@ -129,8 +129,9 @@ fn readme_text(scene: &Scene, what: &str) -> String {
     format!(
         "# The operator of {what}\n\n\
          Written by `sphdiff matrix`. The semi-discrete system is\n\n\
-         \x20   C dT/dt = L T,    C = diag(m_a c_v),\n\n\
-         that is m du/dt = L T with u = c_v T: dT/dt = C⁻¹ L T, which equals du/dt when\n\
+         \x20   C dT/dt = L T,    C = diag(m_a c_v,a),\n\n\
+         with c_v,a the scene's c_v for heat and the model's per-particle one for radiation and\n\
+         dust (below): m du/dt = L T with u = c_v T, so dT/dt = C⁻¹ L T is du/dt only where\n\
          c_v = 1, and L T is what the code's rate gives times m (up to the round-off of\n\
          summing in another order). The sign convention is the code's: L is\n\
          negative semi-definite for a stable operator (Brookshaw, 2FD), its rows sum to zero\n\

@@ -31,6 +31,9 @@ impl ParticleFile {
                 path.display()
             )
         })?;
+        // A byte-order mark (as Windows editors save UTF-8) is not part of the first line: it
+        // made the header `\u{feff}x y m T` read as out of order, with the mark invisible.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
         let name = path.display().to_string();
         let (mut positions, mut mass, mut temps) = (Vec::new(), Vec::new(), Vec::new());
         let mut columns = None;

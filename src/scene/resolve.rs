@@ -72,7 +72,11 @@ pub(super) fn resolve(raw: &SceneFile, r: &Reporter) -> Result<Scene> {
         return Err(r.err(
             "operator",
             "name",
-            "brookshaw is isotropic only but this scene's K is anisotropic; use two_first_derivatives, espanol_revenga or direct_second_derivative",
+            if matches!(conductivity, ConductivitySpec::TensorExpression(_)) {
+                "brookshaw is isotropic only and a tensor_expression counts as anisotropic (whatever its values); give an isotropic K as k_expression, or use two_first_derivatives, espanol_revenga or direct_second_derivative"
+            } else {
+                "brookshaw is isotropic only but this scene's K is anisotropic; use two_first_derivatives, espanol_revenga or direct_second_derivative"
+            },
         ));
     }
     let (problem, particle_file) = initial(raw, r, preset, &conductivity, dim, &domain)?;
@@ -312,6 +316,22 @@ fn initial(
             ));
         }
         Some(f) => {
+            // The lattice's keys make no particles where a file gives them: refused as the
+            // README says of keys without effect (they passed silently).
+            for (key, given) in [
+                ("lattice", p.lattice.is_some()),
+                ("n", p.n.is_some()),
+                ("jitter", p.jitter.is_some()),
+                ("seed", p.seed.is_some()),
+            ] {
+                if given {
+                    return Err(r.err(
+                        "particles",
+                        key,
+                        "has no effect with particles.file (the file gives the particles): delete it",
+                    ));
+                }
+            }
             if p.domain.is_none() {
                 return Err(r.err(
                     "particles",
@@ -337,6 +357,11 @@ fn initial(
             .is_some_and(|f| f.temperature.is_some());
         if initial.is_none() && !from_file {
             return Err(r.err("initial", "expression", "a custom scene needs an initial field: `expression`, or a T column in the particle file"));
+        }
+        // Given two ways, one was ignored (the file's T won, silently), as K given two ways is
+        // refused.
+        if initial.is_some() && from_file {
+            return Err(r.err("initial", "expression", "conflicts with the particle file's T column: give the initial field one way (delete the expression, or the column)"));
         }
         if raw.time.t_end.is_none() {
             return Err(r.err("time", "t_end", "a custom scene needs t_end"));

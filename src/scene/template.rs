@@ -79,7 +79,7 @@ pub fn template(problem: &str, dim: usize) -> Result<String, String> {
         "[output]\n\
          dir = \"{}\"\n\
          every = {:?}                # simulated time between snapshots\n\
-         compress = {}              # true: zlib-compressed VTK arrays (3–5× smaller, 12–18× slower to write than raw)\n",
+         compress = {}              # true: zlib-compressed VTK arrays (2.5–12× smaller: ring 2.5×, sine 7×, slab 6–12×; 12–18× slower to write than raw)\n",
         sc.output_dir, sc.every, sc.compress
     );
     Ok(out)

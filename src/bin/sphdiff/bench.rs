@@ -89,7 +89,21 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
             let _ = write!(std::io::stderr(), "\r\x1b[K  {what} …");
         }
     };
-    let rows = match bench::run(opts, &mut progress) {
+    // Each size's rows as soon as they are timed (on stderr, without the fractions of the
+    // bandwidth and peak measured at the end): a run stopped before its last size had
+    // printed nothing of the sizes it had finished.
+    let sizes = opts.sizes.len();
+    let mut size_done = |rows: &[bench::Row]| {
+        if sizes > 1 {
+            if std::io::stderr().is_terminal() {
+                let _ = write!(std::io::stderr(), "\r\x1b[K");
+            }
+            let n = rows.first().map_or(0, |r| r.n);
+            err!("N = {n} timed (the full table follows the last size):");
+            err_raw!("{}", bench::table(rows, None, None));
+        }
+    };
+    let rows = match bench::run(opts, &mut progress, &mut size_done) {
         Ok(r) => r,
         Err(e) => {
             err!("\nerror: {e}");

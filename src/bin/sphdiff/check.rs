@@ -231,8 +231,17 @@ pub(crate) fn check(path: &std::path::Path, memory: Option<f64>) -> ExitCode {
                     )
                 }
                 _ => format!(
-                    "{} steps of dt = {dt:.4e}{}",
+                    "{} steps of dt = {}{}",
                     sph_diffusion::plan::steps_with_snapshots(sc.t_end, sc.every, dt),
+                    // Snapshots closer than the step cut every step to land on one: the
+                    // step taken is their interval (four steps of 2.4e-3 read as 9.5e-3
+                    // where the run took four of 2.5e-4 to t = 0.001).
+                    match sc.every.min(sc.t_end) {
+                        interval if interval < dt => format!(
+                            "{interval:.4e} (the step {dt:.4e} cut to land on each snapshot)"
+                        ),
+                        _ => format!("{dt:.4e}"),
+                    },
                     if sc.field_dependent_k() && sc.dt.is_none() {
                         " (at K(T⁰): the step follows K as it changes)"
                     } else {

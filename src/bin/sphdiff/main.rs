@@ -37,6 +37,14 @@ macro_rules! out_raw {
     }};
 }
 
+/// As [`err!`] without the newline.
+macro_rules! err_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stderr(), $($t)*);
+    }};
+}
+
 mod bench;
 mod check;
 mod run;

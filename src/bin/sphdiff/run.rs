@@ -301,6 +301,12 @@ pub(crate) fn run_scene(
             if let Some(k) = s.kappa_ratio {
                 out!("kappa_ratio {k:.4e}");
             }
+            if let Some(f) = s.flux_ratio_max {
+                let front = s
+                    .front_radius
+                    .map_or(String::new(), |r| format!(" front_radius {r:.4e}"));
+                out!("flux_ratio_max {f:.4e}{front}");
+            }
             out!(
                 "wrote {} snapshots and summary.json to {}",
                 s.snapshots,

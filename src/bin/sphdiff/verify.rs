@@ -34,9 +34,15 @@ pub(crate) fn verify(
         if !committed && !dir.parent().is_some_and(|p| same(p, &out_dir)) {
             earlier.extend(["report.md", "results.json"].map(|f| out_dir.join(f)));
         }
+        // Moved aside, not removed: a mistyped --case lost a half-hour report.
         for f in earlier.iter().filter(|f| written_by_verify(f)) {
-            match std::fs::remove_file(f) {
-                Ok(()) => err!("removed {}, an earlier run's", f.display()),
+            let aside = previous(f);
+            match std::fs::rename(f, &aside) {
+                Ok(()) => err!(
+                    "moved {} to {}, an earlier run's (this run wrote none)",
+                    f.display(),
+                    aside.display()
+                ),
                 Err(e) => err!(
                     "warning: {} is an earlier run's and stays: {e}",
                     f.display()
@@ -87,6 +93,31 @@ pub(crate) fn verify(
             }
         })
         .collect();
+    // --quick picks the quick cases only where no case is named: a named case runs whatever
+    // its mark, which is said rather than done silently.
+    if quick && !names.is_empty() {
+        for c in all.iter().filter(|c| names.contains(&c.name) && !c.quick) {
+            err!(
+                "warning: {} is not a quick case: it runs in full, as named (--quick selects the quick cases only where no --case is given)",
+                c.name
+            );
+        }
+    }
+    // Where the results go is known before the cases run: a report that cannot be written
+    // was found after a full run's half hour.
+    let parent = |p: &std::path::Path| {
+        p.parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .map_or(PathBuf::from("."), std::path::Path::to_path_buf)
+    };
+    for (flag, place) in [
+        ("--out", Some(out_dir.clone())),
+        ("--junit", junit.as_deref().map(parent)),
+    ] {
+        if let Some(why) = place.and_then(|d| sph_diffusion::plan::unwritable(&d)) {
+            return refuse(format!("{flag}: {why}"));
+        }
+    }
     // A gate that runs nothing passes nothing: an empty or mistyped --cases directory (or a
     // --quick with no quick case) is bad input, not a green run.
     if selected.is_empty() {
@@ -112,8 +143,11 @@ pub(crate) fn verify(
     let mut results = Vec::new();
     for c in selected {
         let r = verify::run_case(c, root);
+        // A case without gates has nothing to pass: it ran (for its figures and report).
         let status = if verify::unexpected(&r) {
             "UNEXPECTED"
+        } else if r.gates.is_empty() {
+            "ran"
         } else {
             "ok"
         };
@@ -220,6 +254,18 @@ pub(crate) fn verify(
 /// line), results (a JSON list of cases, each with its gates) or JUnit XML (the
 /// `sphdiff verify` test suites). Anything else, a case file or a user's notes under the
 /// same name, is never removed.
+/// Where an earlier run's `path` is moved aside to: `report.md` → `report.previous.md`.
+fn previous(path: &std::path::Path) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or_else(Default::default, |s| s.to_string_lossy().to_string());
+    let name = match path.extension() {
+        Some(ext) => format!("{stem}.previous.{}", ext.to_string_lossy()),
+        None => format!("{stem}.previous"),
+    };
+    path.with_file_name(name)
+}
+
 fn written_by_verify(path: &std::path::Path) -> bool {
     let Ok(text) = std::fs::read_to_string(path) else {
         return false;
