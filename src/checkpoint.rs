@@ -16,7 +16,7 @@ use crate::step::timestep::Spectrum;
 use std::path::Path;
 
 const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
-const VERSION: u32 = 5;
+const VERSION: u32 = 6;
 
 /// The state of a run at a snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,8 +70,13 @@ pub struct Checkpoint {
 fn description(scene: &crate::scene::Scene) -> String {
     let mut s = scene.clone();
     s.output_dir.clear();
-    // The file's name and text (comments, the path it was given by) do not change the run.
+    // The file's name and text (comments, the path it was given by) do not change the run,
+    // nor the path a particle file was reached by from the working directory (a resume from
+    // another directory was refused): its contents do.
     s.origin = Default::default();
+    if let Some(f) = &mut s.particle_file {
+        f.path.clear();
+    }
     format!("{s:?}")
 }
 
@@ -104,6 +109,11 @@ fn flatten(prefix: &str, text: &str, out: &mut SceneFields) {
     for (name, value) in split_fields(text) {
         let full = format!("{prefix}{name}");
         // `Ident { … }`: a struct or a struct-like variant, listed by its name, then opened.
+        // `Variant(Inner { … })` (the models): opened as `Inner { … }` under the variant.
+        let value = value
+            .split_once('(')
+            .filter(|(h, rest)| is_variant(h) && rest.ends_with("})"))
+            .map_or(value, |(_, rest)| &rest[..rest.len() - 1]);
         let head = value
             .strip_suffix('}')
             .and_then(|v| v.split_once(" {"))
@@ -172,9 +182,29 @@ fn split_fields(text: &str) -> Vec<(&str, &str)> {
 /// The first field of `now` whose value differs from the checkpoint's `stored`, as
 /// "name: old in the checkpoint, new in the scene".
 pub fn first_difference(stored: &SceneFields, now: &SceneFields) -> Option<String> {
-    now.iter().find_map(
+    // A model's K is derived from its own keys (dust's η = t_s c_s², radiation's D): where
+    // another field differs too, that one is what the user changed.
+    let differs = |(name, hash, _): &&(String, u64, String)| {
+        stored
+            .iter()
+            .find(|(n, ..)| n == name)
+            .is_none_or(|(_, h, _)| h != hash)
+    };
+    let derived = |name: &str| name.starts_with("conductivity");
+    let primary = now
+        .iter()
+        .filter(differs)
+        .find(|(name, ..)| !derived(name))
+        .filter(|_| now.iter().filter(differs).any(|(name, ..)| derived(name)));
+    let order = primary.into_iter().chain(now.iter());
+    order.into_iter().find_map(
         |(name, hash, preview)| match stored.iter().find(|(n, ..)| n == name) {
             Some((_, h, _)) if h == hash => None,
+            // Its values are the particles themselves: named, not previewed (both previews
+            // were the same first positions).
+            Some(_) if name.starts_with("particle_file") => Some(
+                "particles.file: its particles (positions, masses or T) differ from those the checkpoint was written with".into(),
+            ),
             Some((_, _, old)) => {
                 let (key, old, new) = spelled(name, old, preview);
                 Some(format!(
@@ -191,6 +221,26 @@ pub fn first_difference(stored: &SceneFields, now: &SceneFields) -> Option<Strin
 /// `particles.n`, `stepper.theta` is `time.theta`; other names as they are.
 fn scene_key(field: &str) -> String {
     let (head, rest) = field.split_once('.').unwrap_or((field, ""));
+    // The preset's parameters are `[initial]` keys; ρ₀ is `[physics]`'; the radiation and
+    // dust models' fields are `[physics]` keys under their scene names.
+    match (head, rest) {
+        ("problem", "initial") => return "initial.expression".into(),
+        ("problem", "product") => return "initial.form".into(),
+        ("problem", r) if !r.is_empty() => return format!("initial.{r}"),
+        ("lattice", "rho0") => return "physics.rho0".into(),
+        ("artificial", _) => return "operator.artificial_conductivity".into(),
+        ("model", r) if !r.is_empty() => {
+            let key = match r.rsplit('.').next().unwrap_or(r) {
+                "kappa0" => "kappa",
+                "rho_exponent" => "kappa_rho_exponent",
+                "t_exponent" => "kappa_t_exponent",
+                "stopping" => "stopping_time",
+                other => other,
+            };
+            return format!("physics.{key}");
+        }
+        _ => {}
+    }
     // A nested field already under its section's name (`conductivity.kappa_parallel`).
     if head == "conductivity" && !rest.is_empty() {
         return field.into();
@@ -226,15 +276,12 @@ fn spelled(field: &str, old: &str, new: &str) -> (String, String, String) {
             return ("time.integrator".into(), scene_value(&a), scene_value(&b));
         }
     }
-    let optional = |v: &str| match v {
-        "None" => Some("not given".to_string()),
-        _ => inner(v, "Some(").map(|v| scene_value(&v)),
+    // An option's `None` is a key not given; radiation's limiter has a variant of that name.
+    let show = |v: &str| match v {
+        "None" if !field.ends_with("limiter") => "not given".to_string(),
+        _ => inner(v, "Some(").map_or_else(|| scene_value(v), |v| scene_value(&v)),
     };
-    let values = match (optional(old), optional(new)) {
-        (Some(a), Some(b)) if old.starts_with("Some(") || new.starts_with("Some(") => (a, b),
-        _ => (scene_value(old), scene_value(new)),
-    };
-    (scene_key(field), values.0, values.1)
+    (scene_key(field), show(old), show(new))
 }
 
 /// A field's value as a scene file spells it where the Debug text differs: a unit enum
@@ -364,7 +411,9 @@ impl Checkpoint {
             .map(|v| u32::from_le_bytes(v.try_into().expect("4 bytes")))
             .ok_or_else(|| bad("truncated"))?;
         if version != VERSION {
-            return Err(bad(&format!("version {version}, expected {VERSION}")));
+            return Err(bad(&format!(
+                "format version {version}, where this sphdiff reads {VERSION} (another release wrote it); run again without --resume"
+            )));
         }
         let body = bytes.len().checked_sub(8).ok_or_else(|| bad("truncated"))?;
         let stored = u64::from_le_bytes(bytes[body..].try_into().expect("8 bytes"));
@@ -554,7 +603,41 @@ mod tests {
                 "conductivity.kappa_parallel: 0.01 in the checkpoint, 0.02 in the scene",
             ),
         ];
-        for (old, new, want) in cases {
+        // The preset's parameters, ρ₀ and the models' fields under their scene keys; a
+        // model's derived K gives way to the model key that changed; a particle file is named.
+        let more = [
+            (
+                "S { problem: Sine { mean: 1.0 } }",
+                "S { problem: Sine { mean: 2.0 } }",
+                "initial.mean: 1.0 in the checkpoint, 2.0 in the scene",
+            ),
+            (
+                "S { lattice: L { rho0: 1.0 } }",
+                "S { lattice: L { rho0: 2.0 } }",
+                "physics.rho0: 1.0 in the checkpoint, 2.0 in the scene",
+            ),
+            (
+                "S { model: Radiation(Radiation { c: 1.0, opacity: Opacity { kappa0: 1.0 }, limiter: LevermorePomraning }) }",
+                "S { model: Radiation(Radiation { c: 1.0, opacity: Opacity { kappa0: 2.0 }, limiter: LevermorePomraning }) }",
+                "physics.kappa: 1.0 in the checkpoint, 2.0 in the scene",
+            ),
+            (
+                "S { model: Radiation(Radiation { c: 1.0, limiter: LevermorePomraning }) }",
+                "S { model: Radiation(Radiation { c: 1.0, limiter: None }) }",
+                "physics.limiter: \"levermore_pomraning\" in the checkpoint, \"none\" in the scene",
+            ),
+            (
+                "S { conductivity: Porous { eta: 1.0 }, model: Dust(Dust { c_s: 1.0 }) }",
+                "S { conductivity: Porous { eta: 4.0 }, model: Dust(Dust { c_s: 2.0 }) }",
+                "physics.c_s: 1.0 in the checkpoint, 2.0 in the scene",
+            ),
+            (
+                "S { particle_file: Some(ParticleFile { path: \"\", mass: [1.0] }) }",
+                "S { particle_file: Some(ParticleFile { path: \"\", mass: [2.0] }) }",
+                "particles.file: its particles (positions, masses or T) differ from those the checkpoint was written with",
+            ),
+        ];
+        for (old, new, want) in cases.into_iter().chain(more) {
             assert_eq!(differ(old, new).as_deref(), Some(want), "{old} → {new}");
         }
     }

@@ -8,17 +8,27 @@
 
 use std::fmt;
 
-/// A parsed expression. Two expressions are equal when their source text is, and it prints
-/// as that text.
+/// A parsed expression. Two expressions are equal when their source text is but for
+/// whitespace, and it prints (Display) as that text.
 #[derive(Clone)]
 pub struct Expr {
     source: String,
     root: Node,
 }
 
+impl Expr {
+    /// The source without whitespace: the same expression however it is spaced (no two
+    /// tokens of a valid expression run together when the spaces between them go).
+    fn canonical(&self) -> String {
+        self.source.split_whitespace().collect()
+    }
+}
+
+/// The canonical text: what a checkpoint's scene fingerprint holds, so a re-spaced
+/// expression resumes a run (it was refused as a different scene).
 impl fmt::Debug for Expr {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{:?}", self.source)
+        write!(f, "{:?}", self.canonical())
     }
 }
 
@@ -31,7 +41,7 @@ impl fmt::Display for Expr {
 
 impl PartialEq for Expr {
     fn eq(&self, other: &Self) -> bool {
-        self.source == other.source
+        self.canonical() == other.canonical()
     }
 }
 

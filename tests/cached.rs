@@ -250,6 +250,7 @@ fn the_automatic_cache_falls_back_when_the_budget_is_small() {
             resume: false,
             memory_limit: Some(limit),
             interrupt: None,
+            replace_earlier: false,
         };
         let (summary, _, _) = run_with_field(&scene, &mut opts).unwrap();
         assert_eq!(

@@ -131,6 +131,27 @@ fn a_k_expression_negative_somewhere_is_bad_input_before_anything_is_written() {
         assert!(!err.contains("snapshots written"), "{args:?}: {err}");
         assert_eq!(listing(dir.path()), before, "{args:?} wrote files");
     }
+    // Over an earlier run's results with --force, the refused run removes none of them (they
+    // went before the particles' K was evaluated).
+    let good = dir.write("good.toml", &fixture_text("custom_2d"));
+    let out = dir.join("out");
+    assert_ok(
+        "good run",
+        &sphdiff(dir.path(), &["run", utf8(&good), "--out", utf8(&out)]),
+    );
+    let kept = contents(&out);
+    // The same scene name: its earlier outputs are the ones --force would replace.
+    let bad = dir.write("bad.toml", &text);
+    let o = sphdiff(
+        dir.path(),
+        &["run", utf8(&bad), "--out", utf8(&out), "--force"],
+    );
+    assert_eq!(o.code, Some(2), "{}", o.err());
+    assert_eq!(
+        contents(&out),
+        kept,
+        "the refused --force run changed the earlier results"
+    );
 }
 
 #[test]

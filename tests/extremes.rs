@@ -266,6 +266,7 @@ fn an_unwritable_output_directory_is_a_clear_error() {
         resume: false,
         memory_limit: None,
         interrupt: None,
+        replace_earlier: false,
     };
     let err = match run_with_field(&scene, &mut opts) {
         Ok(_) => panic!("wrote under a regular file"),

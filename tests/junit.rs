@@ -185,6 +185,26 @@ fn verify_with_no_case_to_run_is_bad_input() {
         "{err}"
     );
     assert!(!out.contains("a_slow"), "a case ran: {out}");
+    // So is a --junit that names a directory.
+    let o = Command::new(env!("CARGO_BIN_EXE_sphdiff"))
+        .args(["verify", "--cases"])
+        .arg(&slow)
+        .arg("--out")
+        .arg(root.join("out"))
+        .arg("--junit")
+        .arg(&root)
+        .output()
+        .unwrap();
+    let (said, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--junit") && err.contains("is a directory"),
+        "{err}"
+    );
+    assert!(!said.contains("a_slow"), "a case ran: {said}");
     // A case without gates ran; it passed nothing, so it is not "ok".
     std::fs::write(
         slow.join("a_slow.toml"),

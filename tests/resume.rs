@@ -202,6 +202,44 @@ fn a_directory_in_use_by_a_live_run_is_refused() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A particle-file scene resumes from another working directory: the fingerprint holds the
+/// file's particles, not the path it was reached by (it was refused as "a different scene").
+#[test]
+fn a_particle_file_scene_resumes_from_another_directory() {
+    let dir = temp("file_cwd");
+    std::fs::create_dir_all(dir.join("scenes")).unwrap();
+    std::fs::create_dir_all(dir.join("particles")).unwrap();
+    let fixtures = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
+    std::fs::copy(
+        fixtures.join("particles/bump_2d.txt"),
+        dir.join("particles/bump_2d.txt"),
+    )
+    .unwrap();
+    std::fs::copy(
+        fixtures.join("scenes/custom_file.toml"),
+        dir.join("scenes/cf.toml"),
+    )
+    .unwrap();
+    let run = |cwd: &std::path::Path, args: &[&str]| {
+        let o = bin().current_dir(cwd).args(args).output().unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (code, err) = run(
+        &dir,
+        &["run", "scenes/cf.toml", "--out", "out", "--max-steps", "3"],
+    );
+    assert_eq!(code, Some(1), "{err}");
+    let (code, err) = run(
+        &dir.join("scenes"),
+        &["run", "cf.toml", "--resume", "../out"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// Runs `sc` whole into DIR/full and stopped by `--max-steps steps` into DIR/stopped, resumes
 /// the stopped one and holds the two to the same files; returns both directories.
 fn stop_and_resume(
@@ -242,7 +280,7 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
     assert!(err.contains("different scene"), "{err}");
     // It says what differs: the particle count here, the first changed field below.
     assert!(
-        err.contains("(the particles: 4096 in the checkpoint, 2304 in the scene)"),
+        err.contains("(particles.n: 64 in the checkpoint, 48 in the scene; 4096 particles in the checkpoint, 2304 in the scene)"),
         "{err}"
     );
     std::fs::write(&other, RING.replace("every = 20.0", "every = 10.0")).unwrap();

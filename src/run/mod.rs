@@ -93,6 +93,9 @@ pub struct RunOptions<'a> {
     /// Stop after the step in progress once this is set (the binary sets it on SIGINT and
     /// SIGTERM), as `--max-wall` does: with a checkpoint of that step, an error.
     pub interrupt: Option<&'a std::sync::atomic::AtomicBool>,
+    /// Remove this scene's earlier outputs in `out_dir` (`--force`), just before the first
+    /// snapshot: a run refused on its particles (a K negative somewhere) keeps them.
+    pub replace_earlier: bool,
 }
 
 /// Runs `scene` to its end time and returns the summary (also written as `summary.json`).
@@ -129,6 +132,7 @@ pub fn run_in_scratch_watched(
         resume: false,
         memory_limit: None,
         interrupt: None,
+        replace_earlier: false,
     };
     let result = run_with_field(scene, &mut opts);
     let _ = std::fs::remove_dir_all(&dir);
@@ -201,13 +205,17 @@ pub fn run_with_field(
     let mut state = if opts.resume {
         let cp = Checkpoint::read(&state_path)?;
         if cp.fingerprint != fingerprint || cp.field.len() != n {
-            let changed = if cp.field.len() != n {
-                Some(format!(
-                    "the particles: {} in the checkpoint, {n} in the scene",
+            // The key that changed, and where the particles differ in number, both counts.
+            let key = crate::checkpoint::first_difference(&cp.scene, &scene_fields);
+            let count = (cp.field.len() != n).then(|| {
+                format!(
+                    "{} particles in the checkpoint, {n} in the scene",
                     cp.field.len()
-                ))
-            } else {
-                crate::checkpoint::first_difference(&cp.scene, &scene_fields)
+                )
+            });
+            let changed = match (key, count) {
+                (Some(k), Some(c)) => Some(format!("{k}; {c}")),
+                (k, c) => k.or(c),
             };
             return Err(Error::CheckpointMismatch {
                 path: state_path,
@@ -281,6 +289,15 @@ pub fn run_with_field(
         // negative somewhere, a spectrum that overflows) leaves no empty directory behind.
         std::fs::create_dir_all(&opts.out_dir)
             .map_err(|e| Error::Io(format!("cannot create {}: {e}", opts.out_dir.display())))?;
+        if opts.replace_earlier {
+            // Only now, with the scene's particles, K and spectrum found good, so a run
+            // refused on them leaves the earlier results.
+            for file in earlier_outputs(scene, &opts.out_dir) {
+                std::fs::remove_file(&file).map_err(|e| {
+                    Error::Io(format!("cannot remove the earlier {}: {e}", file.display()))
+                })?;
+            }
+        }
         sys.dtdt(&t, &mut vec![0.0; n])?; // fills du/dt and G for the first snapshot
         if let (Some(f), crate::scene::Stepper::Implicit { .. }) =
             (sys.flux_ratio_max, scene.stepper)

@@ -55,7 +55,9 @@ mod verify;
 fn wall_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v >= 0.0 && v.is_finite() => Ok(v),
-        Ok(v) => Err(format!("must be a number of seconds ≥ 0, got {v}")),
+        Ok(v) => Err(format!(
+            "must be a finite number of seconds ≥ 0 (leave the flag out for no limit), got {v}"
+        )),
         Err(e) => Err(e.to_string()),
     }
 }
@@ -401,7 +403,8 @@ fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
     if n > 16 * cores {
         // A hundred thousand workers ran for minutes where one took 0.2 s: refused, not
         // warned about.
-        err!("error: --threads {n} is more than 16× the {cores} cores available: the results are the same for any count, and each worker beyond the cores only adds scheduling (1000 made a 0.2 s run take 11 s)");
+        let cores_word = if cores == 1 { "core" } else { "cores" };
+        err!("error: --threads {n} is more than 16× the {cores} {cores_word} available: the results are the same for any count, and each worker beyond the cores only adds scheduling (1000 made a 0.2 s run take 11 s)");
         return Err(ExitCode::from(2));
     }
     if n > cores {

@@ -77,9 +77,15 @@ pub(crate) fn run_scene(
         // the timings of a process that took no step.
         if let Ok(cp) = sph_diffusion::checkpoint::Checkpoint::read(&checkpoint) {
             let (fingerprint, _) = sph_diffusion::checkpoint::identity(&sc);
+            // Only with its series whole: one that lost its .pvd or a snapshot goes on to
+            // the run, which refuses it (a damaged finished run read as complete).
+            let series = sph_diffusion::run::pvd_path(&sc, &out_dir);
+            let whole = sph_diffusion::output::pvd::Collection::read(&series)
+                .is_ok_and(|c| c.entries().iter().all(|(_, f)| out_dir.join(f).is_file()));
             if cp.fingerprint == fingerprint
                 && cp.time >= sc.t_end * (1.0 - 1e-14)
                 && out_dir.join("summary.json").is_file()
+                && whole
             {
                 out!(
                     "{}: already complete at t = {:e}, its end time; nothing to do (the snapshots and summary.json in {} are the finished run's)",
@@ -160,20 +166,16 @@ pub(crate) fn run_scene(
         }
     };
     if force && !resume {
-        // Remove this scene's earlier outputs (and nothing else), so the new .pvd never sits
-        // beside stale snapshots of a longer run.
-        for file in sph_diffusion::run::earlier_outputs(&sc, &out_dir) {
-            if let Err(err) = std::fs::remove_file(&file) {
-                err!("error: cannot remove the earlier {}: {err}", file.display());
-                return ExitCode::from(1);
-            }
-        }
-        // What is left is not this scene's: said, so a second .pvd beside the new one is
-        // not taken for this run's.
+        // The run removes this scene's earlier outputs (and nothing else) before its first
+        // snapshot, so the new .pvd never sits beside stale snapshots of a longer run. What
+        // is not this scene's stays: said, so a second .pvd beside the new one is not taken
+        // for this run's.
+        let own = sph_diffusion::run::earlier_outputs(&sc, &out_dir);
         let mut left: Vec<String> = std::fs::read_dir(&out_dir)
             .into_iter()
             .flatten()
             .flatten()
+            .filter(|e| !own.contains(&e.path()))
             .map(|e| e.file_name().to_string_lossy().to_string())
             .collect();
         if !left.is_empty() {
@@ -185,7 +187,7 @@ pub(crate) fn run_scene(
                 String::new()
             };
             err!(
-                "warning: --force removed this scene's earlier outputs only; {} also holds {shown}{more}, which this run neither writes nor lists",
+                "warning: --force replaces this scene's earlier outputs only; {} also holds {shown}{more}, which this run neither writes nor lists",
                 out_dir.display()
             );
         }
@@ -246,6 +248,7 @@ pub(crate) fn run_scene(
     static INTERRUPT: AtomicBool = AtomicBool::new(false);
     if let Err(e) = ctrlc::set_handler(|| {
         if INTERRUPT.swap(true, Ordering::SeqCst) {
+            eprintln!("\nsecond interrupt: stopping at once; --resume continues from the last checkpoint (the last snapshot's), not this step");
             std::process::exit(130);
         }
         eprintln!("\ninterrupt: stopping after this step and writing its checkpoint (interrupt again to stop at once)");
@@ -261,6 +264,7 @@ pub(crate) fn run_scene(
         resume,
         memory_limit: memory,
         interrupt: Some(&INTERRUPT),
+        replace_earlier: force && !resume,
     };
     let result = run(&sc, &mut opts);
     if let (true, Some(outermost)) = (result.is_err(), &made_from) {

@@ -49,8 +49,12 @@ pub(crate) fn verify(
                 ),
             }
         }
-        // The JUnit file CI reads says why (a file there that is not the verifier's stays).
-        if let Some(path) = junit.as_ref().filter(|p| !p.exists()) {
+        // The JUnit file CI reads says why (a file there that is not the verifier's stays;
+        // a --junit that cannot be written is the reason itself).
+        if let Some(path) = junit
+            .as_ref()
+            .filter(|p| !p.exists() && !why.starts_with("--junit"))
+        {
             let written = path
                 .parent()
                 .filter(|p| !p.as_os_str().is_empty())
@@ -110,6 +114,13 @@ pub(crate) fn verify(
             .filter(|d| !d.as_os_str().is_empty())
             .map_or(PathBuf::from("."), std::path::Path::to_path_buf)
     };
+    if let Some(path) = junit.as_ref().filter(|p| p.is_dir()) {
+        return refuse(format!(
+            "--junit: {} is a directory; give the file to write, e.g. {}",
+            path.display(),
+            path.join("junit.xml").display()
+        ));
+    }
     for (flag, place) in [
         ("--out", Some(out_dir.clone())),
         ("--junit", junit.as_deref().map(parent)),
