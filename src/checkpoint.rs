@@ -241,9 +241,14 @@ fn scene_key(field: &str) -> String {
         }
         _ => {}
     }
-    // A nested field already under its section's name (`conductivity.kappa_parallel`).
-    if head == "conductivity" && !rest.is_empty() {
-        return field.into();
+    // A nested field already under its section's name (`conductivity.kappa_parallel`); the
+    // bare field is how K is given (k, kappa_parallel, tensor, …), the section itself.
+    if head == "conductivity" {
+        return if rest.is_empty() {
+            "conductivity (how K is given)".into()
+        } else {
+            field.into()
+        };
     }
     let section = match head {
         "operator" | "kernel" if rest.is_empty() => return format!("{head}.name"),
@@ -630,6 +635,11 @@ mod tests {
                 "S { conductivity: Porous { eta: 1.0 }, model: Dust(Dust { c_s: 1.0 }) }",
                 "S { conductivity: Porous { eta: 4.0 }, model: Dust(Dust { c_s: 2.0 }) }",
                 "physics.c_s: 1.0 in the checkpoint, 2.0 in the scene",
+            ),
+            (
+                "S { conductivity: FieldAligned { kappa_parallel: 0.01 } }",
+                "S { conductivity: Isotropic(1.0) }",
+                "conductivity (how K is given): \"field_aligned\" in the checkpoint, \"isotropic\" (1.0) in the scene",
             ),
             (
                 "S { particle_file: Some(ParticleFile { path: \"\", mass: [1.0] }) }",

@@ -5,9 +5,8 @@
 
 mod common;
 
-use common::process::{bin, run_scene, same_outputs, scene, temp};
+use common::process::{run_scene, same_outputs, scene, spawn_run, temp};
 use std::path::Path;
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// An implicit run whose steps are one reused-factor solve (~5 ms at 16 384 particles) while
@@ -44,17 +43,7 @@ fn a_kill_inside_a_snapshot_write_keeps_earlier_snapshots_and_resumes() {
         let mut caught = None;
         for attempt in 0..30 {
             let out = dir.join(format!("killed{target}_{attempt}"));
-            let mut child = bin()
-                .args([
-                    "run".as_ref(),
-                    sc.as_os_str(),
-                    "--out".as_ref(),
-                    out.as_os_str(),
-                ])
-                .stdout(Stdio::null())
-                .stderr(Stdio::null())
-                .spawn()
-                .unwrap();
+            let mut child = spawn_run(&sc, &out, false);
             let start = Instant::now();
             let skip = 1 + attempt % 5;
             loop {

@@ -17,14 +17,7 @@ fn sharp_front(extra: &str) -> String {
     )
 }
 
-fn warnings(summary: &serde_json::Value) -> Vec<String> {
-    summary["warnings"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|w| w.as_str().unwrap().to_string())
-        .collect()
-}
+use common::cli::summary_warnings as warnings;
 
 #[test]
 fn radiation_is_monotone_by_default_and_an_unlimited_overshoot_is_warned() {

@@ -4,9 +4,7 @@
 
 mod common;
 
-use common::process::{bin, run_scene, same_outputs, scene, temp};
-use std::process::Stdio;
-use std::time::{Duration, Instant};
+use common::process::{bin, run_scene, same_outputs, scene, spawn_run, temp, wait_until_listed};
 
 const RING: &str =
     "name = \"ring\"\ndim = 2\nproblem = \"ring\"\n[particles]\nn = 64\n[output]\nevery = 20.0\n";
@@ -18,25 +16,8 @@ fn a_killed_run_resumes_to_the_same_files() {
     let (full, killed) = (dir.join("full"), dir.join("killed"));
     assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
     // Kill once the third snapshot is listed (a few seconds into a ~3 s run on 2 cores).
-    let mut child = bin()
-        .args([
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--out".as_ref(),
-            killed.as_os_str(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    loop {
-        let listed = std::fs::read_to_string(killed.join("ring.pvd")).unwrap_or_default();
-        if listed.contains("ring_00003.vtu") || start.elapsed() > Duration::from_secs(60) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut child = spawn_run(&sc, &killed, false);
+    wait_until_listed(&killed.join("ring.pvd"), "ring_00003.vtu");
     child.kill().unwrap(); // SIGKILL on Unix
     let status = child.wait().unwrap();
     assert!(
@@ -70,25 +51,8 @@ fn an_interrupted_run_keeps_its_last_step_and_resumes_to_the_same_files() {
     let sc = scene(&dir, RING);
     let (full, stopped) = (dir.join("full"), dir.join("stopped"));
     assert_eq!(run_scene(&sc, "--out", &full, &[]).0, 0);
-    let child = bin()
-        .args([
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--out".as_ref(),
-            stopped.as_os_str(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    loop {
-        let listed = std::fs::read_to_string(stopped.join("ring.pvd")).unwrap_or_default();
-        if listed.contains("ring_00002.vtu") || start.elapsed() > Duration::from_secs(60) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let child = spawn_run(&sc, &stopped, true);
+    wait_until_listed(&stopped.join("ring.pvd"), "ring_00002.vtu");
     let sent = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -163,25 +127,8 @@ fn a_directory_in_use_by_a_live_run_is_refused() {
     let dir = temp("in_use");
     let sc = scene(&dir, RING);
     let out = dir.join("out");
-    let mut child = bin()
-        .args([
-            "run".as_ref(),
-            sc.as_os_str(),
-            "--out".as_ref(),
-            out.as_os_str(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    while !std::fs::read_to_string(out.join("ring.pvd"))
-        .unwrap_or_default()
-        .contains("ring_00000.vtu")
-        && start.elapsed() < Duration::from_secs(60)
-    {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let mut child = spawn_run(&sc, &out, false);
+    wait_until_listed(&out.join("ring.pvd"), "ring_00000.vtu");
     let forced = run_scene(&sc, "--out", &out, &["--force"]);
     let resumed = run_scene(&sc, "--resume", &out, &[]);
     let finished = child.try_wait().unwrap().is_some();
@@ -335,14 +282,7 @@ const CUT_SINE: &str =
     "name = \"sine\"\ndim = 2\nproblem = \"sine\"\n[particles]\nn = 24\n[time]\nt_end = 0.002\n";
 
 fn warnings(dir: &std::path::Path) -> Vec<String> {
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    s["warnings"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|w| w.as_str().unwrap().to_string())
-        .collect()
+    common::cli::summary_warnings(&common::cli::read_summary(dir))
 }
 
 /// The checkpoint carries the warnings so far: the resumed summary lists the uninterrupted

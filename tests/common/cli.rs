@@ -336,6 +336,16 @@ pub fn float(scene: &toml::Table, section: &str, key: &str) -> Option<f64> {
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
 }
 
+/// The `warnings` of a summary.json, as strings.
+pub fn summary_warnings(summary: &Value) -> Vec<String> {
+    summary["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap().to_string())
+        .collect()
+}
+
 pub fn read_summary(dir: &Path) -> Value {
     let path = dir.join("summary.json");
     let text = fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -89,3 +89,35 @@ pub fn same_outputs(a: &Path, b: &Path) {
         }
     }
 }
+
+/// `sphdiff run SCENE --out DIR` started in the background for a test that signals or kills
+/// it mid-run: stdout dropped, stderr kept (`keep_stderr`, for `wait_with_output`) or dropped.
+pub fn spawn_run(scene: &Path, out: &Path, keep_stderr: bool) -> std::process::Child {
+    bin()
+        .args([
+            "run".as_ref(),
+            scene.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(if keep_stderr {
+            std::process::Stdio::piped()
+        } else {
+            std::process::Stdio::null()
+        })
+        .spawn()
+        .unwrap()
+}
+
+/// Waits until the series `pvd` lists `file`, or a minute has passed.
+pub fn wait_until_listed(pvd: &Path, file: &str) {
+    let start = std::time::Instant::now();
+    while !std::fs::read_to_string(pvd)
+        .unwrap_or_default()
+        .contains(file)
+        && start.elapsed() < std::time::Duration::from_secs(60)
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
