@@ -14,7 +14,7 @@ mod summary;
 mod system;
 
 pub use export::{export_matrix, MatrixExport};
-pub use snapshot::{checkpoint_path, earlier_outputs, pvd_path, snapshot_name};
+pub use snapshot::{checkpoint_path, earlier_outputs, pvd_path, resumable_series, snapshot_name};
 pub use summary::{errors, Summary};
 pub use system::{
     check_initial_bounds, conductivity, initial_field, particles, setup_error, system,
@@ -191,7 +191,6 @@ pub fn run_with_field(
     let (fingerprint, scene_fields) = crate::checkpoint::identity(scene);
     let state_path = checkpoint_path(scene, &opts.out_dir);
     let out_dir = opts.out_dir.clone();
-    let pvd_path = pvd_path(scene, &out_dir);
     let mut writer = Writer {
         scene,
         dir: &out_dir,
@@ -224,28 +223,7 @@ pub fn run_with_field(
         }
         t.copy_from_slice(&cp.field);
         // Snapshots the interrupted run wrote after its last checkpoint are dropped.
-        // The checkpoint continues the series on disk: one that is gone or short of a file
-        // would be written on as if whole (a .pvd listing a snapshot that is not there).
-        let fresh_start = "start afresh with --force, or restore it";
-        writer.pvd = Collection::read(&pvd_path).map_err(|e| {
-            Error::ResumeSeries(format!(
-                "cannot read the series {} that the checkpoint continues ({e}); {fresh_start}",
-                pvd_path.display()
-            ))
-        })?;
-        writer.pvd.truncate_after(cp.time);
-        if let Some((_, file)) = writer
-            .pvd
-            .entries()
-            .iter()
-            .find(|(_, f)| !out_dir.join(f).is_file())
-        {
-            return Err(Error::ResumeSeries(format!(
-                "the series {} lists {file}, which is not in {}; {fresh_start}",
-                pvd_path.display(),
-                out_dir.display()
-            )));
-        }
+        writer.pvd = resumable_series(scene, &out_dir, cp.time).map_err(Error::ResumeSeries)?;
         {
             let mut list = warnings.borrow_mut();
             let here = std::mem::replace(&mut *list, cp.warnings.clone());

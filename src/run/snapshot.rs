@@ -23,6 +23,38 @@ pub fn checkpoint_path(scene: &Scene, dir: &Path) -> PathBuf {
     dir.join(format!("{}.checkpoint", scene.name))
 }
 
+/// The series a checkpoint at `time` continues: the scene's `.pvd` in `dir` up to `time`,
+/// or why it cannot be continued (the file gone, or a snapshot it lists missing), as a
+/// sentence for `--resume`'s refusal: one that is gone or short of a file would be written
+/// on as if whole.
+pub fn resumable_series(
+    scene: &Scene,
+    dir: &Path,
+    time: f64,
+) -> std::result::Result<Collection, String> {
+    let path = pvd_path(scene, dir);
+    let fresh_start = "start afresh with --force, or restore it";
+    let mut series = Collection::read(&path).map_err(|e| {
+        format!(
+            "cannot read the series {} that the checkpoint continues ({e}); {fresh_start}",
+            path.display()
+        )
+    })?;
+    series.truncate_after(time);
+    if let Some((_, file)) = series
+        .entries()
+        .iter()
+        .find(|(_, f)| !dir.join(f).is_file())
+    {
+        return Err(format!(
+            "the series {} lists {file}, which is not in {}; {fresh_start}",
+            path.display(),
+            dir.display()
+        ));
+    }
+    Ok(series)
+}
+
 /// The files in `dir` that a run of `scene` writes (its snapshots, `.pvd`, checkpoint and
 /// `summary.json`) and nothing else: what `--force` removes and what the disk check counts
 /// as room.

@@ -123,9 +123,7 @@ impl<'a> Stepping<'a> {
                         report.substep_range.1,
                     )),
                 };
-                if let Some(f) = report.flux_ratio_max {
-                    sys.flux_ratio_max = Some(sys.flux_ratio_max.map_or(f, |m| m.max(f)));
-                }
+                sys.flux_ratio_max = crate::step::larger(sys.flux_ratio_max, report.flux_ratio_max);
                 if report.substeps > 1 && !*split_warned {
                     out.warnings.push(format!(
                         "K(T)'s Picard iteration did not converge in a step of dt = {dt:.3e}: the stepper split it into {} substeps (and does so wherever it stalls); a shorter time.dt avoids the retries",

@@ -245,9 +245,7 @@ impl<'a> Diffusion<'a> {
                 t,
                 &mut self.rates,
             )?;
-            if let Some(f) = flux_ratio {
-                self.flux_ratio_max = Some(self.flux_ratio_max.map_or(f, |m| m.max(f)));
-            }
+            self.flux_ratio_max = larger(self.flux_ratio_max, flux_ratio);
             self.current_k = Some(k);
         }
         let k = match (&self.conductivity, &self.current_k) {
@@ -393,4 +391,13 @@ pub fn check_finite(t: &[f64], time: f64, set: &ParticleSet, field: &str) -> Res
         });
     }
     Ok(())
+}
+
+/// The larger of two optional figures (either one where the other is `None`): how a run's
+/// largest flux ratio takes in each K evaluation's.
+pub(crate) fn larger(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(a.max(b)),
+        (a, b) => a.or(b),
+    }
 }

@@ -79,9 +79,7 @@ pub(crate) fn run_scene(
             let (fingerprint, _) = sph_diffusion::checkpoint::identity(&sc);
             // Only with its series whole: one that lost its .pvd or a snapshot goes on to
             // the run, which refuses it (a damaged finished run read as complete).
-            let series = sph_diffusion::run::pvd_path(&sc, &out_dir);
-            let whole = sph_diffusion::output::pvd::Collection::read(&series)
-                .is_ok_and(|c| c.entries().iter().all(|(_, f)| out_dir.join(f).is_file()));
+            let whole = sph_diffusion::run::resumable_series(&sc, &out_dir, cp.time).is_ok();
             if cp.fingerprint == fingerprint
                 && cp.time >= sc.t_end * (1.0 - 1e-14)
                 && out_dir.join("summary.json").is_file()

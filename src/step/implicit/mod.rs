@@ -17,6 +17,7 @@
 //! implicit part (the explicit part uses L(T^n)), until successive iterates agree to
 //! `picard_tolerance` relative to max |T|.
 
+use super::larger;
 use super::{ConductivitySource, Diffusion};
 use crate::assemble::{capacity, operator_l, Csc};
 use crate::conductivity::Conductivity;
@@ -94,14 +95,6 @@ impl StepReport {
             flux_ratio_max: larger(self.flux_ratio_max, next.flux_ratio_max),
             ..next
         }
-    }
-}
-
-/// The larger of two optional figures (either one where the other is `None`).
-fn larger(a: Option<f64>, b: Option<f64>) -> Option<f64> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some(a.max(b)),
-        (a, b) => a.or(b),
     }
 }
 
