@@ -11,8 +11,10 @@
 
 // Index loops over the three axes read like the formulae they implement.
 #![allow(clippy::needless_range_loop)]
-// No unsafe code in this crate (the one unchecked faer construction lives in crates/sparse).
-#![forbid(unsafe_code)]
+// No unsafe code in this crate but the vector transposition of neighbour records
+// (`lanes::transpose`: x86 intrinsics behind a run-time CPU check, each block proved sound
+// where it stands); the one unchecked faer construction lives in crates/sparse.
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod assemble;

@@ -6,7 +6,7 @@ use super::tables::{pair_slot, PairSide};
 use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::Mean;
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_sum, PairLanes};
+use crate::lanes::{at, gather_sum, pack, Packed, PairLanes};
 use crate::simd::simd_versions;
 
 /// Pair numbers: c_ab from the pair's numbers (its weight m_b/(ρ_a ρ_b), F_a, F_b = ∂W/∂r at
@@ -92,25 +92,48 @@ pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: 
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
     tables.fill_volume(ctx.set);
-    let tab = &tables;
     match mean {
         // ½(k + k) overflows for k above f64::MAX/2, where the general mean gives ∞.
         Mean::Arithmetic
             if ctx.conductivity.is_uniform()
                 && k.first().is_none_or(|k| k.abs() <= f64::MAX / 2.0) =>
         {
-            parallel(&mut out.du_dt, |s, o| {
-                rate_chunk(form.0, UniformArithmetic, ctx, k, tab, t, s, o)
-            })
+            rate(
+                form.0,
+                UniformArithmetic,
+                ctx,
+                k,
+                &mut tables,
+                t,
+                &mut out.du_dt,
+            )
         }
-        Mean::Arithmetic => parallel(&mut out.du_dt, |s, o| {
-            rate_chunk(form.0, Arithmetic, ctx, k, tab, t, s, o)
-        }),
-        Mean::Harmonic => parallel(&mut out.du_dt, |s, o| {
-            rate_chunk(form.0, Harmonic, ctx, k, tab, t, s, o)
-        }),
+        Mean::Arithmetic => rate(form.0, Arithmetic, ctx, k, &mut tables, t, &mut out.du_dt),
+        Mean::Harmonic => rate(form.0, Harmonic, ctx, k, &mut tables, t, &mut out.du_dt),
     }
     out.tables = tables;
+}
+
+/// The fast rate for one pair mean: the neighbours' records packed, then the rows.
+fn rate<K: Kernel, M: MeanRule>(
+    kern: Normalised<K>,
+    mean: M,
+    ctx: &Context,
+    k: &[f64],
+    tables: &mut KernelTables,
+    t: &[f64],
+    du_dt: &mut [f64],
+) {
+    let mut records = std::mem::take(&mut tables.records);
+    if !t.is_empty() {
+        let source = RateLanes::of(kern, mean, ctx, k, tables, t, 0);
+        pack(&source, t.len(), &mut records);
+    }
+    let tab = &*tables;
+    parallel(du_dt, |s, o| {
+        rate_chunk(kern, mean, ctx, k, tab, &records, t, s, o)
+    });
+    tables.records = records;
 }
 
 /// Particle a's side of its pairs, and where the neighbours' numbers are.
@@ -125,6 +148,33 @@ struct RateLanes<'a, K: Kernel, M: MeanRule> {
     ta: f64,
     inv_rho_a: f64,
     _mean: M,
+}
+
+impl<'a, K: Kernel, M: MeanRule> RateLanes<'a, K, M> {
+    /// Particle a's lanes.
+    #[inline(always)]
+    fn of(
+        kern: Normalised<K>,
+        mean: M,
+        ctx: &'a Context<'a>,
+        k: &'a [f64],
+        tab: &'a KernelTables,
+        t: &'a [f64],
+        a: usize,
+    ) -> Self {
+        RateLanes {
+            kern,
+            ctx,
+            k,
+            tab,
+            t,
+            side: PairSide::of(ctx.set, tab, a),
+            ka: k[a],
+            ta: t[a],
+            inv_rho_a: 1.0 / ctx.set.rho[a],
+            _mean: mean,
+        }
+    }
 }
 
 /// The gathered slots of neighbour b: its position and kernel factors ([`pair_slot`]), its
@@ -171,26 +221,14 @@ simd_versions! {
         ctx: &Context,
         k: &[f64],
         tab: &KernelTables,
+        records: &[[f64; 8]],
         t: &[f64],
         start: usize,
         out: &mut [f64],
     ) {
-        let set = ctx.set;
         for (i, o) in out.iter_mut().enumerate() {
-            let a = start + i;
-            let lanes = RateLanes {
-                kern,
-                ctx,
-                k,
-                tab,
-                t,
-                side: PairSide::of(set, tab, a),
-                ka: k[a],
-                ta: t[a],
-                inv_rho_a: 1.0 / set.rho[a],
-                _mean: mean,
-            };
-            let [s] = gather_sum(ctx.neighbours.of(a), &lanes);
+            let pair = RateLanes::of(kern, mean, ctx, k, tab, t, start + i);
+            let [s] = gather_sum(ctx.neighbours.of(start + i), &Packed { pair, records });
             *o = s;
         }
     }

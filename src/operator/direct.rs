@@ -7,7 +7,7 @@
 use super::{parallel, serial, Context, FastForm, Form, Pair, Rates};
 use crate::conductivity::{apply, quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_position, gather_sum, PairLanes};
+use crate::lanes::{at, gather_position, gather_sum, pack, Packed, PairLanes};
 use crate::simd::simd_versions;
 
 /// Pair term: one pair's contributions [∇K·∇W (3), (T_b − T_a)∇W (3), (T_b − T_a) K_a:∇∇W],
@@ -109,9 +109,14 @@ pub(crate) fn reference<F: Form>(form: F, ctx: &Context, t: &[f64], out: &mut Ra
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes.
 /// Every kernel value is at h_a, so the factors of h are per particle, not per pair.
 pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: &mut Rates) {
+    let mut records = std::mem::take(&mut out.tables.records);
+    if !t.is_empty() {
+        pack(&FieldLanes::of(form.0, ctx, t, 0), t.len(), &mut records);
+    }
     parallel(&mut out.du_dt, |start, o| {
-        rate_chunk(form.0, ctx, t, start, o)
+        rate_chunk(form.0, ctx, &records, t, start, o)
     });
+    out.tables.records = records;
 }
 
 /// Particle a's side of its pairs (every kernel value is at h_a), and where the
@@ -131,14 +136,34 @@ struct FieldLanes<'a, K: Kernel> {
 }
 
 /// The gathered slots of neighbour b, after its position in slots 0–2: mass and density
-/// (its volume), then T_b for the T pass or K_b's six components for the ∇K pass.
+/// (its volume) and T_b (a [`Packed`] record of 8, two slots unused, that both passes read),
+/// then K_b's six components for the ∇K pass.
 mod slot {
     pub const MASS: usize = 3;
     pub const RHO: usize = 4;
     pub const T: usize = 5;
-    pub const FIELD_COUNT: usize = 6;
-    pub const K: usize = 5;
+    pub const FIELD_COUNT: usize = 8;
+    pub const K: usize = 8;
     pub const CONDUCTIVITY_COUNT: usize = K + 6;
+}
+
+impl<'a, K: Kernel> FieldLanes<'a, K> {
+    /// Particle a's lanes.
+    #[inline(always)]
+    fn of(kern: Normalised<K>, ctx: &'a Context<'a>, t: &'a [f64], a: usize) -> Self {
+        let h = ctx.set.h[a];
+        FieldLanes {
+            kern,
+            ctx,
+            t,
+            xa: ctx.set.position(a),
+            inv_h: 1.0 / h,
+            dw_scale: kern.dw_scale(h),
+            d2w_scale: kern.scale(h) / (h * h),
+            ka: ctx.conductivity.tensor()[a],
+            ta: t[a],
+        }
+    }
 }
 
 /// The ∇K pass.
@@ -147,10 +172,8 @@ struct ConductivityLanes<'a, K: Kernel>(FieldLanes<'a, K>);
 impl<K: Kernel> PairLanes<{ slot::CONDUCTIVITY_COUNT }, 3> for ConductivityLanes<'_, K> {
     #[inline(always)]
     fn gather(&self, b: usize) -> [f64; slot::CONDUCTIVITY_COUNT] {
-        let set = self.0.ctx.set;
-        let mut g = gather_position(set, b);
-        g[slot::MASS] = at(&set.mass, b);
-        g[slot::RHO] = at(&set.rho, b);
+        let mut g = [0.0; slot::CONDUCTIVITY_COUNT];
+        g[..slot::FIELD_COUNT].copy_from_slice(&self.0.gather(b));
         let kb = at(self.0.ctx.conductivity.tensor(), b);
         g[slot::K..slot::K + 6].copy_from_slice(&kb.0);
         g
@@ -192,34 +215,24 @@ simd_versions! {
     fn rate_chunk<K: Kernel>(
         kern: Normalised<K>,
         ctx: &Context,
+        records: &[[f64; 8]],
         t: &[f64],
         start: usize,
         out: &mut [f64],
     ) {
-        let set = ctx.set;
         let uniform = ctx.conductivity.is_uniform();
         for (i, o) in out.iter_mut().enumerate() {
             let a = start + i;
-            let h = set.h[a];
-            let lanes = FieldLanes {
-                kern,
-                ctx,
-                t,
-                xa: set.position(a),
-                inv_h: 1.0 / h,
-                dw_scale: kern.dw_scale(h),
-                d2w_scale: kern.scale(h) / (h * h),
-                ka: ctx.conductivity.tensor()[a],
-                ta: t[a],
-            };
+            let pair = FieldLanes::of(kern, ctx, t, a);
             let nb = ctx.neighbours.of(a);
-            let [t0, t1, t2, t3] = gather_sum(nb, &lanes);
+            let [t0, t1, t2, t3] = gather_sum(nb, &Packed { pair, records });
             let [g0, g1, g2] = if uniform {
                 [0.0; 3]
             } else {
-                gather_sum(nb, &ConductivityLanes(lanes))
+                let pair = ConductivityLanes(FieldLanes::of(kern, ctx, t, a));
+                gather_sum(nb, &Packed { pair, records })
             };
-            *o = combine(&[g0, g1, g2, t0, t1, t2, t3], set.rho[a]);
+            *o = combine(&[g0, g1, g2, t0, t1, t2, t3], ctx.set.rho[a]);
         }
     }
 }

@@ -7,7 +7,7 @@ use super::tables::{pair_slot, PairSide};
 use super::{parallel, sum_pairs_reference, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::{quad, trace, Sym3};
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_sum, PairLanes};
+use crate::lanes::{at, gather_sum, pack, Packed, PairLanes};
 use crate::simd::simd_versions;
 
 /// Pair numbers: c_ab from the pair's numbers (its weight m_b/(ρ_a ρ_b), formed as in
@@ -65,8 +65,16 @@ pub(crate) fn fast<K: Kernel>(form: FastForm<K>, ctx: &Context, t: &[f64], out: 
     let mut tables = std::mem::take(&mut out.tables);
     tables.fill(&form.0, &ctx.set.h);
     tables.fill_volume(ctx.set);
+    let mut records = std::mem::take(&mut tables.records);
+    if !t.is_empty() {
+        let source = RateLanes::of(form.0, ctx, &tables, t, 0);
+        pack(&UniformLanes(source), t.len(), &mut records);
+    }
     let tab = &tables;
-    parallel(&mut out.du_dt, |s, o| rate_chunk(form.0, ctx, tab, t, s, o));
+    parallel(&mut out.du_dt, |s, o| {
+        rate_chunk(form.0, ctx, tab, &records, t, s, o)
+    });
+    tables.records = records;
     out.tables = tables;
 }
 
@@ -84,18 +92,40 @@ struct RateLanes<'a, K: Kernel> {
 }
 
 /// The gathered slots of neighbour b: its position and kernel factors ([`pair_slot`]), its
-/// volume m_b/ρ_b in the mass slot and T_b, then K_b's six components when
-/// K varies.
+/// volume m_b/ρ_b in the mass slot and T_b (a [`Packed`] record of 8, one slot unused), then
+/// K_b's six components when K varies.
 mod slot {
     pub use super::pair_slot::*;
     pub const VOLUME: usize = MASS;
     pub const T: usize = NEXT;
-    pub const COMMON: usize = NEXT + 1;
+    pub const COMMON: usize = 8;
     pub const K: usize = COMMON;
     pub const COUNT: usize = K + 6;
 }
 
-impl<K: Kernel> RateLanes<'_, K> {
+impl<'a, K: Kernel> RateLanes<'a, K> {
+    /// Particle a's lanes.
+    #[inline(always)]
+    fn of(
+        kern: Normalised<K>,
+        ctx: &'a Context<'a>,
+        tab: &'a KernelTables,
+        t: &'a [f64],
+        a: usize,
+    ) -> Self {
+        RateLanes {
+            kern,
+            ctx,
+            tab,
+            t,
+            nu: kern.dim as f64,
+            side: PairSide::of(ctx.set, tab, a),
+            ka: ctx.conductivity.tensor()[a],
+            ta: t[a],
+            inv_rho_a: 1.0 / ctx.set.rho[a],
+        }
+    }
+
     /// Position, 1/h, C_ν/h^(ν+1), m/ρ and T of neighbour b, in the first `G` slots.
     #[inline(always)]
     fn gather_common<const G: usize>(&self, b: usize) -> [f64; G] {
@@ -158,29 +188,20 @@ simd_versions! {
         kern: Normalised<K>,
         ctx: &Context,
         tab: &KernelTables,
+        records: &[[f64; 8]],
         t: &[f64],
         start: usize,
         out: &mut [f64],
     ) {
-        let set = ctx.set;
         for (i, o) in out.iter_mut().enumerate() {
             let a = start + i;
-            let lanes = RateLanes {
-                kern,
-                ctx,
-                tab,
-                t,
-                nu: kern.dim as f64,
-                side: PairSide::of(set, tab, a),
-                ka: ctx.conductivity.tensor()[a],
-                ta: t[a],
-                inv_rho_a: 1.0 / set.rho[a],
-            };
+            let lanes = RateLanes::of(kern, ctx, tab, t, a);
             let nb = ctx.neighbours.of(a);
             let [s] = if ctx.conductivity.is_uniform() {
-                gather_sum(nb, &UniformLanes(lanes))
+                let pair = UniformLanes(lanes);
+                gather_sum(nb, &Packed { pair, records })
             } else {
-                gather_sum(nb, &lanes)
+                gather_sum(nb, &Packed { pair: lanes, records })
             };
             *o = s;
         }

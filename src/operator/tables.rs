@@ -22,6 +22,12 @@ pub(crate) struct KernelTables {
     pub volume: Vec<f64>,
     /// 1/(Ω ρ²), for 2FD's divergence ([`KernelTables::fill_divergence`]).
     pub inv_omega_rho2: Vec<f64>,
+    /// Every particle's first 8 gathered numbers, packed for the rate's pair lanes
+    /// ([`crate::lanes::Packed`]: Brookshaw's, Español–Revenga's, the direct operator's, 2FD's
+    /// divergence), by the operator that reads them.
+    pub records: Vec<[f64; 8]>,
+    /// The same for 2FD's gradient pass.
+    pub gradient_records: Vec<[f64; 8]>,
 }
 
 impl KernelTables {

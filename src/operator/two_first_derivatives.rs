@@ -10,7 +10,7 @@ use super::tables::{pair_slot, PairSide};
 use super::{parallel, serial, Context, FastForm, Form, KernelTables, Pair, Rates};
 use crate::conductivity::apply;
 use crate::kernel::{Kernel, Normalised};
-use crate::lanes::{at, gather_position, gather_sum, PairLanes};
+use crate::lanes::{at, gather_position, gather_sum, pack, Packed, PairLanes};
 use crate::simd::simd_versions;
 
 /// Pair term of the gradient: m_b (T_b − T_a) ∇_a W_ab(h_a) before the 1/(Ω_a ρ_a) factor,
@@ -186,10 +186,19 @@ pub(crate) fn gradient_fast<K: Kernel>(
     out: &mut [[f64; 3]],
 ) {
     tables.fill(&form.0, &ctx.set.h);
+    let mut records = std::mem::take(&mut tables.gradient_records);
+    if !t.is_empty() {
+        pack(
+            &GradientLanes::of(form.0, ctx, tables, t, 0),
+            t.len(),
+            &mut records,
+        );
+    }
     let tab = &*tables;
     parallel(out, |start, o| {
-        gradient_chunk(form.0, ctx, tab, t, start, o)
+        gradient_chunk(form.0, ctx, tab, &records, t, start, o)
     });
+    tables.gradient_records = records;
 }
 
 /// Fast path: rayon over particle chunks; per chunk of neighbours, gather then SIMD lanes,
@@ -223,6 +232,13 @@ pub(crate) fn gradient_and_flux_fast<K: Kernel>(
             *qa = apply(&ctx.conductivity.tensor()[start + i], g[start + i]);
         }
     });
+    // The divergence pass's records, for 2FD's rate and the monotone limiter's keep pass.
+    let mut records = std::mem::take(&mut tables.records);
+    if n > 0 {
+        let source = DivergenceLanes::of(form.0, ctx, &tables, &out.flux, 0);
+        pack(&source, n, &mut records);
+    }
+    tables.records = records;
     tables
 }
 
@@ -237,11 +253,34 @@ struct GradientLanes<'a, K: Kernel> {
     ta: f64,
 }
 
-/// The gathered slots of neighbour b for the gradient pass, after its position in 0–2.
+impl<'a, K: Kernel> GradientLanes<'a, K> {
+    /// Particle a's gradient pairs.
+    #[inline(always)]
+    fn of(
+        kern: Normalised<K>,
+        ctx: &'a Context<'a>,
+        tab: &KernelTables,
+        t: &'a [f64],
+        a: usize,
+    ) -> Self {
+        GradientLanes {
+            kern,
+            ctx,
+            t,
+            xa: ctx.set.position(a),
+            inv_ha: tab.inv_h[a],
+            scale_a: tab.dw_scale[a],
+            ta: t[a],
+        }
+    }
+}
+
+/// The gathered slots of neighbour b for the gradient pass, after its position in 0–2; a
+/// record of 8 ([`Packed`]: the last three unused).
 mod gradient_slot {
     pub const MASS: usize = 3;
     pub const T: usize = 4;
-    pub const COUNT: usize = 5;
+    pub const COUNT: usize = 8;
 }
 
 impl<K: Kernel> PairLanes<{ gradient_slot::COUNT }, 3> for GradientLanes<'_, K> {
@@ -298,11 +337,12 @@ impl<'a, K: Kernel> DivergenceLanes<'a, K> {
 }
 
 /// The gathered slots of neighbour b for the divergence pass: its position, kernel factors
-/// and mass ([`pair_slot`]), then 1/(Ω_b ρ_b²) and Q_b.
+/// and mass ([`pair_slot`]), then 1/(Ω_b ρ_b²) (a [`Packed`] record of 8, one slot unused),
+/// then Q_b.
 mod divergence_slot {
     pub use super::pair_slot::*;
     pub const INV: usize = NEXT;
-    pub const Q: usize = NEXT + 1;
+    pub const Q: usize = 8;
     pub const COUNT: usize = Q + 3;
 }
 
@@ -333,6 +373,7 @@ simd_versions! {
         kern: Normalised<K>,
         ctx: &Context,
         tab: &KernelTables,
+        records: &[[f64; 8]],
         t: &[f64],
         start: usize,
         out: &mut [[f64; 3]],
@@ -340,16 +381,8 @@ simd_versions! {
         let set = ctx.set;
         for (i, o) in out.iter_mut().enumerate() {
             let a = start + i;
-            let lanes = GradientLanes {
-                kern,
-                ctx,
-                t,
-                xa: set.position(a),
-                inv_ha: tab.inv_h[a],
-                scale_a: tab.dw_scale[a],
-                ta: t[a],
-            };
-            let g = gather_sum(ctx.neighbours.of(a), &lanes);
+            let pair = GradientLanes::of(kern, ctx, tab, t, a);
+            let g = gather_sum(ctx.neighbours.of(a), &Packed { pair, records });
             let s = 1.0 / (set.omega[a] * set.rho[a]);
             *o = [g[0] * s, g[1] * s, g[2] * s];
         }
@@ -367,8 +400,9 @@ simd_versions! {
     ) {
         for (i, o) in out.iter_mut().enumerate() {
             let a = start + i;
-            let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
-            let [sa, sb] = gather_sum(ctx.neighbours.of(a), &lanes);
+            let pair = DivergenceLanes::of(kern, ctx, tab, q, a);
+            let records = &tab.records;
+            let [sa, sb] = gather_sum(ctx.neighbours.of(a), &Packed { pair, records });
             *o = sa + sb;
         }
     }

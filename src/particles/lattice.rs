@@ -211,7 +211,7 @@ impl LatticeSpec {
         }
         let per_x = match self.lattice {
             Lattice::ClosePacked => {
-                if self.n % 2 != 0 {
+                if !self.n.is_multiple_of(2) {
                     return Err(Error::Particles(format!(
                         "close_packed needs an even n (two x-planes per cubic cell), got {}",
                         self.n

@@ -89,12 +89,16 @@ pub fn stepping_bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
             0.0
         };
     let field = 8.0; // T
-    let rates =
-        8.0 + if op == OperatorName::TwoFirstDerivatives {
+    let rates = 8.0 + if op == OperatorName::TwoFirstDerivatives {
             48.0 // G and Q
         } else {
             0.0
-        } + 16.0; // kernel tables
+        } + 16.0 // kernel tables
+        + if op == OperatorName::TwoFirstDerivatives {
+            128.0 // the divergence's and the gradient's records of 8 (`lanes::Packed`)
+        } else {
+            64.0 // the rate's records of 8
+        };
     let workspace = 16.0; // RK2: k1 and the stage
     set + list + conductivity + field + rates + workspace
 }

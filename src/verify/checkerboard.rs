@@ -46,7 +46,7 @@ pub fn run(case: &Case) -> Result<Output, String> {
     }
     let hfact = number(case, "hfact")?;
     let n = number(case, "n")?;
-    if !(4.0..=128.0).contains(&n) || n.fract() != 0.0 || n as usize % 2 != 0 {
+    if !(4.0..=128.0).contains(&n) || n.fract() != 0.0 || !(n as usize).is_multiple_of(2) {
         return Err(bad("n must be an even whole number from 4 to 128"));
     }
     let jitter = number_or(case, "jitter", 0.0)?;

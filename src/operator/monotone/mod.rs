@@ -55,7 +55,7 @@ use super::artificial;
 use super::two_first_derivatives::{self, DivergenceLanes};
 use super::{Context, FastForm, Form, Rates, CHUNK};
 use crate::kernel::Kernel;
-use crate::lanes::{gather_sum_each, PairSink};
+use crate::lanes::{gather_sum_each, Packed, PairSink};
 use crate::physics::SpecificHeat;
 use crate::simd::simd_versions;
 pub use damping::DEFAULT_CHECKERBOARD_DAMPING;
@@ -422,7 +422,8 @@ simd_versions! {
             let a = first + i;
             let nb = ctx.neighbours.of(a);
             let row = &mut rows[offsets[a] - base..offsets[a + 1] - base];
-            let lanes = DivergenceLanes::of(kern, ctx, tab, q, a);
+            let pair = DivergenceLanes::of(kern, ctx, tab, q, a);
+            let lanes = Packed { pair, records: &tab.records };
             // The same sum as 2FD's divergence pass: the unlimited rate bit for bit.
             let [sa, sb] = gather_sum_each(nb, &lanes, &mut Keep(row));
             let mut unlimited = sa + sb;

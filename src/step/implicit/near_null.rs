@@ -54,7 +54,7 @@ pub fn lattice_parity(set: &ParticleSet) -> Vec<Vec<f64>> {
         index_parity
             .iter()
             .map(|&p| {
-                if (p & axes).count_ones() % 2 == 0 {
+                if (p & axes).count_ones().is_multiple_of(2) {
                     1.0
                 } else {
                     -1.0

@@ -7,6 +7,8 @@
 //! instructions inside each SIMD version of a fast-path function ([`crate::simd`]). The order
 //! depends only on the list, never on the thread count, so results are deterministic.
 
+mod transpose;
+
 /// Lanes per chunk: one AVX-512 register of f64, or two AVX2 registers.
 pub const LANES: usize = 8;
 
@@ -43,10 +45,95 @@ pub fn sum_lanes<const M: usize>(n: usize, mut term: impl FnMut(usize) -> [f64; 
 /// closures: closures inside a SIMD-versioned function (`simd_versions!`) are compiled once, without its target
 /// features, and called instead of inlined (measured: that alone kept the lanes scalar).
 pub trait PairLanes<const G: usize, const M: usize> {
-    /// The numbers of neighbour `b`.
+    /// The numbers of neighbour `b`: b's alone, the same whichever particle's sum it is in
+    /// (what lets [`pack`] gather them once for every particle).
     fn gather(&self, b: usize) -> [f64; G];
     /// The pair's summands from the gathered numbers.
     fn term(&self, g: &[f64; G]) -> [f64; M];
+
+    /// The numbers of a chunk of neighbours, slot by slot: `lanes[g][l]` is slot g of
+    /// neighbour `chunk[l]`. By default each neighbour's [`PairLanes::gather`], set into the
+    /// lanes one number at a time; [`Packed`] records are transposed in vector registers.
+    #[inline(always)]
+    fn lanes(&self, chunk: &[u32; LANES]) -> [[f64; LANES]; G] {
+        let mut lanes = [[0.0; LANES]; G];
+        for (l, &b) in chunk.iter().enumerate() {
+            let v = self.gather(b as usize);
+            for g in 0..G {
+                lanes[g][l] = v[g];
+            }
+        }
+        lanes
+    }
+}
+
+/// A pair lane whose neighbours' first 8 numbers were packed beforehand ([`pack`]), one
+/// record of 8 f64 (one cache line) per particle: a chunk's gather of those slots is then
+/// [`LANES`] record loads transposed into lanes in vector registers (`transpose`), instead of
+/// 8 scalar loads from as many arrays per neighbour. Slots from 8 on (a conductivity tensor,
+/// a flux) are still `pair`'s own gather. The terms are `pair`'s, so the sums are its own bit
+/// for bit.
+pub struct Packed<'a, P> {
+    /// The lane whose terms these are.
+    pub pair: P,
+    /// Every particle's first 8 numbers, `pair.gather(b)[..8]` at index b.
+    pub records: &'a [[f64; 8]],
+}
+
+impl<P: PairLanes<G, M>, const G: usize, const M: usize> PairLanes<G, M> for Packed<'_, P> {
+    #[inline(always)]
+    fn gather(&self, b: usize) -> [f64; G] {
+        // The same numbers as the record's.
+        self.pair.gather(b)
+    }
+
+    #[inline(always)]
+    fn term(&self, g: &[f64; G]) -> [f64; M] {
+        self.pair.term(g)
+    }
+
+    #[inline(always)]
+    fn lanes(&self, chunk: &[u32; LANES]) -> [[f64; LANES]; G] {
+        const { assert!(G >= 8, "a packed lane has at least a record's 8 slots") };
+        let Some(head) = transpose::records_to_lanes(self.records, chunk) else {
+            return self.pair.lanes(chunk);
+        };
+        let mut out = [[0.0; LANES]; G];
+        out[..8].copy_from_slice(&head);
+        if G > 8 {
+            for (l, &b) in chunk.iter().enumerate() {
+                // The first 8 loads are dead (the record has them) and are dropped.
+                let v = self.pair.gather(b as usize);
+                for g in 8..G {
+                    out[g][l] = v[g];
+                }
+            }
+        }
+        out
+    }
+}
+
+/// Fills `records` with the first 8 numbers of `source.gather(b)` for b in 0..n, in parallel
+/// (or empties it where the SIMD version does not read records, `transpose::in_use`):
+/// once per evaluation (T may change between evaluations), so that every particle's pair
+/// lanes read [`Packed`] records. `source` is any particle's lane: a gather reads neighbour
+/// b's numbers alone, never the particle whose sum it is.
+pub fn pack<const G: usize, const M: usize, P: PairLanes<G, M> + Sync>(
+    source: &P,
+    n: usize,
+    records: &mut Vec<[f64; 8]>,
+) {
+    use rayon::prelude::*;
+    if !transpose::in_use() {
+        records.clear();
+        return;
+    }
+    records.resize(n, [0.0; 8]);
+    records
+        .par_iter_mut()
+        .enumerate()
+        .with_min_len(4096)
+        .for_each(|(b, r)| r.copy_from_slice(&source.gather(b)[..8]));
 }
 
 /// A gather of `G` numbers of neighbour b with its position in slots 0–2, where
@@ -145,13 +232,7 @@ fn lane_terms<const G: usize, const M: usize, P: PairLanes<G, M>>(
     pair: &P,
     chunk: &[u32; LANES],
 ) -> [[f64; M]; LANES] {
-    let mut lanes = [[0.0; LANES]; G];
-    for (l, &b) in chunk.iter().enumerate() {
-        let v = pair.gather(b as usize);
-        for g in 0..G {
-            lanes[g][l] = v[g];
-        }
-    }
+    let lanes = pair.lanes(chunk);
     // Plain loops, not `array::from_fn`: a closure is not inlined into the SIMD versions.
     let mut terms = [[0.0; M]; LANES];
     for (l, t) in terms.iter_mut().enumerate() {
