@@ -114,6 +114,8 @@ struct Parser<'a> {
     s: &'a [u8],
     pos: usize,
     allow_t: bool,
+    /// The scene's dimensions: y is refused below 2 and z below 3 (every particle has 0 there).
+    dim: usize,
     /// Open levels of the descent (parentheses, signs, exponents, arguments).
     nesting: usize,
 }
@@ -281,6 +283,20 @@ impl Parser<'_> {
                     }
                     return Ok(Node::Call(f, args));
                 }
+                let axis = match name {
+                    "y" => Some(2),
+                    "z" => Some(3),
+                    _ => None,
+                };
+                if axis.is_some_and(|a| a > self.dim) {
+                    self.pos = start;
+                    let axes = ["x", "x, y"][self.dim - 1];
+                    return self.err(format!(
+                        "`{name}` is 0 at every particle of a {}D scene (its coordinates are {axes}); \
+                         an expression that reads it is wrong there",
+                        self.dim
+                    ));
+                }
                 Ok(match name {
                     "x" => Node::Var(Var::X),
                     "y" => Node::Var(Var::Y),
@@ -306,8 +322,16 @@ impl Parser<'_> {
 }
 
 impl Expr {
-    /// Parses `source`; `t` is a variable only when `allow_t` (exact solutions).
+    /// Parses `source`; `t` is a variable only when `allow_t` (exact solutions). Any of x, y,
+    /// z may appear ([`Expr::parse_in`] refuses the axes a scene does not have).
     pub fn parse(source: &str, allow_t: bool) -> Result<Expr, ExprError> {
+        Expr::parse_in(source, allow_t, 3)
+    }
+
+    /// [`Expr::parse`] for a scene of `dim` dimensions (1–3): y below 2 and z below 3 are
+    /// errors, not a silent 0.
+    pub fn parse_in(source: &str, allow_t: bool, dim: usize) -> Result<Expr, ExprError> {
+        let dim = dim.clamp(1, 3);
         if !source.is_ascii() {
             let at = source
                 .char_indices()
@@ -322,6 +346,7 @@ impl Expr {
             s: source.as_bytes(),
             pos: 0,
             allow_t,
+            dim,
             nesting: 0,
         };
         let root = p.expr()?;
@@ -416,6 +441,28 @@ mod tests {
         }
         assert_eq!(v(&nested(300)), 1.0);
         assert_eq!(v(&sum(300)), 150.0);
+    }
+
+    #[test]
+    fn an_axis_the_scene_lacks_is_an_error_at_its_place() {
+        // y in 1D and z in 1D or 2D are 0 at every particle: a mistake to point at, not a 0.
+        let e = Expr::parse_in("x + 2*y", false, 1).unwrap_err();
+        assert_eq!(e.at, 6);
+        assert!(
+            e.message
+                .contains("`y` is 0 at every particle of a 1D scene"),
+            "{e}"
+        );
+        let e = Expr::parse_in("exp(-r^2) * z", true, 2).unwrap_err();
+        assert_eq!(e.at, 12);
+        assert!(e.message.contains("coordinates are x, y"), "{e}");
+        // The axes a scene has, and r (a distance in any dimension), parse.
+        assert!(Expr::parse_in("x + r + t", true, 1).is_ok());
+        assert!(Expr::parse_in("x * y", false, 2).is_ok());
+        assert!(Expr::parse_in("x * y * z", false, 3).is_ok());
+        // Names that begin with an axis letter are still names (`zeta` is unknown, not z).
+        let e = Expr::parse_in("zeta", false, 1).unwrap_err();
+        assert!(e.message.contains("unknown name `zeta`"), "{e}");
     }
 
     #[test]

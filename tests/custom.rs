@@ -170,6 +170,12 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
             "[initial]\nexpression = \"5\"\n",
             "initial.expression: conflicts with the particle file's T column",
         ),
+        // An axis the scene does not have read as 0 at every particle, silently.
+        (
+            "0.1 0.1 0.25\n",
+            "[initial]\nexpression = \"1 + sin(z)\"\n",
+            "initial.expression: at character 9: `z` is 0 at every particle of a 2D scene",
+        ),
     ];
     for (file, body, want) in cases {
         std::fs::write(d.join("bad.txt"), file).unwrap();

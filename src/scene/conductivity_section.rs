@@ -38,7 +38,7 @@ pub(super) fn conductivity(
     } else if let Some(k) = c.k {
         ConductivitySpec::Isotropic(non_negative(r, "conductivity", "k", k)?)
     } else {
-        preset.conductivity(c, r)?
+        preset.conductivity(c, dim, r)?
     };
     if let Some(eta) = c.eta {
         non_negative(r, "conductivity", "eta", eta)?;

@@ -155,6 +155,7 @@ impl Preset {
     pub(crate) fn conductivity(
         self,
         c: &ConductivitySection,
+        dim: usize,
         r: &Reporter,
     ) -> Result<ConductivitySpec, SceneError> {
         let nonneg = |key: &str, v: f64| {
@@ -170,7 +171,7 @@ impl Preset {
         };
         if self == Preset::Custom {
             if let Some(e) = &c.k_expression {
-                let expr = crate::expr::Expr::parse(e, false)
+                let expr = crate::expr::Expr::parse_in(e, false, dim)
                     .map_err(|err| r.err("conductivity", "k_expression", err.to_string()))?;
                 return Ok(ConductivitySpec::Expression(expr));
             }
@@ -179,7 +180,7 @@ impl Preset {
                 for row in rows {
                     let mut out = Vec::new();
                     for e in row {
-                        out.push(crate::expr::Expr::parse(e, false).map_err(|err| {
+                        out.push(crate::expr::Expr::parse_in(e, false, dim).map_err(|err| {
                             r.err("conductivity", "tensor_expression", format!("`{e}`: {err}"))
                         })?);
                     }
@@ -468,7 +469,7 @@ impl Preset {
                  -> Result<Option<crate::expr::Expr>, SceneError> {
                     text.as_ref()
                         .map(|e| {
-                            crate::expr::Expr::parse(e, allow_t)
+                            crate::expr::Expr::parse_in(e, allow_t, dim)
                                 .map_err(|err| r.err("initial", key, err.to_string()))
                         })
                         .transpose()
