@@ -16,7 +16,7 @@ use crate::step::timestep::Spectrum;
 use std::path::Path;
 
 const MAGIC: &[u8] = b"SPHDIFF-CHECKPOINT";
-const VERSION: u32 = 6;
+const VERSION: u32 = 7;
 
 /// The state of a run at a snapshot.
 #[derive(Clone, Debug, PartialEq)]
@@ -74,6 +74,10 @@ fn description(scene: &crate::scene::Scene) -> String {
     // nor the path a particle file was reached by from the working directory (a resume from
     // another directory was refused): its contents do.
     s.origin = Default::default();
+    // A resumed run may end later (or earlier, not before its checkpoint) and snapshot at
+    // another interval: it continues the same physics (`run::continued_output`).
+    s.t_end = 0.0;
+    s.every = 0.0;
     if let Some(f) = &mut s.particle_file {
         f.path.clear();
     }

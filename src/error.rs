@@ -136,7 +136,7 @@ pub enum Error {
     CheckpointMismatch {
         /// The checkpoint file.
         path: std::path::PathBuf,
-        /// What differs, as " (t_end: 200.0 in the checkpoint, 100.0 in the scene)", or empty.
+        /// What differs, as " (kernel.hfact: 1.2 in the checkpoint, 1.3 in the scene)", or empty.
         changed: String,
     },
     /// `--resume` found a file that is not a whole, undamaged checkpoint of this version.
@@ -151,6 +151,17 @@ pub enum Error {
     /// nothing has run).
     #[error("{0}")]
     ResumeSeries(String),
+    /// `--resume` with a scene whose `time.t_end` is before the checkpoint's time (bad input:
+    /// nothing has run).
+    #[error("the checkpoint {} is at t = {time:e}, after this scene's time.t_end = {t_end:e}; a resumed run may end later than the one that wrote it, not earlier", path.display())]
+    ResumePastEnd {
+        /// The checkpoint file.
+        path: std::path::PathBuf,
+        /// Its time.
+        time: f64,
+        /// The scene's end time.
+        t_end: f64,
+    },
     /// The scene asks for something that cannot work (too large for the memory or the disk,
     /// a support wider than the box, …): bad input, with the file, line and key.
     #[error(transparent)]

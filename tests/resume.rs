@@ -230,13 +230,19 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
         err.contains("(particles.n: 64 in the checkpoint, 48 in the scene; 4096 particles in the checkpoint, 2304 in the scene)"),
         "{err}"
     );
-    std::fs::write(&other, RING.replace("every = 20.0", "every = 10.0")).unwrap();
+    std::fs::write(&other, format!("{RING}[kernel]\nhfact = 1.3\n")).unwrap();
     let (code, err) = run_scene(&other, "--resume", &out, &[]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("(output.every: 20.0 in the checkpoint, 10.0 in the scene)"),
+        err.contains("(kernel.hfact: 1.2 in the checkpoint, 1.3 in the scene)"),
         "{err}"
     );
+    // An end before the checkpoint's time (100 steps of the n = 64 ring: t ≈ 21) is refused
+    // as such, not as another scene.
+    std::fs::write(&other, format!("{RING}[time]\nt_end = 5.0\n")).unwrap();
+    let (code, err) = run_scene(&other, "--resume", &out, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("after this scene's time.t_end = 5e0"), "{err}");
     // Named by the scene's key and value, not the code's field and Debug spelling.
     std::fs::write(&other, format!("{RING}[operator]\ncache = \"off\"\n")).unwrap();
     let (code, err) = run_scene(&other, "--resume", &out, &[]);
@@ -254,6 +260,41 @@ fn resume_refuses_another_scene_and_a_missing_checkpoint() {
         !err.contains("snapshots written before the failure"),
         "{err}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A finished run resumed with a later `time.t_end` (and snapshots at another interval from
+/// there) goes on from its checkpoint; extended from one of its snapshot times, it gives the
+/// files of one run to the new end, byte for byte.
+#[test]
+fn a_finished_run_extended_to_a_later_end_gives_the_longer_run() {
+    let dir = temp("extend");
+    let long = format!("{RING}[time]\nt_end = 100.0\n");
+    let short = format!("{RING}[time]\nt_end = 60.0\n");
+    let (full, extended) = (dir.join("full"), dir.join("extended"));
+    assert_eq!(run_scene(&scene(&dir, &long), "--out", &full, &[]).0, 0);
+    let first = dir.join("first.toml");
+    std::fs::write(&first, &short).unwrap();
+    assert_eq!(run_scene(&first, "--out", &extended, &[]).0, 0);
+    assert!(!extended.join("ring_00004.vtu").exists());
+    let later = dir.join("later.toml");
+    std::fs::write(&later, &long).unwrap();
+    let (code, err) = run_scene(&later, "--resume", &extended, &[]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &extended);
+    // Once at its new end, it is complete.
+    let o = bin()
+        .args([
+            "run".as_ref(),
+            later.as_os_str(),
+            "--resume".as_ref(),
+            extended.as_os_str(),
+        ])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{said}");
+    assert!(said.contains("already complete at t = 1e2"), "{said}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -233,8 +233,17 @@ pub fn run_with_field(
                 }
             }
         }
+        if cp.time > scene.t_end * (1.0 + 1e-14) {
+            return Err(Error::ResumePastEnd {
+                path: state_path,
+                time: cp.time,
+                t_end: scene.t_end,
+            });
+        }
         // The saved spectrum, so the resumed run takes exactly the uninterrupted run's steps.
-        RunState::resume(&cp, &mut sys)
+        let mut state = RunState::resume(&cp, &mut sys);
+        state.next_output = continued_output(state.time, state.next_output, scene);
+        state
     } else {
         let energy_abs = sys.energy_scale(&t);
         let spectrum_start = Instant::now();
@@ -486,6 +495,30 @@ pub fn run_with_field(
     drop(stepping);
     drop(sys);
     Ok((summary, p, t))
+}
+
+/// The next snapshot time of a resumed run, whose scene may end at another `t_end` or
+/// snapshot at another `every` than the one that wrote the checkpoint: the checkpoint's own
+/// while it is still ahead (so an unchanged scene resumes to the uninterrupted run's bits),
+/// within t_end; after a finished run, the first snapshot time past `time` of a run that
+/// started with this `every`, summed as the loop sums it (so a run extended from one of its
+/// snapshot times takes the steps of one run to the new end, to the bit).
+pub(crate) fn continued_output(time: f64, saved: f64, scene: &Scene) -> f64 {
+    if time < saved * (1.0 - 1e-14) {
+        return saved.min(scene.t_end);
+    }
+    let reached = |next: f64| time >= next * (1.0 - 1e-14);
+    let next = if time / scene.every < 1e7 {
+        let mut next = scene.every;
+        while reached(next) {
+            next += scene.every;
+        }
+        next
+    } else {
+        // Too many snapshots to sum one by one: the first multiple past `time`.
+        ((time / scene.every).floor() + 1.0) * scene.every
+    };
+    next.min(scene.t_end)
 }
 
 /// How the growth warning starts (a resumed run finds it in its checkpoint's list).

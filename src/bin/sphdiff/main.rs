@@ -117,7 +117,8 @@ enum Command {
         /// Continue an interrupted run from its last checkpoint in DIR (its output directory:
         /// written with every snapshot and where --max-steps, --max-wall or an interrupt
         /// stopped it); the result equals an uninterrupted run bit for bit. A finished run is
-        /// left as it is.
+        /// left as it is, unless the scene's time.t_end is now later: it goes on from its end
+        /// (time.t_end and output.every are the keys that may change on resume).
         #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "force"])]
         resume: Option<PathBuf>,
         /// Memory the run may use (8G, 512M, 1.5e9: k, M, G, T are powers of 1024, as in

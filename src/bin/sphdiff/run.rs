@@ -82,6 +82,8 @@ pub(crate) fn run_scene(
             let whole = sph_diffusion::run::resumable_series(&sc, &out_dir, cp.time).is_ok();
             if cp.fingerprint == fingerprint
                 && cp.time >= sc.t_end * (1.0 - 1e-14)
+                // A t_end before the checkpoint is refused by the run, not called complete.
+                && cp.time <= sc.t_end * (1.0 + 1e-14)
                 && out_dir.join("summary.json").is_file()
                 && whole
             {
@@ -337,7 +339,8 @@ pub(crate) fn run_scene(
         }
         Err(e @ sph_diffusion::Error::CheckpointMismatch { .. })
         | Err(e @ sph_diffusion::Error::CheckpointInvalid { .. })
-        | Err(e @ sph_diffusion::Error::ResumeSeries(_)) => {
+        | Err(e @ sph_diffusion::Error::ResumeSeries(_))
+        | Err(e @ sph_diffusion::Error::ResumePastEnd { .. }) => {
             // The checkpoint is left as it was: bad input (another scene), not a failed run.
             err!("error: --resume: {e}");
             ExitCode::from(2)
