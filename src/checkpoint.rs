@@ -37,6 +37,9 @@ pub struct Checkpoint {
     pub limiter: crate::operator::LimiterCount,
     /// The next output time.
     pub next_output: f64,
+    /// The scene's `time.t_end` and `output.every` when it was written: the two keys a resume
+    /// may change (not in the fingerprint), so the resumed run knows whether they did.
+    pub schedule: (f64, f64),
     /// Step extremes so far.
     pub dt_min: f64,
     /// Step extremes so far.
@@ -374,6 +377,8 @@ impl Checkpoint {
             self.energy_abs,
             // NaN stands for "none": a ratio |F|/(cE) is never NaN once recorded.
             self.flux_ratio_max.unwrap_or(f64::NAN),
+            self.schedule.0,
+            self.schedule.1,
         ] {
             b.extend_from_slice(&x.to_le_bytes());
         }
@@ -443,7 +448,7 @@ impl Checkpoint {
             pairs: u()?,
             limited: u()?,
         };
-        let mut f = [0.0; 10];
+        let mut f = [0.0; 12];
         for x in &mut f {
             *x = f64::from_bits(u()?);
         }
@@ -499,6 +504,7 @@ impl Checkpoint {
             energy_initial: f[7],
             energy_abs: f[8],
             flux_ratio_max: (!f[9].is_nan()).then_some(f[9]),
+            schedule: (f[10], f[11]),
             spectrum,
             first_spectrum,
             field,

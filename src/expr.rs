@@ -307,10 +307,11 @@ impl Parser<'_> {
                     "e" => Node::Num(std::f64::consts::E),
                     _ => {
                         self.pos = start;
+                        let axes = ["x", "x, y", "x, y, z"][self.dim - 1];
                         let vars = if self.allow_t {
-                            "x, y, z, r, t"
+                            format!("{axes}, r, t")
                         } else {
-                            "x, y, z, r"
+                            format!("{axes}, r")
                         };
                         return self.err(format!("unknown name `{name}`; the variables are {vars} and the constants pi, e"));
                     }

@@ -295,6 +295,37 @@ fn a_finished_run_extended_to_a_later_end_gives_the_longer_run() {
     let said = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{said}");
     assert!(said.contains("already complete at t = 1e2"), "{said}");
+
+    // A continuation stopped before its new end keeps no summary of the shorter run (a
+    // later resume read that summary as the run's and called it complete), and resumed
+    // again it still gives the one run's files.
+    let stopped = dir.join("stopped");
+    assert_eq!(run_scene(&first, "--out", &stopped, &[]).0, 0);
+    let (code, err) = run_scene(&later, "--resume", &stopped, &["--max-wall", "0"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(!stopped.join("summary.json").exists());
+    let (code, err) = run_scene(&later, "--resume", &stopped, &[]);
+    assert_eq!(code, 0, "{err}");
+    same_outputs(&full, &stopped);
+
+    // A run stopped mid-way and resumed with another `every` snapshots at the new interval
+    // from there: every 10 to t = 100 after a stop before its first snapshot at 20.
+    let (first_part, finer) = (dir.join("part"), dir.join("finer.toml"));
+    assert_eq!(
+        run_scene(&later, "--out", &first_part, &["--max-steps", "10"]).0,
+        1
+    );
+    std::fs::write(&finer, long.replace("every = 20.0", "every = 10.0")).unwrap();
+    let (code, err) = run_scene(&finer, "--resume", &first_part, &[]);
+    assert_eq!(code, 0, "{err}");
+    let series = std::fs::read_to_string(first_part.join("ring.pvd")).unwrap();
+    let times: Vec<&str> = series
+        .split("timestep=\"")
+        .skip(1)
+        .map(|s| s.split('"').next().unwrap())
+        .collect();
+    assert_eq!(times.len(), 11, "{series}");
+    assert!(first_part.join("ring_00010.vtu").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -67,6 +67,12 @@ pub trait PairLanes<const G: usize, const M: usize> {
     }
 }
 
+/// Whether the selected SIMD version's lanes read [`Packed`] records (AVX-512), so that
+/// [`pack`] fills them: what the memory estimate counts.
+pub fn records_in_use() -> bool {
+    transpose::in_use()
+}
+
 /// A pair lane whose neighbours' first 8 numbers were packed beforehand ([`pack`]), one
 /// record of 8 f64 (one cache line) per particle: a chunk's gather of those slots is then
 /// [`LANES`] record loads transposed into lanes in vector registers (`transpose`), instead of

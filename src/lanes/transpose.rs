@@ -44,12 +44,8 @@ pub(crate) fn records_to_lanes(
     let rows: [&[f64; 8]; LANES] = std::array::from_fn(|l| &records[(chunk[l] as usize).min(last)]);
     let mut out = [[0.0; LANES]; 8];
     #[cfg(target_arch = "x86_64")]
-    match selected() {
-        SimdVersion::Avx512 if std::arch::is_x86_feature_detected!("avx512f") => {
-            x86::avx512(&rows, &mut out);
-            return Some(out);
-        }
-        _ => {}
+    if selected() == SimdVersion::Avx512 && x86::avx512(&rows, &mut out) {
+        return Some(out);
     }
     let _ = (rows, &mut out);
     None
@@ -60,12 +56,17 @@ pub(crate) fn records_to_lanes(
 mod x86 {
     use std::arch::x86_64::*;
 
-    /// An 8 × 8 block, `cols[g][l] = rows[l][g]`, in AVX-512 F: 8 loads, three rounds of 8 shuffles, 8 stores.
+    /// An 8 × 8 block, `cols[g][l] = rows[l][g]`, in AVX-512 F (8 loads, three rounds of 8
+    /// shuffles, 8 stores), where this CPU has it; false, with `cols` untouched, where not.
     #[inline(always)]
-    pub(super) fn avx512(rows: &[&[f64; 8]; 8], cols: &mut [[f64; 8]; 8]) {
-        // SAFETY: the caller checked that this CPU has AVX-512 F, the only feature `block512`
-        // needs (`is_x86_feature_detected!("avx512f")`).
-        unsafe { block512(rows, cols) }
+    pub(super) fn avx512(rows: &[&[f64; 8]; 8], cols: &mut [[f64; 8]; 8]) -> bool {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            return false;
+        }
+        // SAFETY: this CPU has AVX-512 F (checked just above, which also checks that the
+        // operating system saves its registers), the only feature `block512` needs.
+        unsafe { block512(rows, cols) };
+        true
     }
 
     #[target_feature(enable = "avx512f")]

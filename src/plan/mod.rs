@@ -94,10 +94,12 @@ pub fn stepping_bytes_per_particle(op: OperatorName, neighbours: f64) -> f64 {
         } else {
             0.0
         } + 16.0 // kernel tables
-        + if op == OperatorName::TwoFirstDerivatives {
-            128.0 // the divergence's and the gradient's records of 8 (`lanes::Packed`)
-        } else {
-            64.0 // the rate's records of 8
+        + match (crate::lanes::records_in_use(), op) {
+            // The records of 8 that the AVX-512 lanes read (`lanes::Packed`): 2FD's
+            // divergence's and gradient's, the others' rate's; none under other versions.
+            (false, _) => 0.0,
+            (true, OperatorName::TwoFirstDerivatives) => 128.0,
+            (true, _) => 64.0,
         };
     let workspace = 16.0; // RK2: k1 and the stage
     set + list + conductivity + field + rates + workspace

@@ -201,6 +201,8 @@ pub fn run_with_field(
     let mut spectrum_seconds = 0.0;
     let spectrum_iterations = crate::plan::spectrum_iterations(scene, sys.op);
     let dt_paper = paper_dt(scene, &p, &sys, &t);
+    // A resume whose scene ends at another t_end or snapshots at another interval.
+    let mut rescheduled = false;
     let mut state = if opts.resume {
         let cp = Checkpoint::read(&state_path)?;
         if cp.fingerprint != fingerprint || cp.field.len() != n {
@@ -243,6 +245,23 @@ pub fn run_with_field(
         // The saved spectrum, so the resumed run takes exactly the uninterrupted run's steps.
         let mut state = RunState::resume(&cp, &mut sys);
         state.next_output = continued_output(state.time, state.next_output, scene);
+        state.schedule = (scene.t_end, scene.every);
+        rescheduled = cp.schedule != state.schedule;
+        if rescheduled && state.spectrum.evaluations < spectrum_iterations {
+            // An estimate cut short for the old schedule (a given dt's few steps, or
+            // snapshots that cut every step) may be a few percent low: the new schedule's
+            // steps are taken from one of its own length.
+            let spectrum_start = Instant::now();
+            state.spectrum =
+                crate::plan::estimate_spectrum(scene, &mut sys, &t, spectrum_iterations)?;
+            spectrum_seconds = spectrum_start.elapsed().as_secs_f64();
+        }
+        if rescheduled && time_unfinished(&state, scene) {
+            // Its summary described the run that ended earlier: a continuation stopped
+            // before its new end must not leave it beside the longer series (where a later
+            // resume would read the run as complete).
+            let _ = std::fs::remove_file(out_dir.join("summary.json"));
+        }
         state
     } else {
         let energy_abs = sys.energy_scale(&t);
@@ -251,12 +270,12 @@ pub fn run_with_field(
         spectrum_seconds = spectrum_start.elapsed().as_secs_f64();
         let energy = (sys.energy(&t), energy_abs);
         let range = sys.primary_range(&t);
-        RunState::start(scene.every.min(scene.t_end), energy, range, spectrum)
+        RunState::start((scene.t_end, scene.every), energy, range, spectrum)
     };
     writer.count = state.snapshots;
     let fresh = !opts.resume;
     let spectrum = state.spectrum;
-    if fresh && spectrum.radius > 0.0 {
+    if (fresh || rescheduled) && spectrum.radius > 0.0 {
         let dt = StepPlan::new(scene, spectrum.radius, scene.every).wanted;
         if let Some(e) = crate::plan::step_refusal(scene, dt) {
             return Err(Error::Scene(e));
@@ -331,10 +350,10 @@ pub fn run_with_field(
     }
     let stepping_start = Instant::now();
     let before_first_step = start.elapsed().as_secs_f64();
-    let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14);
-    // A run stopped by a limit or an interrupt keeps its steps since the last snapshot: the
-    // checkpoint of the step it stops at resumes exactly there (a checkpoint holds everything
-    // the loop carries from one step to the next, at any step as at a snapshot).
+    let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14); // time_unfinished's test
+                                                                     // A run stopped by a limit or an interrupt keeps its steps since the last snapshot: the
+                                                                     // checkpoint of the step it stops at resumes exactly there (a checkpoint holds everything
+                                                                     // the loop carries from one step to the next, at any step as at a snapshot).
     let halt = |checkpoint: crate::checkpoint::Checkpoint, limit: String| {
         let time = checkpoint.time;
         match checkpoint.write(&state_path) {
@@ -498,27 +517,34 @@ pub fn run_with_field(
 }
 
 /// The next snapshot time of a resumed run, whose scene may end at another `t_end` or
-/// snapshot at another `every` than the one that wrote the checkpoint: the checkpoint's own
-/// while it is still ahead (so an unchanged scene resumes to the uninterrupted run's bits),
-/// within t_end; after a finished run, the first snapshot time past `time` of a run that
-/// started with this `every`, summed as the loop sums it (so a run extended from one of its
-/// snapshot times takes the steps of one run to the new end, to the bit).
+/// snapshot at another `every` than the one that wrote the checkpoint: the first time of the
+/// scene's own schedule past `time`, summed as the loop sums it. For an unchanged scene that
+/// is the checkpoint's next time to the bit; a run extended from one of its snapshot times
+/// then takes the steps of one run to the new end, and a changed `every` applies from the
+/// resume on. `saved` (the checkpoint's) serves where the snapshots are too many to sum.
 pub(crate) fn continued_output(time: f64, saved: f64, scene: &Scene) -> f64 {
-    if time < saved * (1.0 - 1e-14) {
-        return saved.min(scene.t_end);
-    }
     let reached = |next: f64| time >= next * (1.0 - 1e-14);
     let next = if time / scene.every < 1e7 {
+        // The loop's own sums (every, every + every, …), so an unchanged scene gets the
+        // checkpoint's next time to the bit and a changed one the new schedule's.
         let mut next = scene.every;
         while reached(next) {
             next += scene.every;
         }
         next
+    } else if !reached(saved) {
+        // Too many snapshots to sum one by one: the checkpoint's while it is ahead,
+        saved
     } else {
-        // Too many snapshots to sum one by one: the first multiple past `time`.
+        // else the first multiple past `time`.
         ((time / scene.every).floor() + 1.0) * scene.every
     };
     next.min(scene.t_end)
+}
+
+/// Whether the run has not yet reached its scene's end (the loop's test).
+fn time_unfinished(state: &RunState, scene: &Scene) -> bool {
+    state.time < scene.t_end * (1.0 - 1e-14)
 }
 
 /// How the growth warning starts (a resumed run finds it in its checkpoint's list).

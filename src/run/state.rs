@@ -37,22 +37,26 @@ pub(super) struct RunState {
     pub spectrum: Spectrum,
     /// The spectrum at t = 0 (for the summary).
     pub first_spectrum: Spectrum,
+    /// The scene's (t_end, every), which a checkpoint keeps to tell whether a resume changed
+    /// them.
+    pub schedule: (f64, f64),
 }
 
 impl RunState {
     /// The state of a run about to take its first step.
     pub fn start(
-        next_output: f64,
+        (t_end, every): (f64, f64),
         energy: (f64, f64),
         range: (f64, f64),
         spectrum: Spectrum,
     ) -> Self {
         RunState {
+            schedule: (t_end, every),
             time: 0.0,
             steps: 0,
             snapshots: 0,
             linear_iterations: 0,
-            next_output,
+            next_output: every.min(t_end),
             dt_range: (f64::INFINITY, 0.0),
             field_range: range,
             initial_range: range,
@@ -70,6 +74,7 @@ impl RunState {
         sys.limiter = cp.limiter;
         sys.flux_ratio_max = cp.flux_ratio_max;
         RunState {
+            schedule: cp.schedule,
             time: cp.time,
             steps: cp.steps as usize,
             snapshots: cp.snapshots as usize,
@@ -111,6 +116,7 @@ impl RunState {
             energy_initial: self.energy_initial,
             energy_abs: self.energy_abs,
             flux_ratio_max: sys.flux_ratio_max,
+            schedule: self.schedule,
             spectrum: self.spectrum,
             first_spectrum: self.first_spectrum,
             field: t.to_vec(),

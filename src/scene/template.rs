@@ -214,11 +214,13 @@ fn conductivity(w: &mut String, sc: &Scene, p: Preset) {
                 2 => "[[\"1\", \"0\"], [\"0\", \"0.1\"]]",
                 _ => "[[\"1\", \"0\", \"0\"], [\"0\", \"0.1\", \"0\"], [\"0\", \"0\", \"0.1\"]]",
             };
+            // The variables the scene's expressions may read (an axis it lacks is refused).
+            let vars = ["x, r", "x, y, r", "x, y, z, r"][sc.dim - 1];
             let _ = writeln!(
                 w,
                 "k = {k:?}                       # or one of:\n\
-                 # k_expression = \"1 + 0.5 * sin(2 * pi * x)\"        # isotropic k(x, y, z, r)\n\
-                 # tensor_expression = {example}  # K(x, y, z, r), symmetric PSD everywhere"
+                 # k_expression = \"1 + 0.5 * sin(2 * pi * x)\"        # isotropic k({vars})\n\
+                 # tensor_expression = {example}  # K({vars}), symmetric PSD everywhere"
             );
         }
         // No preset defaults to these; they come from keys a minimal file does not have.
@@ -296,13 +298,16 @@ fn initial(w: &mut String, sc: &Scene) {
         ProblemSpec::Slab | ProblemSpec::Ring => {
             writeln!(w, "# this preset has no initial-field parameters")
         }
-        ProblemSpec::Custom { .. } => writeln!(
-            w,
-            "expression = \"1 + exp(-r^2 / 0.02)\"   # T(x, y, z, r) at t = 0; functions: sin cos tan asin acos atan\n\
-             # sinh cosh tanh exp log sqrt abs floor step atan2 min max pow; constants pi, e\n\
-             # exact = \"...\"                       # T(x, y, z, r, t), if known: errors are then reported\n\
-             # (or [particles] file = \"particles.txt\" with columns x [y [z]] m [T], and a box)"
-        ),
+        ProblemSpec::Custom { .. } => {
+            let vars = ["x, r", "x, y, r", "x, y, z, r"][sc.dim - 1];
+            writeln!(
+                w,
+                "expression = \"1 + exp(-r^2 / 0.02)\"   # T({vars}) at t = 0; functions: sin cos tan asin acos atan\n\
+                 # sinh cosh tanh exp log sqrt abs floor step atan2 min max pow; constants pi, e\n\
+                 # exact = \"...\"                       # T({vars}, t), if known: errors are then reported\n\
+                 # (or [particles] file = \"particles.txt\" with columns x [y [z]] m [T], and a box)"
+            )
+        }
     };
     let _ = writeln!(w);
 }
