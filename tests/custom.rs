@@ -220,6 +220,18 @@ fn bad_custom_scenes_and_particle_files_are_refused_clearly() {
         .unwrap_err()
         .to_string()
         .contains("for `custom` scenes"));
+    // A tensor expression of the wrong shape is refused with the scene, at its key and line
+    // (it was found at the first particle evaluated, as `K at particle 0`).
+    let err = parse(
+        "b.toml",
+        "name = \"b\"\ndim = 2\nproblem = \"custom\"\n[conductivity]\ntensor_expression = [[\"1\", \"0\", \"0\"], [\"0\", \"1\"]]\n[initial]\nexpression = \"1\"\n[time]\nt_end = 1.0\n",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("b.toml:5: conductivity.tensor_expression: expected a 2×2 matrix of expressions (one row per axis), got 2 row(s) of [3, 2] entries"),
+        "{err}"
+    );
     // A tensor expression that is indefinite somewhere is refused at run time naming the particle.
     let indefinite = parse(
         "b.toml",

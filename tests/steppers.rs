@@ -371,3 +371,23 @@ fn monotone_ssprk42_limits_each_stage_for_its_own_length() {
     assert!(f > 0.0 && f <= 0.3, "limited fraction {f}");
     assert!(s.l1.unwrap() <= 1.1 * 0.02541, "l1 {:e}", s.l1.unwrap());
 }
+
+/// A run ends at its scene's t_end to the bit, however its snapshot times sum: seven of
+/// every = 7e-5 sum to 4.899999999999999e-4, where a run stopped and reported that as its end.
+#[test]
+fn a_run_ends_at_its_t_end_when_its_snapshot_times_do_not_sum_to_it() {
+    let scene = sph_diffusion::scene::parse(
+        "sum.toml",
+        "name = \"sum\"\ndim = 1\nproblem = \"sine\"\n[particles]\nn = 32\n\
+         [time]\nt_end = 4.9e-4\n[output]\nevery = 7e-5\n",
+    )
+    .unwrap();
+    let summed = (0..7).fold(0.0, |s, _| s + 7e-5);
+    assert!(
+        summed < 4.9e-4,
+        "the sum must fall short for this test to test anything"
+    );
+    let (summary, _, _) = common::try_run(&scene, "snapshot_sum").unwrap();
+    assert_eq!(summary.t_end, 4.9e-4);
+    assert_eq!(summary.snapshots, 8);
+}

@@ -475,7 +475,7 @@ pub fn run_with_field(
         if time >= state.next_output * (1.0 - 1e-14) {
             writer.write(&p, &sys, &t, time)?;
             state.snapshots = writer.count;
-            state.next_output = (state.next_output + scene.every).min(scene.t_end);
+            state.next_output = next_snapshot(state.next_output + scene.every, scene);
             state
                 .checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow())
                 .write(&state_path)?;
@@ -527,9 +527,9 @@ pub(crate) fn continued_output(time: f64, saved: f64, scene: &Scene) -> f64 {
     let next = if time / scene.every < 1e7 {
         // The loop's own sums (every, every + every, …), so an unchanged scene gets the
         // checkpoint's next time to the bit and a changed one the new schedule's.
-        let mut next = scene.every;
-        while reached(next) {
-            next += scene.every;
+        let mut next = next_snapshot(scene.every, scene);
+        while reached(next) && next < scene.t_end {
+            next = next_snapshot(next + scene.every, scene);
         }
         next
     } else if !reached(saved) {
@@ -540,6 +540,18 @@ pub(crate) fn continued_output(time: f64, saved: f64, scene: &Scene) -> f64 {
         ((time / scene.every).floor() + 1.0) * scene.every
     };
     next.min(scene.t_end)
+}
+
+/// The snapshot time `summed` (the last one plus `every`), or t_end where it is within
+/// round-off of it or past it: a schedule summed hundreds of times drifts by a few ulps (every
+/// = 0.05 to t_end = 40 ended the run at 39.999999999999865, which its summary reported as
+/// its end), and a run ends at its scene's t_end.
+pub(crate) fn next_snapshot(summed: f64, scene: &Scene) -> f64 {
+    if summed >= scene.t_end * (1.0 - 1e-12) {
+        scene.t_end
+    } else {
+        summed
+    }
 }
 
 /// Whether the run has not yet reached its scene's end (the loop's test).

@@ -56,7 +56,11 @@ impl RunState {
             steps: 0,
             snapshots: 0,
             linear_iterations: 0,
-            next_output: every.min(t_end),
+            next_output: if every >= t_end * (1.0 - 1e-12) {
+                t_end
+            } else {
+                every
+            },
             dt_range: (f64::INFINITY, 0.0),
             field_range: range,
             initial_range: range,

@@ -176,6 +176,23 @@ impl Preset {
                 return Ok(ConductivitySpec::Expression(expr));
             }
             if let Some(rows) = &c.tensor_expression {
+                // The shape is the scene's, not a particle's: said here, with the key, where
+                // it was found at the first particle evaluated.
+                if rows.len() != dim || rows.iter().any(|row| row.len() != dim) {
+                    let shape = rows
+                        .iter()
+                        .map(|row| row.len().to_string())
+                        .collect::<Vec<_>>();
+                    return Err(r.err(
+                        "conductivity",
+                        "tensor_expression",
+                        format!(
+                            "expected a {dim}×{dim} matrix of expressions (one row per axis), got {} row(s) of [{}] entries",
+                            rows.len(),
+                            shape.join(", ")
+                        ),
+                    ));
+                }
                 let mut parsed = Vec::new();
                 for row in rows {
                     let mut out = Vec::new();
