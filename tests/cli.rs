@@ -340,6 +340,21 @@ fn one_and_two_threads_give_bit_identical_results() {
     let o = sphdiff(dir.path(), &["run", utf8(&scene), "--threads", &many]);
     let line = assert_bad_input("--threads beyond 16 a core", &o);
     assert!(line.contains("16×"), "{line}");
+    // The same count through rayon's own variable, which --threads overrides.
+    let o = std::process::Command::new(BIN)
+        .args(["run", utf8(&scene), "--out", utf8(&dir.path().join("env"))])
+        .env("RAYON_NUM_THREADS", &many)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!(
+            "error: RAYON_NUM_THREADS = {many} is more than 16×"
+        )),
+        "{err}"
+    );
+    assert!(!dir.path().join("env").exists());
     // Limits that mean nothing are bad flags, before anything runs (NaN used to mean no
     // limit, −1 to stop after one step, --max-steps 0 to take one step anyway).
     for (flag, value) in [

@@ -112,6 +112,13 @@ fn a_finished_run_is_left_alone_and_a_broken_series_is_not_resumed() {
     let stopped = dir.join("stopped");
     let (code, err) = run_scene(&sc, "--out", &stopped, &["--max-steps", "300"]);
     assert_eq!(code, 1, "{err}");
+    // A listed snapshot cut short (a disk that filled, a copy that stopped) is not resumed
+    // over either: the series would open in ParaView with a broken step.
+    let whole = std::fs::read(stopped.join("ring_00001.vtu")).unwrap();
+    std::fs::write(stopped.join("ring_00001.vtu"), &whole[..whole.len() / 2]).unwrap();
+    let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("ring_00001.vtu, which is cut short"), "{err}");
     std::fs::remove_file(stopped.join("ring_00001.vtu")).unwrap();
     let (code, err) = run_scene(&sc, "--resume", &stopped, &[]);
     assert_eq!(code, 2, "{err}");

@@ -52,7 +52,34 @@ pub fn resumable_series(
             dir.display()
         ));
     }
+    if let Some((_, file)) = series
+        .entries()
+        .iter()
+        .find(|(_, f)| !ends_whole(&dir.join(f)))
+    {
+        return Err(format!(
+            "the series {} lists {file}, which is cut short (it does not end with </VTKFile>); {fresh_start}",
+            path.display(),
+        ));
+    }
     Ok(series)
+}
+
+/// Whether the file ends as every snapshot does (`</VTKFile>` and a newline): one read of
+/// its last bytes. A snapshot is written whole and renamed into place, so only damage after
+/// the run (a disk that filled during a copy) cuts one short.
+fn ends_whole(path: &Path) -> bool {
+    use std::io::{Read, Seek, SeekFrom};
+    const END: &[u8] = b"</VTKFile>";
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let len = f.metadata().map_or(0, |m| m.len());
+    let tail = 64.min(len);
+    let mut last = Vec::new();
+    f.seek(SeekFrom::Start(len - tail)).is_ok()
+        && f.read_to_end(&mut last).is_ok()
+        && last.trim_ascii_end().ends_with(END)
 }
 
 /// The files in `dir` that a run of `scene` writes (its snapshots, `.pvd`, checkpoint and

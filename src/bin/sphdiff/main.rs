@@ -389,24 +389,32 @@ fn matrix(path: &std::path::Path, out: &std::path::Path, memory: Option<f64>) ->
     }
 }
 
-/// The global rayon pool with `threads` workers (None: one per core); 0 is bad input.
+/// The global rayon pool with `threads` workers (None: one per core, or rayon's
+/// `RAYON_NUM_THREADS`); 0 is bad input, and so is either asking for more than 16 a core.
 fn set_threads(threads: Option<usize>) -> Result<(), ExitCode> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let cores_word = if cores == 1 { "core" } else { "cores" };
+    // More workers than cores give the same numbers, only slower (measured: 1000 threads on
+    // 2 cores made a 0.17 s run take 6.6 s); a hundred thousand ran for minutes where one
+    // took 0.2 s: refused, not warned about.
+    let too_many = |n: usize, given: &str| {
+        err!("error: {given} {n} is more than 16× the {cores} {cores_word} available: the results are the same for any count, and each worker beyond the cores only adds scheduling (1000 made a 0.2 s run take 11 s)");
+        ExitCode::from(2)
+    };
     let Some(n) = threads else {
-        return Ok(());
+        // rayon reads it when the pool starts (0 or an unreadable value: one per core).
+        let env = std::env::var("RAYON_NUM_THREADS").ok();
+        match env.and_then(|v| v.trim().parse::<usize>().ok()) {
+            Some(n) if n > 16 * cores => return Err(too_many(n, "RAYON_NUM_THREADS =")),
+            _ => return Ok(()),
+        }
     };
     if n == 0 {
         err!("error: --threads must be at least 1");
         return Err(ExitCode::from(2));
     }
-    // More workers than cores give the same numbers, only slower (measured: 1000 threads on
-    // 2 cores made a 0.17 s run take 6.6 s).
-    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
     if n > 16 * cores {
-        // A hundred thousand workers ran for minutes where one took 0.2 s: refused, not
-        // warned about.
-        let cores_word = if cores == 1 { "core" } else { "cores" };
-        err!("error: --threads {n} is more than 16× the {cores} {cores_word} available: the results are the same for any count, and each worker beyond the cores only adds scheduling (1000 made a 0.2 s run take 11 s)");
-        return Err(ExitCode::from(2));
+        return Err(too_many(n, "--threads"));
     }
     if n > cores {
         err!("warning: --threads {n} is more than the {cores} cores available: the results are the same, the run slower");
