@@ -108,6 +108,27 @@ fn bench_refuses_bad_flags_with_status_2() {
             vec!["bench", "--dim", "2", "--n", "1e3", "--hfact", "10"],
             "more than half the 31.6 particles along a side",
         ),
+        // A support that does not reach the next particle (M4 at 0.4: 0.8 spacings).
+        (
+            vec![
+                "bench", "--dim", "2", "--n", "1024", "--hfact", "0.4", "--jitter", "0",
+            ],
+            "not beyond the particle spacing",
+        ),
+        // One that barely does: the lattice's density solve fails, as bad input (exit 1
+        // before, with h driven to 1e-33).
+        (
+            vec![
+                "bench", "--dim", "2", "--n", "1024", "--hfact", "0.5", "--stage", "rate",
+                "--runs", "1",
+            ],
+            "raise --hfact",
+        ),
+        // Two sizes of one lattice (32²) were timed twice, their scaling NaN.
+        (
+            vec!["bench", "--dim", "2", "--n", "1000,1024"],
+            "give the same lattice, 32^2 = 1024 particles",
+        ),
     ] {
         let os: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
         let (code, err) = run(&os);

@@ -640,3 +640,104 @@ fn scene_sweep_draws_a_curve_per_label_and_refuses_bad_params() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// What a CI job meets around the suite, not in it:
+/// - a params key that the case's kind does not read (`jiter` for `jitter`) is a case
+///   error naming it; it ran the case as if the key were absent, and the gate failed as if
+///   the physics had;
+/// - a `|` in a gate's reason stays inside its report cell;
+/// - `--junit` at the report's own report.md is refused, not written over it;
+/// - a figure that cannot be written is named with its path, the report is still written,
+///   and the suite fails;
+/// - a directory another sphdiff holds (here a lock taken as `flock(2)` does) is refused
+///   without touching its files.
+#[test]
+fn misspelt_params_shared_outputs_and_unwritable_figures_are_not_silent() {
+    let root = temp_root("ci_edges");
+    let cases = root.join("cases");
+    let gate = "metric = \"c_dt\"\nmin = 1.70\nmax = 1.73\nreason = \"linear analysis: |λ| of the exact spectrum\"\n";
+    write_case(&cases, "plain", gate);
+    let out = root.join("out");
+    let (code, stdout, err) = verify(&cases, &out);
+    assert_eq!(code, 0, "{stdout}{err}");
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let row = report
+        .lines()
+        .find(|l| l.starts_with("| plain | c_dt"))
+        .unwrap();
+    // Six cells: seven bars, the reason's two escaped.
+    assert_eq!(
+        row.matches('|').count() - row.matches("\\|").count(),
+        7,
+        "{row}"
+    );
+    assert!(row.contains("\\|λ\\|"), "{row}");
+
+    // The same case with a misspelt key beside the ones it reads.
+    let text = std::fs::read_to_string(cases.join("plain.toml")).unwrap();
+    std::fs::write(
+        cases.join("plain.toml"),
+        text.replace("n = 16 }", "n = 16, jiter = 0.1 }"),
+    )
+    .unwrap();
+    let (code, _, err) = verify(&cases, &root.join("typo"));
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("does not read params.jiter") && err.contains("kind `spectrum`"),
+        "{err}"
+    );
+    std::fs::write(cases.join("plain.toml"), &text).unwrap();
+
+    let (code, _, err) = verify_with(
+        &cases,
+        &out,
+        &["--junit", out.join("report.md").to_str().unwrap()],
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is the report's own report.md"), "{err}");
+
+    // A directory where the figure's file would go.
+    std::fs::write(
+        cases.join("drawn.toml"),
+        "name = \"drawn\"\nstudy = \"kernels\"\nkind = \"kernel_shapes\"\n\
+         params = { dim = 1, kernels = [\"m4\"], points = 11 }\n\n\
+         [[gates]]\nmetric = \"r2_m4_1d\"\nmin = 0.3333333\nmax = 0.3333334\nreason = \"1/3\"\n\n\
+         [[figure]]\nid = \"shape\"\ntitle = \"Shapes\"\nx_label = \"q\"\ny_label = \"W h\"\nseries = [\"f\"]\nlabel = \"\"\n",
+    )
+    .unwrap();
+    let blocked = root.join("blocked");
+    std::fs::create_dir_all(blocked.join("figures/shape.svg")).unwrap();
+    let (code, _, err) = verify(&cases, &blocked);
+    assert!(
+        code == 1 && err.contains("figures/shape.svg") && err.contains("the report leaves it out"),
+        "{code}: {err}"
+    );
+    assert!(blocked.join("report.md").is_file() && blocked.join("results.json").is_file());
+    std::fs::remove_file(cases.join("drawn.toml")).unwrap();
+
+    // Held by another process: refused, and its report is left as it was (the refusal above
+    // moved the earlier one aside, as bad input does).
+    assert_eq!(verify(&cases, &out).0, 0);
+    let before = std::fs::read(out.join("report.md")).unwrap();
+    let mut holder = Command::new("flock")
+        .arg(&out)
+        .args(["sleep", "30"])
+        .spawn()
+        .unwrap();
+    let (mut code, mut err) = (0, String::new());
+    for _ in 0..100 {
+        // flock(1) takes the lock once it has started: until then the run may get it.
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        let o = verify(&cases, &out);
+        (code, err) = (o.0, o.2);
+        if code == 2 {
+            break;
+        }
+    }
+    holder.kill().unwrap();
+    let _ = holder.wait();
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("in use by another sphdiff"), "{err}");
+    assert_eq!(std::fs::read(out.join("report.md")).unwrap(), before);
+    let _ = std::fs::remove_dir_all(&root);
+}

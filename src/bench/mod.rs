@@ -272,6 +272,12 @@ fn time(runs: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     Ok(median(v))
 }
 
+/// Particles along a side of the lattice the bench times for about `n` particles in `dim`
+/// dimensions (its N is this to the power `dim`).
+pub fn lattice_side(dim: usize, n: usize) -> usize {
+    (n as f64).powf(1.0 / dim as f64).round().max(2.0) as usize
+}
+
 fn spec(dim: usize, n: usize, jitter: f64) -> Result<LatticeSpec> {
     let lattice = match dim {
         1 => Lattice::Line,
@@ -283,8 +289,12 @@ fn spec(dim: usize, n: usize, jitter: f64) -> Result<LatticeSpec> {
             )))
         }
     };
-    let side = (n as f64).powf(1.0 / dim as f64).round().max(2.0) as usize;
-    Ok(LatticeSpec::unit_box(lattice, side, jitter, 1))
+    Ok(LatticeSpec::unit_box(
+        lattice,
+        lattice_side(dim, n),
+        jitter,
+        1,
+    ))
 }
 
 /// Times every requested stage at every size; `progress` is told what is running and

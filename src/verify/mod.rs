@@ -27,6 +27,7 @@ mod tradeoff;
 mod variants;
 
 pub use junit::{junit, junit_refusal};
+pub use params::Params;
 pub use report::{machine, report, write_figures, RunInfo};
 
 use figures::FigureRef;
@@ -49,9 +50,10 @@ pub struct Case {
     /// scene | sine_accuracy | spectrum | kernel_shapes | kernel_errors | hfact_sweep |
     /// neighbour_classes (see [`studies`]).
     pub kind: String,
-    /// Parameters of the kind (see [`studies`]).
+    /// Parameters of the kind (see [`studies`]); a key the kind does not read is an error
+    /// of the case.
     #[serde(default)]
-    pub params: BTreeMap<String, toml::Value>,
+    pub params: params::Params,
     /// What must hold.
     #[serde(default)]
     pub gates: Vec<Gate>,
@@ -239,12 +241,18 @@ pub fn run_case(case: &Case, root: &Path) -> CaseResult {
     let start = std::time::Instant::now();
     let (out, error) = match studies::run(case, root) {
         Ok(out) => {
-            let bad = figures::check_series(&case.name, &case.kind, &case.figures, &out)
-                .err()
+            let bad = params::unread_error(case)
+                .or_else(|| {
+                    figures::check_series(&case.name, &case.kind, &case.figures, &out).err()
+                })
                 .or_else(|| missing_metrics(case, &out.metrics));
             (out, bad)
         }
-        Err(e) => (measured::Output::default(), Some(e)),
+        // A case stopped by a missing parameter may have been given it misspelt.
+        Err(e) => match params::unread_error(case) {
+            Some(unread) => (measured::Output::default(), Some(format!("{e}; {unread}"))),
+            None => (measured::Output::default(), Some(e)),
+        },
     };
     let metrics = out.metrics;
     let gates = case.gates.iter().map(|g| judge(g, &metrics)).collect();

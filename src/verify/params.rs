@@ -5,6 +5,91 @@ use super::Case;
 use crate::kernel::KernelName;
 use crate::operator::OperatorName;
 use crate::particles::Lattice;
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Mutex;
+
+/// A case's `params` table, which remembers the keys its kind read: a key that nothing
+/// reads is a misspelling or a parameter of another kind, and a case with one is an error
+/// (`jiter = 0.1` ran a jittered case on a perfect lattice, and its gate failed as if the
+/// physics had).
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(transparent)]
+pub struct Params {
+    table: BTreeMap<String, toml::Value>,
+    #[serde(skip)]
+    read: Mutex<BTreeSet<String>>,
+}
+
+impl Clone for Params {
+    fn clone(&self) -> Self {
+        Params {
+            table: self.table.clone(),
+            read: Mutex::default(),
+        }
+    }
+}
+
+impl Params {
+    /// `params.key`, noted as read.
+    pub fn get(&self, key: &str) -> Option<&toml::Value> {
+        self.note(key);
+        self.table.get(key)
+    }
+
+    /// Whether `params.key` is given, noted as read.
+    pub fn contains_key(&self, key: &str) -> bool {
+        self.note(key);
+        self.table.contains_key(key)
+    }
+
+    fn note(&self, key: &str) {
+        self.read
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .insert(key.to_string());
+    }
+
+    /// The keys given that nothing has read so far, in order.
+    pub fn unread(&self) -> Vec<&str> {
+        let read = self.read.lock().unwrap_or_else(|e| e.into_inner());
+        self.table
+            .keys()
+            .filter(|k| !read.contains(k.as_str()))
+            .map(String::as_str)
+            .collect()
+    }
+
+    /// The keys read so far that the table does not give (the kind's other parameters),
+    /// in order.
+    pub fn read_but_absent(&self) -> Vec<String> {
+        let read = self.read.lock().unwrap_or_else(|e| e.into_inner());
+        read.iter()
+            .filter(|k| !self.table.contains_key(k.as_str()))
+            .cloned()
+            .collect()
+    }
+}
+
+/// The error of a case that gave parameters its kind did not read, or `None`.
+pub fn unread_error(case: &Case) -> Option<String> {
+    let unread = case.params.unread();
+    if unread.is_empty() {
+        return None;
+    }
+    let names: Vec<String> = unread.iter().map(|k| format!("params.{k}")).collect();
+    let others = case.params.read_but_absent();
+    Some(format!(
+        "case `{}` (kind `{}`) does not read {}: a misspelt key, or a parameter of another kind; its results are not what the file asks{}",
+        case.name,
+        case.kind,
+        names.join(", "),
+        if others.is_empty() {
+            String::new()
+        } else {
+            format!(" (the kind also reads: {})", others.join(", "))
+        }
+    ))
+}
 
 /// The raw value of `params.key`.
 pub fn param<'a>(case: &'a Case, key: &str) -> Result<&'a toml::Value, String> {

@@ -7,24 +7,43 @@ use std::path::Path;
 
 /// Draws every figure the results name into `out/figures/ID.svg`; returns the figures written
 /// (a figure none of whose cases ran is left out).
-pub fn write_figures(results: &[CaseResult], out: &Path) -> Result<Vec<Figure>, String> {
+pub fn write_figures(
+    results: &[CaseResult],
+    out: &Path,
+) -> Result<(Vec<Figure>, Vec<String>), String> {
     let plan = figures::plan(
         results
             .iter()
             .map(|r| (r.name.as_str(), r.study.as_str(), &r.figures[..])),
     )?;
     if plan.is_empty() {
-        return Ok(Vec::new());
+        return Ok((Vec::new(), Vec::new()));
     }
     let dir = out.join("figures");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
-    let mut written = Vec::new();
+    // A figure that cannot be written is reported with its path and left out of the
+    // report, which is still written: a read-only figures/ lost the whole report.
+    if let Err(e) = std::fs::create_dir_all(&dir) {
+        return Ok((
+            Vec::new(),
+            vec![format!("cannot create {}: {e}", dir.display())],
+        ));
+    }
+    let (mut written, mut failed) = (Vec::new(), Vec::new());
     for fig in plan {
-        if figures::write_svg(&fig, results, &dir.join(format!("{}.svg", fig.id)))? {
-            written.push(fig);
+        let path = dir.join(format!("{}.svg", fig.id));
+        match figures::write_svg(&fig, results, &path) {
+            Ok(true) => written.push(fig),
+            Ok(false) => {}
+            Err(e) => failed.push(format!("{}: {e}", path.display())),
         }
     }
-    Ok(written)
+    Ok((written, failed))
+}
+
+/// A table cell's text: `|` would end the cell (a reason's |x_ab| split its row in two),
+/// and a line break the row.
+fn cell(text: &str) -> String {
+    text.replace('|', "\\|").replace('\n', " ")
 }
 
 fn fmt(v: Option<f64>) -> String {
@@ -36,6 +55,7 @@ fn table(t: &Table, case: &str) -> String {
     s += &format!("| {} |\n", t.header.join(" | "));
     s += &format!("|{}\n", "---|".repeat(t.header.len()));
     for row in &t.rows {
+        let row: Vec<String> = row.iter().map(|c| cell(c)).collect();
         s += &format!("| {} |\n", row.join(" | "));
     }
     s + "\n"
@@ -91,7 +111,7 @@ pub fn report(results: &[CaseResult], run: &RunInfo, figures: &[Figure]) -> Stri
         s += &format!("## {study}\n\n| case | metric | value | threshold | result | reason |\n|---|---|---|---|---|---|\n");
         for r in results.iter().filter(|r| r.study == study) {
             if let Some(e) = &r.error {
-                s += &format!("| {} | — | — | — | **error** | {e} |\n", r.name);
+                s += &format!("| {} | — | — | — | **error** | {} |\n", r.name, cell(e));
             }
             for g in r.gates.iter().filter(|g| !g.gate.expected_failure) {
                 let result = if g.passed { "pass" } else { "**FAIL**" };
@@ -152,6 +172,6 @@ fn gate_row(case: &str, g: &super::GateResult, result: &str) -> String {
         g.gate.metric,
         fmt(g.value),
         threshold(&g.gate),
-        g.gate.reason
+        cell(&g.gate.reason)
     )
 }

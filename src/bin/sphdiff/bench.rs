@@ -31,6 +31,20 @@ pub(crate) fn bench_options(
         }
         sizes.push(x.round() as usize);
     }
+    // Sizes are rounded to a lattice: two that round to the same one would be timed twice
+    // and their scaling read NaN.
+    for (i, &a) in sizes.iter().enumerate() {
+        let side = sph_diffusion::bench::lattice_side(dim, a);
+        if let Some(&b) = sizes[..i]
+            .iter()
+            .find(|&&b| sph_diffusion::bench::lattice_side(dim, b) == side)
+        {
+            return Err(format!(
+                "--n: {b} and {a} give the same lattice, {side}^{dim} = {} particles: give sizes that differ",
+                side.pow(dim as u32)
+            ));
+        }
+    }
     if !(hfact > 0.0 && hfact.is_finite()) {
         return Err(format!("--hfact must be positive, got {hfact}"));
     }
@@ -47,6 +61,17 @@ pub(crate) fn bench_options(
     // Before any work (a support wider than half the periodic lattice was found only after
     // the setup, with advice about a box the bench does not take): in lattice spacings, the
     // support R·h_fact against half the particles along a side.
+    // A support not beyond the closest two jittered particles, (1 − 2 jitter) spacings,
+    // leaves them without neighbours, and the density solve failed as a run error (exit 1)
+    // with h driven to 1e-33.
+    let closest = 1.0 - 2.0 * jitter;
+    if kernel.radius() * hfact <= closest {
+        return Err(format!(
+            "--hfact {hfact} gives a kernel support of {:.3} spacings, not beyond the particle spacing: particles would have no neighbour ({kernel} needs --hfact > {:.3} at --jitter {jitter})",
+            kernel.radius() * hfact,
+            closest / kernel.radius()
+        ));
+    }
     for &n in &sizes {
         let side = (n as f64).powf(1.0 / dim as f64);
         let support = kernel.radius() * hfact;
@@ -105,6 +130,15 @@ pub(crate) fn bench(opts: &sph_diffusion::bench::BenchOptions) -> ExitCode {
     };
     let rows = match bench::run(opts, &mut progress, &mut size_done) {
         Ok(r) => r,
+        // The lattice's density solve fails only for a support too short to reach
+        // neighbours: bad input, as the same failure of a scene's is.
+        Err(e @ sph_diffusion::error::Error::DensityNotConverged { .. }) => {
+            err!(
+                "\nerror: {e}: --hfact {} leaves the particles with too few neighbours; raise --hfact",
+                opts.hfact
+            );
+            return ExitCode::from(2);
+        }
         Err(e) => {
             err!("\nerror: {e}");
             return ExitCode::from(1);

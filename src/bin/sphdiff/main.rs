@@ -162,7 +162,9 @@ enum Command {
         #[arg(long, default_value = "verification/cases")]
         cases: PathBuf,
         /// Where report.md and results.json go (default: for --full the cases directory's
-        /// parent, verification/; out/verify otherwise).
+        /// parent, verification/; out/verify otherwise). The directory is locked while the
+        /// suite runs: a second verify or run into it is refused (exit 2). Nothing is written
+        /// until every case has run, so an interrupt (exit 130) leaves no partial report.
         #[arg(long)]
         out: Option<PathBuf>,
         /// Also write the results as JUnit XML to FILE, for CI test reporters (GitLab,

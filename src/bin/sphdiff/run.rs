@@ -393,14 +393,14 @@ fn shell_word(path: &std::path::Path) -> String {
 /// The lock on `dir` that this run holds while it writes there: `flock` on the directory
 /// itself, so no lock file can go stale (the kernel releases it when the process ends, however
 /// it ends). A file system without locks runs unlocked.
-fn lock_directory(dir: &std::path::Path) -> Result<Option<std::fs::File>, String> {
+pub(crate) fn lock_directory(dir: &std::path::Path) -> Result<Option<std::fs::File>, String> {
     let Ok(handle) = std::fs::File::open(dir) else {
         return Ok(None);
     };
     match fs4::FileExt::try_lock(&handle) {
         Ok(()) => Ok(Some(handle)),
         Err(fs4::TryLockError::WouldBlock) => Err(format!(
-            "{} is in use by another sphdiff run (it holds the directory's lock): wait for that run to end, or give another --out",
+            "{} is in use by another sphdiff run or verify (it holds the directory's lock): wait for it to end, or give another --out",
             dir.display()
         )),
         Err(fs4::TryLockError::Error(_)) => Ok(None),

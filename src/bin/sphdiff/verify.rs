@@ -138,6 +138,47 @@ pub(crate) fn verify(
             dir.display()
         ));
     }
+    // One verify (or run) at a time writes a directory: two into the same out/verify mixed
+    // one's report.md with the other's results.json. The lock goes with the process.
+    if let Err(e) = std::fs::create_dir_all(&out_dir) {
+        err!("error: cannot create {}: {e}", out_dir.display());
+        return ExitCode::from(1);
+    }
+    let _lock = match crate::run::lock_directory(&out_dir) {
+        Ok(lock) => lock,
+        Err(why) => {
+            // Not `refuse`: the files there are the other process's.
+            err!("error: {why}");
+            return ExitCode::from(2);
+        }
+    };
+    // The JUnit file must not be one of the report's own files, which it would replace (a
+    // --junit out/verify/report.md wrote XML there and exited 0). The directory exists now,
+    // so the two compare by their real places.
+    if let Some(path) = &junit {
+        let place = |p: &std::path::Path| {
+            parent(p)
+                .canonicalize()
+                .ok()
+                .zip(p.file_name().map(std::ffi::OsStr::to_os_string))
+        };
+        for own in ["report.md", "results.json"] {
+            if place(path).is_some() && place(path) == place(&out_dir.join(own)) {
+                return refuse(format!(
+                    "--junit: {} is the report's own {own}; give another file, e.g. {}",
+                    path.display(),
+                    out_dir.join("junit.xml").display()
+                ));
+            }
+        }
+    }
+    // Nothing is written until every case has run, so an interrupt loses only this run.
+    if let Err(e) = ctrlc::set_handler(|| {
+        eprintln!("\ninterrupt: verify stopped before its report; it wrote no report.md, results.json or JUnit file");
+        std::process::exit(130);
+    }) {
+        err!("warning: cannot catch interrupts ({e})");
+    }
     // Without --quick every case runs, as with --full.
     let mode = if !names.is_empty() {
         "case"
@@ -163,6 +204,10 @@ pub(crate) fn verify(
             "ok"
         };
         out!("{status:>10}  {} ({:.2} s)", r.name, r.seconds);
+        // The cause first: a case that could not run also misses its gates' metrics.
+        if let Some(e) = &r.error {
+            err!("  case {}: error: {e}", r.name);
+        }
         for g in r.gates.iter().filter(|g| g.unexpected) {
             let value = g
                 .value
@@ -188,22 +233,22 @@ pub(crate) fn verify(
                 g.gate.reason
             );
         }
-        if let Some(e) = &r.error {
-            err!("  case {}: error: {e}", r.name);
-        }
         results.push(r);
     }
     if let Err(e) = std::fs::create_dir_all(&out_dir) {
         err!("error: cannot create {}: {e}", out_dir.display());
         return ExitCode::from(1);
     }
-    let figures = match verify::write_figures(&results, &out_dir) {
+    let (figures, figure_errors) = match verify::write_figures(&results, &out_dir) {
         Ok(f) => f,
         Err(e) => {
             err!("error: {e}");
             return ExitCode::from(1);
         }
     };
+    for e in &figure_errors {
+        err!("error: a figure was not written, and the report leaves it out: {e}");
+    }
     let run = verify::RunInfo {
         mode: mode.into(),
         command: std::env::args()
@@ -254,7 +299,7 @@ pub(crate) fn verify(
         results.len(),
         out_dir.join("report.md").display()
     );
-    if bad > 0 {
+    if bad > 0 || !figure_errors.is_empty() {
         ExitCode::from(1)
     } else {
         ExitCode::SUCCESS
