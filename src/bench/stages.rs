@@ -265,7 +265,7 @@ fn monotone_rows(
     let step_t: Vec<f64> = (0..n)
         .map(|a| 10.0 + 2.0 * ((p.set.pos[0][a] > 0.0) as u8 as f64))
         .collect();
-    monotone_field_rows(opts, p, "", &step_k, &step_t, row, rows)?;
+    monotone_field_rows(opts, p, ", 30° step", &step_k, &step_t, row, rows)?;
     if dim == 2 {
         let domain = &p.set.domain;
         let centre = [0, 1].map(|d| domain.lo[d] + 0.5 * domain.len[d]);
@@ -315,7 +315,7 @@ fn monotone_field_rows(
     let unlimited = time(opts.runs, || rate(op, CodePath::Fast, &ctx, &t, &mut out))?;
     rows.push(row(
         format!(
-            "{op} rate{what}, monotone ({:.2}× unlimited)",
+            "{op} rate{what}, monotone ({:.2}× unlimited on this field and K, timed beside it)",
             fast / unlimited
         ),
         fast,
@@ -335,7 +335,7 @@ fn monotone_field_rows(
     let limited = step_time(&mut sys, true)?;
     rows.push(row(
         format!(
-            "{op} RK2 step{what}, monotone ({:.2}× unlimited)",
+            "{op} RK2 step{what}, monotone ({:.2}× unlimited on this field and K)",
             limited / plain
         ),
         limited,
@@ -352,7 +352,7 @@ fn monotone_field_rows(
     let cached_plain = time(opts.runs, || cache.rate(&ctx, &t, &mut out))?;
     rows.push(row(
         format!(
-            "{op} rate{what}, monotone, cached ({:.2}× cached unlimited; {:.2}× faster than on the fly)",
+            "{op} rate{what}, monotone, cached ({:.2}× cached unlimited on this field and K; {:.2}× faster than on the fly)",
             cached_limited / cached_plain,
             fast / cached_limited
         ),
@@ -365,7 +365,7 @@ fn monotone_field_rows(
     let limited = step_time(&mut sys, true)?;
     rows.push(row(
         format!(
-            "{op} RK2 step{what}, monotone, cached ({:.2}× cached unlimited)",
+            "{op} RK2 step{what}, monotone, cached ({:.2}× cached unlimited on this field and K)",
             limited / plain
         ),
         limited,
