@@ -54,6 +54,10 @@ fn cases_are_named_one_by_one_or_as_a_list_and_unknown_names_list_the_known_ones
         err.contains("no case named `fourth`") && err.contains("first, second, third"),
         "{err}"
     );
+    // A case's file name is pointed to the case it names.
+    let (code, _, err) = run(&["--case", "cases/third.toml"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("(did you mean `third`?)"), "{err}");
     // A --cases directory that is not there is named; the hint about running from the
     // repository's top level is for the default directory only.
     let (code, _, err) = verify_with(&root.join("nowhere"), &out, &[]);
@@ -680,12 +684,35 @@ fn misspelt_params_shared_outputs_and_unwritable_figures_are_not_silent() {
         text.replace("n = 16 }", "n = 16, jiter = 0.1 }"),
     )
     .unwrap();
+    write_case(
+        &cases,
+        "refuted",
+        "metric = \"c_dt\"\nmax = 1.2\nexpected_failure = true\nreason = \"the paper's table\"\n",
+    );
+    let text_refuted = std::fs::read_to_string(cases.join("refuted.toml")).unwrap();
+    std::fs::write(
+        cases.join("refuted.toml"),
+        text_refuted.replace("n = 16 }", "n = 16, jiter = 0.1 }"),
+    )
+    .unwrap();
     let (code, _, err) = verify(&cases, &root.join("typo"));
     assert_eq!(code, 1, "{err}");
     assert!(
         err.contains("does not read params.jiter") && err.contains("kind `spectrum`"),
         "{err}"
     );
+    // Its figures are not the file's: none kept, and the claim it gates is not measured
+    // (not "fails as expected").
+    let report = std::fs::read_to_string(root.join("typo/report.md")).unwrap();
+    let row = report
+        .lines()
+        .find(|l| l.starts_with("| refuted | c_dt"))
+        .unwrap();
+    assert!(
+        row.contains("| — |") && row.contains("not measured"),
+        "{row}"
+    );
+    std::fs::remove_file(cases.join("refuted.toml")).unwrap();
     std::fs::write(cases.join("plain.toml"), &text).unwrap();
 
     let (code, _, err) = verify_with(

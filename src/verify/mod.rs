@@ -240,11 +240,14 @@ pub fn run_case(case: &Case, root: &Path) -> CaseResult {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
     let start = std::time::Instant::now();
     let (out, error) = match studies::run(case, root) {
+        // Figures from parameters the file did not ask for are not its results: none are
+        // kept, so its gates read as not measured.
+        Ok(_) if params::unread_error(case).is_some() => {
+            (measured::Output::default(), params::unread_error(case))
+        }
         Ok(out) => {
-            let bad = params::unread_error(case)
-                .or_else(|| {
-                    figures::check_series(&case.name, &case.kind, &case.figures, &out).err()
-                })
+            let bad = figures::check_series(&case.name, &case.kind, &case.figures, &out)
+                .err()
                 .or_else(|| missing_metrics(case, &out.metrics));
             (out, bad)
         }

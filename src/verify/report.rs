@@ -131,8 +131,11 @@ pub fn report(results: &[CaseResult], run: &RunInfo, figures: &[Figure]) -> Stri
     s += "## Expected failures (claims the numbers refute)\n\n| case | metric | value | threshold | result | reason |\n|---|---|---|---|---|---|\n";
     for r in results {
         for g in r.gates.iter().filter(|g| g.gate.expected_failure) {
+            // A claim its case never measured (the case stopped on an error) is not refuted.
             let result = if g.passed {
                 "**passed (unexpected)**"
+            } else if g.value.is_none() {
+                "not measured (the case did not run)"
             } else {
                 "fails as expected"
             };

@@ -79,9 +79,27 @@ pub(crate) fn verify(
     };
     for n in names {
         if !all.iter().any(|c| &c.name == n) {
+            // A file name or path (sine_brookshaw_line.toml) or part of a name: the cases it
+            // may mean first, then every name.
+            let stem = std::path::Path::new(n)
+                .file_stem()
+                .map_or(n.as_str(), |s| s.to_str().unwrap_or(n));
+            let near: Vec<&str> = all
+                .iter()
+                .map(|c| c.name.as_str())
+                .filter(|c| !stem.is_empty() && c.contains(stem))
+                .collect();
             let known: Vec<&str> = all.iter().map(|c| c.name.as_str()).collect();
+            let hint = match near.as_slice() {
+                [] => String::new(),
+                [one] => format!(" (did you mean `{one}`?)"),
+                many if many.len() <= 12 => {
+                    format!(" (did you mean one of: {}?)", many.join(", "))
+                }
+                _ => String::new(),
+            };
             return refuse(format!(
-                "no case named `{n}` in {}; the cases are: {}",
+                "no case named `{n}` in {}{hint}; the cases are: {}",
                 dir.display(),
                 known.join(", ")
             ));
