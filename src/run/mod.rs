@@ -256,7 +256,7 @@ pub fn run_with_field(
                 crate::plan::estimate_spectrum(scene, &mut sys, &t, spectrum_iterations)?;
             spectrum_seconds = spectrum_start.elapsed().as_secs_f64();
         }
-        if rescheduled && time_unfinished(&state, scene) {
+        if rescheduled && before_end(state.time, scene) {
             // Its summary described the run that ended earlier: a continuation stopped
             // before its new end must not leave it beside the longer series (where a later
             // resume would read the run as complete).
@@ -350,10 +350,9 @@ pub fn run_with_field(
     }
     let stepping_start = Instant::now();
     let before_first_step = start.elapsed().as_secs_f64();
-    let unfinished = |time: f64| time < scene.t_end * (1.0 - 1e-14); // time_unfinished's test
-                                                                     // A run stopped by a limit or an interrupt keeps its steps since the last snapshot: the
-                                                                     // checkpoint of the step it stops at resumes exactly there (a checkpoint holds everything
-                                                                     // the loop carries from one step to the next, at any step as at a snapshot).
+    // A run stopped by a limit or an interrupt keeps its steps since the last snapshot: the
+    // checkpoint of the step it stops at resumes exactly there (a checkpoint holds everything
+    // the loop carries from one step to the next, at any step as at a snapshot).
     let halt = |checkpoint: crate::checkpoint::Checkpoint, limit: String| {
         let time = checkpoint.time;
         match checkpoint.write(&state_path) {
@@ -365,7 +364,7 @@ pub fn run_with_field(
             Err(e) => e,
         }
     };
-    while unfinished(state.time) {
+    while before_end(state.time, scene) {
         // Before the step, so a resumed run whose checkpoint already has the steps stops
         // at once, as the uninterrupted run would have.
         if let Some(max) = opts.max_steps {
@@ -475,7 +474,7 @@ pub fn run_with_field(
         if time >= state.next_output * (1.0 - 1e-14) {
             writer.write(&p, &sys, &t, time)?;
             state.snapshots = writer.count;
-            state.next_output = next_snapshot(state.next_output + scene.every, scene);
+            state.next_output = next_snapshot(state.next_output + scene.every, scene.t_end);
             state
                 .checkpoint((fingerprint, &scene_fields), &sys, &t, &warnings.borrow())
                 .write(&state_path)?;
@@ -527,9 +526,9 @@ pub(crate) fn continued_output(time: f64, saved: f64, scene: &Scene) -> f64 {
     let next = if time / scene.every < 1e7 {
         // The loop's own sums (every, every + every, …), so an unchanged scene gets the
         // checkpoint's next time to the bit and a changed one the new schedule's.
-        let mut next = next_snapshot(scene.every, scene);
+        let mut next = next_snapshot(scene.every, scene.t_end);
         while reached(next) && next < scene.t_end {
-            next = next_snapshot(next + scene.every, scene);
+            next = next_snapshot(next + scene.every, scene.t_end);
         }
         next
     } else if !reached(saved) {
@@ -546,17 +545,17 @@ pub(crate) fn continued_output(time: f64, saved: f64, scene: &Scene) -> f64 {
 /// round-off of it or past it: a schedule summed hundreds of times drifts by a few ulps (every
 /// = 0.05 to t_end = 40 ended the run at 39.999999999999865, which its summary reported as
 /// its end), and a run ends at its scene's t_end.
-pub(crate) fn next_snapshot(summed: f64, scene: &Scene) -> f64 {
-    if summed >= scene.t_end * (1.0 - 1e-12) {
-        scene.t_end
+pub(crate) fn next_snapshot(summed: f64, t_end: f64) -> f64 {
+    if summed >= t_end * (1.0 - 1e-12) {
+        t_end
     } else {
         summed
     }
 }
 
-/// Whether the run has not yet reached its scene's end (the loop's test).
-fn time_unfinished(state: &RunState, scene: &Scene) -> bool {
-    state.time < scene.t_end * (1.0 - 1e-14)
+/// Whether `time` has not yet reached the scene's end (the step loop's test).
+fn before_end(time: f64, scene: &Scene) -> bool {
+    time < scene.t_end * (1.0 - 1e-14)
 }
 
 /// How the growth warning starts (a resumed run finds it in its checkpoint's list).

@@ -56,11 +56,7 @@ impl RunState {
             steps: 0,
             snapshots: 0,
             linear_iterations: 0,
-            next_output: if every >= t_end * (1.0 - 1e-12) {
-                t_end
-            } else {
-                every
-            },
+            next_output: super::next_snapshot(every, t_end),
             dt_range: (f64::INFINITY, 0.0),
             field_range: range,
             initial_range: range,

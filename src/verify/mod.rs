@@ -239,23 +239,22 @@ pub fn run_case(case: &Case, root: &Path) -> CaseResult {
     // implicit case read 56 MB, against 186 MB before and 15 MB alone).
     let _ = std::fs::write("/proc/self/clear_refs", "5");
     let start = std::time::Instant::now();
-    let (out, error) = match studies::run(case, root) {
+    let result = studies::run(case, root);
+    // Read after the run: the kind reads its keys as it goes.
+    let unread = params::unread_error(case);
+    let (out, error) = match (result, unread) {
         // Figures from parameters the file did not ask for are not its results: none are
         // kept, so its gates read as not measured.
-        Ok(_) if params::unread_error(case).is_some() => {
-            (measured::Output::default(), params::unread_error(case))
-        }
-        Ok(out) => {
+        (Ok(_), Some(unread)) => (measured::Output::default(), Some(unread)),
+        (Ok(out), None) => {
             let bad = figures::check_series(&case.name, &case.kind, &case.figures, &out)
                 .err()
                 .or_else(|| missing_metrics(case, &out.metrics));
             (out, bad)
         }
         // A case stopped by a missing parameter may have been given it misspelt.
-        Err(e) => match params::unread_error(case) {
-            Some(unread) => (measured::Output::default(), Some(format!("{e}; {unread}"))),
-            None => (measured::Output::default(), Some(e)),
-        },
+        (Err(e), Some(unread)) => (measured::Output::default(), Some(format!("{e}; {unread}"))),
+        (Err(e), None) => (measured::Output::default(), Some(e)),
     };
     let metrics = out.metrics;
     let gates = case.gates.iter().map(|g| judge(g, &metrics)).collect();

@@ -180,8 +180,9 @@ pub(crate) fn verify(
                 .ok()
                 .zip(p.file_name().map(std::ffi::OsStr::to_os_string))
         };
+        let given = place(path);
         for own in ["report.md", "results.json"] {
-            if place(path).is_some() && place(path) == place(&out_dir.join(own)) {
+            if given.is_some() && given == place(&out_dir.join(own)) {
                 return refuse(format!(
                     "--junit: {} is the report's own {own}; give another file, e.g. {}",
                     path.display(),
